@@ -1,0 +1,108 @@
+//! Topic names, their message types and their quality of service.
+//!
+//! iceoryx2 fixes a service's QoS when the first process creates it, and every later process
+//! must ask for something compatible; so the QoS of each topic is decided here, once.
+
+use core::marker::PhantomData;
+
+use crate::{
+    BaseVelocity, ForceEstimate, Health, LidarScan, LowCmd, LowState, Message, NavGoal, Pose2D, Schema,
+    SimTruth, TugEvent, VelocityCommand,
+};
+
+/// Quality of service of one topic.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Qos {
+    /// Samples a late subscriber receives on connecting (0: none).
+    pub history_size: usize,
+    /// Largest receive buffer a subscriber may ask for. The recorder asks for all of it, so this
+    /// is what bounds its polling interval: at 500 Hz, 256 samples are half a second.
+    pub subscriber_max_buffer_size: usize,
+    /// Room for a crashed publisher whose resources are not yet cleaned up beside its restart.
+    pub max_publishers: usize,
+    pub max_subscribers: usize,
+    pub max_nodes: usize,
+}
+
+impl Qos {
+    /// A stream of state: the newest value matters, a late joiner gets the last one.
+    pub const STREAM: Qos = Qos {
+        history_size: 1,
+        subscriber_max_buffer_size: 256,
+        max_publishers: 4,
+        max_subscribers: 12,
+        max_nodes: 24,
+    };
+    /// Rare, important events (goals, tugs): a late joiner gets the recent few.
+    pub const EVENTS: Qos = Qos { history_size: 8, ..Qos::STREAM };
+    /// Many publishers, one message each every half second.
+    pub const HEALTH: Qos = Qos { history_size: 0, max_publishers: 32, max_nodes: 48, ..Qos::STREAM };
+}
+
+/// A typed topic: the name and the message type travel together, so a process cannot open
+/// `robot/low_state` as anything but [`LowState`].
+#[derive(Debug)]
+pub struct Topic<M> {
+    pub name: &'static str,
+    pub qos: Qos,
+    _message: PhantomData<fn() -> M>,
+}
+
+impl<M> Clone for Topic<M> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<M> Copy for Topic<M> {}
+
+impl<M: Message> Topic<M> {
+    pub const fn new(name: &'static str, qos: Qos) -> Self {
+        Self { name, qos, _message: PhantomData }
+    }
+
+    pub fn info(&self) -> TopicInfo {
+        TopicInfo { name: self.name, schema: M::SCHEMA, qos: self.qos }
+    }
+}
+
+/// A topic without its type, for tools.
+#[derive(Debug, Clone, Copy)]
+pub struct TopicInfo {
+    pub name: &'static str,
+    pub schema: &'static Schema,
+    pub qos: Qos,
+}
+
+pub const LOW_STATE: Topic<LowState> = Topic::new("robot/low_state", Qos::STREAM);
+pub const LOW_CMD: Topic<LowCmd> = Topic::new("robot/low_cmd", Qos::STREAM);
+pub const LIDAR_SCAN: Topic<LidarScan> = Topic::new("robot/lidar_scan", Qos::STREAM);
+pub const SIM_TRUTH: Topic<SimTruth> = Topic::new("sim/truth", Qos::STREAM);
+pub const BASE_VELOCITY: Topic<BaseVelocity> = Topic::new("estimate/base_velocity", Qos::STREAM);
+pub const FORCE_ESTIMATE: Topic<ForceEstimate> = Topic::new("estimate/force", Qos::STREAM);
+pub const POSE: Topic<Pose2D> = Topic::new("localisation/pose", Qos::STREAM);
+pub const CMD_VEL: Topic<VelocityCommand> = Topic::new("planner/cmd_vel", Qos::STREAM);
+pub const TUG: Topic<TugEvent> = Topic::new("intent/tug", Qos::EVENTS);
+pub const GOAL: Topic<NavGoal> = Topic::new("intent/goal", Qos::EVENTS);
+pub const HEALTH: Topic<Health> = Topic::new("system/health", Qos::HEALTH);
+
+/// Every topic of the stack.
+pub fn all() -> [TopicInfo; 11] {
+    [
+        LOW_STATE.info(),
+        LOW_CMD.info(),
+        LIDAR_SCAN.info(),
+        SIM_TRUTH.info(),
+        BASE_VELOCITY.info(),
+        FORCE_ESTIMATE.info(),
+        POSE.info(),
+        CMD_VEL.info(),
+        TUG.info(),
+        GOAL.info(),
+        HEALTH.info(),
+    ]
+}
+
+/// The stack's topic of that name.
+pub fn by_name(name: &str) -> Option<TopicInfo> {
+    all().into_iter().find(|t| t.name == name)
+}
