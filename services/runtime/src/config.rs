@@ -1,0 +1,115 @@
+//! TOML configuration loading with errors that name the file and the key.
+//!
+//! Parsing goes through serde (configs use `#[serde(deny_unknown_fields)]`), so a typo'd key
+//! is an error with its line and column; semantic checks after parsing report the dotted key
+//! path (`service[2].restart.max_backoff_ms`) through [`Invalid`].
+
+use std::path::{Path, PathBuf};
+
+use serde::de::DeserializeOwned;
+
+/// Why a config file could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("{}: cannot read: {source}", path.display())]
+    Read { path: PathBuf, source: std::io::Error },
+    /// Syntax errors, unknown keys, wrong types: `message` carries the line, column and key.
+    #[error("{}: {message}", path.display())]
+    Parse { path: PathBuf, line: Option<usize>, message: String },
+    /// Parsed, but a value is out of range or inconsistent.
+    #[error("{}: {}", path.display(), list(problems))]
+    Invalid { path: PathBuf, problems: Vec<Invalid> },
+}
+
+fn list(problems: &[Invalid]) -> String {
+    problems.iter().map(|p| p.to_string()).collect::<Vec<_>>().join("; ")
+}
+
+/// One semantic problem: the dotted key and what is wrong with it.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("`{key}`: {reason}")]
+pub struct Invalid {
+    pub key: String,
+    pub reason: String,
+}
+
+impl Invalid {
+    pub fn new(key: impl Into<String>, reason: impl Into<String>) -> Self {
+        Self { key: key.into(), reason: reason.into() }
+    }
+}
+
+/// Semantic checks run after parsing. Report every problem at once, not just the first.
+pub trait Validate {
+    fn validate(&self, problems: &mut Vec<Invalid>);
+}
+
+/// Reads, parses and validates a TOML file.
+pub fn load<T: DeserializeOwned + Validate>(path: &Path) -> Result<T, ConfigError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read { path: path.into(), source })?;
+    parse(path, &text)
+}
+
+/// Parses and validates TOML text that came from `path` (named in errors).
+pub fn parse<T: DeserializeOwned + Validate>(path: &Path, text: &str) -> Result<T, ConfigError> {
+    let value: T = toml::from_str(text).map_err(|e| {
+        let line = e.span().map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+        ConfigError::Parse { path: path.into(), line, message: e.to_string().trim_end().to_string() }
+    })?;
+    let mut problems = Vec::new();
+    value.validate(&mut problems);
+    if problems.is_empty() {
+        Ok(value)
+    } else {
+        Err(ConfigError::Invalid { path: path.into(), problems })
+    }
+}
+
+/// A check for finite values in a range; NaN fails it.
+pub fn check_range(problems: &mut Vec<Invalid>, key: impl Into<String>, value: f64, min: f64, max: f64) {
+    if !(value >= min && value <= max) {
+        problems.push(Invalid::new(key, format!("{value} is outside [{min}, {max}]")));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Debug, serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Demo {
+        rate_hz: f64,
+        #[serde(default)]
+        name: String,
+    }
+
+    impl Validate for Demo {
+        fn validate(&self, problems: &mut Vec<Invalid>) {
+            check_range(problems, "rate_hz", self.rate_hz, 1.0, 1000.0);
+        }
+    }
+
+    #[test]
+    fn unknown_key_names_file_line_and_key() {
+        let err = parse::<Demo>(Path::new("cfg/demo.toml"), "rate_hz = 5.0\nrat = 3\n").unwrap_err();
+        let msg = err.to_string();
+        assert!(msg.starts_with("cfg/demo.toml"), "{msg}");
+        assert!(msg.contains("rat"), "{msg}");
+        assert!(matches!(err, ConfigError::Parse { line: Some(2), .. }), "{err:?}");
+    }
+
+    #[test]
+    fn range_check_rejects_nan_and_names_key() {
+        let err = parse::<Demo>(Path::new("d.toml"), "rate_hz = nan\n").unwrap_err();
+        assert!(err.to_string().contains("`rate_hz`"), "{err}");
+        let ok = parse::<Demo>(Path::new("d.toml"), "rate_hz = 50.0\nname = 'x'").unwrap();
+        assert_eq!((ok.rate_hz, ok.name.as_str()), (50.0, "x"));
+    }
+
+    #[test]
+    fn missing_file_names_the_file() {
+        let err = load::<Demo>(Path::new("/nonexistent/x.toml")).unwrap_err();
+        assert!(err.to_string().contains("/nonexistent/x.toml"), "{err}");
+    }
+}

@@ -1,0 +1,349 @@
+//! Typed, event-paired iceoryx2 ports for the stack's topics.
+
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::Duration;
+
+use iceoryx2::config::Config;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::prelude::*;
+use ipc_types::{Header, Message, Topic};
+
+/// Environment variable holding the iceoryx2 resource prefix of this stack instance.
+pub const IPC_PREFIX_ENV: &str = "SEEING_EYE_IPC_PREFIX";
+/// The prefix when none is set: shared by every stack started without one.
+pub const DEFAULT_PREFIX: &str = "seeing_eye_";
+
+/// Why an IPC operation failed. `topic` names the service concerned.
+#[derive(Debug, thiserror::Error)]
+pub enum IpcError {
+    #[error("invalid iceoryx2 prefix `{prefix}` (from {IPC_PREFIX_ENV}): {reason}")]
+    Prefix { prefix: String, reason: String },
+    #[error("cannot create iceoryx2 node `{node}`: {reason}")]
+    Node { node: String, reason: String },
+    #[error("topic `{topic}`: cannot open or create the service: {reason}")]
+    Service { topic: String, reason: String },
+    #[error("topic `{topic}`: cannot create a port: {reason}")]
+    Port { topic: String, reason: String },
+    #[error("topic `{topic}`: send failed: {reason}")]
+    Send { topic: String, reason: String },
+    #[error("topic `{topic}`: receive failed: {reason}")]
+    Receive { topic: String, reason: String },
+}
+
+/// The iceoryx2 configuration of this stack instance: defaults with the prefix from the
+/// environment (or `prefix` where given).
+pub fn ipc_config(prefix: Option<&str>) -> Result<Config, IpcError> {
+    let prefix = match prefix {
+        Some(p) => p.to_string(),
+        None => std::env::var(IPC_PREFIX_ENV).unwrap_or_else(|_| DEFAULT_PREFIX.to_string()),
+    };
+    let mut config = Config::default();
+    config.global.prefix = FileName::new(prefix.as_bytes())
+        .map_err(|e| IpcError::Prefix { prefix: prefix.clone(), reason: format!("{e:?}") })?;
+    Ok(config)
+}
+
+static NEXT_PUBLISHER_INDEX: AtomicU32 = AtomicU32::new(0);
+
+/// One process's connection to the stack: an iceoryx2 node and the ports made from it.
+pub struct Ipc {
+    node: Node<ipc::Service>,
+    name: String,
+}
+
+impl Ipc {
+    /// Creates the node `name` under the prefix from the environment. The node installs the
+    /// SIGINT/SIGTERM handling that [`Ipc::keep_running`] and [`RateLoop`](crate::RateLoop) observe.
+    pub fn new(name: &str) -> Result<Self, IpcError> {
+        Self::with_config(name, &ipc_config(None)?)
+    }
+
+    pub fn with_config(name: &str, config: &Config) -> Result<Self, IpcError> {
+        let node_err = |reason: String| IpcError::Node { node: name.to_string(), reason };
+        let node_name = NodeName::new(name).map_err(|e| node_err(format!("{e:?}")))?;
+        let node = NodeBuilder::new()
+            .name(&node_name)
+            .config(config)
+            .create::<ipc::Service>()
+            .map_err(|e| node_err(e.to_string()))?;
+        Ok(Self { node, name: name.to_string() })
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    pub fn node(&self) -> &Node<ipc::Service> {
+        &self.node
+    }
+
+    pub fn config(&self) -> &Config {
+        self.node.config()
+    }
+
+    /// False once SIGINT or SIGTERM arrived.
+    pub fn keep_running(&self) -> bool {
+        self.node.wait(Duration::ZERO).is_ok()
+    }
+
+    /// Sleeps up to `d`; false if a termination signal arrived.
+    pub fn sleep(&self, d: Duration) -> bool {
+        self.node.wait(d).is_ok()
+    }
+
+    fn services<M: Message>(
+        &self,
+        topic: &Topic<M>,
+    ) -> Result<
+        (
+            iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, M, ()>,
+            iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
+        ),
+        IpcError,
+    > {
+        let err = |reason: String| IpcError::Service { topic: topic.name.to_string(), reason };
+        let name = ServiceName::new(topic.name).map_err(|e| err(format!("{e:?}")))?;
+        let q = topic.qos;
+        let pubsub = self
+            .node
+            .service_builder(&name)
+            .publish_subscribe::<M>()
+            .history_size(q.history_size)
+            .subscriber_max_buffer_size(q.subscriber_max_buffer_size)
+            .max_publishers(q.max_publishers)
+            .max_subscribers(q.max_subscribers)
+            .max_nodes(q.max_nodes)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| err(format!("{e} (a process built with another layout of {}?)", M::SCHEMA.type_name)))?;
+        let event = self
+            .node
+            .service_builder(&name)
+            .event()
+            .max_notifiers(q.max_publishers)
+            .max_listeners(q.max_subscribers)
+            .max_nodes(q.max_nodes)
+            .open_or_create()
+            .map_err(|e| err(format!("event service: {e}")))?;
+        Ok((pubsub, event))
+    }
+
+    /// A publisher on `topic` that stamps each message's header and wakes subscribers.
+    pub fn publisher<M: Message>(&self, topic: &Topic<M>) -> Result<Publisher<M>, IpcError> {
+        let (pubsub, event) = self.services(topic)?;
+        let err = |reason: String| IpcError::Port { topic: topic.name.to_string(), reason };
+        let publisher = pubsub.publisher_builder().create().map_err(|e| err(e.to_string()))?;
+        let notifier = event.notifier_builder().create().map_err(|e| err(e.to_string()))?;
+        let index = NEXT_PUBLISHER_INDEX.fetch_add(1, Ordering::Relaxed) & 0xff;
+        Ok(Publisher {
+            topic: topic.name,
+            publisher,
+            notifier,
+            seq: 0,
+            publisher_id: std::process::id() << 8 | index,
+        })
+    }
+
+    /// A subscriber that keeps the newest few samples (for "take the newest" consumers).
+    pub fn subscriber<M: Message>(&self, topic: &Topic<M>) -> Result<Subscriber<M>, IpcError> {
+        self.subscriber_with_buffer(topic, 8)
+    }
+
+    /// A subscriber with a receive buffer of `buffer` samples (clamped to the topic's
+    /// maximum), for consumers that must not miss any (recorder, `tail --hz`).
+    pub fn subscriber_with_buffer<M: Message>(&self, topic: &Topic<M>, buffer: usize) -> Result<Subscriber<M>, IpcError> {
+        let (pubsub, event) = self.services(topic)?;
+        let err = |reason: String| IpcError::Port { topic: topic.name.to_string(), reason };
+        let buffer = buffer.clamp(1, topic.qos.subscriber_max_buffer_size);
+        let subscriber = pubsub.subscriber_builder().buffer_size(buffer).create().map_err(|e| err(e.to_string()))?;
+        let listener = event.listener_builder().create().map_err(|e| err(e.to_string()))?;
+        Ok(Subscriber { topic: topic.name, subscriber, listener, tracker: SeqTracker::default() })
+    }
+}
+
+/// Publishes `M` on one topic. Not `Send`: a port stays on the thread that made it.
+pub struct Publisher<M: Message> {
+    topic: &'static str,
+    publisher: iceoryx2::port::publisher::Publisher<ipc::Service, M, ()>,
+    notifier: Notifier<ipc::Service>,
+    seq: u64,
+    publisher_id: u32,
+}
+
+impl<M: Message> Publisher<M> {
+    /// Stamps the header (clock, sequence, publisher id; sim time is the caller's) and sends.
+    pub fn send(&mut self, mut msg: M) -> Result<(), IpcError> {
+        let h = msg.header_mut();
+        h.stamp_ns = crate::monotonic_ns();
+        h.seq = self.seq;
+        h.publisher_id = self.publisher_id;
+        if h.sim_time_ns == 0 {
+            h.sim_time_ns = -1;
+        }
+        let err = |reason: String| IpcError::Send { topic: self.topic.to_string(), reason };
+        self.publisher.send_copy(msg).map_err(|e| err(e.to_string()))?;
+        self.seq += 1;
+        self.notifier.notify().map_err(|e| err(format!("notify: {e}")))?;
+        Ok(())
+    }
+
+    /// Sequence number the next message will carry.
+    pub fn next_seq(&self) -> u64 {
+        self.seq
+    }
+
+    pub fn publisher_id(&self) -> u32 {
+        self.publisher_id
+    }
+
+    pub fn topic(&self) -> &'static str {
+        self.topic
+    }
+}
+
+/// Receives `M` from one topic and counts sequence gaps per publisher.
+pub struct Subscriber<M: Message> {
+    topic: &'static str,
+    subscriber: iceoryx2::port::subscriber::Subscriber<ipc::Service, M, ()>,
+    listener: Listener<ipc::Service>,
+    tracker: SeqTracker,
+}
+
+impl<M: Message> Subscriber<M> {
+    /// The next buffered message, oldest first.
+    pub fn try_recv(&mut self) -> Result<Option<M>, IpcError> {
+        match self.subscriber.receive() {
+            Ok(Some(sample)) => {
+                let m = *sample.payload();
+                self.tracker.observe(m.header());
+                Ok(Some(m))
+            }
+            Ok(None) => Ok(None),
+            Err(e) => Err(IpcError::Receive { topic: self.topic.to_string(), reason: e.to_string() }),
+        }
+    }
+
+    /// Drains the buffer and returns the newest message, if any arrived.
+    pub fn latest(&mut self) -> Result<Option<M>, IpcError> {
+        let mut newest = None;
+        while let Some(m) = self.try_recv()? {
+            newest = Some(m);
+        }
+        Ok(newest)
+    }
+
+    /// Sleeps until a publisher signals new data or `timeout` passes (no busy waiting). True
+    /// when data is waiting. A termination signal ends the wait early.
+    pub fn wait(&mut self, timeout: Duration) -> Result<bool, IpcError> {
+        if self.subscriber.has_samples().unwrap_or(false) {
+            // Consume stale wake-ups so the next wait sleeps.
+            let _ = self.listener.try_wait(|_| {});
+            return Ok(true);
+        }
+        let _ = self.listener.timed_wait(|_| {}, timeout);
+        self.subscriber
+            .has_samples()
+            .map_err(|e| IpcError::Receive { topic: self.topic.to_string(), reason: format!("{e:?}") })
+    }
+
+    /// Messages lost to sequence gaps so far (all publishers).
+    pub fn lost(&self) -> u64 {
+        self.tracker.lost
+    }
+
+    pub fn tracker(&self) -> &SeqTracker {
+        &self.tracker
+    }
+
+    pub fn topic(&self) -> &'static str {
+        self.topic
+    }
+}
+
+/// Counts gaps in header sequence numbers, per publisher.
+#[derive(Debug, Default, Clone)]
+pub struct SeqTracker {
+    last: HashMap<u32, u64>,
+    /// Messages seen.
+    pub received: u64,
+    /// Messages missing between consecutive ones of the same publisher.
+    pub lost: u64,
+}
+
+impl SeqTracker {
+    /// Records one header; returns how many messages of its publisher were skipped before it.
+    pub fn observe(&mut self, h: &Header) -> u64 {
+        self.received += 1;
+        let gap = match self.last.insert(h.publisher_id, h.seq) {
+            Some(prev) if h.seq > prev => h.seq - prev - 1,
+            // A restarted publisher (new pid) gets a new id; a repeat or a step back from the
+            // same id is a restart within the same pid range or a replay: not a loss.
+            _ => 0,
+        };
+        self.lost += gap;
+        gap
+    }
+
+    /// Publishers seen so far.
+    pub fn publishers(&self) -> usize {
+        self.last.len()
+    }
+}
+
+/// What [`clean_domain`] found and did.
+#[derive(Debug, Default, Clone, PartialEq, Eq)]
+pub struct DomainCleanup {
+    /// Dead nodes whose stale resources were removed.
+    pub dead_nodes_removed: Vec<String>,
+    /// Nodes still alive (their resources are theirs to remove).
+    pub alive_nodes: Vec<String>,
+    /// Whether the domain's node-counter segment was removed (only when no node is alive).
+    pub segment_removed: bool,
+}
+
+fn node_label(view: &impl iceoryx2::node::NodeView) -> String {
+    view.details()
+        .as_ref()
+        .map(|d| d.name().as_str().to_string())
+        .unwrap_or_else(|| format!("{:?}", view.id()))
+}
+
+/// Removes the stale resources of every dead node under `config`'s prefix. Call it when a
+/// child died; dead nodes would otherwise hold publisher slots and files until the next
+/// node creation stumbles over them.
+pub fn clean_dead_nodes(config: &Config) -> Result<DomainCleanup, IpcError> {
+    let mut out = DomainCleanup::default();
+    let mut dead = Vec::new();
+    Node::<ipc::Service>::list(config, |state| {
+        match state {
+            NodeState::Alive(view) => out.alive_nodes.push(node_label(&view)),
+            NodeState::Dead(view) => dead.push(view),
+            NodeState::Inaccessible(_) | NodeState::Undefined(_) => {}
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| IpcError::Node { node: "(listing)".into(), reason: format!("{e:?}") })?;
+    for view in dead {
+        let label = node_label(&view);
+        match view.blocking_remove_stale_resources(Duration::from_millis(500)) {
+            Ok(()) => out.dead_nodes_removed.push(label),
+            Err(e) => tracing::warn!(node = %label, error = ?e, "cannot remove a dead node's resources"),
+        }
+    }
+    Ok(out)
+}
+
+/// Cleans dead nodes and, when no node of the domain is alive any more, removes the domain's
+/// last file (iceoryx2's node-counter segment), so a finished stack leaves nothing behind.
+pub fn clean_domain(config: &Config) -> Result<DomainCleanup, IpcError> {
+    let mut out = clean_dead_nodes(config)?;
+    if out.alive_nodes.is_empty() {
+        // SAFETY: no node of this domain is alive, which is the function's precondition; a node
+        // created concurrently would recreate the segment on its own.
+        out.segment_removed = unsafe { iceoryx2::testing::remove_global_mgmt_segment::<ipc::Service>(config) }
+            .unwrap_or(false);
+    }
+    Ok(out)
+}

@@ -1,0 +1,26 @@
+//! The runtime every process of the stack is built on.
+//!
+//! - [`Ipc`]: one iceoryx2 node per process, typed [`Publisher`]s and [`Subscriber`]s for the
+//!   topics of `ipc_types::topics`, each paired with an event service so that a subscriber can
+//!   sleep until data arrives instead of polling.
+//! - [`RateLoop`]: a fixed-rate loop that counts overruns and measures its achieved rate, and
+//!   ends cleanly on SIGINT/SIGTERM.
+//! - [`HealthReporter`]: the process's `Health` on `system/health`.
+//! - [`logging`]: tracing setup (`RUST_LOG`, plain or JSON).
+//! - [`config`]: TOML loading whose errors name the file and the key.
+//!
+//! Isolation: every process reads its iceoryx2 resource prefix from `SEEING_EYE_IPC_PREFIX`
+//! (see [`IPC_PREFIX_ENV`]), which the supervisor sets for its children and tests set to a
+//! unique value, so that two stacks on one machine never see each other.
+
+pub mod clock;
+pub mod config;
+mod health;
+mod ipc;
+pub mod logging;
+mod rate;
+
+pub use clock::monotonic_ns;
+pub use health::HealthReporter;
+pub use ipc::{clean_dead_nodes, clean_domain, ipc_config, DomainCleanup, Ipc, IpcError, Publisher, SeqTracker, Subscriber, DEFAULT_PREFIX, IPC_PREFIX_ENV};
+pub use rate::{LoopStats, RateLoop};
