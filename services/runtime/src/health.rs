@@ -4,7 +4,7 @@ use std::time::{Duration, Instant};
 
 use ipc_types::{topics, FixedStr, Health, HealthState};
 
-use crate::{Ipc, IpcError, LoopStats, Publisher};
+use crate::{Ipc, IpcError, LoopStats, Publisher, RateLoop};
 
 /// Publishes this process's Health at most every `period`.
 pub struct HealthReporter {
@@ -54,12 +54,13 @@ impl HealthReporter {
         self.last_error = what.into();
     }
 
-    /// Publishes if a period has passed since the last report.
-    pub fn maybe_report(&mut self, stats: LoopStats) -> Result<bool, IpcError> {
+    /// Publishes if a period has passed since the last report, with the loop's achieved
+    /// rate over that period.
+    pub fn maybe_report(&mut self, rate: &mut RateLoop) -> Result<bool, IpcError> {
         if self.last.is_some_and(|t| t.elapsed() < self.period) {
             return Ok(false);
         }
-        self.report(stats)?;
+        self.report(rate.take_rate())?;
         Ok(true)
     }
 

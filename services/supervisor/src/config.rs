@@ -1,0 +1,259 @@
+//! The stack config: which services to run, in which order, and how to restart them.
+//!
+//! ```toml
+//! [stack]
+//! name = "sim"
+//! shutdown_grace_ms = 3000
+//!
+//! [restart]                 # defaults for every service
+//! policy = "always"         # always | on-failure | never
+//! initial_backoff_ms = 250
+//! max_backoff_ms = 8000
+//! max_restarts = 5          # more exits than this within window_s: give up
+//! window_s = 60
+//!
+//! [[service]]
+//! name = "sim"
+//! binary = "sim"            # next to the supervisor's own binary, else on PATH, else a path
+//! args = ["--config", "config/sim/world.toml"]
+//! env = { RUST_LOG = "info" }
+//! restart = { policy = "on-failure" }   # overrides the defaults key by key
+//! ```
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use ipc_runtime::config::{Invalid, Validate};
+use serde::Deserialize;
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StackConfig {
+    #[serde(default)]
+    pub stack: StackSection,
+    #[serde(default)]
+    pub restart: RestartPolicy,
+    #[serde(default, rename = "service")]
+    pub services: Vec<ServiceConfig>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StackSection {
+    pub name: String,
+    /// iceoryx2 resource prefix; `SEEING_EYE_IPC_PREFIX` in the supervisor's environment wins.
+    pub ipc_prefix: Option<String>,
+    /// How long a service gets to exit after SIGTERM before SIGKILL.
+    pub shutdown_grace_ms: u64,
+    /// Supervision cycle.
+    pub rate_hz: f64,
+}
+
+impl Default for StackSection {
+    fn default() -> Self {
+        Self { name: "stack".into(), ipc_prefix: None, shutdown_grace_ms: 3000, rate_hz: 10.0 }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Policy {
+    /// Restart whenever it exits.
+    Always,
+    /// Restart when it exits non-zero or by a signal.
+    OnFailure,
+    /// Never restart.
+    Never,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RestartPolicy {
+    pub policy: Policy,
+    pub initial_backoff_ms: u64,
+    pub max_backoff_ms: u64,
+    pub max_restarts: u32,
+    pub window_s: f64,
+}
+
+impl Default for RestartPolicy {
+    fn default() -> Self {
+        Self { policy: Policy::Always, initial_backoff_ms: 250, max_backoff_ms: 8000, max_restarts: 5, window_s: 60.0 }
+    }
+}
+
+/// Per-service restart settings: each key left out takes the `[restart]` default.
+#[derive(Debug, Clone, Copy, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RestartOverride {
+    pub policy: Option<Policy>,
+    pub initial_backoff_ms: Option<u64>,
+    pub max_backoff_ms: Option<u64>,
+    pub max_restarts: Option<u32>,
+    pub window_s: Option<f64>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ServiceConfig {
+    pub name: String,
+    pub binary: String,
+    #[serde(default)]
+    pub args: Vec<String>,
+    #[serde(default)]
+    pub env: BTreeMap<String, String>,
+    #[serde(default)]
+    pub restart: RestartOverride,
+    /// Set false to keep an entry in the file without starting it.
+    #[serde(default = "yes")]
+    pub enabled: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+impl ServiceConfig {
+    pub fn restart_policy(&self, defaults: &RestartPolicy) -> RestartPolicy {
+        let o = &self.restart;
+        RestartPolicy {
+            policy: o.policy.unwrap_or(defaults.policy),
+            initial_backoff_ms: o.initial_backoff_ms.unwrap_or(defaults.initial_backoff_ms),
+            max_backoff_ms: o.max_backoff_ms.unwrap_or(defaults.max_backoff_ms),
+            max_restarts: o.max_restarts.unwrap_or(defaults.max_restarts),
+            window_s: o.window_s.unwrap_or(defaults.window_s),
+        }
+    }
+}
+
+fn check_policy(problems: &mut Vec<Invalid>, key: &str, p: &RestartPolicy) {
+    if p.initial_backoff_ms == 0 {
+        problems.push(Invalid::new(format!("{key}.initial_backoff_ms"), "must be at least 1"));
+    }
+    if p.max_backoff_ms < p.initial_backoff_ms {
+        problems.push(Invalid::new(
+            format!("{key}.max_backoff_ms"),
+            format!("{} is below initial_backoff_ms {}", p.max_backoff_ms, p.initial_backoff_ms),
+        ));
+    }
+    if !(p.window_s > 0.0 && p.window_s.is_finite()) {
+        problems.push(Invalid::new(format!("{key}.window_s"), format!("{} must be a positive number of seconds", p.window_s)));
+    }
+}
+
+/// A service name doubles as its iceoryx2 node name and its log prefix.
+fn valid_name(name: &str) -> bool {
+    !name.is_empty() && name.len() <= 31 && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+}
+
+impl Validate for StackConfig {
+    fn validate(&self, problems: &mut Vec<Invalid>) {
+        if self.stack.shutdown_grace_ms == 0 {
+            problems.push(Invalid::new("stack.shutdown_grace_ms", "must be at least 1"));
+        }
+        ipc_runtime::config::check_range(problems, "stack.rate_hz", self.stack.rate_hz, 0.5, 1000.0);
+        check_policy(problems, "restart", &self.restart);
+        let mut seen = std::collections::HashSet::new();
+        for (i, s) in self.services.iter().enumerate() {
+            let key = format!("service[{i}]");
+            if !valid_name(&s.name) {
+                problems.push(Invalid::new(
+                    format!("{key}.name"),
+                    format!("`{}` must be 1 to 31 characters of [A-Za-z0-9_-]", s.name),
+                ));
+            }
+            if !seen.insert(s.name.as_str()) {
+                problems.push(Invalid::new(format!("{key}.name"), format!("`{}` is listed twice", s.name)));
+            }
+            check_policy(problems, &format!("{key}.restart"), &s.restart_policy(&self.restart));
+            if s.enabled {
+                if let Err(reason) = resolve_binary(&s.binary) {
+                    problems.push(Invalid::new(format!("{key}.binary"), reason));
+                }
+            }
+        }
+    }
+}
+
+/// Finds a service's executable: a path if it contains `/`, else next to the supervisor's
+/// own executable (so `cargo run --release` finds the workspace's binaries), else on PATH.
+pub fn resolve_binary(binary: &str) -> Result<PathBuf, String> {
+    let is_exec = |p: &Path| {
+        use std::os::unix::fs::PermissionsExt;
+        p.metadata().map(|m| m.is_file() && m.permissions().mode() & 0o111 != 0).unwrap_or(false)
+    };
+    if binary.is_empty() {
+        return Err("is empty".into());
+    }
+    if binary.contains('/') {
+        let p = PathBuf::from(binary);
+        return if is_exec(&p) { Ok(p) } else { Err(format!("`{binary}` is not an executable file")) };
+    }
+    let mut searched = Vec::new();
+    if let Some(dir) = std::env::current_exe().ok().and_then(|e| e.parent().map(Path::to_path_buf)) {
+        let p = dir.join(binary);
+        if is_exec(&p) {
+            return Ok(p);
+        }
+        searched.push(dir.display().to_string());
+    }
+    for dir in std::env::split_paths(&std::env::var_os("PATH").unwrap_or_default()) {
+        let p = dir.join(binary);
+        if is_exec(&p) {
+            return Ok(p);
+        }
+    }
+    searched.push("PATH".into());
+    Err(format!(
+        "`{binary}` not found in {} (build it first: cargo build --release --bin {binary})",
+        searched.join(" or ")
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ipc_runtime::config::{parse, ConfigError};
+
+    fn parse_str(text: &str) -> Result<StackConfig, ConfigError> {
+        parse(Path::new("config/test.toml"), text)
+    }
+
+    #[test]
+    fn unknown_key_is_named_with_its_line() {
+        let err = parse_str("[stack]\nname = 'x'\n\n[[service]]\nname = 'a'\nbinary = 'sh'\nrestrat = 1\n").unwrap_err();
+        let msg = err.to_string();
+        assert!(msg.contains("config/test.toml") && msg.contains("restrat"), "{msg}");
+        assert!(matches!(err, ConfigError::Parse { line: Some(7), .. }), "{err:?}");
+    }
+
+    #[test]
+    fn missing_binary_names_the_service_key() {
+        let err = parse_str("[[service]]\nname = 'a'\nbinary = 'no-such-binary-xyz'\n").unwrap_err();
+        let msg = err.to_string();
+        assert!(msg.contains("service[0].binary") && msg.contains("no-such-binary-xyz"), "{msg}");
+    }
+
+    #[test]
+    fn bad_restart_policy_is_rejected() {
+        let err = parse_str("[[service]]\nname = 'a'\nbinary = 'sh'\nrestart = { policy = 'sometimes' }\n").unwrap_err();
+        assert!(err.to_string().contains("sometimes"), "{err}");
+        let err = parse_str("[restart]\ninitial_backoff_ms = 500\nmax_backoff_ms = 100\n").unwrap_err();
+        assert!(err.to_string().contains("restart.max_backoff_ms"), "{err}");
+    }
+
+    #[test]
+    fn overrides_merge_key_by_key() {
+        let c = parse_str("[restart]\nmax_restarts = 9\n[[service]]\nname = 'a'\nbinary = 'sh'\nrestart = { policy = 'never' }\n")
+            .unwrap();
+        let p = c.services[0].restart_policy(&c.restart);
+        assert_eq!((p.policy, p.max_restarts, p.initial_backoff_ms), (Policy::Never, 9, 250));
+    }
+
+    #[test]
+    fn duplicate_and_bad_names() {
+        let err = parse_str("[[service]]\nname = 'a'\nbinary = 'sh'\n[[service]]\nname = 'a'\nbinary = 'sh'\n[[service]]\nname = 'b c'\nbinary = 'sh'\n").unwrap_err();
+        let msg = err.to_string();
+        assert!(msg.contains("service[1].name") && msg.contains("service[2].name"), "{msg}");
+    }
+}

@@ -1,0 +1,138 @@
+//! `supervisor --config config/sim.toml`: runs the stack. See the crate docs.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use clap::Parser;
+use ipc_runtime::{config, logging, HealthReporter, Ipc, RateLoop};
+use ipc_types::HealthState;
+use supervisor::{config::StackConfig, log_event, Event, Supervisor};
+use tracing::{error, info, warn};
+
+/// Starts every process of the seeing-eye stack, each as its own OS process, restarts the
+/// ones that die (capped exponential backoff, gives up on a crash loop), cleans the shared
+/// memory of dead processes, and on Ctrl-C or SIGTERM stops them in reverse start order.
+#[derive(Debug, Parser)]
+#[command(version, about, long_about = None)]
+struct Cli {
+    /// The stack config (TOML): services, their order, arguments and restart policies.
+    #[arg(long, short, default_value = "config/sim.toml")]
+    config: PathBuf,
+    /// Run only these services (comma-separated names).
+    #[arg(long, value_delimiter = ',', conflicts_with = "without")]
+    only: Vec<String>,
+    /// Run every service but these (comma-separated names).
+    #[arg(long, value_delimiter = ',')]
+    without: Vec<String>,
+    /// Check the config (keys, values, binaries) and exit.
+    #[arg(long)]
+    check: bool,
+    /// Log format: plain or json (default: SEEING_EYE_LOG_FORMAT, else plain).
+    #[arg(long)]
+    log_format: Option<logging::LogFormat>,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    logging::init(cli.log_format);
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            error!("{e:#}");
+            eprintln!("supervisor: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    let stack: StackConfig = config::load(&cli.config)?;
+    for name in cli.only.iter().chain(&cli.without) {
+        if !stack.services.iter().any(|s| &s.name == name) {
+            bail!("{}: no service named `{name}` (--only/--without)", cli.config.display());
+        }
+    }
+    let prefix = std::env::var(ipc_runtime::IPC_PREFIX_ENV)
+        .ok()
+        .or_else(|| stack.stack.ipc_prefix.clone())
+        .unwrap_or_else(|| ipc_runtime::DEFAULT_PREFIX.to_string());
+    let filter = |n: &str| {
+        (cli.only.is_empty() || cli.only.iter().any(|o| o == n)) && !cli.without.iter().any(|w| w == n)
+    };
+    let mut sup = Supervisor::new(&stack, prefix.clone(), filter).map_err(anyhow::Error::msg)?;
+    if cli.check {
+        println!("{}: ok, {} service(s) would start", cli.config.display(), sup.services.len());
+        return Ok(());
+    }
+
+    let ipc_config = ipc_runtime::ipc_config(Some(&prefix))?;
+    let stale = ipc_runtime::clean_dead_nodes(&ipc_config)?;
+    if !stale.dead_nodes_removed.is_empty() {
+        warn!(nodes = ?stale.dead_nodes_removed, "removed resources of dead nodes from an earlier run");
+    }
+    if !stale.alive_nodes.is_empty() {
+        warn!(nodes = ?stale.alive_nodes, prefix, "nodes of another stack are alive under this prefix");
+    }
+    let ipc = Ipc::with_config("supervisor", &ipc_config).context("supervisor node")?;
+    let mut health = HealthReporter::new(&ipc).context("topic system/health")?;
+
+    info!(stack = %stack.stack.name, config = %cli.config.display(), prefix, services = sup.services.len(), "starting");
+    if sup.services.is_empty() {
+        warn!("no services to start: the config lists none that are enabled");
+    }
+    for e in sup.start_all() {
+        log_event(&e);
+    }
+    info!("status\n{}", sup.status_table());
+
+    let mut rate = RateLoop::new(stack.stack.rate_hz);
+    let mut last_sweep = Instant::now();
+    health.set_state(HealthState::Running);
+    while rate.tick(&ipc) {
+        let events = sup.poll();
+        let someone_died = events.iter().any(|e| matches!(e, Event::Exited { .. }));
+        for e in &events {
+            log_event(e);
+        }
+        // A dead child's node still holds publisher slots and files: free them before its
+        // restart, and sweep now and then for nodes that died some other way.
+        if someone_died || last_sweep.elapsed() >= Duration::from_secs(1) {
+            last_sweep = Instant::now();
+            match ipc_runtime::clean_dead_nodes(&ipc_config) {
+                Ok(c) if !c.dead_nodes_removed.is_empty() => info!(nodes = ?c.dead_nodes_removed, "cleaned dead nodes"),
+                Ok(_) => {}
+                Err(e) => health.error(format!("dead node sweep: {e}")),
+            }
+        }
+        if !events.is_empty() {
+            info!("status\n{}", sup.status_table());
+        }
+        let given_up = sup.given_up();
+        if !given_up.is_empty() && health.state() != HealthState::Degraded {
+            health.set_state(HealthState::Degraded);
+            health.error(format!("gave up on: {}", given_up.join(", ")));
+        }
+        if let Err(e) = health.maybe_report(&mut rate) {
+            warn!("health: {e}");
+        }
+    }
+
+    info!("stopping {} service(s) in reverse order", sup.services.len());
+    health.set_state(HealthState::Stopping);
+    let _ = health.report(rate.stats());
+    sup.stop_all();
+    drop(health);
+    drop(ipc);
+    let cleanup = ipc_runtime::clean_domain(&ipc_config)?;
+    if !cleanup.dead_nodes_removed.is_empty() {
+        info!(nodes = ?cleanup.dead_nodes_removed, "cleaned nodes that did not exit cleanly");
+    }
+    if cleanup.alive_nodes.is_empty() {
+        info!("stopped; no shared memory left under prefix {prefix}");
+    } else {
+        warn!(nodes = ?cleanup.alive_nodes, "stopped, but nodes not started by this supervisor still use prefix {prefix}");
+    }
+    Ok(())
+}
