@@ -25,7 +25,6 @@ impl Header {
     }
 }
 
-
 /// A NUL-padded UTF-8 string of at most `N - 1` bytes, for names in messages.
 #[repr(C)]
 #[derive(Clone, Copy, PartialEq, Eq, ZeroCopySend)]

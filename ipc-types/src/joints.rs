@@ -13,7 +13,12 @@ pub enum Leg {
     RearLeft = 3,
 }
 
-pub const LEGS: [Leg; 4] = [Leg::FrontRight, Leg::FrontLeft, Leg::RearRight, Leg::RearLeft];
+pub const LEGS: [Leg; 4] = [
+    Leg::FrontRight,
+    Leg::FrontLeft,
+    Leg::RearRight,
+    Leg::RearLeft,
+];
 pub const JOINT_NAMES: [&str; 3] = ["hip", "thigh", "calf"];
 pub const LEG_NAMES: [&str; 4] = ["FR", "FL", "RR", "RL"];
 

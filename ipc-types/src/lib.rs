@@ -92,14 +92,21 @@ pub use schema::Schema;
 pub use topics::{Qos, Topic, TopicInfo};
 
 /// A fixed-layout, plain-data type with a schema: a message or a part of one.
-pub trait Layout: iceoryx2::prelude::ZeroCopySend + Copy + Default + core::fmt::Debug + 'static {
+pub trait Layout:
+    iceoryx2::prelude::ZeroCopySend + Copy + Default + core::fmt::Debug + 'static
+{
     const SCHEMA: &'static Schema;
 
     /// The message's bytes, exactly as they lie in shared memory.
     fn as_bytes(&self) -> &[u8] {
         // SAFETY: Message types are repr(C) plain data; padding bytes are zero because every
         // value starts from `Default` (all-zero) and fields never write padding.
-        unsafe { core::slice::from_raw_parts((self as *const Self).cast::<u8>(), core::mem::size_of::<Self>()) }
+        unsafe {
+            core::slice::from_raw_parts(
+                (self as *const Self).cast::<u8>(),
+                core::mem::size_of::<Self>(),
+            )
+        }
     }
 
     /// A message from raw bytes (a recording, a type-erased sample). Fails on a size mismatch.
@@ -115,7 +122,11 @@ pub trait Layout: iceoryx2::prelude::ZeroCopySend + Copy + Default + core::fmt::
         // SAFETY: sizes are equal, and every bit pattern is a valid value of a Message type
         // (numbers and byte arrays only).
         unsafe {
-            core::ptr::copy_nonoverlapping(bytes.as_ptr(), (&mut m as *mut Self).cast::<u8>(), bytes.len());
+            core::ptr::copy_nonoverlapping(
+                bytes.as_ptr(),
+                (&mut m as *mut Self).cast::<u8>(),
+                bytes.len(),
+            );
         }
         Ok(m)
     }
@@ -144,7 +155,10 @@ pub const ALL_SCHEMAS: &[&Schema] = &[
 
 /// The schema of a message type by its iceoryx2 type name.
 pub fn schema_by_type_name(type_name: &str) -> Option<&'static Schema> {
-    ALL_SCHEMAS.iter().copied().find(|s| s.type_name == type_name)
+    ALL_SCHEMAS
+        .iter()
+        .copied()
+        .find(|s| s.type_name == type_name)
 }
 
 /// Calls back with the Rust type behind a type name, so a generic tool can open a typed
@@ -161,7 +175,18 @@ pub fn visit_type_name<V: MessageVisitor>(type_name: &str, visitor: V) -> Option
             $( if type_name == <$t as Layout>::SCHEMA.type_name { return Some(visitor.visit::<$t>()); } )*
         };
     }
-    dispatch!(LowState, LowCmd, LidarScan, SimTruth, BaseVelocity, ForceEstimate, Pose2D, NavGoal,
-        VelocityCommand, TugEvent, Health);
+    dispatch!(
+        LowState,
+        LowCmd,
+        LidarScan,
+        SimTruth,
+        BaseVelocity,
+        ForceEstimate,
+        Pose2D,
+        NavGoal,
+        VelocityCommand,
+        TugEvent,
+        Health
+    );
     None
 }

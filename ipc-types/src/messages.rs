@@ -22,8 +22,19 @@ macro_rules! impl_message {
     )*};
 }
 
-impl_message!(LowState, LowCmd, LidarScan, SimTruth, BaseVelocity, ForceEstimate, Pose2D, NavGoal,
-    VelocityCommand, TugEvent, Health);
+impl_message!(
+    LowState,
+    LowCmd,
+    LidarScan,
+    SimTruth,
+    BaseVelocity,
+    ForceEstimate,
+    Pose2D,
+    NavGoal,
+    VelocityCommand,
+    TugEvent,
+    Health
+);
 
 message! {
     /// What the robot (or the simulation) measures, at 500 Hz.

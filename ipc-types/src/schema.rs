@@ -74,7 +74,8 @@ impl Scalar {
                 let x = v
                     .$get()
                     .ok_or_else(|| format!("expected an integer, got {v}"))?;
-                let x = <$t>::try_from(x).map_err(|_| format!("{x} out of range for {}", self.name()))?;
+                let x = <$t>::try_from(x)
+                    .map_err(|_| format!("{x} out of range for {}", self.name()))?;
                 out[..self.size()].copy_from_slice(&x.to_le_bytes());
             }};
         }
@@ -88,11 +89,16 @@ impl Scalar {
             Scalar::I32 => int!(i32, as_i64),
             Scalar::I64 => int!(i64, as_i64),
             Scalar::F32 => {
-                let x = v.as_f64().ok_or_else(|| format!("expected a number, got {v}"))? as f32;
+                let x = v
+                    .as_f64()
+                    .ok_or_else(|| format!("expected a number, got {v}"))?
+                    as f32;
                 out[..4].copy_from_slice(&x.to_le_bytes());
             }
             Scalar::F64 => {
-                let x = v.as_f64().ok_or_else(|| format!("expected a number, got {v}"))?;
+                let x = v
+                    .as_f64()
+                    .ok_or_else(|| format!("expected a number, got {v}"))?;
                 out[..8].copy_from_slice(&x.to_le_bytes());
             }
         }
@@ -101,7 +107,9 @@ impl Scalar {
 }
 
 fn float_value(x: f64) -> Value {
-    Number::from_f64(x).map(Value::Number).unwrap_or(Value::Null)
+    Number::from_f64(x)
+        .map(Value::Number)
+        .unwrap_or(Value::Null)
 }
 
 /// What one field holds.
@@ -170,11 +178,19 @@ pub struct Schema {
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum SchemaError {
     #[error("{schema}: payload is {actual} bytes, the schema needs {expected}")]
-    WrongSize { schema: &'static str, expected: usize, actual: usize },
+    WrongSize {
+        schema: &'static str,
+        expected: usize,
+        actual: usize,
+    },
     #[error("{schema}: unknown field `{field}`")]
     UnknownField { schema: &'static str, field: String },
     #[error("{schema}.{field}: {reason}")]
-    BadValue { schema: &'static str, field: String, reason: String },
+    BadValue {
+        schema: &'static str,
+        field: String,
+        reason: String,
+    },
     #[error("{schema}: expected a JSON object")]
     NotAnObject { schema: &'static str },
 }
@@ -184,7 +200,11 @@ impl Schema {
     /// become arrays, nested parts become objects.
     pub fn decode(&self, bytes: &[u8]) -> Result<Value, SchemaError> {
         if bytes.len() != self.size {
-            return Err(SchemaError::WrongSize { schema: self.name, expected: self.size, actual: bytes.len() });
+            return Err(SchemaError::WrongSize {
+                schema: self.name,
+                expected: self.size,
+                actual: bytes.len(),
+            });
         }
         Ok(self.decode_unchecked(bytes))
     }
@@ -199,11 +219,15 @@ impl Schema {
                     Value::String(String::from_utf8_lossy(&b[..end]).into_owned())
                 }
                 FieldKind::Scalar(s) if !f.is_array => s.read(b),
-                FieldKind::Scalar(s) => Value::Array(b.chunks_exact(s.size()).map(|c| s.read(c)).collect()),
-                FieldKind::Struct(inner) if !f.is_array => inner.decode_unchecked(b),
-                FieldKind::Struct(inner) => {
-                    Value::Array(b.chunks_exact(inner.size).map(|c| inner.decode_unchecked(c)).collect())
+                FieldKind::Scalar(s) => {
+                    Value::Array(b.chunks_exact(s.size()).map(|c| s.read(c)).collect())
                 }
+                FieldKind::Struct(inner) if !f.is_array => inner.decode_unchecked(b),
+                FieldKind::Struct(inner) => Value::Array(
+                    b.chunks_exact(inner.size)
+                        .map(|c| inner.decode_unchecked(c))
+                        .collect(),
+                ),
             };
             map.insert(f.name.to_string(), v);
         }
@@ -214,16 +238,27 @@ impl Schema {
     /// Used by `publish` and tests to build messages from JSON.
     pub fn encode(&self, value: &Value, out: &mut [u8]) -> Result<(), SchemaError> {
         if out.len() != self.size {
-            return Err(SchemaError::WrongSize { schema: self.name, expected: self.size, actual: out.len() });
+            return Err(SchemaError::WrongSize {
+                schema: self.name,
+                expected: self.size,
+                actual: out.len(),
+            });
         }
-        let obj = value.as_object().ok_or(SchemaError::NotAnObject { schema: self.name })?;
+        let obj = value
+            .as_object()
+            .ok_or(SchemaError::NotAnObject { schema: self.name })?;
         for (key, v) in obj {
-            let f = self
-                .fields
-                .iter()
-                .find(|f| f.name == key)
-                .ok_or_else(|| SchemaError::UnknownField { schema: self.name, field: key.clone() })?;
-            let bad = |reason: String| SchemaError::BadValue { schema: self.name, field: key.clone(), reason };
+            let f = self.fields.iter().find(|f| f.name == key).ok_or_else(|| {
+                SchemaError::UnknownField {
+                    schema: self.name,
+                    field: key.clone(),
+                }
+            })?;
+            let bad = |reason: String| SchemaError::BadValue {
+                schema: self.name,
+                field: key.clone(),
+                reason,
+            };
             let dst = &mut out[f.offset..f.offset + f.byte_len()];
             match f.kind {
                 FieldKind::Str => {
@@ -236,18 +271,27 @@ impl Schema {
                 }
                 FieldKind::Scalar(s) if !f.is_array => s.write(v, dst).map_err(bad)?,
                 FieldKind::Scalar(s) => {
-                    let items = v.as_array().ok_or_else(|| bad(format!("expected an array of {}", f.count)))?;
+                    let items = v
+                        .as_array()
+                        .ok_or_else(|| bad(format!("expected an array of {}", f.count)))?;
                     if items.len() != f.count {
-                        return Err(bad(format!("expected {} elements, got {}", f.count, items.len())));
+                        return Err(bad(format!(
+                            "expected {} elements, got {}",
+                            f.count,
+                            items.len()
+                        )));
                     }
                     for (i, item) in items.iter().enumerate() {
-                        s.write(item, &mut dst[i * s.size()..]).map_err(|r| bad(format!("[{i}]: {r}")))?;
+                        s.write(item, &mut dst[i * s.size()..])
+                            .map_err(|r| bad(format!("[{i}]: {r}")))?;
                     }
                 }
                 FieldKind::Struct(inner) if !f.is_array => {
                     inner.encode(v, dst).map_err(|e| bad(e.to_string()))?
                 }
-                FieldKind::Struct(_) => return Err(bad("arrays of structs cannot be set from JSON".into())),
+                FieldKind::Struct(_) => {
+                    return Err(bad("arrays of structs cannot be set from JSON".into()))
+                }
             }
         }
         Ok(())

@@ -6,8 +6,8 @@
 use core::marker::PhantomData;
 
 use crate::{
-    BaseVelocity, ForceEstimate, Health, LidarScan, LowCmd, LowState, Message, NavGoal, Pose2D, Schema,
-    SimTruth, TugEvent, VelocityCommand,
+    BaseVelocity, ForceEstimate, Health, LidarScan, LowCmd, LowState, Message, NavGoal, Pose2D,
+    Schema, SimTruth, TugEvent, VelocityCommand,
 };
 
 /// Quality of service of one topic.
@@ -34,9 +34,17 @@ impl Qos {
         max_nodes: 24,
     };
     /// Rare, important events (goals, tugs): a late joiner gets the recent few.
-    pub const EVENTS: Qos = Qos { history_size: 8, ..Qos::STREAM };
+    pub const EVENTS: Qos = Qos {
+        history_size: 8,
+        ..Qos::STREAM
+    };
     /// Many publishers, one message each every half second.
-    pub const HEALTH: Qos = Qos { history_size: 0, max_publishers: 32, max_nodes: 48, ..Qos::STREAM };
+    pub const HEALTH: Qos = Qos {
+        history_size: 0,
+        max_publishers: 32,
+        max_nodes: 48,
+        ..Qos::STREAM
+    };
 }
 
 /// A typed topic: the name and the message type travel together, so a process cannot open
@@ -57,11 +65,19 @@ impl<M> Copy for Topic<M> {}
 
 impl<M: Message> Topic<M> {
     pub const fn new(name: &'static str, qos: Qos) -> Self {
-        Self { name, qos, _message: PhantomData }
+        Self {
+            name,
+            qos,
+            _message: PhantomData,
+        }
     }
 
     pub fn info(&self) -> TopicInfo {
-        TopicInfo { name: self.name, schema: M::SCHEMA, qos: self.qos }
+        TopicInfo {
+            name: self.name,
+            schema: M::SCHEMA,
+            qos: self.qos,
+        }
     }
 }
 

@@ -3,6 +3,8 @@
 //! through a schema gives back the values written through the struct, and a layout cannot
 //! change without a new version in its type name.
 
+#![allow(clippy::field_reassign_with_default)] // tests set one field at a time, on purpose
+
 use core::mem::offset_of;
 
 use ipc_types::schema::{FieldKind, Schema};
@@ -47,7 +49,11 @@ fn no_message_has_padding() {
     for schema in ALL_SCHEMAS.iter().copied().chain([Header::SCHEMA]) {
         let mut next = 0;
         for f in schema.fields {
-            assert_eq!(f.offset, next, "{}: padding before `{}`", schema.name, f.name);
+            assert_eq!(
+                f.offset, next,
+                "{}: padding before `{}`",
+                schema.name, f.name
+            );
             next = f.offset + f.byte_len();
         }
         assert_eq!(next, schema.size, "{}: padding at the end", schema.name);
@@ -63,7 +69,10 @@ fn type_names_are_versioned_and_unique() {
         assert!(version.parse::<u32>().is_ok(), "{}", s.type_name);
         assert!(seen.insert(s.type_name), "duplicate {}", s.type_name);
         // The name iceoryx2 sees is the one in the schema.
-        assert_eq!(schema_by_type_name(s.type_name).map(|x| x.name), Some(s.name));
+        assert_eq!(
+            schema_by_type_name(s.type_name).map(|x| x.name),
+            Some(s.name)
+        );
     }
 }
 
@@ -79,10 +88,15 @@ fn fingerprint(schema: &Schema) -> u64 {
     eat(&schema.size.to_string());
     for f in schema.fields {
         let kind = match f.kind {
-            FieldKind::Struct(inner) => format!("struct:{}:{:x}", inner.type_name, fingerprint(inner)),
+            FieldKind::Struct(inner) => {
+                format!("struct:{}:{:x}", inner.type_name, fingerprint(inner))
+            }
             k => k.type_label(),
         };
-        eat(&format!("{}:{}:{}:{}:{}", f.name, kind, f.offset, f.count, f.unit));
+        eat(&format!(
+            "{}:{}:{}:{}:{}",
+            f.name, kind, f.offset, f.count, f.unit
+        ));
     }
     h
 }
@@ -107,12 +121,18 @@ fn layout_is_frozen() {
     let mut report = String::new();
     for s in ALL_SCHEMAS {
         let fp = fingerprint(s);
-        let want = frozen.iter().find(|(n, _)| *n == s.type_name).map(|(_, f)| *f);
+        let want = frozen
+            .iter()
+            .find(|(n, _)| *n == s.type_name)
+            .map(|(_, f)| *f);
         if want != Some(fp) {
             report.push_str(&format!("        (\"{}\", {:#x}),\n", s.type_name, fp));
         }
     }
-    assert!(report.is_empty(), "layouts changed; bump the version and freeze:\n{report}");
+    assert!(
+        report.is_empty(),
+        "layouts changed; bump the version and freeze:\n{report}"
+    );
 }
 
 #[test]
@@ -161,17 +181,35 @@ fn non_finite_floats_decode_as_null() {
 fn json_encodes_into_the_struct() {
     let mut bytes = vec![0u8; VelocityCommand::SCHEMA.size];
     VelocityCommand::SCHEMA
-        .encode(&json!({"vx_m_s": 0.5, "wz_rad_s": -0.25, "header": {"seq": 9}}), &mut bytes)
+        .encode(
+            &json!({"vx_m_s": 0.5, "wz_rad_s": -0.25, "header": {"seq": 9}}),
+            &mut bytes,
+        )
         .unwrap();
     let c = VelocityCommand::from_bytes(&bytes).unwrap();
-    assert_eq!((c.vx_m_s, c.vy_m_s, c.wz_rad_s, c.header.seq), (0.5, 0.0, -0.25, 9));
+    assert_eq!(
+        (c.vx_m_s, c.vy_m_s, c.wz_rad_s, c.header.seq),
+        (0.5, 0.0, -0.25, 9)
+    );
 
     let mut bytes = vec![0u8; LowCmd::SCHEMA.size];
-    let err = LowCmd::SCHEMA.encode(&json!({"q_rad": [1.0, 2.0]}), &mut bytes).unwrap_err();
-    assert!(err.to_string().contains("q_rad") && err.to_string().contains("12"), "{err}");
-    let err = LowCmd::SCHEMA.encode(&json!({"kp": 20}), &mut bytes).unwrap_err();
+    let err = LowCmd::SCHEMA
+        .encode(&json!({"q_rad": [1.0, 2.0]}), &mut bytes)
+        .unwrap_err();
+    assert!(
+        err.to_string().contains("q_rad") && err.to_string().contains("12"),
+        "{err}"
+    );
+    let err = LowCmd::SCHEMA
+        .encode(&json!({"kp": 20}), &mut bytes)
+        .unwrap_err();
     assert!(err.to_string().contains("unknown field `kp`"), "{err}");
-    let err = LowCmd::SCHEMA.encode(&json!({"motor_mode": [300,0,0,0,0,0,0,0,0,0,0,0]}), &mut bytes).unwrap_err();
+    let err = LowCmd::SCHEMA
+        .encode(
+            &json!({"motor_mode": [300,0,0,0,0,0,0,0,0,0,0,0]}),
+            &mut bytes,
+        )
+        .unwrap_err();
     assert!(err.to_string().contains("out of range"), "{err}");
 }
 
@@ -187,8 +225,15 @@ fn every_topic_has_a_known_schema_and_unique_name() {
     for t in topics::all() {
         assert!(names.insert(t.name));
         assert!(schema_by_type_name(t.schema.type_name).is_some());
-        assert_eq!(topics::by_name(t.name).unwrap().schema.type_name, t.schema.type_name);
-        assert!(t.qos.max_publishers >= 2, "{}: room for a restart beside a stale publisher", t.name);
+        assert_eq!(
+            topics::by_name(t.name).unwrap().schema.type_name,
+            t.schema.type_name
+        );
+        assert!(
+            t.qos.max_publishers >= 2,
+            "{}: room for a restart beside a stale publisher",
+            t.name
+        );
     }
     assert!(topics::by_name("robot/nothing").is_none());
 }

@@ -12,17 +12,31 @@ use serde::de::DeserializeOwned;
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
     #[error("{}: cannot read: {source}", path.display())]
-    Read { path: PathBuf, source: std::io::Error },
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     /// Syntax errors, unknown keys, wrong types: `message` carries the line, column and key.
     #[error("{}: {message}", path.display())]
-    Parse { path: PathBuf, line: Option<usize>, message: String },
+    Parse {
+        path: PathBuf,
+        line: Option<usize>,
+        message: String,
+    },
     /// Parsed, but a value is out of range or inconsistent.
     #[error("{}: {}", path.display(), list(problems))]
-    Invalid { path: PathBuf, problems: Vec<Invalid> },
+    Invalid {
+        path: PathBuf,
+        problems: Vec<Invalid>,
+    },
 }
 
 fn list(problems: &[Invalid]) -> String {
-    problems.iter().map(|p| p.to_string()).collect::<Vec<_>>().join("; ")
+    problems
+        .iter()
+        .map(|p| p.to_string())
+        .collect::<Vec<_>>()
+        .join("; ")
 }
 
 /// One semantic problem: the dotted key and what is wrong with it.
@@ -35,7 +49,10 @@ pub struct Invalid {
 
 impl Invalid {
     pub fn new(key: impl Into<String>, reason: impl Into<String>) -> Self {
-        Self { key: key.into(), reason: reason.into() }
+        Self {
+            key: key.into(),
+            reason: reason.into(),
+        }
     }
 }
 
@@ -46,29 +63,50 @@ pub trait Validate {
 
 /// Reads, parses and validates a TOML file.
 pub fn load<T: DeserializeOwned + Validate>(path: &Path) -> Result<T, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read { path: path.into(), source })?;
+    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        path: path.into(),
+        source,
+    })?;
     parse(path, &text)
 }
 
 /// Parses and validates TOML text that came from `path` (named in errors).
 pub fn parse<T: DeserializeOwned + Validate>(path: &Path, text: &str) -> Result<T, ConfigError> {
     let value: T = toml::from_str(text).map_err(|e| {
-        let line = e.span().map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
-        ConfigError::Parse { path: path.into(), line, message: e.to_string().trim_end().to_string() }
+        let line = e
+            .span()
+            .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+        ConfigError::Parse {
+            path: path.into(),
+            line,
+            message: e.to_string().trim_end().to_string(),
+        }
     })?;
     let mut problems = Vec::new();
     value.validate(&mut problems);
     if problems.is_empty() {
         Ok(value)
     } else {
-        Err(ConfigError::Invalid { path: path.into(), problems })
+        Err(ConfigError::Invalid {
+            path: path.into(),
+            problems,
+        })
     }
 }
 
 /// A check for finite values in a range; NaN fails it.
-pub fn check_range(problems: &mut Vec<Invalid>, key: impl Into<String>, value: f64, min: f64, max: f64) {
+pub fn check_range(
+    problems: &mut Vec<Invalid>,
+    key: impl Into<String>,
+    value: f64,
+    min: f64,
+    max: f64,
+) {
     if !(value >= min && value <= max) {
-        problems.push(Invalid::new(key, format!("{value} is outside [{min}, {max}]")));
+        problems.push(Invalid::new(
+            key,
+            format!("{value} is outside [{min}, {max}]"),
+        ));
     }
 }
 
@@ -92,11 +130,15 @@ mod tests {
 
     #[test]
     fn unknown_key_names_file_line_and_key() {
-        let err = parse::<Demo>(Path::new("cfg/demo.toml"), "rate_hz = 5.0\nrat = 3\n").unwrap_err();
+        let err =
+            parse::<Demo>(Path::new("cfg/demo.toml"), "rate_hz = 5.0\nrat = 3\n").unwrap_err();
         let msg = err.to_string();
         assert!(msg.starts_with("cfg/demo.toml"), "{msg}");
         assert!(msg.contains("rat"), "{msg}");
-        assert!(matches!(err, ConfigError::Parse { line: Some(2), .. }), "{err:?}");
+        assert!(
+            matches!(err, ConfigError::Parse { line: Some(2), .. }),
+            "{err:?}"
+        );
     }
 
     #[test]

@@ -40,10 +40,16 @@ pub fn ipc_config(prefix: Option<&str>) -> Result<Config, IpcError> {
         None => std::env::var(IPC_PREFIX_ENV).unwrap_or_else(|_| DEFAULT_PREFIX.to_string()),
     };
     let mut config = Config::default();
-    config.global.prefix = FileName::new(prefix.as_bytes())
-        .map_err(|e| IpcError::Prefix { prefix: prefix.clone(), reason: format!("{e:?}") })?;
+    config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| IpcError::Prefix {
+        prefix: prefix.clone(),
+        reason: format!("{e:?}"),
+    })?;
     Ok(config)
 }
+
+type PubSubFactory<M> =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, M, ()>;
+type EventFactory = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
 
 static NEXT_PUBLISHER_INDEX: AtomicU32 = AtomicU32::new(0);
 
@@ -61,14 +67,20 @@ impl Ipc {
     }
 
     pub fn with_config(name: &str, config: &Config) -> Result<Self, IpcError> {
-        let node_err = |reason: String| IpcError::Node { node: name.to_string(), reason };
+        let node_err = |reason: String| IpcError::Node {
+            node: name.to_string(),
+            reason,
+        };
         let node_name = NodeName::new(name).map_err(|e| node_err(format!("{e:?}")))?;
         let node = NodeBuilder::new()
             .name(&node_name)
             .config(config)
             .create::<ipc::Service>()
             .map_err(|e| node_err(e.to_string()))?;
-        Ok(Self { node, name: name.to_string() })
+        Ok(Self {
+            node,
+            name: name.to_string(),
+        })
     }
 
     pub fn name(&self) -> &str {
@@ -96,14 +108,11 @@ impl Ipc {
     fn services<M: Message>(
         &self,
         topic: &Topic<M>,
-    ) -> Result<
-        (
-            iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, M, ()>,
-            iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
-        ),
-        IpcError,
-    > {
-        let err = |reason: String| IpcError::Service { topic: topic.name.to_string(), reason };
+    ) -> Result<(PubSubFactory<M>, EventFactory), IpcError> {
+        let err = |reason: String| IpcError::Service {
+            topic: topic.name.to_string(),
+            reason,
+        };
         let name = ServiceName::new(topic.name).map_err(|e| err(format!("{e:?}")))?;
         let q = topic.qos;
         let pubsub = self
@@ -117,7 +126,12 @@ impl Ipc {
             .max_nodes(q.max_nodes)
             .enable_safe_overflow(true)
             .open_or_create()
-            .map_err(|e| err(format!("{e} (a process built with another layout of {}?)", M::SCHEMA.type_name)))?;
+            .map_err(|e| {
+                err(format!(
+                    "{e} (a process built with another layout of {}?)",
+                    M::SCHEMA.type_name
+                ))
+            })?;
         let event = self
             .node
             .service_builder(&name)
@@ -133,9 +147,18 @@ impl Ipc {
     /// A publisher on `topic` that stamps each message's header and wakes subscribers.
     pub fn publisher<M: Message>(&self, topic: &Topic<M>) -> Result<Publisher<M>, IpcError> {
         let (pubsub, event) = self.services(topic)?;
-        let err = |reason: String| IpcError::Port { topic: topic.name.to_string(), reason };
-        let publisher = pubsub.publisher_builder().create().map_err(|e| err(e.to_string()))?;
-        let notifier = event.notifier_builder().create().map_err(|e| err(e.to_string()))?;
+        let err = |reason: String| IpcError::Port {
+            topic: topic.name.to_string(),
+            reason,
+        };
+        let publisher = pubsub
+            .publisher_builder()
+            .create()
+            .map_err(|e| err(e.to_string()))?;
+        let notifier = event
+            .notifier_builder()
+            .create()
+            .map_err(|e| err(e.to_string()))?;
         let index = NEXT_PUBLISHER_INDEX.fetch_add(1, Ordering::Relaxed) & 0xff;
         Ok(Publisher {
             topic: topic.name,
@@ -153,13 +176,32 @@ impl Ipc {
 
     /// A subscriber with a receive buffer of `buffer` samples (clamped to the topic's
     /// maximum), for consumers that must not miss any (recorder, `tail --hz`).
-    pub fn subscriber_with_buffer<M: Message>(&self, topic: &Topic<M>, buffer: usize) -> Result<Subscriber<M>, IpcError> {
+    pub fn subscriber_with_buffer<M: Message>(
+        &self,
+        topic: &Topic<M>,
+        buffer: usize,
+    ) -> Result<Subscriber<M>, IpcError> {
         let (pubsub, event) = self.services(topic)?;
-        let err = |reason: String| IpcError::Port { topic: topic.name.to_string(), reason };
+        let err = |reason: String| IpcError::Port {
+            topic: topic.name.to_string(),
+            reason,
+        };
         let buffer = buffer.clamp(1, topic.qos.subscriber_max_buffer_size);
-        let subscriber = pubsub.subscriber_builder().buffer_size(buffer).create().map_err(|e| err(e.to_string()))?;
-        let listener = event.listener_builder().create().map_err(|e| err(e.to_string()))?;
-        Ok(Subscriber { topic: topic.name, subscriber, listener, tracker: SeqTracker::default() })
+        let subscriber = pubsub
+            .subscriber_builder()
+            .buffer_size(buffer)
+            .create()
+            .map_err(|e| err(e.to_string()))?;
+        let listener = event
+            .listener_builder()
+            .create()
+            .map_err(|e| err(e.to_string()))?;
+        Ok(Subscriber {
+            topic: topic.name,
+            subscriber,
+            listener,
+            tracker: SeqTracker::default(),
+        })
     }
 }
 
@@ -182,10 +224,17 @@ impl<M: Message> Publisher<M> {
         if h.sim_time_ns == 0 {
             h.sim_time_ns = -1;
         }
-        let err = |reason: String| IpcError::Send { topic: self.topic.to_string(), reason };
-        self.publisher.send_copy(msg).map_err(|e| err(e.to_string()))?;
+        let err = |reason: String| IpcError::Send {
+            topic: self.topic.to_string(),
+            reason,
+        };
+        self.publisher
+            .send_copy(msg)
+            .map_err(|e| err(e.to_string()))?;
         self.seq += 1;
-        self.notifier.notify().map_err(|e| err(format!("notify: {e}")))?;
+        self.notifier
+            .notify()
+            .map_err(|e| err(format!("notify: {e}")))?;
         Ok(())
     }
 
@@ -221,7 +270,10 @@ impl<M: Message> Subscriber<M> {
                 Ok(Some(m))
             }
             Ok(None) => Ok(None),
-            Err(e) => Err(IpcError::Receive { topic: self.topic.to_string(), reason: e.to_string() }),
+            Err(e) => Err(IpcError::Receive {
+                topic: self.topic.to_string(),
+                reason: e.to_string(),
+            }),
         }
     }
 
@@ -245,7 +297,10 @@ impl<M: Message> Subscriber<M> {
         let _ = self.listener.timed_wait(|_| {}, timeout);
         self.subscriber
             .has_samples()
-            .map_err(|e| IpcError::Receive { topic: self.topic.to_string(), reason: format!("{e:?}") })
+            .map_err(|e| IpcError::Receive {
+                topic: self.topic.to_string(),
+                reason: format!("{e:?}"),
+            })
     }
 
     /// Messages lost to sequence gaps so far (all publishers).
@@ -324,12 +379,17 @@ pub fn clean_dead_nodes(config: &Config) -> Result<DomainCleanup, IpcError> {
         }
         CallbackProgression::Continue
     })
-    .map_err(|e| IpcError::Node { node: "(listing)".into(), reason: format!("{e:?}") })?;
+    .map_err(|e| IpcError::Node {
+        node: "(listing)".into(),
+        reason: format!("{e:?}"),
+    })?;
     for view in dead {
         let label = node_label(&view);
         match view.blocking_remove_stale_resources(Duration::from_millis(500)) {
             Ok(()) => out.dead_nodes_removed.push(label),
-            Err(e) => tracing::warn!(node = %label, error = ?e, "cannot remove a dead node's resources"),
+            Err(e) => {
+                tracing::warn!(node = %label, error = ?e, "cannot remove a dead node's resources")
+            }
         }
     }
     Ok(out)
@@ -342,8 +402,9 @@ pub fn clean_domain(config: &Config) -> Result<DomainCleanup, IpcError> {
     if out.alive_nodes.is_empty() {
         // SAFETY: no node of this domain is alive, which is the function's precondition; a node
         // created concurrently would recreate the segment on its own.
-        out.segment_removed = unsafe { iceoryx2::testing::remove_global_mgmt_segment::<ipc::Service>(config) }
-            .unwrap_or(false);
+        out.segment_removed =
+            unsafe { iceoryx2::testing::remove_global_mgmt_segment::<ipc::Service>(config) }
+                .unwrap_or(false);
     }
     Ok(out)
 }

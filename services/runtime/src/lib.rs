@@ -22,5 +22,8 @@ mod rate;
 
 pub use clock::monotonic_ns;
 pub use health::HealthReporter;
-pub use ipc::{clean_dead_nodes, clean_domain, ipc_config, DomainCleanup, Ipc, IpcError, Publisher, SeqTracker, Subscriber, DEFAULT_PREFIX, IPC_PREFIX_ENV};
+pub use ipc::{
+    clean_dead_nodes, clean_domain, ipc_config, DomainCleanup, Ipc, IpcError, Publisher,
+    SeqTracker, Subscriber, DEFAULT_PREFIX, IPC_PREFIX_ENV,
+};
 pub use rate::{LoopStats, RateLoop};

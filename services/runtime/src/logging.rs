@@ -29,7 +29,11 @@ impl std::str::FromStr for LogFormat {
 /// environment. Calling it twice is harmless (the second call does nothing).
 pub fn init(format: Option<LogFormat>) {
     let format = format
-        .or_else(|| std::env::var(LOG_FORMAT_ENV).ok().and_then(|v| v.parse().ok()))
+        .or_else(|| {
+            std::env::var(LOG_FORMAT_ENV)
+                .ok()
+                .and_then(|v| v.parse().ok())
+        })
         .unwrap_or_default();
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
     use std::io::IsTerminal;

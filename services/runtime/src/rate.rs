@@ -30,12 +30,18 @@ impl RateLoop {
     /// # Panics
     /// If `rate_hz` is not a positive finite number (configs validate rates before this).
     pub fn new(rate_hz: f64) -> Self {
-        assert!(rate_hz.is_finite() && rate_hz > 0.0, "rate must be positive, got {rate_hz}");
+        assert!(
+            rate_hz.is_finite() && rate_hz > 0.0,
+            "rate must be positive, got {rate_hz}"
+        );
         let now = Instant::now();
         Self {
             period: Duration::from_secs_f64(1.0 / rate_hz),
             next: now,
-            stats: LoopStats { target_rate_hz: rate_hz as f32, ..Default::default() },
+            stats: LoopStats {
+                target_rate_hz: rate_hz as f32,
+                ..Default::default()
+            },
             window_start: now,
             window_iterations: 0,
         }
@@ -117,7 +123,10 @@ mod tests {
             std::thread::sleep(d);
             true
         }));
-        assert!(waited > Duration::ZERO && waited <= Duration::from_micros(1100), "{waited:?}");
+        assert!(
+            waited > Duration::ZERO && waited <= Duration::from_micros(1100),
+            "{waited:?}"
+        );
         assert_eq!(rl.stats().overruns, 1);
         assert_eq!(rl.stats().iterations, 3);
     }
@@ -141,6 +150,9 @@ mod tests {
         }
         let s = rl.take_rate();
         // Generous: the machine is shared, and this only checks the arithmetic is in Hz.
-        assert!(s.achieved_rate_hz > 50.0 && s.achieved_rate_hz < 400.0, "{s:?}");
+        assert!(
+            s.achieved_rate_hz > 50.0 && s.achieved_rate_hz < 400.0,
+            "{s:?}"
+        );
     }
 }

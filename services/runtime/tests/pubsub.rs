@@ -17,7 +17,9 @@ fn leftover_files(prefix: &str) -> Vec<String> {
     for root in ["/dev/shm", "/tmp/iceoryx2"] {
         let mut stack = vec![std::path::PathBuf::from(root)];
         while let Some(dir) = stack.pop() {
-            let Ok(rd) = std::fs::read_dir(&dir) else { continue };
+            let Ok(rd) = std::fs::read_dir(&dir) else {
+                continue;
+            };
             for e in rd.flatten() {
                 let p = e.path();
                 if p.is_dir() {
@@ -42,7 +44,11 @@ fn sent_messages_arrive_in_order_with_headers() {
         let mut sub = b.subscriber_with_buffer(&topics::CMD_VEL, 64).unwrap();
         let mut publ = a.publisher(&topics::CMD_VEL).unwrap();
         for i in 0..20 {
-            publ.send(VelocityCommand { vx_m_s: i as f32 * 0.1, ..Default::default() }).unwrap();
+            publ.send(VelocityCommand {
+                vx_m_s: i as f32 * 0.1,
+                ..Default::default()
+            })
+            .unwrap();
         }
         let mut got = Vec::new();
         while let Some(m) = sub.try_recv().unwrap() {
@@ -55,16 +61,30 @@ fn sent_messages_arrive_in_order_with_headers() {
             assert_eq!(m.header.sim_time_ns, -1);
             assert!((m.vx_m_s - i as f32 * 0.1).abs() < 1e-6);
         }
-        assert!(got.windows(2).all(|w| w[0].header.stamp_ns <= w[1].header.stamp_ns));
+        assert!(got
+            .windows(2)
+            .all(|w| w[0].header.stamp_ns <= w[1].header.stamp_ns));
         assert_eq!(sub.lost(), 0);
-        assert!(!leftover_files(&prefix).is_empty(), "the test must look where iceoryx2 writes");
+        assert!(
+            !leftover_files(&prefix).is_empty(),
+            "the test must look where iceoryx2 writes"
+        );
     }
     let left = leftover_files(&prefix);
-    assert!(left.iter().all(|f| f.ends_with(".global_mgmt")), "only the domain segment may stay: {left:?}");
+    assert!(
+        left.iter().all(|f| f.ends_with(".global_mgmt")),
+        "only the domain segment may stay: {left:?}"
+    );
     let cleanup = ipc_runtime::clean_domain(&config).unwrap();
-    assert!(cleanup.alive_nodes.is_empty() && cleanup.segment_removed, "{cleanup:?}");
+    assert!(
+        cleanup.alive_nodes.is_empty() && cleanup.segment_removed,
+        "{cleanup:?}"
+    );
     let left = leftover_files(&prefix);
-    assert!(left.is_empty(), "files left after the domain was cleaned: {left:?}");
+    assert!(
+        left.is_empty(),
+        "files left after the domain was cleaned: {left:?}"
+    );
 }
 
 #[test]
@@ -76,14 +96,21 @@ fn a_waiting_subscriber_wakes_on_send_and_times_out_without() {
 
     let t0 = Instant::now();
     assert!(!sub.wait(Duration::from_millis(50)).unwrap());
-    assert!(t0.elapsed() >= Duration::from_millis(45), "returned before the timeout");
+    assert!(
+        t0.elapsed() >= Duration::from_millis(45),
+        "returned before the timeout"
+    );
 
     let sender = std::thread::spawn(move || {
         let config = ipc_config(Some(&prefix)).unwrap();
         let a = Ipc::with_config("talker", &config).unwrap();
         let mut publ = a.publisher(&topics::GOAL).unwrap();
         std::thread::sleep(Duration::from_millis(100));
-        publ.send(ipc_types::NavGoal { goal_id: 7, ..Default::default() }).unwrap();
+        publ.send(ipc_types::NavGoal {
+            goal_id: 7,
+            ..Default::default()
+        })
+        .unwrap();
         std::thread::sleep(Duration::from_millis(300));
     });
     // Watchdog bound, not a speed claim: the send comes after 100 ms.

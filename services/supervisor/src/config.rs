@@ -51,7 +51,12 @@ pub struct StackSection {
 
 impl Default for StackSection {
     fn default() -> Self {
-        Self { name: "stack".into(), ipc_prefix: None, shutdown_grace_ms: 3000, rate_hz: 10.0 }
+        Self {
+            name: "stack".into(),
+            ipc_prefix: None,
+            shutdown_grace_ms: 3000,
+            rate_hz: 10.0,
+        }
     }
 }
 
@@ -78,7 +83,13 @@ pub struct RestartPolicy {
 
 impl Default for RestartPolicy {
     fn default() -> Self {
-        Self { policy: Policy::Always, initial_backoff_ms: 250, max_backoff_ms: 8000, max_restarts: 5, window_s: 60.0 }
+        Self {
+            policy: Policy::Always,
+            initial_backoff_ms: 250,
+            max_backoff_ms: 8000,
+            max_restarts: 5,
+            window_s: 60.0,
+        }
     }
 }
 
@@ -128,30 +139,52 @@ impl ServiceConfig {
 
 fn check_policy(problems: &mut Vec<Invalid>, key: &str, p: &RestartPolicy) {
     if p.initial_backoff_ms == 0 {
-        problems.push(Invalid::new(format!("{key}.initial_backoff_ms"), "must be at least 1"));
+        problems.push(Invalid::new(
+            format!("{key}.initial_backoff_ms"),
+            "must be at least 1",
+        ));
     }
     if p.max_backoff_ms < p.initial_backoff_ms {
         problems.push(Invalid::new(
             format!("{key}.max_backoff_ms"),
-            format!("{} is below initial_backoff_ms {}", p.max_backoff_ms, p.initial_backoff_ms),
+            format!(
+                "{} is below initial_backoff_ms {}",
+                p.max_backoff_ms, p.initial_backoff_ms
+            ),
         ));
     }
     if !(p.window_s > 0.0 && p.window_s.is_finite()) {
-        problems.push(Invalid::new(format!("{key}.window_s"), format!("{} must be a positive number of seconds", p.window_s)));
+        problems.push(Invalid::new(
+            format!("{key}.window_s"),
+            format!("{} must be a positive number of seconds", p.window_s),
+        ));
     }
 }
 
 /// A service name doubles as its iceoryx2 node name and its log prefix.
 fn valid_name(name: &str) -> bool {
-    !name.is_empty() && name.len() <= 31 && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+    !name.is_empty()
+        && name.len() <= 31
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
 }
 
 impl Validate for StackConfig {
     fn validate(&self, problems: &mut Vec<Invalid>) {
         if self.stack.shutdown_grace_ms == 0 {
-            problems.push(Invalid::new("stack.shutdown_grace_ms", "must be at least 1"));
+            problems.push(Invalid::new(
+                "stack.shutdown_grace_ms",
+                "must be at least 1",
+            ));
         }
-        ipc_runtime::config::check_range(problems, "stack.rate_hz", self.stack.rate_hz, 0.5, 1000.0);
+        ipc_runtime::config::check_range(
+            problems,
+            "stack.rate_hz",
+            self.stack.rate_hz,
+            0.5,
+            1000.0,
+        );
         check_policy(problems, "restart", &self.restart);
         let mut seen = std::collections::HashSet::new();
         for (i, s) in self.services.iter().enumerate() {
@@ -163,9 +196,16 @@ impl Validate for StackConfig {
                 ));
             }
             if !seen.insert(s.name.as_str()) {
-                problems.push(Invalid::new(format!("{key}.name"), format!("`{}` is listed twice", s.name)));
+                problems.push(Invalid::new(
+                    format!("{key}.name"),
+                    format!("`{}` is listed twice", s.name),
+                ));
             }
-            check_policy(problems, &format!("{key}.restart"), &s.restart_policy(&self.restart));
+            check_policy(
+                problems,
+                &format!("{key}.restart"),
+                &s.restart_policy(&self.restart),
+            );
             if s.enabled {
                 if let Err(reason) = resolve_binary(&s.binary) {
                     problems.push(Invalid::new(format!("{key}.binary"), reason));
@@ -180,17 +220,26 @@ impl Validate for StackConfig {
 pub fn resolve_binary(binary: &str) -> Result<PathBuf, String> {
     let is_exec = |p: &Path| {
         use std::os::unix::fs::PermissionsExt;
-        p.metadata().map(|m| m.is_file() && m.permissions().mode() & 0o111 != 0).unwrap_or(false)
+        p.metadata()
+            .map(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
+            .unwrap_or(false)
     };
     if binary.is_empty() {
         return Err("is empty".into());
     }
     if binary.contains('/') {
         let p = PathBuf::from(binary);
-        return if is_exec(&p) { Ok(p) } else { Err(format!("`{binary}` is not an executable file")) };
+        return if is_exec(&p) {
+            Ok(p)
+        } else {
+            Err(format!("`{binary}` is not an executable file"))
+        };
     }
     let mut searched = Vec::new();
-    if let Some(dir) = std::env::current_exe().ok().and_then(|e| e.parent().map(Path::to_path_buf)) {
+    if let Some(dir) = std::env::current_exe()
+        .ok()
+        .and_then(|e| e.parent().map(Path::to_path_buf))
+    {
         let p = dir.join(binary);
         if is_exec(&p) {
             return Ok(p);
@@ -221,24 +270,41 @@ mod tests {
 
     #[test]
     fn unknown_key_is_named_with_its_line() {
-        let err = parse_str("[stack]\nname = 'x'\n\n[[service]]\nname = 'a'\nbinary = 'sh'\nrestrat = 1\n").unwrap_err();
+        let err = parse_str(
+            "[stack]\nname = 'x'\n\n[[service]]\nname = 'a'\nbinary = 'sh'\nrestrat = 1\n",
+        )
+        .unwrap_err();
         let msg = err.to_string();
-        assert!(msg.contains("config/test.toml") && msg.contains("restrat"), "{msg}");
-        assert!(matches!(err, ConfigError::Parse { line: Some(7), .. }), "{err:?}");
+        assert!(
+            msg.contains("config/test.toml") && msg.contains("restrat"),
+            "{msg}"
+        );
+        assert!(
+            matches!(err, ConfigError::Parse { line: Some(7), .. }),
+            "{err:?}"
+        );
     }
 
     #[test]
     fn missing_binary_names_the_service_key() {
-        let err = parse_str("[[service]]\nname = 'a'\nbinary = 'no-such-binary-xyz'\n").unwrap_err();
+        let err =
+            parse_str("[[service]]\nname = 'a'\nbinary = 'no-such-binary-xyz'\n").unwrap_err();
         let msg = err.to_string();
-        assert!(msg.contains("service[0].binary") && msg.contains("no-such-binary-xyz"), "{msg}");
+        assert!(
+            msg.contains("service[0].binary") && msg.contains("no-such-binary-xyz"),
+            "{msg}"
+        );
     }
 
     #[test]
     fn bad_restart_policy_is_rejected() {
-        let err = parse_str("[[service]]\nname = 'a'\nbinary = 'sh'\nrestart = { policy = 'sometimes' }\n").unwrap_err();
+        let err = parse_str(
+            "[[service]]\nname = 'a'\nbinary = 'sh'\nrestart = { policy = 'sometimes' }\n",
+        )
+        .unwrap_err();
         assert!(err.to_string().contains("sometimes"), "{err}");
-        let err = parse_str("[restart]\ninitial_backoff_ms = 500\nmax_backoff_ms = 100\n").unwrap_err();
+        let err =
+            parse_str("[restart]\ninitial_backoff_ms = 500\nmax_backoff_ms = 100\n").unwrap_err();
         assert!(err.to_string().contains("restart.max_backoff_ms"), "{err}");
     }
 
@@ -247,13 +313,19 @@ mod tests {
         let c = parse_str("[restart]\nmax_restarts = 9\n[[service]]\nname = 'a'\nbinary = 'sh'\nrestart = { policy = 'never' }\n")
             .unwrap();
         let p = c.services[0].restart_policy(&c.restart);
-        assert_eq!((p.policy, p.max_restarts, p.initial_backoff_ms), (Policy::Never, 9, 250));
+        assert_eq!(
+            (p.policy, p.max_restarts, p.initial_backoff_ms),
+            (Policy::Never, 9, 250)
+        );
     }
 
     #[test]
     fn duplicate_and_bad_names() {
         let err = parse_str("[[service]]\nname = 'a'\nbinary = 'sh'\n[[service]]\nname = 'a'\nbinary = 'sh'\n[[service]]\nname = 'b c'\nbinary = 'sh'\n").unwrap_err();
         let msg = err.to_string();
-        assert!(msg.contains("service[1].name") && msg.contains("service[2].name"), "{msg}");
+        assert!(
+            msg.contains("service[1].name") && msg.contains("service[2].name"),
+            "{msg}"
+        );
     }
 }

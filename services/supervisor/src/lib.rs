@@ -86,7 +86,10 @@ fn describe(status: ExitStatus) -> String {
 /// Computes the backoff before restart number `failures` (1-based).
 pub fn backoff(policy: &RestartPolicy, failures: u32) -> Duration {
     let exp = failures.saturating_sub(1).min(30);
-    let ms = policy.initial_backoff_ms.saturating_mul(1u64 << exp).min(policy.max_backoff_ms);
+    let ms = policy
+        .initial_backoff_ms
+        .saturating_mul(1u64 << exp)
+        .min(policy.max_backoff_ms);
     Duration::from_millis(ms)
 }
 
@@ -98,10 +101,19 @@ pub struct Supervisor {
 
 impl Supervisor {
     /// Builds the supervisor for the enabled services that pass `filter` (by name).
-    pub fn new(config: &StackConfig, ipc_prefix: String, filter: impl Fn(&str) -> bool) -> Result<Self, String> {
+    pub fn new(
+        config: &StackConfig,
+        ipc_prefix: String,
+        filter: impl Fn(&str) -> bool,
+    ) -> Result<Self, String> {
         let mut services = Vec::new();
-        for s in config.services.iter().filter(|s| s.enabled && filter(&s.name)) {
-            let binary = config::resolve_binary(&s.binary).map_err(|e| format!("service `{}`: {e}", s.name))?;
+        for s in config
+            .services
+            .iter()
+            .filter(|s| s.enabled && filter(&s.name))
+        {
+            let binary = config::resolve_binary(&s.binary)
+                .map_err(|e| format!("service `{}`: {e}", s.name))?;
             services.push(Service {
                 config: s.clone(),
                 binary,
@@ -115,7 +127,11 @@ impl Supervisor {
                 last_exit: None,
             });
         }
-        Ok(Self { services, ipc_prefix, grace: Duration::from_millis(config.stack.shutdown_grace_ms) })
+        Ok(Self {
+            services,
+            ipc_prefix,
+            grace: Duration::from_millis(config.stack.shutdown_grace_ms),
+        })
     }
 
     fn spawn(&mut self, i: usize) -> Event {
@@ -153,7 +169,10 @@ impl Supervisor {
             }
             Err(e) => {
                 s.state = ServiceState::Exited;
-                Event::StartFailed { name: s.config.name.clone(), reason: format!("{}: {e}", s.binary.display()) }
+                Event::StartFailed {
+                    name: s.config.name.clone(),
+                    reason: format!("{}: {e}", s.binary.display()),
+                }
             }
         }
     }
@@ -171,7 +190,9 @@ impl Supervisor {
             let s = &mut self.services[i];
             match s.state {
                 ServiceState::Running => {
-                    let Some(child) = s.child.as_mut() else { continue };
+                    let Some(child) = s.child.as_mut() else {
+                        continue;
+                    };
                     let status = match child.try_wait() {
                         Ok(Some(status)) => status,
                         Ok(None) => continue,
@@ -183,7 +204,10 @@ impl Supervisor {
                     s.child = None;
                     let how = describe(status);
                     s.last_exit = Some(how.clone());
-                    events.push(Event::Exited { name: s.config.name.clone(), how });
+                    events.push(Event::Exited {
+                        name: s.config.name.clone(),
+                        how,
+                    });
                     let ran_for = s.started.map(|t| now - t).unwrap_or_default();
                     let window = Duration::from_secs_f64(s.policy.window_s);
                     if ran_for >= window {
@@ -202,10 +226,14 @@ impl Supervisor {
                         s.state = ServiceState::Exited;
                     } else if s.exits.len() > s.policy.max_restarts as usize {
                         s.state = ServiceState::GaveUp;
-                        events.push(Event::GaveUp { name: s.config.name.clone(), exits: s.exits.len() });
+                        events.push(Event::GaveUp {
+                            name: s.config.name.clone(),
+                            exits: s.exits.len(),
+                        });
                     } else {
                         s.consecutive_failures += 1;
-                        s.state = ServiceState::Backoff(now + backoff(&s.policy, s.consecutive_failures));
+                        s.state =
+                            ServiceState::Backoff(now + backoff(&s.policy, s.consecutive_failures));
                     }
                 }
                 ServiceState::Backoff(at) if now >= at => {
@@ -233,7 +261,9 @@ impl Supervisor {
             let status = loop {
                 match child.try_wait() {
                     Ok(Some(st)) => break Some(st),
-                    Ok(None) if Instant::now() < deadline => std::thread::sleep(Duration::from_millis(10)),
+                    Ok(None) if Instant::now() < deadline => {
+                        std::thread::sleep(Duration::from_millis(10))
+                    }
                     _ => break None,
                 }
             };
@@ -252,7 +282,10 @@ impl Supervisor {
     /// A fixed-width table of every service, for the log.
     pub fn status_table(&self) -> String {
         let now = Instant::now();
-        let mut out = format!("{:<20} {:<9} {:>8} {:>8} {:>9}  last exit\n", "service", "state", "pid", "restarts", "uptime_s");
+        let mut out = format!(
+            "{:<20} {:<9} {:>8} {:>8} {:>9}  last exit\n",
+            "service", "state", "pid", "restarts", "uptime_s"
+        );
         for s in &self.services {
             let uptime = match (s.state, s.started) {
                 (ServiceState::Running, Some(t)) => format!("{:.1}", (now - t).as_secs_f64()),
@@ -274,7 +307,11 @@ impl Supervisor {
 
     /// Services that crash-looped.
     pub fn given_up(&self) -> Vec<&str> {
-        self.services.iter().filter(|s| s.state == ServiceState::GaveUp).map(|s| s.config.name.as_str()).collect()
+        self.services
+            .iter()
+            .filter(|s| s.state == ServiceState::GaveUp)
+            .map(|s| s.config.name.as_str())
+            .collect()
     }
 }
 
@@ -320,7 +357,11 @@ mod tests {
 
     #[test]
     fn backoff_doubles_and_caps() {
-        let p = RestartPolicy { initial_backoff_ms: 100, max_backoff_ms: 1000, ..Default::default() };
+        let p = RestartPolicy {
+            initial_backoff_ms: 100,
+            max_backoff_ms: 1000,
+            ..Default::default()
+        };
         let ms: Vec<u128> = (1..=6).map(|n| backoff(&p, n).as_millis()).collect();
         assert_eq!(ms, vec![100, 200, 400, 800, 1000, 1000]);
         assert_eq!(backoff(&p, 200).as_millis(), 1000);

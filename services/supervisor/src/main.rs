@@ -9,7 +9,7 @@ use clap::Parser;
 use ipc_runtime::{config, logging, HealthReporter, Ipc, RateLoop};
 use ipc_types::HealthState;
 use supervisor::{config::StackConfig, log_event, Event, Supervisor};
-use tracing::{error, info, warn};
+use tracing::{info, warn};
 
 /// Starts every process of the seeing-eye stack, each as its own OS process, restarts the
 /// ones that die (capped exponential backoff, gives up on a crash loop), cleans the shared
@@ -29,6 +29,10 @@ struct Cli {
     /// Check the config (keys, values, binaries) and exit.
     #[arg(long)]
     check: bool,
+    /// Under `cargo run`, the supervisor first builds the workspace's other binaries with its
+    /// own profile so that every service it starts is current; this skips that step.
+    #[arg(long)]
+    no_build: bool,
     /// Log format: plain or json (default: SEEING_EYE_LOG_FORMAT, else plain).
     #[arg(long)]
     log_format: Option<logging::LogFormat>,
@@ -40,18 +44,57 @@ fn main() -> ExitCode {
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            error!("{e:#}");
             eprintln!("supervisor: {e:#}");
             ExitCode::FAILURE
         }
     }
 }
 
+/// `cargo run -p supervisor` builds only the supervisor; the services it starts are the
+/// workspace's other binaries. Cargo tells a process it runs through `CARGO`, so build them
+/// here (a no-op when they are fresh) rather than asking every user for a second command.
+fn build_services_under_cargo(cli: &Cli) -> Result<()> {
+    let (Ok(cargo), false) = (std::env::var("CARGO"), cli.no_build) else {
+        return Ok(());
+    };
+    let Ok(manifest_dir) = std::env::var("CARGO_MANIFEST_DIR") else {
+        return Ok(());
+    };
+    let exe = std::env::current_exe()?;
+    let profile = exe
+        .parent()
+        .and_then(|d| d.file_name())
+        .and_then(|n| n.to_str())
+        .unwrap_or("debug");
+    let profile = if profile == "debug" { "dev" } else { profile };
+    info!("building the stack's binaries (cargo build --profile {profile} --workspace --bins)");
+    let status = std::process::Command::new(cargo)
+        .args([
+            "build",
+            "--quiet",
+            "--workspace",
+            "--bins",
+            "--profile",
+            profile,
+        ])
+        .current_dir(manifest_dir)
+        .status()
+        .context("cannot run cargo to build the services")?;
+    if !status.success() {
+        bail!("building the services failed (cargo build --workspace --bins)");
+    }
+    Ok(())
+}
+
 fn run(cli: Cli) -> Result<()> {
+    build_services_under_cargo(&cli)?;
     let stack: StackConfig = config::load(&cli.config)?;
     for name in cli.only.iter().chain(&cli.without) {
         if !stack.services.iter().any(|s| &s.name == name) {
-            bail!("{}: no service named `{name}` (--only/--without)", cli.config.display());
+            bail!(
+                "{}: no service named `{name}` (--only/--without)",
+                cli.config.display()
+            );
         }
     }
     let prefix = std::env::var(ipc_runtime::IPC_PREFIX_ENV)
@@ -59,11 +102,16 @@ fn run(cli: Cli) -> Result<()> {
         .or_else(|| stack.stack.ipc_prefix.clone())
         .unwrap_or_else(|| ipc_runtime::DEFAULT_PREFIX.to_string());
     let filter = |n: &str| {
-        (cli.only.is_empty() || cli.only.iter().any(|o| o == n)) && !cli.without.iter().any(|w| w == n)
+        (cli.only.is_empty() || cli.only.iter().any(|o| o == n))
+            && !cli.without.iter().any(|w| w == n)
     };
     let mut sup = Supervisor::new(&stack, prefix.clone(), filter).map_err(anyhow::Error::msg)?;
     if cli.check {
-        println!("{}: ok, {} service(s) would start", cli.config.display(), sup.services.len());
+        println!(
+            "{}: ok, {} service(s) would start",
+            cli.config.display(),
+            sup.services.len()
+        );
         return Ok(());
     }
 
@@ -101,7 +149,9 @@ fn run(cli: Cli) -> Result<()> {
         if someone_died || last_sweep.elapsed() >= Duration::from_secs(1) {
             last_sweep = Instant::now();
             match ipc_runtime::clean_dead_nodes(&ipc_config) {
-                Ok(c) if !c.dead_nodes_removed.is_empty() => info!(nodes = ?c.dead_nodes_removed, "cleaned dead nodes"),
+                Ok(c) if !c.dead_nodes_removed.is_empty() => {
+                    info!(nodes = ?c.dead_nodes_removed, "cleaned dead nodes")
+                }
                 Ok(_) => {}
                 Err(e) => health.error(format!("dead node sweep: {e}")),
             }
@@ -119,7 +169,10 @@ fn run(cli: Cli) -> Result<()> {
         }
     }
 
-    info!("stopping {} service(s) in reverse order", sup.services.len());
+    info!(
+        "stopping {} service(s) in reverse order",
+        sup.services.len()
+    );
     health.set_state(HealthState::Stopping);
     let _ = health.report(rate.stats());
     sup.stop_all();

@@ -46,7 +46,9 @@ pub fn discover(ipc: &Ipc) -> Result<Vec<TopicSummary>> {
     .map_err(|e| anyhow!("cannot list iceoryx2 services: {e:?}"))?;
     found.sort_by(|a, b| a.name.cmp(&b.name));
     for t in &mut found {
-        if let Some(Ok((p, s))) = ipc_types::visit_type_name(&t.type_name, Counts { ipc, name: &t.name }) {
+        if let Some(Ok((p, s))) =
+            ipc_types::visit_type_name(&t.type_name, Counts { ipc, name: &t.name })
+        {
             t.publishers = p;
             t.subscribers = s;
         }
@@ -63,7 +65,12 @@ impl MessageVisitor for Counts<'_> {
     type Output = Result<(usize, usize)>;
     fn visit<M: Message>(self) -> Self::Output {
         let name = ServiceName::new(self.name).map_err(|e| anyhow!("{e:?}"))?;
-        let service = self.ipc.node().service_builder(&name).publish_subscribe::<M>().open()?;
+        let service = self
+            .ipc
+            .node()
+            .service_builder(&name)
+            .publish_subscribe::<M>()
+            .open()?;
         let dc = service.dynamic_config();
         Ok((dc.number_of_publishers(), dc.number_of_subscribers()))
     }
@@ -76,14 +83,18 @@ pub fn resolve(ipc: &Ipc, name: &str) -> Result<(&'static Schema, Qos, &'static 
         return Ok((info.schema, info.qos, info.name));
     }
     let details = ipc::Service::details(
-        &ServiceName::new(name).map_err(|e| anyhow!("`{name}` is not a valid topic name: {e:?}"))?,
+        &ServiceName::new(name)
+            .map_err(|e| anyhow!("`{name}` is not a valid topic name: {e:?}"))?,
         ipc.config(),
         MessagingPattern::PublishSubscribe,
     )
     .map_err(|e| anyhow!("cannot look up `{name}`: {e:?}"))?;
     let Some(details) = details else {
         let known: Vec<_> = topics::all().iter().map(|t| t.name).collect();
-        bail!("no topic `{name}` is running, and it is not one of the stack's ({})", known.join(", "));
+        bail!(
+            "no topic `{name}` is running, and it is not one of the stack's ({})",
+            known.join(", ")
+        );
     };
     let type_name = details
         .static_details
@@ -92,10 +103,15 @@ pub fn resolve(ipc: &Ipc, name: &str) -> Result<(&'static Schema, Qos, &'static 
         .payload
         .type_name()
         .to_string();
-    let schema = schema_by_type_name(&type_name)
-        .with_context(|| format!("topic `{name}` carries `{type_name}`, which this build of ipc-types does not know"))?;
+    let schema = schema_by_type_name(&type_name).with_context(|| {
+        format!("topic `{name}` carries `{type_name}`, which this build of ipc-types does not know")
+    })?;
     // A tool runs once per invocation: leaking the name to get a 'static topic is fine.
-    Ok((schema, Qos::STREAM, Box::leak(name.to_string().into_boxed_str())))
+    Ok((
+        schema,
+        Qos::STREAM,
+        Box::leak(name.to_string().into_boxed_str()),
+    ))
 }
 
 /// Calls `visitor` with the Rust type and a typed [`Topic`] for `name`.
@@ -141,7 +157,8 @@ pub fn sample_rates(ipc: &Ipc, summaries: &mut [TopicSummary], window: Duration)
             }))
         }
     }
-    let mut counters: Vec<(usize, Box<dyn FnMut() -> Result<usize>>, usize)> = Vec::new();
+    type Counter = Box<dyn FnMut() -> Result<usize>>;
+    let mut counters: Vec<(usize, Counter, usize)> = Vec::new();
     for (i, t) in summaries.iter().enumerate() {
         if schema_by_type_name(&t.type_name).is_some() {
             counters.push((i, with_topic(ipc, &t.name, Open(ipc))??, 0));
@@ -172,7 +189,11 @@ pub fn render_text(schema: &Schema, value: &serde_json::Value, indent: usize, ou
                 render_text(inner, v, indent + 2, out);
             }
             _ => {
-                let unit = if f.unit.is_empty() { String::new() } else { format!(" [{}]", f.unit) };
+                let unit = if f.unit.is_empty() {
+                    String::new()
+                } else {
+                    format!(" [{}]", f.unit)
+                };
                 out.push_str(&format!("{pad}{}{unit}: {}\n", f.name, compact(v)));
             }
         }
@@ -181,9 +202,14 @@ pub fn render_text(schema: &Schema, value: &serde_json::Value, indent: usize, ou
 
 fn compact(v: &serde_json::Value) -> String {
     match v {
-        serde_json::Value::Number(n) if n.is_f64() => format!("{:.4}", n.as_f64().unwrap_or(f64::NAN)),
+        serde_json::Value::Number(n) if n.is_f64() => {
+            format!("{:.4}", n.as_f64().unwrap_or(f64::NAN))
+        }
         serde_json::Value::Array(items) => {
-            format!("[{}]", items.iter().map(compact).collect::<Vec<_>>().join(", "))
+            format!(
+                "[{}]",
+                items.iter().map(compact).collect::<Vec<_>>().join(", ")
+            )
         }
         other => other.to_string(),
     }
@@ -200,12 +226,14 @@ pub fn percentile(sorted: &[f64], p: f64) -> f64 {
 
 /// A node name for a tool instance: the supervisor's name for it, else `tool-pid`.
 pub fn node_name(tool: &str) -> String {
-    std::env::var("SEEING_EYE_NODE_NAME").unwrap_or_else(|_| format!("{tool}-{}", std::process::id()))
+    std::env::var("SEEING_EYE_NODE_NAME")
+        .unwrap_or_else(|_| format!("{tool}-{}", std::process::id()))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use ipc_types::Layout;
 
     #[test]
     fn percentile_nearest_rank() {
@@ -219,9 +247,14 @@ mod tests {
 
     #[test]
     fn text_rendering_shows_units_and_nesting() {
-        let mut c = ipc_types::VelocityCommand { vx_m_s: 0.5, ..Default::default() };
+        let mut c = ipc_types::VelocityCommand {
+            vx_m_s: 0.5,
+            ..Default::default()
+        };
         c.header.seq = 3;
-        let v = ipc_types::VelocityCommand::SCHEMA.decode(c.as_bytes()).unwrap();
+        let v = ipc_types::VelocityCommand::SCHEMA
+            .decode(c.as_bytes())
+            .unwrap();
         let mut out = String::new();
         render_text(ipc_types::VelocityCommand::SCHEMA, &v, 0, &mut out);
         assert!(out.contains("header:\n  stamp_ns [ns]: 0\n"), "{out}");

@@ -46,9 +46,18 @@ fn run(cli: Cli) -> Result<()> {
     if !(cli.rate_hz > 0.0 && cli.rate_hz <= 10_000.0) {
         bail!("--rate-hz must be in (0, 10000], got {}", cli.rate_hz);
     }
-    let fields: serde_json::Value = serde_json::from_str(&cli.json).context("--json is not valid JSON")?;
+    let fields: serde_json::Value =
+        serde_json::from_str(&cli.json).context("--json is not valid JSON")?;
     let ipc = Ipc::new(&tail::node_name("publish"))?;
-    with_topic(&ipc, &cli.topic, Publish { ipc: &ipc, cli: &cli, fields })?
+    with_topic(
+        &ipc,
+        &cli.topic,
+        Publish {
+            ipc: &ipc,
+            cli: &cli,
+            fields,
+        },
+    )?
 }
 
 struct Publish<'a> {
@@ -61,13 +70,20 @@ impl TopicVisitor for Publish<'_> {
     type Output = Result<()>;
     fn visit<M: Message>(self, topic: Topic<M>) -> Result<()> {
         let mut bytes = M::default().as_bytes().to_vec();
-        M::SCHEMA.encode(&self.fields, &mut bytes).context("--json")?;
+        M::SCHEMA
+            .encode(&self.fields, &mut bytes)
+            .context("--json")?;
         let msg = M::from_bytes(&bytes)?;
         let mut publisher = self.ipc.publisher(&topic)?;
         let mut health = HealthReporter::new(self.ipc)?;
         health.set_state(HealthState::Running);
         let mut rate = RateLoop::new(self.cli.rate_hz);
-        info!(topic = topic.name, rate_hz = self.cli.rate_hz, "publishing {}", M::SCHEMA.name);
+        info!(
+            topic = topic.name,
+            rate_hz = self.cli.rate_hz,
+            "publishing {}",
+            M::SCHEMA.name
+        );
         while rate.tick(self.ipc) {
             if self.cli.count.is_some_and(|n| publisher.next_seq() >= n) {
                 break;

@@ -65,17 +65,38 @@ fn run(cli: Cli) -> Result<ExitCode> {
         let mut topics = discover(&ipc)?;
         sample_rates(&ipc, &mut topics, Duration::from_secs_f64(cli.window_s))?;
         let mut out = std::io::stdout().lock();
-        writeln!(out, "{:<26} {:<34} {:>5} {:>5} {:>9}", "topic", "type", "pubs", "subs", "rate_hz")?;
+        writeln!(
+            out,
+            "{:<26} {:<34} {:>5} {:>5} {:>9}",
+            "topic", "type", "pubs", "subs", "rate_hz"
+        )?;
         for t in &topics {
             // Our own tail subscriber is not part of what the stack has.
             let subs = t.subscribers.saturating_sub(1);
-            let rate = t.rate_hz.map(|r| format!("{r:.1}")).unwrap_or_else(|| "?".into());
-            writeln!(out, "{:<26} {:<34} {:>5} {:>5} {:>9}", t.name, t.type_name, t.publishers, subs, rate)?;
+            let rate = t
+                .rate_hz
+                .map(|r| format!("{r:.1}"))
+                .unwrap_or_else(|| "?".into());
+            writeln!(
+                out,
+                "{:<26} {:<34} {:>5} {:>5} {:>9}",
+                t.name, t.type_name, t.publishers, subs, rate
+            )?;
         }
         return Ok(ExitCode::SUCCESS);
     }
-    let topic = cli.topic.clone().expect("clap requires a topic without --list");
-    with_topic(&ipc, &topic, Echo { ipc: &ipc, cli: &cli })?
+    let topic = cli
+        .topic
+        .clone()
+        .expect("clap requires a topic without --list");
+    with_topic(
+        &ipc,
+        &topic,
+        Echo {
+            ipc: &ipc,
+            cli: &cli,
+        },
+    )?
 }
 
 struct Echo<'a> {
@@ -117,7 +138,8 @@ impl TopicVisitor for Echo<'_> {
                     writeln!(out, "{value}")?;
                 } else {
                     let h = m.header();
-                    let age_ms = ipc_runtime::monotonic_ns().saturating_sub(h.stamp_ns) as f64 / 1e6;
+                    let age_ms =
+                        ipc_runtime::monotonic_ns().saturating_sub(h.stamp_ns) as f64 / 1e6;
                     let mut text = format!(
                         "--- {} {} seq={} pid={} age={age_ms:.2}ms\n",
                         topic.name,
@@ -154,7 +176,11 @@ impl TopicVisitor for Echo<'_> {
                 printed += 1;
             }
             if timeout.is_some_and(|t| last_message.elapsed() > t) {
-                eprintln!("tail: nothing on {} for {:.1} s", topic.name, last_message.elapsed().as_secs_f64());
+                eprintln!(
+                    "tail: nothing on {} for {:.1} s",
+                    topic.name,
+                    last_message.elapsed().as_secs_f64()
+                );
                 return Ok(ExitCode::FAILURE);
             }
         }

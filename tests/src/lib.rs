@@ -1,0 +1,201 @@
+//! Helpers for tests that run the stack's real binaries as separate processes.
+//!
+//! Every test gets its own iceoryx2 prefix, so tests running in parallel (and a stack a
+//! developer has running) never see each other's topics.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+/// The directory the workspace's binaries are built into for this test run.
+fn bin_dir() -> &'static Path {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        // Test executables live in <target>/<profile>/deps; binaries in <target>/<profile>.
+        let exe = std::env::current_exe().expect("test executable path");
+        let dir = exe
+            .parent()
+            .and_then(Path::parent)
+            .expect("target/<profile>")
+            .to_path_buf();
+        let profile = dir
+            .file_name()
+            .and_then(|s| s.to_str())
+            .unwrap_or("debug")
+            .to_string();
+        // Build every binary of the workspace with the profile this test was built with, so
+        // `cargo test` alone tests current binaries. Cargo's lock is free while tests run.
+        let cargo = std::env::var("CARGO")
+            .unwrap_or_else(|_| option_env!("CARGO").unwrap_or("cargo").to_string());
+        let mut cmd = Command::new(cargo);
+        cmd.args(["build", "--workspace", "--bins", "--quiet"]);
+        cmd.current_dir(env!("CARGO_MANIFEST_DIR"));
+        if profile != "debug" {
+            cmd.args([
+                "--profile",
+                if profile == "release" {
+                    "release"
+                } else {
+                    &profile
+                },
+            ]);
+        }
+        let status = cmd.status().expect("run cargo build");
+        assert!(status.success(), "cargo build --bins failed");
+        dir
+    })
+}
+
+/// Path of a workspace binary, built if needed.
+pub fn bin(name: &str) -> PathBuf {
+    let p = bin_dir().join(name);
+    assert!(p.exists(), "{} was not built", p.display());
+    p
+}
+
+/// A prefix unique to this process and tag.
+pub fn unique_prefix(tag: &str) -> String {
+    format!("se_t{}_{tag}_", std::process::id())
+}
+
+/// Files under iceoryx2's directories whose names carry `prefix`.
+pub fn leftover_files(prefix: &str) -> Vec<String> {
+    let mut found = Vec::new();
+    for root in ["/dev/shm", "/tmp/iceoryx2"] {
+        let mut stack = vec![PathBuf::from(root)];
+        while let Some(dir) = stack.pop() {
+            let Ok(rd) = std::fs::read_dir(&dir) else {
+                continue;
+            };
+            for e in rd.flatten() {
+                let p = e.path();
+                if p.is_dir() {
+                    stack.push(p.clone());
+                }
+                if e.file_name().to_string_lossy().contains(prefix) {
+                    found.push(p.display().to_string());
+                }
+            }
+        }
+    }
+    found
+}
+
+/// Polls `f` every 10 ms until it returns Some or `timeout` passes. The timeout is a
+/// watchdog against hangs, not a speed requirement.
+pub fn wait_for<T>(timeout: Duration, mut f: impl FnMut() -> Option<T>) -> Option<T> {
+    let start = Instant::now();
+    loop {
+        if let Some(v) = f() {
+            return Some(v);
+        }
+        if start.elapsed() > timeout {
+            return None;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// Whether a process with this pid exists (and is not a zombie of ours).
+pub fn pid_alive(pid: u32) -> bool {
+    // SAFETY: signal 0 only checks for existence.
+    let exists = unsafe { libc::kill(pid as libc::pid_t, 0) } == 0;
+    if !exists {
+        return false;
+    }
+    // A zombie still "exists"; read its state.
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .map(|s| {
+            !s.rsplit(')')
+                .next()
+                .unwrap_or("")
+                .trim_start()
+                .starts_with('Z')
+        })
+        .unwrap_or(false)
+}
+
+pub fn send_signal(pid: u32, sig: i32) {
+    // SAFETY: plain kill(2).
+    unsafe { libc::kill(pid as libc::pid_t, sig) };
+}
+
+/// A running supervisor, killed (with its process group's children) if the test fails.
+pub struct Stack {
+    pub child: Child,
+    pub prefix: String,
+    pub log: PathBuf,
+}
+
+impl Stack {
+    /// Starts `supervisor --config <config>` under `prefix`, logging to a file in `dir`.
+    pub fn start(config: &Path, prefix: &str, dir: &Path) -> Stack {
+        let log = dir.join("supervisor.log");
+        let out = std::fs::File::create(&log).expect("log file");
+        let child = Command::new(bin("supervisor"))
+            .arg("--config")
+            .arg(config)
+            .env(ipc_runtime::IPC_PREFIX_ENV, prefix)
+            .env("RUST_LOG", "info")
+            .stdin(Stdio::null())
+            .stdout(out.try_clone().unwrap())
+            .stderr(out)
+            .spawn()
+            .expect("start supervisor");
+        Stack {
+            child,
+            prefix: prefix.to_string(),
+            log,
+        }
+    }
+
+    pub fn log_text(&self) -> String {
+        std::fs::read_to_string(&self.log).unwrap_or_default()
+    }
+
+    /// SIGINT, as Ctrl-C would, and waits for the exit (watchdog 20 s).
+    pub fn interrupt(&mut self) -> std::process::ExitStatus {
+        send_signal(self.child.id(), libc::SIGINT);
+        let status = wait_for(Duration::from_secs(20), || {
+            self.child.try_wait().ok().flatten()
+        });
+        status.unwrap_or_else(|| {
+            let _ = self.child.kill();
+            panic!("supervisor did not stop on SIGINT:\n{}", self.log_text())
+        })
+    }
+}
+
+impl Drop for Stack {
+    fn drop(&mut self) {
+        if self.child.try_wait().ok().flatten().is_none() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+/// A scratch directory removed at drop.
+pub struct TempDir(pub PathBuf);
+
+impl TempDir {
+    pub fn new(tag: &str) -> Self {
+        let p = std::env::temp_dir().join(format!("seeing-eye-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&p);
+        std::fs::create_dir_all(&p).expect("temp dir");
+        Self(p)
+    }
+
+    pub fn write(&self, name: &str, text: &str) -> PathBuf {
+        let p = self.0.join(name);
+        std::fs::write(&p, text).expect("write file");
+        p
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}

@@ -1,0 +1,256 @@
+//! The supervisor keeps the stack up: a process killed with SIGKILL comes back under a new
+//! pid with its topic flowing again, the others carry on without losing a message, and
+//! after Ctrl-C nothing of the run is left in shared memory. A malformed stack config
+//! stops everything before it starts.
+
+use std::collections::HashMap;
+use std::process::Command;
+use std::time::Duration;
+
+use ipc_runtime::{ipc_config, Ipc};
+use ipc_types::{topics, HealthState};
+use stack_tests::*;
+
+fn two_talkers(dir: &TempDir) -> std::path::PathBuf {
+    dir.write(
+        "stack.toml",
+        r#"
+[stack]
+name = "test"
+shutdown_grace_ms = 2000
+
+[restart]
+initial_backoff_ms = 100
+max_backoff_ms = 400
+
+[[service]]
+name = "talker-a"
+binary = "publish"
+args = ["planner/cmd_vel", "--rate-hz", "50", "--json", '{"vx_m_s": 0.25}']
+
+[[service]]
+name = "talker-b"
+binary = "publish"
+args = ["intent/goal", "--rate-hz", "50", "--json", '{"goal_id": 7}']
+"#,
+    )
+}
+
+#[test]
+fn killed_process_is_restarted_while_the_other_keeps_its_sequence() {
+    let dir = TempDir::new("restart");
+    let prefix = unique_prefix("restart");
+    let mut stack = Stack::start(&two_talkers(&dir), &prefix, &dir.0);
+
+    let config = ipc_config(Some(&prefix)).unwrap();
+    let ipc = Ipc::with_config("test-observer", &config).unwrap();
+    let mut health = ipc.subscriber_with_buffer(&topics::HEALTH, 256).unwrap();
+    let mut cmd = ipc.subscriber_with_buffer(&topics::CMD_VEL, 256).unwrap();
+    let mut goal = ipc.subscriber_with_buffer(&topics::GOAL, 256).unwrap();
+    let mut pids: HashMap<String, u32> = HashMap::new();
+    let mut goal_seqs: Vec<(u32, u64)> = Vec::new();
+    let mut cmd_pids: Vec<u32> = Vec::new();
+
+    let mut pump = |pids: &mut HashMap<String, u32>,
+                    goal_seqs: &mut Vec<(u32, u64)>,
+                    cmd_pids: &mut Vec<u32>| {
+        while let Some(h) = health.try_recv().unwrap() {
+            if h.state == HealthState::Running as u8 {
+                pids.insert(h.node.as_str().to_string(), h.pid);
+            }
+        }
+        while let Some(g) = goal.try_recv().unwrap() {
+            assert_eq!(g.goal_id, 7);
+            goal_seqs.push((g.header.publisher_id, g.header.seq));
+        }
+        while let Some(c) = cmd.try_recv().unwrap() {
+            assert_eq!(c.vx_m_s, 0.25);
+            cmd_pids.push(c.header.publisher_pid());
+        }
+    };
+
+    let first = wait_for(Duration::from_secs(20), || {
+        pump(&mut pids, &mut goal_seqs, &mut cmd_pids);
+        match (pids.get("talker-a"), pids.get("talker-b")) {
+            (Some(&a), Some(_)) if cmd_pids.contains(&a) && goal_seqs.len() > 5 => Some(a),
+            _ => None,
+        }
+    })
+    .unwrap_or_else(|| panic!("talkers never came up:\n{}", stack.log_text()));
+
+    send_signal(first, libc::SIGKILL);
+
+    let second = wait_for(Duration::from_secs(20), || {
+        pump(&mut pids, &mut goal_seqs, &mut cmd_pids);
+        match pids.get("talker-a") {
+            Some(&p) if p != first && cmd_pids.contains(&p) => Some(p),
+            _ => None,
+        }
+    })
+    .unwrap_or_else(|| panic!("talker-a did not come back:\n{}", stack.log_text()));
+    assert!(!pid_alive(first));
+    // Let talker-b run on a while after the restart, then check its stream had no hole.
+    std::thread::sleep(Duration::from_millis(300));
+    pump(&mut pids, &mut goal_seqs, &mut cmd_pids);
+    let b_id = goal_seqs[0].0;
+    assert!(
+        goal_seqs.iter().all(|(id, _)| *id == b_id),
+        "talker-b was restarted too"
+    );
+    let seqs: Vec<u64> = goal_seqs.iter().map(|(_, s)| *s).collect();
+    assert!(
+        seqs.windows(2).all(|w| w[1] == w[0] + 1),
+        "talker-b's sequence has a gap: {seqs:?}"
+    );
+    assert!(
+        seqs.len() > 20,
+        "talker-b did not keep publishing: {} messages",
+        seqs.len()
+    );
+    assert_eq!(goal.lost(), 0);
+
+    // The observer leaves first, so that the stack's shutdown is the last use of the prefix.
+    drop((health, cmd, goal, ipc));
+    let status = stack.interrupt();
+    assert!(
+        status.success(),
+        "supervisor exit {status:?}:\n{}",
+        stack.log_text()
+    );
+    assert!(!pid_alive(second), "talker-a outlived the supervisor");
+    let b_pid = b_id >> 8;
+    assert!(!pid_alive(b_pid), "talker-b outlived the supervisor");
+    let log = stack.log_text();
+    let b_stop = log.find("stopped (exit code 0) service=talker-b");
+    let a_stop = log.find("stopped (exit code 0) service=talker-a");
+    assert!(
+        matches!((b_stop, a_stop), (Some(b), Some(a)) if b < a),
+        "not stopped in reverse order:\n{log}"
+    );
+    let left = leftover_files(&prefix);
+    assert!(
+        left.is_empty(),
+        "shared memory left behind: {left:?}\n{log}"
+    );
+}
+
+#[test]
+fn crash_looping_service_is_given_up_loudly() {
+    let dir = TempDir::new("crashloop");
+    let prefix = unique_prefix("crashloop");
+    // `publish` with a topic that is not ours exits at once with an error.
+    let cfg = dir.write(
+        "stack.toml",
+        r#"
+[restart]
+initial_backoff_ms = 20
+max_backoff_ms = 40
+max_restarts = 3
+window_s = 30
+
+[[service]]
+name = "broken"
+binary = "publish"
+args = ["no/such/topic"]
+"#,
+    );
+    let mut stack = Stack::start(&cfg, &prefix, &dir.0);
+    let log = wait_for(Duration::from_secs(20), || {
+        let log = stack.log_text();
+        log.contains("CRASH LOOP").then_some(log)
+    })
+    .unwrap_or_else(|| panic!("no crash-loop verdict:\n{}", stack.log_text()));
+    assert_eq!(
+        log.matches("started service=broken").count(),
+        4,
+        "1 start + 3 restarts:\n{log}"
+    );
+    assert!(log.contains("GAVE UP"), "{log}");
+    assert!(stack.interrupt().success());
+    assert!(leftover_files(&prefix).is_empty());
+}
+
+fn check_rejected(name: &str, text: &str, must_name: &[&str]) {
+    let dir = TempDir::new(&format!("bad-{name}"));
+    let prefix = unique_prefix(&format!("bad{name}"));
+    let cfg = dir.write("stack.toml", text);
+    let out = Command::new(bin("supervisor"))
+        .arg("--config")
+        .arg(&cfg)
+        .env(ipc_runtime::IPC_PREFIX_ENV, &prefix)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{name}: accepted a malformed config");
+    assert!(
+        stderr.contains(&cfg.display().to_string()),
+        "{name}: error does not name the file:\n{stderr}"
+    );
+    for m in must_name {
+        assert!(
+            stderr.contains(m),
+            "{name}: error does not name `{m}`:\n{stderr}"
+        );
+    }
+    assert!(
+        !stderr.contains("started service"),
+        "{name}: started something:\n{stderr}"
+    );
+    assert!(
+        leftover_files(&prefix).is_empty(),
+        "{name}: touched shared memory"
+    );
+}
+
+const GOOD_FIRST: &str =
+    "[[service]]\nname = \"ok\"\nbinary = \"publish\"\nargs = [\"planner/cmd_vel\"]\n";
+
+#[test]
+fn malformed_configs_are_rejected_before_anything_starts() {
+    check_rejected(
+        "unknown-key",
+        &format!(
+            "{GOOD_FIRST}\n[[service]]\nname = \"b\"\nbinary = \"publish\"\nrestart_delay = 3\n"
+        ),
+        &["restart_delay", "line 9"],
+    );
+    check_rejected(
+        "missing-binary",
+        &format!("{GOOD_FIRST}\n[[service]]\nname = \"b\"\nbinary = \"no-such-service-bin\"\n"),
+        &["service[1].binary", "no-such-service-bin"],
+    );
+    check_rejected("bad-policy", &format!("{GOOD_FIRST}\n[[service]]\nname = \"b\"\nbinary = \"publish\"\nrestart = {{ policy = \"sometimes\" }}\n"), &["sometimes", "line 9"]);
+    check_rejected(
+        "bad-backoff",
+        &format!("[restart]\ninitial_backoff_ms = 900\nmax_backoff_ms = 100\n{GOOD_FIRST}"),
+        &["restart.max_backoff_ms"],
+    );
+    check_rejected("not-toml", "[[service]\nname=", &["line 1"]);
+}
+
+#[test]
+fn only_and_without_select_services() {
+    let dir = TempDir::new("subset");
+    let cfg = two_talkers(&dir);
+    let run = |args: &[&str]| {
+        let out = Command::new(bin("supervisor"))
+            .arg("--config")
+            .arg(&cfg)
+            .arg("--check")
+            .args(args)
+            .output()
+            .unwrap();
+        (
+            out.status.success(),
+            String::from_utf8_lossy(&out.stdout).to_string()
+                + &String::from_utf8_lossy(&out.stderr),
+        )
+    };
+    assert!(run(&[]).1.contains("2 service(s)"));
+    assert!(run(&["--only", "talker-b"]).1.contains("1 service(s)"));
+    assert!(run(&["--without", "talker-a,talker-b"])
+        .1
+        .contains("0 service(s)"));
+    let (ok, text) = run(&["--only", "talker-z"]);
+    assert!(!ok && text.contains("talker-z"), "{text}");
+}
