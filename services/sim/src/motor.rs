@@ -1,0 +1,138 @@
+//! The motor-level law the A1's motor controllers run, evaluated at the physics rate.
+
+use ipc_types::motor_mode;
+
+/// What one motor is told to do (a joint's slice of a `LowCmd`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotorCommand {
+    pub mode: u8,
+    pub q_rad: f64,
+    pub dq_rad_s: f64,
+    pub kp: f64,
+    pub kd: f64,
+    pub tau_ff_nm: f64,
+}
+
+impl MotorCommand {
+    /// No torque but viscous braking: what the motors do in damping mode.
+    pub const DAMPING: MotorCommand = MotorCommand {
+        mode: motor_mode::DAMPING,
+        q_rad: 0.0,
+        dq_rad_s: 0.0,
+        kp: 0.0,
+        kd: 0.0,
+        tau_ff_nm: 0.0,
+    };
+
+    /// Holds `q` with the given gains.
+    pub fn hold(q_rad: f64, kp: f64, kd: f64) -> Self {
+        MotorCommand {
+            mode: motor_mode::SERVO,
+            q_rad,
+            dq_rad_s: 0.0,
+            kp,
+            kd,
+            tau_ff_nm: 0.0,
+        }
+    }
+
+    /// The 12 commands of a `LowCmd`, or None if any value is not finite (never applied).
+    pub fn from_low_cmd(cmd: &ipc_types::LowCmd) -> Option<[MotorCommand; 12]> {
+        let out: [MotorCommand; 12] = core::array::from_fn(|i| MotorCommand {
+            mode: cmd.motor_mode[i],
+            q_rad: cmd.q_rad[i] as f64,
+            dq_rad_s: cmd.dq_rad_s[i] as f64,
+            kp: cmd.kp_nm_per_rad[i] as f64,
+            kd: cmd.kd_nm_s_per_rad[i] as f64,
+            tau_ff_nm: cmd.tau_ff_nm[i] as f64,
+        });
+        let finite = out.iter().all(|m| {
+            [m.q_rad, m.dq_rad_s, m.kp, m.kd, m.tau_ff_nm]
+                .iter()
+                .all(|v| v.is_finite())
+                && m.kp >= 0.0
+                && m.kd >= 0.0
+        });
+        finite.then_some(out)
+    }
+}
+
+/// A motor's physical limits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotorLimits {
+    pub effort_nm: f64,
+    pub velocity_rad_s: f64,
+    /// Viscous coefficient in damping mode.
+    pub damping_mode_kd: f64,
+}
+
+/// Torque for one physics step: PD plus feed-forward, clipped to the effort limit; above the
+/// speed limit the motor cannot push further in the direction it already turns (back-EMF).
+pub fn motor_torque(cmd: &MotorCommand, q: f64, dq: f64, limits: &MotorLimits) -> f64 {
+    let tau = if cmd.mode == motor_mode::SERVO {
+        cmd.kp * (cmd.q_rad - q) + cmd.kd * (cmd.dq_rad_s - dq) + cmd.tau_ff_nm
+    } else {
+        -limits.damping_mode_kd * dq
+    };
+    let mut tau = tau.clamp(-limits.effort_nm, limits.effort_nm);
+    if dq.abs() >= limits.velocity_rad_s && tau * dq > 0.0 {
+        tau = 0.0;
+    }
+    if tau.is_finite() {
+        tau
+    } else {
+        0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const L: MotorLimits = MotorLimits {
+        effort_nm: 33.5,
+        velocity_rad_s: 21.0,
+        damping_mode_kd: 2.0,
+    };
+
+    #[test]
+    fn pd_with_feed_forward() {
+        let c = MotorCommand {
+            mode: motor_mode::SERVO,
+            q_rad: 1.0,
+            dq_rad_s: 0.5,
+            kp: 20.0,
+            kd: 0.5,
+            tau_ff_nm: 1.0,
+        };
+        // 20 * (1.0 - 0.8) + 0.5 * (0.5 - 0.1) + 1.0 = 4.0 + 0.2 + 1.0
+        assert!((motor_torque(&c, 0.8, 0.1, &L) - 5.2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn effort_and_speed_limits() {
+        let c = MotorCommand::hold(10.0, 100.0, 0.0);
+        assert_eq!(motor_torque(&c, 0.0, 0.0, &L), 33.5);
+        assert_eq!(
+            motor_torque(&c, 0.0, 25.0, &L),
+            0.0,
+            "no push beyond the speed limit"
+        );
+        assert_eq!(motor_torque(&c, 0.0, -25.0, &L), 33.5, "braking is allowed");
+    }
+
+    #[test]
+    fn damping_mode_brakes() {
+        assert_eq!(motor_torque(&MotorCommand::DAMPING, 1.0, 3.0, &L), -6.0);
+    }
+
+    #[test]
+    fn non_finite_commands_are_rejected() {
+        let mut cmd = ipc_types::LowCmd::default();
+        assert!(MotorCommand::from_low_cmd(&cmd).is_some());
+        cmd.kp_nm_per_rad[7] = f32::NAN;
+        assert!(MotorCommand::from_low_cmd(&cmd).is_none());
+        cmd.kp_nm_per_rad[7] = -1.0;
+        assert!(MotorCommand::from_low_cmd(&cmd).is_none());
+    }
+}

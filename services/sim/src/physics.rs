@@ -1,0 +1,475 @@
+//! One A1 in a rapier3d world: a reduced-coordinate multibody (free trunk + 12 revolute
+//! joints), foot-ground contact with friction, and joint torques computed here from the
+//! motor-level PD law at every physics step.
+//!
+//! Why these choices (measured on these machines, DESIGN.md): rapier's impulse joints drift
+//! apart under load and its joint motors jitter, while a multibody with hand-computed PD
+//! torques stands the A1 and agrees with MuJoCo to millimetres. Traps handled here: user
+//! forces persist across steps (reset after each), multibodies add angular damping 0.1 to
+//! every degree of freedom (set to the URDF's `<dynamics>` damping, zero by default), the
+//! default gravity is along -y (set to -z).
+
+use nalgebra::{UnitQuaternion, Vector3};
+use rapier3d::prelude::*;
+use robot_model::{RobotModel, Shape};
+
+use crate::motor::{motor_torque, MotorCommand, MotorLimits};
+
+/// Physics settings. The defaults are what the tests and benchmarks use.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PhysicsConfig {
+    /// Physics (and motor PD) step.
+    pub dt_s: f64,
+    pub solver_iterations: usize,
+    pub ground_friction: f64,
+    pub gravity_m_s2: f64,
+    /// Viscous coefficient of a motor in damping mode.
+    pub damping_mode_kd: f64,
+}
+
+impl Default for PhysicsConfig {
+    fn default() -> Self {
+        Self {
+            dt_s: 0.002,
+            solver_iterations: 4,
+            ground_friction: 0.8,
+            gravity_m_s2: 9.81,
+            damping_mode_kd: 2.0,
+        }
+    }
+}
+
+fn v3(v: &Vector3<f64>) -> Vector {
+    Vector::new(v.x as f32, v.y as f32, v.z as f32)
+}
+
+fn quat(q: &UnitQuaternion<f64>) -> Rotation {
+    Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32)
+}
+
+fn pose(iso: &robot_model::Iso) -> Pose {
+    Pose::from_parts(v3(&iso.translation.vector), quat(&iso.rotation))
+}
+
+fn to_na(v: Vector) -> Vector3<f64> {
+    Vector3::new(v.x as f64, v.y as f64, v.z as f64)
+}
+
+/// The rotation that takes the x axis onto `axis` (a revolute joint turns about its frame's x).
+fn x_to(axis: &Vector3<f64>) -> UnitQuaternion<f64> {
+    UnitQuaternion::rotation_between(&Vector3::x(), axis).unwrap_or_else(|| {
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI)
+    })
+}
+
+/// The trunk's state as the simulation knows it (ground truth).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BaseState {
+    pub position_m: Vector3<f64>,
+    pub orientation: UnitQuaternion<f64>,
+    pub linear_velocity_world_m_s: Vector3<f64>,
+    pub angular_velocity_world_rad_s: Vector3<f64>,
+}
+
+/// A simulated quadruped on flat ground.
+pub struct SimRobot {
+    world: PhysicsWorld,
+    model: RobotModel,
+    config: PhysicsConfig,
+    bodies: Vec<RigidBodyHandle>,
+    /// Multibody link id of each joint's child, hardware order.
+    links: Vec<usize>,
+    multibody: MultibodyIndex,
+    foot_colliders: [ColliderHandle; 4],
+    ground: ColliderHandle,
+    limits: Vec<MotorLimits>,
+    last_torques: [f64; 12],
+    /// Force on the trunk's centre of mass, world frame, applied at every step until changed.
+    external_force_n: Vector3<f64>,
+    pending_impulse: Vector3<f64>,
+    prev_base_velocity: Vector3<f64>,
+    accel_world: Vector3<f64>,
+    steps: u64,
+}
+
+impl SimRobot {
+    /// The robot standing at its default pose with its feet on the ground at the origin.
+    pub fn new(model: &RobotModel, config: PhysicsConfig) -> Self {
+        let q = model.default_pose;
+        let foot_z = (0..4)
+            .map(|leg| {
+                model
+                    .foot_position(leg, [q[3 * leg], q[3 * leg + 1], q[3 * leg + 2]])
+                    .z
+                    - model.feet[leg].radius_m
+            })
+            .fold(f64::INFINITY, f64::min);
+        let mut robot = Self::build(model, config, Vector3::new(0.0, 0.0, -foot_z + 0.001));
+        robot.set_joint_positions(&q);
+        robot
+    }
+
+    fn build(model: &RobotModel, config: PhysicsConfig, base: Vector3<f64>) -> Self {
+        let mut world = PhysicsWorld::new();
+        world.gravity = Vector::new(0.0, 0.0, -config.gravity_m_s2 as f32);
+        world.integration_parameters.dt = config.dt_s as f32;
+        world.integration_parameters.num_solver_iterations = config.solver_iterations.max(1);
+
+        let ground_body = world.insert_body(RigidBodyBuilder::fixed());
+        let ground = world.insert_collider(
+            ColliderBuilder::cuboid(200.0, 200.0, 0.5)
+                .translation(Vector::new(0.0, 0.0, -0.5))
+                .friction(config.ground_friction as f32),
+            Some(ground_body),
+        );
+
+        let base_iso = robot_model::Iso::translation(base.x, base.y, base.z);
+        let poses = model.body_poses(&[0.0; 12]);
+        let mut bodies = Vec::new();
+        let mut foot_colliders = [ground; 4];
+        for (i, (b, p)) in model.bodies.iter().zip(&poses).enumerate() {
+            let inertia = &b.inertial.inertia;
+            let m = nalgebra::Matrix3::<f32>::from_fn(|r, c| inertia[(r, c)] as f32);
+            let mprops = MassProperties::with_inertia_matrix(
+                v3(&b.inertial.com),
+                b.inertial.mass_kg as f32,
+                rapier3d::math::Matrix::from_cols_array(&[
+                    m[(0, 0)],
+                    m[(1, 0)],
+                    m[(2, 0)],
+                    m[(0, 1)],
+                    m[(1, 1)],
+                    m[(2, 1)],
+                    m[(0, 2)],
+                    m[(1, 2)],
+                    m[(2, 2)],
+                ]),
+            );
+            let handle = world.insert_body(
+                RigidBodyBuilder::dynamic()
+                    .pose(pose(&(base_iso * p)))
+                    .additional_mass_properties(mprops)
+                    .angular_damping(0.0)
+                    .linear_damping(0.0)
+                    .can_sleep(false),
+            );
+            for c in &b.collisions {
+                let builder = match c.shape {
+                    Shape::Box { half_extents: h } => {
+                        ColliderBuilder::cuboid(h.x as f32, h.y as f32, h.z as f32)
+                    }
+                    // rapier's cylinders stand along y; URDF's along z: turn x by 90 degrees.
+                    Shape::Cylinder {
+                        radius,
+                        half_length,
+                    } => {
+                        ColliderBuilder::cylinder(half_length as f32, radius as f32).position(pose(
+                            &(c.origin
+                                * robot_model::Iso::rotation(
+                                    Vector3::x() * std::f64::consts::FRAC_PI_2,
+                                )),
+                        ))
+                    }
+                    Shape::Sphere { radius } => ColliderBuilder::ball(radius as f32),
+                    Shape::Capsule {
+                        radius,
+                        half_length,
+                    } => ColliderBuilder::capsule_z(half_length as f32, radius as f32),
+                };
+                let builder = match c.shape {
+                    Shape::Cylinder { .. } => builder,
+                    _ => builder.position(pose(&c.origin)),
+                };
+                let h = world.insert_collider(
+                    builder.density(0.0).friction(config.ground_friction as f32),
+                    Some(handle),
+                );
+                if let Some(leg) = model.feet.iter().position(|f| {
+                    f.body == i
+                        && matches!(c.shape, Shape::Sphere { .. })
+                        && (c.origin.translation.vector - f.offset).norm() < 1e-6
+                }) {
+                    foot_colliders[leg] = h;
+                }
+            }
+            bodies.push(handle);
+        }
+
+        let mut links = Vec::new();
+        for j in &model.joints {
+            let r_axis = x_to(&j.axis);
+            let frame1 =
+                j.origin * robot_model::Iso::from_parts(nalgebra::Translation3::identity(), r_axis);
+            let frame2 = robot_model::Iso::from_parts(nalgebra::Translation3::identity(), r_axis);
+            let mut joint = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
+                .local_frame1(pose(&frame1))
+                .local_frame2(pose(&frame2));
+            if j.lower_rad.is_finite() && j.upper_rad.is_finite() {
+                joint = joint.limits(JointAxis::AngX, [j.lower_rad as f32, j.upper_rad as f32]);
+            }
+            world
+                .insert_multibody_joint(bodies[j.parent], bodies[j.child], joint)
+                .expect("a tree of revolute joints is a valid multibody");
+            links.push(0);
+        }
+        let root = *world
+            .multibody_joints
+            .rigid_body_link(bodies[0])
+            .expect("the trunk is the multibody root");
+        for (k, j) in model.joints.iter().enumerate() {
+            links[k] = world
+                .multibody_joints
+                .rigid_body_link(bodies[j.child])
+                .expect("every leg body is a link")
+                .id;
+        }
+        let multibody = root.multibody;
+        {
+            let mb = world
+                .multibody_joints
+                .get_multibody_mut(multibody)
+                .expect("multibody");
+            let damping = mb.damping_mut();
+            damping.fill(0.0);
+            for (k, j) in model.joints.iter().enumerate() {
+                damping[6 + links[k] - 1] = j.damping_nm_s_per_rad as f32;
+            }
+        }
+        let limits = model
+            .joints
+            .iter()
+            .map(|j| MotorLimits {
+                effort_nm: j.effort_nm,
+                velocity_rad_s: j.velocity_rad_s,
+                damping_mode_kd: config.damping_mode_kd,
+            })
+            .collect();
+        SimRobot {
+            world,
+            model: model.clone(),
+            config,
+            bodies,
+            links,
+            multibody,
+            foot_colliders,
+            ground,
+            limits,
+            last_torques: [0.0; 12],
+            external_force_n: Vector3::zeros(),
+            pending_impulse: Vector3::zeros(),
+            prev_base_velocity: Vector3::zeros(),
+            accel_world: Vector3::zeros(),
+            steps: 0,
+        }
+    }
+
+    fn mb(&self) -> &Multibody {
+        self.world
+            .multibody_joints
+            .get_multibody(self.multibody)
+            .expect("multibody")
+    }
+
+    pub fn model(&self) -> &RobotModel {
+        &self.model
+    }
+
+    pub fn config(&self) -> &PhysicsConfig {
+        &self.config
+    }
+
+    /// Simulated time since construction.
+    pub fn time_s(&self) -> f64 {
+        self.steps as f64 * self.config.dt_s
+    }
+
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Sets the joint angles (hardware order) at zero joint velocity, keeping the trunk pose.
+    pub fn set_joint_positions(&mut self, q: &[f64; 12]) {
+        let current = self.joint_positions();
+        let links = self.links.clone();
+        let mb = self
+            .world
+            .multibody_joints
+            .get_multibody_mut(self.multibody)
+            .expect("multibody");
+        let mut disp = vec![0.0f32; mb.ndofs()];
+        for (k, link) in links.iter().enumerate() {
+            disp[6 + link - 1] = (q[k] - current[k]) as f32;
+        }
+        mb.apply_displacements(&disp);
+        mb.generalized_velocity_mut().fill(0.0);
+        // `true`: the root's pose comes from the trunk body (the multibody's own copy starts
+        // at the origin).
+        mb.forward_kinematics(&self.world.bodies, true);
+        mb.update_rigid_bodies(&mut self.world.bodies, false);
+    }
+
+    /// Places the trunk at `position` with `yaw`, level, at rest.
+    pub fn set_base_pose(&mut self, position: Vector3<f64>, yaw_rad: f64) {
+        let rot = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw_rad);
+        let rb = &mut self.world.bodies[self.bodies[0]];
+        rb.set_position(Pose::from_parts(v3(&position), quat(&rot)), true);
+        let mb = self
+            .world
+            .multibody_joints
+            .get_multibody_mut(self.multibody)
+            .expect("multibody");
+        mb.generalized_velocity_mut().fill(0.0);
+        mb.forward_kinematics(&self.world.bodies, true);
+        mb.update_rigid_bodies(&mut self.world.bodies, false);
+        self.prev_base_velocity = Vector3::zeros();
+    }
+
+    pub fn joint_positions(&self) -> [f64; 12] {
+        let mb = self.mb();
+        core::array::from_fn(|k| {
+            mb.link(self.links[k])
+                .map(|l| l.joint().coords()[3] as f64)
+                .unwrap_or(0.0)
+        })
+    }
+
+    pub fn joint_velocities(&self) -> [f64; 12] {
+        let mb = self.mb();
+        core::array::from_fn(|k| {
+            mb.link(self.links[k])
+                .map(|l| mb.joint_velocity(l)[0] as f64)
+                .unwrap_or(0.0)
+        })
+    }
+
+    /// Pose of body `i` (model order) in the world, for checks against the kinematics.
+    pub fn body_pose(&self, i: usize) -> robot_model::Iso {
+        let p = self.world.bodies[self.bodies[i]].position();
+        let r = p.rotation;
+        robot_model::Iso::from_parts(
+            nalgebra::Translation3::from(to_na(p.translation)),
+            UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                r.w as f64, r.x as f64, r.y as f64, r.z as f64,
+            )),
+        )
+    }
+
+    /// Torques applied during the last step.
+    pub fn joint_torques(&self) -> [f64; 12] {
+        self.last_torques
+    }
+
+    pub fn base(&self) -> BaseState {
+        let rb = &self.world.bodies[self.bodies[0]];
+        let p = rb.position();
+        let r = p.rotation;
+        BaseState {
+            position_m: to_na(p.translation),
+            orientation: UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                r.w as f64, r.x as f64, r.y as f64, r.z as f64,
+            )),
+            linear_velocity_world_m_s: to_na(rb.linvel()),
+            angular_velocity_world_rad_s: to_na(rb.angvel()),
+        }
+    }
+
+    /// What an IMU on the trunk reads: specific force (acceleration minus gravity) in the
+    /// body frame, from the trunk's velocity change over the last step.
+    pub fn specific_force_body(&self) -> Vector3<f64> {
+        let g = Vector3::new(0.0, 0.0, -self.config.gravity_m_s2);
+        self.base().orientation.inverse() * (self.accel_world - g)
+    }
+
+    /// Normal contact force on each foot (FR, FL, RR, RL) over the last step.
+    pub fn foot_forces_n(&self) -> [f64; 4] {
+        let dt = self.config.dt_s;
+        core::array::from_fn(|leg| {
+            self.world
+                .narrow_phase
+                .contact_pair(self.ground, self.foot_colliders[leg])
+                .map(|p| p.total_impulse_magnitude() as f64 / dt)
+                .unwrap_or(0.0)
+        })
+    }
+
+    /// Whether any part of the robot other than a foot touches the ground (a fall).
+    pub fn non_foot_contact(&self) -> bool {
+        self.world
+            .narrow_phase
+            .contact_pairs_with(self.ground)
+            .any(|p| {
+                let other = if p.collider1 == self.ground {
+                    p.collider2
+                } else {
+                    p.collider1
+                };
+                p.has_any_active_contact() && !self.foot_colliders.contains(&other)
+            })
+    }
+
+    /// A force on the trunk's centre of mass, world frame, held until changed.
+    pub fn set_external_force(&mut self, force_world_n: Vector3<f64>) {
+        self.external_force_n = force_world_n;
+    }
+
+    pub fn external_force(&self) -> Vector3<f64> {
+        self.external_force_n
+    }
+
+    /// Adds `impulse` (N s, world frame) to the trunk during the next step. A multibody's
+    /// velocities are generalised coordinates, which a rigid-body impulse would not reach, so
+    /// the impulse goes in as a force of impulse / dt for exactly one step.
+    pub fn apply_impulse(&mut self, impulse_world: Vector3<f64>) {
+        self.pending_impulse += impulse_world;
+    }
+
+    /// Overwrites the trunk's linear velocity (the paper's training pushes).
+    pub fn set_base_linear_velocity(&mut self, v_world: Vector3<f64>) {
+        self.world.bodies[self.bodies[0]].set_linvel(v3(&v_world), true);
+    }
+
+    /// Total linear momentum of the robot.
+    pub fn linear_momentum(&self) -> Vector3<f64> {
+        self.bodies
+            .iter()
+            .map(|h| {
+                let rb = &self.world.bodies[*h];
+                to_na(rb.linvel()) * rb.mass() as f64
+            })
+            .sum()
+    }
+
+    /// One physics step with the motor law evaluated for `commands` (hardware order).
+    pub fn step(&mut self, commands: &[MotorCommand; 12]) {
+        let q = self.joint_positions();
+        let dq = self.joint_velocities();
+        for k in 0..12 {
+            self.last_torques[k] = motor_torque(&commands[k], q[k], dq[k], &self.limits[k]);
+        }
+        for (k, j) in self.model.joints.iter().enumerate() {
+            let child = self.bodies[j.child];
+            let axis_world = {
+                let rot = self.world.bodies[child].position().rotation;
+                rot * v3(&j.axis.into_inner())
+            };
+            let tau = axis_world * self.last_torques[k] as f32;
+            self.world.bodies[child].add_torque(tau, true);
+            self.world.bodies[self.bodies[j.parent]].add_torque(-tau, true);
+        }
+        let force = self.external_force_n + self.pending_impulse / self.config.dt_s;
+        self.pending_impulse = Vector3::zeros();
+        if force != Vector3::zeros() {
+            self.world.bodies[self.bodies[0]].add_force(v3(&force), true);
+        }
+        self.world.step();
+        for h in &self.bodies {
+            let rb = &mut self.world.bodies[*h];
+            rb.reset_forces(false);
+            rb.reset_torques(false);
+        }
+        let v = self.base().linear_velocity_world_m_s;
+        self.accel_world = (v - self.prev_base_velocity) / self.config.dt_s;
+        self.prev_base_velocity = v;
+        self.steps += 1;
+    }
+}
