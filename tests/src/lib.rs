@@ -54,6 +54,14 @@ pub fn bin(name: &str) -> PathBuf {
     p
 }
 
+/// The repository root: services find `config/` relative to it, as under the supervisor.
+pub fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("workspace root")
+        .to_path_buf()
+}
+
 /// A prefix unique to this process and tag.
 pub fn unique_prefix(tag: &str) -> String {
     format!("se_t{}_{tag}_", std::process::id())
@@ -134,6 +142,8 @@ impl Stack {
         let log = dir.join("supervisor.log");
         let out = std::fs::File::create(&log).expect("log file");
         let child = Command::new(bin("supervisor"))
+            .current_dir(workspace_root())
+            .arg("--no-build")
             .arg("--config")
             .arg(config)
             .env(ipc_runtime::IPC_PREFIX_ENV, prefix)

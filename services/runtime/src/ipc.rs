@@ -32,6 +32,14 @@ pub enum IpcError {
     Receive { topic: String, reason: String },
 }
 
+/// Environment variable in which the supervisor tells a child its service name.
+pub const NODE_NAME_ENV: &str = "SEEING_EYE_NODE_NAME";
+
+/// This process's node name: the supervisor's name for it, else `default`.
+pub fn node_name(default: &str) -> String {
+    std::env::var(NODE_NAME_ENV).unwrap_or_else(|_| default.to_string())
+}
+
 /// The iceoryx2 configuration of this stack instance: defaults with the prefix from the
 /// environment (or `prefix` where given).
 pub fn ipc_config(prefix: Option<&str>) -> Result<Config, IpcError> {

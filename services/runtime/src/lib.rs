@@ -23,7 +23,7 @@ mod rate;
 pub use clock::monotonic_ns;
 pub use health::HealthReporter;
 pub use ipc::{
-    clean_dead_nodes, clean_domain, ipc_config, DomainCleanup, Ipc, IpcError, Publisher,
-    SeqTracker, Subscriber, DEFAULT_PREFIX, IPC_PREFIX_ENV,
+    clean_dead_nodes, clean_domain, ipc_config, node_name, DomainCleanup, Ipc, IpcError, Publisher,
+    SeqTracker, Subscriber, DEFAULT_PREFIX, IPC_PREFIX_ENV, NODE_NAME_ENV,
 };
 pub use rate::{LoopStats, RateLoop};

@@ -1,8 +1,17 @@
 //! The simulated A1, as a library stepped in-process by tools and tests, and as the `sim`
 //! process that stands in for the robot in the stack.
+//!
+//! - [`physics`]: the rapier3d multibody robot with motor-level PD at the physics rate.
+//! - [`sensors`]: IMU, encoders, torque estimates and foot forces with seeded noise.
+//! - [`watchdog`]: what the motors do when commands stop.
+//! - [`node`]: the process's logic without IPC.
 
+pub mod config;
 pub mod motor;
+pub mod node;
 pub mod physics;
+pub mod sensors;
+pub mod watchdog;
 
 pub use motor::{MotorCommand, MotorLimits};
 pub use physics::{BaseState, PhysicsConfig, SimRobot};

@@ -15,6 +15,12 @@ use robot_model::{RobotModel, Shape};
 
 use crate::motor::{motor_torque, MotorCommand, MotorLimits};
 
+/// The robot's parts collide with the world, never with each other: the URDF's primitives
+/// overlap at the joints (thigh and calf boxes at the knee), and contact between them would
+/// pry the joints open.
+const ROBOT_GROUPS: InteractionGroups =
+    InteractionGroups::new(Group::GROUP_2, Group::GROUP_1, InteractionTestMode::And);
+
 /// Physics settings. The defaults are what the tests and benchmarks use.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PhysicsConfig {
@@ -181,7 +187,10 @@ impl SimRobot {
                     _ => builder.position(pose(&c.origin)),
                 };
                 let h = world.insert_collider(
-                    builder.density(0.0).friction(config.ground_friction as f32),
+                    builder
+                        .density(0.0)
+                        .friction(config.ground_friction as f32)
+                        .collision_groups(ROBOT_GROUPS),
                     Some(handle),
                 );
                 if let Some(leg) = model.feet.iter().position(|f| {
@@ -305,7 +314,7 @@ impl SimRobot {
         // `true`: the root's pose comes from the trunk body (the multibody's own copy starts
         // at the origin).
         mb.forward_kinematics(&self.world.bodies, true);
-        mb.update_rigid_bodies(&mut self.world.bodies, false);
+        mb.update_rigid_bodies(&mut self.world.bodies, true);
     }
 
     /// Places the trunk at `position` with `yaw`, level, at rest.
@@ -320,7 +329,7 @@ impl SimRobot {
             .expect("multibody");
         mb.generalized_velocity_mut().fill(0.0);
         mb.forward_kinematics(&self.world.bodies, true);
-        mb.update_rigid_bodies(&mut self.world.bodies, false);
+        mb.update_rigid_bodies(&mut self.world.bodies, true);
         self.prev_base_velocity = Vector3::zeros();
     }
 

@@ -18,8 +18,7 @@ use std::time::{Duration, Instant};
 use config::{Policy, RestartPolicy, ServiceConfig, StackConfig};
 use tracing::{error, info, warn};
 
-/// Environment variable that tells a child its service (node) name.
-pub const NODE_NAME_ENV: &str = "SEEING_EYE_NODE_NAME";
+pub use ipc_runtime::NODE_NAME_ENV;
 
 /// Where a service stands.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -1,0 +1,94 @@
+//! `sim`: the simulated A1 in place of the robot. Publishes `robot/low_state` every physics
+//! step and `sim/truth`, consumes `robot/low_cmd`, in real time.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result};
+use clap::Parser;
+use ipc_runtime::{config, logging, HealthReporter, Ipc, RateLoop};
+use ipc_types::{topics, HealthState};
+use robot_model::RobotModel;
+use sim::config::SimConfig;
+use sim::node::SimNode;
+use sim::watchdog::CommandState;
+use tracing::{info, warn};
+
+/// Simulates the Unitree A1 in real time and speaks the stack's robot topics, so every other
+/// process runs as it would on the robot: robot/low_state (every physics step), sim/truth,
+/// and robot/low_cmd applied through the motor-level PD law. Without commands the motors
+/// hold the start pose; when commands stop they hold the last targets, then damp.
+#[derive(Debug, Parser)]
+#[command(version, about)]
+struct Cli {
+    /// Simulation config (TOML).
+    #[arg(long, short, default_value = "config/sim/sim.toml")]
+    config: PathBuf,
+}
+
+fn main() -> ExitCode {
+    logging::init(None);
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("sim: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    let cfg: SimConfig = config::load(&cli.config)?;
+    let model = RobotModel::from_urdf_file(&cfg.robot_urdf)?;
+    let dt = cfg.physics.dt_s;
+    let mut node = SimNode::new(&model, cfg);
+    let ipc = Ipc::new(&ipc_runtime::node_name("sim"))?;
+    let mut low_state = ipc
+        .publisher(&topics::LOW_STATE)
+        .context("robot/low_state")?;
+    let mut truth = ipc.publisher(&topics::SIM_TRUTH).context("sim/truth")?;
+    let mut low_cmd = ipc.subscriber(&topics::LOW_CMD).context("robot/low_cmd")?;
+    let mut health = HealthReporter::new(&ipc)?;
+    info!(urdf = %model.source.display(), mass_kg = model.total_mass_kg(), dt_s = dt, "simulating");
+
+    let mut rate = RateLoop::new(1.0 / dt);
+    let mut last_state = node.command_state();
+    while rate.tick(&ipc) {
+        while let Some(cmd) = low_cmd.try_recv()? {
+            if !node.handle_command(&cmd) {
+                health.rejected(
+                    "robot/low_cmd with a non-finite value or negative gain: not applied",
+                );
+            }
+        }
+        let out = node.step();
+        if let Some(m) = out.low_state {
+            low_state.send(m)?;
+        }
+        if let Some(m) = out.truth {
+            truth.send(m)?;
+        }
+        let state = node.command_state();
+        if state != last_state {
+            match state {
+                CommandState::Holding | CommandState::Damping => {
+                    warn!("commands stopped: {}", state.name())
+                }
+                _ => info!("{}", state.name()),
+            }
+            last_state = state;
+        }
+        health.set_state(match state {
+            CommandState::Commanded => HealthState::Running,
+            _ => HealthState::Degraded,
+        });
+        health.maybe_report(&mut rate)?;
+    }
+    info!(
+        sim_time_s = node.robot.time_s(),
+        rejected = node.rejected_commands,
+        "stopping"
+    );
+    Ok(())
+}

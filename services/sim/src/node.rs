@@ -1,0 +1,122 @@
+//! The `sim` process's logic without IPC: commands in, sensor messages out, one physics
+//! step at a time. `main.rs` wires it to the topics and paces it in real time.
+
+use ipc_types::{LowCmd, LowState, SimTruth};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use robot_model::RobotModel;
+
+use crate::config::SimConfig;
+use crate::sensors::Sensors;
+use crate::watchdog::{CommandState, CommandWatchdog};
+use crate::{MotorCommand, SimRobot};
+
+/// What one step produced.
+pub struct StepOutput {
+    pub low_state: Option<LowState>,
+    pub truth: Option<SimTruth>,
+}
+
+pub struct SimNode {
+    pub robot: SimRobot,
+    sensors: Sensors,
+    watchdog: CommandWatchdog,
+    config: SimConfig,
+    truth_every_steps: u64,
+    /// Commands refused (non-finite values, negative gains).
+    pub rejected_commands: u64,
+    pub accepted_commands: u64,
+}
+
+impl SimNode {
+    pub fn new(model: &RobotModel, config: SimConfig) -> Self {
+        let robot = SimRobot::new(model, config.physics());
+        let q = robot.model().default_pose;
+        let startup = core::array::from_fn(|i| {
+            MotorCommand::hold(q[i], config.motors.startup_kp, config.motors.startup_kd)
+        });
+        let watchdog = CommandWatchdog::new(
+            startup,
+            config.motors.hold_after_ms / 1e3,
+            config.motors.damping_after_ms / 1e3,
+        );
+        let truth_every_steps = ((1.0 / config.rates.truth_hz) / config.physics.dt_s)
+            .round()
+            .max(1.0) as u64;
+        Self {
+            sensors: Sensors::new(config.noise, ChaCha8Rng::seed_from_u64(config.seed)),
+            robot,
+            watchdog,
+            config,
+            truth_every_steps,
+            rejected_commands: 0,
+            accepted_commands: 0,
+        }
+    }
+
+    pub fn sim_time_ns(&self) -> i64 {
+        (self.robot.time_s() * 1e9).round() as i64
+    }
+
+    /// Takes a command; returns false (and counts it) when it is refused.
+    pub fn handle_command(&mut self, cmd: &LowCmd) -> bool {
+        match MotorCommand::from_low_cmd(cmd) {
+            Some(c) => {
+                self.watchdog.command(c, self.robot.time_s());
+                self.accepted_commands += 1;
+                true
+            }
+            None => {
+                self.rejected_commands += 1;
+                false
+            }
+        }
+    }
+
+    pub fn command_state(&self) -> CommandState {
+        self.watchdog.current(self.robot.time_s()).1
+    }
+
+    pub fn step(&mut self) -> StepOutput {
+        let (cmds, state) = self.watchdog.current(self.robot.time_s());
+        self.robot.step(&cmds);
+        let n = self.robot.steps();
+        let sim_time_ns = self.sim_time_ns();
+        let low_state = (n % self.config.rates.low_state_every_steps as u64 == 0).then(|| {
+            let mut m = self.sensors.low_state(&self.robot);
+            m.header.sim_time_ns = sim_time_ns;
+            m.fault_flags = match state {
+                CommandState::Holding => ipc_types::low_state_fault::COMMAND_TIMEOUT_HOLD,
+                CommandState::Damping => ipc_types::low_state_fault::DAMPING,
+                _ => 0,
+            };
+            m
+        });
+        let truth = (n % self.truth_every_steps == 0).then(|| self.truth(sim_time_ns));
+        StepOutput { low_state, truth }
+    }
+
+    fn truth(&self, sim_time_ns: i64) -> SimTruth {
+        let b = self.robot.base();
+        let w = b.orientation.inverse() * b.angular_velocity_world_rad_s;
+        let f = self.robot.external_force();
+        let feet = self.robot.foot_forces_n();
+        let mut t = SimTruth {
+            position_m: b.position_m.into(),
+            orientation_wxyz: [
+                b.orientation.w,
+                b.orientation.i,
+                b.orientation.j,
+                b.orientation.k,
+            ],
+            linear_velocity_world_m_s: b.linear_velocity_world_m_s.into(),
+            angular_velocity_body_rad_s: w.into(),
+            external_force_world_n: f.into(),
+            foot_contact: feet.map(|f| u8::from(f > 1.0)),
+            fallen: u8::from(self.robot.non_foot_contact()),
+            ..Default::default()
+        };
+        t.header.sim_time_ns = sim_time_ns;
+        t
+    }
+}
