@@ -4,14 +4,17 @@
 //! - [`physics`]: the rapier3d multibody robot with motor-level PD at the physics rate.
 //! - [`sensors`]: IMU, encoders, torque estimates and foot forces with seeded noise.
 //! - [`watchdog`]: what the motors do when commands stop.
+//! - [`world`]: the map extruded into walls, and obstacles; [`lidar`]: the 2D scanner.
 //! - [`node`]: the process's logic without IPC.
 
 pub mod config;
+pub mod lidar;
 pub mod motor;
 pub mod node;
 pub mod physics;
 pub mod sensors;
 pub mod watchdog;
+pub mod world;
 
 pub use motor::{MotorCommand, MotorLimits};
 pub use physics::{BaseState, PhysicsConfig, SimRobot};

@@ -18,8 +18,17 @@ use crate::motor::{motor_torque, MotorCommand, MotorLimits};
 /// The robot's parts collide with the world, never with each other: the URDF's primitives
 /// overlap at the joints (thigh and calf boxes at the knee), and contact between them would
 /// pry the joints open.
-const ROBOT_GROUPS: InteractionGroups =
-    InteractionGroups::new(Group::GROUP_2, Group::GROUP_1, InteractionTestMode::And);
+const ROBOT_GROUPS: InteractionGroups = InteractionGroups::new(
+    Group::GROUP_2,
+    Group::GROUP_1.union(Group::GROUP_3),
+    InteractionTestMode::And,
+);
+/// Walls and obstacles: what the robot bumps into and the lidar sees.
+const WORLD_GROUPS: InteractionGroups =
+    InteractionGroups::new(Group::GROUP_1, Group::GROUP_2, InteractionTestMode::And);
+/// The floor: the robot stands on it; the lidar does not see it.
+const GROUND_GROUPS: InteractionGroups =
+    InteractionGroups::new(Group::GROUP_3, Group::GROUP_2, InteractionTestMode::And);
 
 /// Physics settings. The defaults are what the tests and benchmarks use.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -88,6 +97,7 @@ pub struct SimRobot {
     multibody: MultibodyIndex,
     foot_colliders: [ColliderHandle; 4],
     ground: ColliderHandle,
+    ground_body: RigidBodyHandle,
     limits: Vec<MotorLimits>,
     last_torques: [f64; 12],
     /// Force on the trunk's centre of mass, world frame, applied at every step until changed.
@@ -125,7 +135,8 @@ impl SimRobot {
         let ground = world.insert_collider(
             ColliderBuilder::cuboid(200.0, 200.0, 0.5)
                 .translation(Vector::new(0.0, 0.0, -0.5))
-                .friction(config.ground_friction as f32),
+                .friction(config.ground_friction as f32)
+                .collision_groups(GROUND_GROUPS),
             Some(ground_body),
         );
 
@@ -262,6 +273,7 @@ impl SimRobot {
             multibody,
             foot_colliders,
             ground,
+            ground_body,
             limits,
             last_torques: [0.0; 12],
             external_force_n: Vector3::zeros(),
@@ -414,6 +426,73 @@ impl SimRobot {
                 };
                 p.has_any_active_contact() && !self.foot_colliders.contains(&other)
             })
+    }
+
+    /// Adds a fixed box (wall segment, obstacle) standing on the floor: centre (x, y), half
+    /// extents, height, yaw.
+    pub fn add_static_box(
+        &mut self,
+        x: f64,
+        y: f64,
+        half_x: f64,
+        half_y: f64,
+        height: f64,
+        yaw: f64,
+    ) {
+        let c = ColliderBuilder::cuboid(half_x as f32, half_y as f32, (height / 2.0) as f32)
+            .position(Pose::from_parts(
+                Vector::new(x as f32, y as f32, (height / 2.0) as f32),
+                Rotation::from_rotation_z(yaw as f32),
+            ))
+            .friction(self.config.ground_friction as f32)
+            .collision_groups(WORLD_GROUPS);
+        self.world.insert_collider(c, Some(self.ground_body));
+    }
+
+    /// Adds a fixed upright cylinder (a post, a standing person) on the floor.
+    pub fn add_static_cylinder(&mut self, x: f64, y: f64, radius: f64, height: f64) {
+        let c = ColliderBuilder::cylinder((height / 2.0) as f32, radius as f32)
+            .position(Pose::from_parts(
+                Vector::new(x as f32, y as f32, (height / 2.0) as f32),
+                Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2),
+            ))
+            .friction(self.config.ground_friction as f32)
+            .collision_groups(WORLD_GROUPS);
+        self.world.insert_collider(c, Some(self.ground_body));
+    }
+
+    /// Distance along a ray to the first wall or obstacle (not the floor, not the robot).
+    /// The scene is indexed during steps: call after at least one step.
+    pub fn cast_ray(&self, origin: &Vector3<f64>, dir: &Vector3<f64>, max_m: f64) -> Option<f64> {
+        // Query as the robot would collide: walls and obstacles, not the floor, not itself.
+        let filter = QueryFilter::default().groups(InteractionGroups::new(
+            Group::GROUP_2,
+            Group::GROUP_1,
+            InteractionTestMode::And,
+        ));
+        let ray = Ray::new(v3(origin), v3(&dir.normalize()));
+        self.world
+            .query_pipeline_with_filter(filter)
+            .cast_ray(&ray, max_m as f32, true)
+            .map(|(_, t)| t as f64)
+    }
+
+    /// Whether any part of the robot touches a wall or an obstacle.
+    pub fn touches_world(&self) -> bool {
+        let robot: std::collections::HashSet<RigidBodyHandle> =
+            self.bodies.iter().copied().collect();
+        self.world.narrow_phase.contact_pairs().any(|p| {
+            if !p.has_any_active_contact()
+                || p.collider1 == self.ground
+                || p.collider2 == self.ground
+            {
+                return false;
+            }
+            let body = |c: ColliderHandle| self.world.colliders.get(c).and_then(|c| c.parent());
+            let (b1, b2) = (body(p.collider1), body(p.collider2));
+            (b1.is_some_and(|b| robot.contains(&b)) && b2 == Some(self.ground_body))
+                || (b2.is_some_and(|b| robot.contains(&b)) && b1 == Some(self.ground_body))
+        })
     }
 
     /// A force on the trunk's centre of mass, world frame, held until changed.

@@ -42,6 +42,15 @@ impl SensorNoise {
     };
 }
 
+/// A zero-mean Gaussian sample of standard deviation `sigma` (0: none).
+pub fn gaussian(rng: &mut ChaCha8Rng, sigma: f64) -> f64 {
+    if sigma > 0.0 {
+        sigma * gauss(rng)
+    } else {
+        0.0
+    }
+}
+
 /// Standard normal sample (Box-Muller), to keep the dependency list short.
 fn gauss(rng: &mut ChaCha8Rng) -> f64 {
     let u1: f64 = rng.random::<f64>().max(f64::MIN_POSITIVE);
@@ -61,11 +70,7 @@ impl Sensors {
     }
 
     fn n(&mut self, sigma: f64) -> f64 {
-        if sigma > 0.0 {
-            sigma * gauss(&mut self.rng)
-        } else {
-            0.0
-        }
+        gaussian(&mut self.rng, sigma)
     }
 
     /// The robot's current `LowState` (header left for the publisher to stamp).
