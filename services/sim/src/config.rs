@@ -24,6 +24,11 @@ pub struct SimConfig {
     pub motors: MotorsSection,
     #[serde(default)]
     pub noise: SensorNoise,
+    #[serde(default)]
+    pub lidar: crate::lidar::LidarConfig,
+    /// The world, the start pose, the person and their script. None: an open floor.
+    #[serde(default)]
+    pub scenario: Option<PathBuf>,
 }
 
 fn default_urdf() -> PathBuf {
@@ -132,6 +137,9 @@ impl Validate for SimConfig {
             600_000.0,
         );
         check_range(p, "motors.damping_kd", self.motors.damping_kd, 0.0, 50.0);
+        if let Err(e) = self.lidar.validate() {
+            p.push(Invalid::new("lidar", e));
+        }
         for (k, v) in [
             ("noise.gyro_rad_s", self.noise.gyro_rad_s),
             ("noise.accel_m_s2", self.noise.accel_m_s2),

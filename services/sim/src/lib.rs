@@ -5,13 +5,16 @@
 //! - [`sensors`]: IMU, encoders, torque estimates and foot forces with seeded noise.
 //! - [`watchdog`]: what the motors do when commands stop.
 //! - [`world`]: the map extruded into walls, and obstacles; [`lidar`]: the 2D scanner.
+//! - [`leash`]: the person on the leash and their tugs; [`scenario`]: the TOML that sets a run up.
 //! - [`node`]: the process's logic without IPC.
 
 pub mod config;
+pub mod leash;
 pub mod lidar;
 pub mod motor;
 pub mod node;
 pub mod physics;
+pub mod scenario;
 pub mod sensors;
 pub mod watchdog;
 pub mod world;

@@ -8,15 +8,17 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use ipc_runtime::{config, logging, HealthReporter, Ipc, RateLoop};
 use ipc_types::{topics, HealthState};
+use occupancy_map::OccupancyMap;
 use robot_model::RobotModel;
 use sim::config::SimConfig;
 use sim::node::SimNode;
+use sim::scenario::Scenario;
 use sim::watchdog::CommandState;
 use tracing::{info, warn};
 
 /// Simulates the Unitree A1 in real time and speaks the stack's robot topics, so every other
-/// process runs as it would on the robot: robot/low_state (every physics step), sim/truth,
-/// and robot/low_cmd applied through the motor-level PD law. Without commands the motors
+/// process runs as it would on the robot: robot/low_state (every physics step),
+/// robot/lidar_scan, sim/truth, and robot/low_cmd applied through the motor-level PD law. Without commands the motors
 /// hold the start pose; when commands stop they hold the last targets, then damp.
 #[derive(Debug, Parser)]
 #[command(version, about)]
@@ -41,13 +43,25 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> Result<()> {
     let cfg: SimConfig = config::load(&cli.config)?;
     let model = RobotModel::from_urdf_file(&cfg.robot_urdf)?;
+    let scenario = match &cfg.scenario {
+        Some(path) => Scenario::load(path)?,
+        None => Scenario::empty(),
+    };
+    let map = scenario
+        .map_path()
+        .map(|p| OccupancyMap::load(&p))
+        .transpose()?;
     let dt = cfg.physics.dt_s;
-    let mut node = SimNode::new(&model, cfg);
+    info!(scenario = %scenario.source.display(), map = ?scenario.map_path(), obstacles = scenario.obstacles.len(), "world");
+    let mut node = SimNode::new(&model, cfg, scenario, map.as_ref());
     let ipc = Ipc::new(&ipc_runtime::node_name("sim"))?;
     let mut low_state = ipc
         .publisher(&topics::LOW_STATE)
         .context("robot/low_state")?;
     let mut truth = ipc.publisher(&topics::SIM_TRUTH).context("sim/truth")?;
+    let mut lidar = ipc
+        .publisher(&topics::LIDAR_SCAN)
+        .context("robot/lidar_scan")?;
     let mut low_cmd = ipc.subscriber(&topics::LOW_CMD).context("robot/low_cmd")?;
     let mut health = HealthReporter::new(&ipc)?;
     info!(urdf = %model.source.display(), mass_kg = model.total_mass_kg(), dt_s = dt, "simulating");
@@ -68,6 +82,9 @@ fn run(cli: Cli) -> Result<()> {
         }
         if let Some(m) = out.truth {
             truth.send(m)?;
+        }
+        if let Some(m) = out.lidar {
+            lidar.send(m)?;
         }
         let state = node.command_state();
         if state != last_state {

@@ -1,12 +1,17 @@
 //! The `sim` process's logic without IPC: commands in, sensor messages out, one physics
-//! step at a time. `main.rs` wires it to the topics and paces it in real time.
+//! step at a time. `main.rs` wires it to the topics and paces it in real time; tools and
+//! tests step it as fast as they like.
 
-use ipc_types::{LowCmd, LowState, SimTruth};
+use ipc_types::{LidarScan, LowCmd, LowState, SimTruth};
+use occupancy_map::OccupancyMap;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use robot_model::RobotModel;
 
 use crate::config::SimConfig;
+use crate::leash::Person;
+use crate::lidar::Lidar;
+use crate::scenario::Scenario;
 use crate::sensors::Sensors;
 use crate::watchdog::{CommandState, CommandWatchdog};
 use crate::{MotorCommand, SimRobot};
@@ -14,23 +19,42 @@ use crate::{MotorCommand, SimRobot};
 /// What one step produced.
 pub struct StepOutput {
     pub low_state: Option<LowState>,
+    pub lidar: Option<LidarScan>,
     pub truth: Option<SimTruth>,
 }
 
 pub struct SimNode {
     pub robot: SimRobot,
+    /// The person on the leash, if the scenario has one (callers may script tugs).
+    pub person: Option<Person>,
+    pub scenario: Scenario,
     sensors: Sensors,
+    lidar: Lidar,
     watchdog: CommandWatchdog,
     config: SimConfig,
     truth_every_steps: u64,
+    lidar_every_steps: u64,
     /// Commands refused (non-finite values, negative gains).
     pub rejected_commands: u64,
     pub accepted_commands: u64,
 }
 
 impl SimNode {
-    pub fn new(model: &RobotModel, config: SimConfig) -> Self {
-        let robot = SimRobot::new(model, config.physics());
+    /// The robot standing at the scenario's start, in its world. The seed of the run is the
+    /// config's seed mixed with the scenario's.
+    pub fn new(
+        model: &RobotModel,
+        config: SimConfig,
+        scenario: Scenario,
+        map: Option<&OccupancyMap>,
+    ) -> Self {
+        let mut robot = SimRobot::new(model, config.physics());
+        let z = robot.base().position_m.z;
+        robot.set_base_pose(
+            nalgebra::Vector3::new(scenario.start.x, scenario.start.y, z),
+            scenario.start.yaw_rad,
+        );
+        crate::world::build(&mut robot, map, &scenario.obstacles);
         let q = robot.model().default_pose;
         let startup = core::array::from_fn(|i| {
             MotorCommand::hold(q[i], config.motors.startup_kp, config.motors.startup_kd)
@@ -40,15 +64,30 @@ impl SimNode {
             config.motors.hold_after_ms / 1e3,
             config.motors.damping_after_ms / 1e3,
         );
-        let truth_every_steps = ((1.0 / config.rates.truth_hz) / config.physics.dt_s)
-            .round()
-            .max(1.0) as u64;
+        let dt = config.physics.dt_s;
+        let truth_every_steps = ((1.0 / config.rates.truth_hz) / dt).round().max(1.0) as u64;
+        let lidar_every_steps = ((1.0 / config.lidar.rate_hz) / dt).round().max(1.0) as u64;
+        let seed = config.seed ^ scenario.seed.rotate_left(32);
+        let person = scenario.person.enabled.then(|| {
+            let mut p = Person::behind(&robot, scenario.person);
+            for t in &scenario.tugs {
+                p.tug(*t);
+            }
+            p
+        });
         Self {
-            sensors: Sensors::new(config.noise, ChaCha8Rng::seed_from_u64(config.seed)),
+            sensors: Sensors::new(config.noise, ChaCha8Rng::seed_from_u64(seed)),
+            lidar: Lidar::new(
+                config.lidar,
+                ChaCha8Rng::seed_from_u64(seed.wrapping_add(1)),
+            ),
             robot,
+            person,
+            scenario,
             watchdog,
             config,
             truth_every_steps,
+            lidar_every_steps,
             rejected_commands: 0,
             accepted_commands: 0,
         }
@@ -78,22 +117,40 @@ impl SimNode {
     }
 
     pub fn step(&mut self) -> StepOutput {
-        let (cmds, state) = self.watchdog.current(self.robot.time_s());
+        let t = self.robot.time_s();
+        let (cmds, state) = self.watchdog.current(t);
+        self.robot.set_external_force(self.scenario.push_force(t));
+        if let Some(p) = self.person.as_mut() {
+            p.update(&mut self.robot, t, self.config.physics.dt_s);
+        }
         self.robot.step(&cmds);
         let n = self.robot.steps();
         let sim_time_ns = self.sim_time_ns();
-        let low_state = (n % self.config.rates.low_state_every_steps as u64 == 0).then(|| {
-            let mut m = self.sensors.low_state(&self.robot);
-            m.header.sim_time_ns = sim_time_ns;
-            m.fault_flags = match state {
-                CommandState::Holding => ipc_types::low_state_fault::COMMAND_TIMEOUT_HOLD,
-                CommandState::Damping => ipc_types::low_state_fault::DAMPING,
-                _ => 0,
-            };
-            m
+        let low_state = n
+            .is_multiple_of(self.config.rates.low_state_every_steps as u64)
+            .then(|| {
+                let mut m = self.sensors.low_state(&self.robot);
+                m.header.sim_time_ns = sim_time_ns;
+                m.fault_flags = match state {
+                    CommandState::Holding => ipc_types::low_state_fault::COMMAND_TIMEOUT_HOLD,
+                    CommandState::Damping => ipc_types::low_state_fault::DAMPING,
+                    _ => 0,
+                };
+                m
+            });
+        let lidar = n.is_multiple_of(self.lidar_every_steps).then(|| {
+            let mut s = self.lidar.scan(&self.robot);
+            s.header.sim_time_ns = sim_time_ns;
+            s
         });
-        let truth = (n % self.truth_every_steps == 0).then(|| self.truth(sim_time_ns));
-        StepOutput { low_state, truth }
+        let truth = n
+            .is_multiple_of(self.truth_every_steps)
+            .then(|| self.truth(sim_time_ns));
+        StepOutput {
+            low_state,
+            lidar,
+            truth,
+        }
     }
 
     fn truth(&self, sim_time_ns: i64) -> SimTruth {

@@ -103,6 +103,9 @@ pub struct SimRobot {
     /// Force on the trunk's centre of mass, world frame, applied at every step until changed.
     external_force_n: Vector3<f64>,
     pending_impulse: Vector3<f64>,
+    pending_point_forces: Vec<(Vector3<f64>, Vector3<f64>)>,
+    /// Everything applied to the trunk during the last step (for ground truth).
+    last_external_force: Vector3<f64>,
     prev_base_velocity: Vector3<f64>,
     accel_world: Vector3<f64>,
     steps: u64,
@@ -278,6 +281,8 @@ impl SimRobot {
             last_torques: [0.0; 12],
             external_force_n: Vector3::zeros(),
             pending_impulse: Vector3::zeros(),
+            pending_point_forces: Vec::new(),
+            last_external_force: Vector3::zeros(),
             prev_base_velocity: Vector3::zeros(),
             accel_world: Vector3::zeros(),
             steps: 0,
@@ -500,8 +505,10 @@ impl SimRobot {
         self.external_force_n = force_world_n;
     }
 
+    /// The external force applied to the trunk during the last step: pushes, impulses,
+    /// the leash (world frame).
     pub fn external_force(&self) -> Vector3<f64> {
-        self.external_force_n
+        self.last_external_force
     }
 
     /// Adds `impulse` (N s, world frame) to the trunk during the next step. A multibody's
@@ -511,9 +518,29 @@ impl SimRobot {
         self.pending_impulse += impulse_world;
     }
 
-    /// Overwrites the trunk's linear velocity (the paper's training pushes).
+    /// Overwrites the trunk's linear velocity (the paper's training pushes). The trunk is
+    /// the multibody's free root, whose first three generalised velocities are its linear
+    /// velocity; a rigid-body `set_linvel` would be overwritten by the multibody.
     pub fn set_base_linear_velocity(&mut self, v_world: Vector3<f64>) {
-        self.world.bodies[self.bodies[0]].set_linvel(v3(&v_world), true);
+        let mb = self
+            .world
+            .multibody_joints
+            .get_multibody_mut(self.multibody)
+            .expect("multibody");
+        let mut v = mb.generalized_velocity_mut();
+        v[0] = v_world.x as f32;
+        v[1] = v_world.y as f32;
+        v[2] = v_world.z as f32;
+    }
+
+    /// Adds a force at a point on the trunk (body frame), world-frame force, for the next
+    /// step only (the leash, a hand).
+    pub fn add_force_at_trunk_point(
+        &mut self,
+        force_world_n: Vector3<f64>,
+        point_body: Vector3<f64>,
+    ) {
+        self.pending_point_forces.push((force_world_n, point_body));
     }
 
     /// Total linear momentum of the robot.
@@ -546,9 +573,18 @@ impl SimRobot {
         }
         let force = self.external_force_n + self.pending_impulse / self.config.dt_s;
         self.pending_impulse = Vector3::zeros();
+        let mut total = force;
+        let trunk = &mut self.world.bodies[self.bodies[0]];
         if force != Vector3::zeros() {
-            self.world.bodies[self.bodies[0]].add_force(v3(&force), true);
+            trunk.add_force(v3(&force), true);
         }
+        let pose = *trunk.position();
+        for (f, p_body) in self.pending_point_forces.drain(..) {
+            let p_world = pose.transform_point(v3(&p_body));
+            trunk.add_force_at_point(v3(&f), p_world, true);
+            total += f;
+        }
+        self.last_external_force = total;
         self.world.step();
         for h in &self.bodies {
             let rb = &mut self.world.bodies[*h];

@@ -1,0 +1,177 @@
+//! A person on a leash: a walker who follows the robot's handle at leash length, pulling a
+//! little when the leash goes taut, and who tugs left or right when a scenario (or a caller)
+//! says so.
+
+use nalgebra::{Vector2, Vector3};
+use serde::Deserialize;
+
+use crate::SimRobot;
+
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PersonConfig {
+    pub enabled: bool,
+    pub leash_length_m: f64,
+    /// The person's top walking speed.
+    pub walking_speed_m_s: f64,
+    /// Leash stiffness and damping when taut.
+    pub stiffness_n_per_m: f64,
+    pub damping_n_s_per_m: f64,
+    /// Most force the leash carries (the person lets go of slack beyond it).
+    pub max_force_n: f64,
+    /// Handle attachment on the trunk (body frame) and the height of the person's hand.
+    pub handle_m: [f64; 3],
+    pub hand_height_m: f64,
+}
+
+impl Default for PersonConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            leash_length_m: 1.0,
+            walking_speed_m_s: 1.2,
+            stiffness_n_per_m: 200.0,
+            damping_n_s_per_m: 10.0,
+            max_force_n: 60.0,
+            handle_m: [-0.13, 0.0, 0.06],
+            hand_height_m: 0.9,
+        }
+    }
+}
+
+impl PersonConfig {
+    pub fn validate(&self) -> Result<(), String> {
+        let pos = |v: f64| v > 0.0 && v.is_finite();
+        if !(pos(self.leash_length_m)
+            && pos(self.walking_speed_m_s)
+            && pos(self.max_force_n)
+            && pos(self.hand_height_m))
+        {
+            return Err(
+                "leash_length_m, walking_speed_m_s, max_force_n, hand_height_m must be positive"
+                    .into(),
+            );
+        }
+        if !(self.stiffness_n_per_m >= 0.0 && self.damping_n_s_per_m >= 0.0)
+            || self.handle_m.iter().any(|v| !v.is_finite())
+        {
+            return Err("stiffness, damping must be non-negative and handle_m finite".into());
+        }
+        Ok(())
+    }
+}
+
+/// Which way a tug pulls, seen from the robot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Side {
+    Left,
+    Right,
+}
+
+/// A sideways yank on the leash: a force on the handle, perpendicular to the robot's heading.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Tug {
+    pub at_s: f64,
+    pub side: Side,
+    pub force_n: f64,
+    pub duration_s: f64,
+}
+
+impl Tug {
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.at_s >= 0.0
+            && self.force_n > 0.0
+            && self.force_n <= 500.0
+            && self.duration_s > 0.0
+            && self.duration_s <= 10.0)
+        {
+            return Err("needs at_s >= 0, force_n in (0, 500], duration_s in (0, 10]".into());
+        }
+        Ok(())
+    }
+}
+
+/// The person and their leash.
+pub struct Person {
+    pub config: PersonConfig,
+    pub position: Vector2<f64>,
+    tugs: Vec<Tug>,
+    prev_stretch: f64,
+}
+
+impl Person {
+    /// Standing at leash length behind the robot.
+    pub fn behind(robot: &SimRobot, config: PersonConfig) -> Self {
+        let handle = Self::handle_world(robot, &config);
+        let heading = robot.base().orientation * Vector3::x();
+        let back = -Vector2::new(heading.x, heading.y)
+            .try_normalize(1e-9)
+            .unwrap_or(Vector2::x());
+        Self {
+            position: handle.xy() + back * (config.leash_length_m * 0.95),
+            config,
+            tugs: Vec::new(),
+            prev_stretch: 0.0,
+        }
+    }
+
+    fn handle_world(robot: &SimRobot, config: &PersonConfig) -> Vector3<f64> {
+        let b = robot.base();
+        b.position_m + b.orientation * Vector3::from(config.handle_m)
+    }
+
+    /// Schedules a tug (scenario scripts and tests use this).
+    pub fn tug(&mut self, tug: Tug) {
+        self.tugs.push(tug);
+    }
+
+    /// The tug force active at `t` (world frame), if any.
+    pub fn tug_force(&self, robot: &SimRobot, t: f64) -> Vector3<f64> {
+        let heading = robot.base().orientation * Vector3::x();
+        let left = Vector3::new(-heading.y, heading.x, 0.0)
+            .try_normalize(1e-9)
+            .unwrap_or(Vector3::y());
+        self.tugs
+            .iter()
+            .filter(|g| t >= g.at_s && t < g.at_s + g.duration_s)
+            .map(|g| left * g.force_n * if g.side == Side::Left { 1.0 } else { -1.0 })
+            .sum()
+    }
+
+    /// Walks for `dt` and applies the leash's pull (and any tug) to the robot for its next
+    /// step. Returns the force applied (world frame).
+    pub fn update(&mut self, robot: &mut SimRobot, t: f64, dt: f64) -> Vector3<f64> {
+        if !self.config.enabled {
+            return Vector3::zeros();
+        }
+        let c = self.config;
+        let handle = Self::handle_world(robot, &c);
+        let to_handle = handle.xy() - self.position;
+        let dist = to_handle.norm();
+        // Walk toward the handle until the leash is just slack.
+        let want = dist - c.leash_length_m * 0.95;
+        if want > 0.0 {
+            let step = want.min(c.walking_speed_m_s * dt);
+            self.position += to_handle / dist * step;
+        }
+        let hand = Vector3::new(self.position.x, self.position.y, c.hand_height_m);
+        let leash = hand - handle;
+        let length = leash.norm();
+        let stretch = (length - c.leash_length_m).max(0.0);
+        let stretch_rate = (stretch - self.prev_stretch) / dt;
+        self.prev_stretch = stretch;
+        let mut force = Vector3::zeros();
+        if stretch > 0.0 && length > 1e-9 {
+            let pull = (c.stiffness_n_per_m * stretch + c.damping_n_s_per_m * stretch_rate)
+                .clamp(0.0, c.max_force_n);
+            force += leash / length * pull;
+        }
+        force += self.tug_force(robot, t);
+        if force != Vector3::zeros() {
+            robot.add_force_at_trunk_point(force, Vector3::from(c.handle_m));
+        }
+        force
+    }
+}
