@@ -30,6 +30,17 @@ const WORLD_GROUPS: InteractionGroups =
 const GROUND_GROUPS: InteractionGroups =
     InteractionGroups::new(Group::GROUP_3, Group::GROUP_2, InteractionTestMode::And);
 
+/// Whether two colliders really touch: rapier keeps speculative contacts a centimetre or
+/// more apart as "active", which would count a calf hovering over the floor as a fall.
+fn touching(pair: &ContactPair) -> bool {
+    pair.manifolds()
+        .iter()
+        .any(|m| m.points.iter().any(|p| p.dist <= TOUCH_DISTANCE_M))
+}
+
+/// Closer than this counts as touching.
+const TOUCH_DISTANCE_M: f32 = 0.002;
+
 /// Physics settings. The defaults are what the tests and benchmarks use.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PhysicsConfig {
@@ -46,7 +57,7 @@ impl Default for PhysicsConfig {
     fn default() -> Self {
         Self {
             dt_s: 0.002,
-            solver_iterations: 4,
+            solver_iterations: 2,
             ground_friction: 0.8,
             gravity_m_s2: 9.81,
             damping_mode_kd: 2.0,
@@ -418,6 +429,34 @@ impl SimRobot {
         })
     }
 
+    /// Names of the bodies whose non-foot parts touch the ground (for diagnostics).
+    pub fn ground_contacts(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        for p in self.world.narrow_phase.contact_pairs_with(self.ground) {
+            let other = if p.collider1 == self.ground {
+                p.collider2
+            } else {
+                p.collider1
+            };
+            if !touching(p) || self.foot_colliders.contains(&other) {
+                continue;
+            }
+            if let Some(c) = self.world.colliders.get(other) {
+                if let Some(i) = c
+                    .parent()
+                    .and_then(|parent| self.bodies.iter().position(|b| *b == parent))
+                {
+                    out.push(format!(
+                        "{} (lowest point {:.4} m)",
+                        self.model.bodies[i].name,
+                        c.compute_aabb().mins.z
+                    ));
+                }
+            }
+        }
+        out
+    }
+
     /// Whether any part of the robot other than a foot touches the ground (a fall).
     pub fn non_foot_contact(&self) -> bool {
         self.world
@@ -429,7 +468,7 @@ impl SimRobot {
                 } else {
                     p.collider1
                 };
-                p.has_any_active_contact() && !self.foot_colliders.contains(&other)
+                touching(p) && !self.foot_colliders.contains(&other)
             })
     }
 
@@ -487,10 +526,7 @@ impl SimRobot {
         let robot: std::collections::HashSet<RigidBodyHandle> =
             self.bodies.iter().copied().collect();
         self.world.narrow_phase.contact_pairs().any(|p| {
-            if !p.has_any_active_contact()
-                || p.collider1 == self.ground
-                || p.collider2 == self.ground
-            {
+            if !touching(p) || p.collider1 == self.ground || p.collider2 == self.ground {
                 return false;
             }
             let body = |c: ColliderHandle| self.world.colliders.get(c).and_then(|c| c.parent());

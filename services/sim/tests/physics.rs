@@ -62,7 +62,11 @@ fn stands_under_pd_at_the_default_pose_for_10_s() {
         (total - weight).abs() < 0.05 * weight,
         "feet carry {total} N of {weight} N"
     );
-    assert!(!robot.non_foot_contact());
+    assert!(
+        !robot.non_foot_contact(),
+        "touching: {:?}",
+        robot.ground_contacts()
+    );
 }
 
 #[test]
@@ -261,5 +265,29 @@ fn in_free_fall_with_limp_motors_no_joint_moves() {
     assert!(
         (fell - 0.5 * 9.81 * 0.1f64.powi(2)).abs() < 2e-3,
         "fell {fell} m in 0.1 s"
+    );
+}
+
+#[test]
+fn the_public_a1_description_stands_too() {
+    let model = RobotModel::from_urdf_file(
+        &Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../../shared/data/robots/legged_gym_a1.urdf"),
+    )
+    .unwrap();
+    let mut robot = SimRobot::new(&model, PhysicsConfig::default());
+    let cmd = hold_default(&robot);
+    for _ in 0..(5.0 / robot.config().dt_s) as usize {
+        robot.step(&cmd);
+    }
+    assert!(
+        robot.base().position_m.z > 0.2,
+        "fell to {}",
+        robot.base().position_m.z
+    );
+    assert!(
+        !robot.non_foot_contact(),
+        "touching: {:?}",
+        robot.ground_contacts()
     );
 }
