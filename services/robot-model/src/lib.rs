@@ -448,7 +448,7 @@ impl Builder<'_> {
         } else {
             (l.lower, l.upper)
         };
-        if !continuous && !(lower < upper) {
+        if !continuous && lower.partial_cmp(&upper) != Some(std::cmp::Ordering::Less) {
             return Err(self.invalid(
                 format!("{element} <limit>"),
                 format!("lower {lower} is not below upper {upper}"),

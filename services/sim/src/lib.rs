@@ -5,6 +5,7 @@
 //! - [`sensors`]: IMU, encoders, torque estimates and foot forces with seeded noise.
 //! - [`watchdog`]: what the motors do when commands stop.
 //! - [`world`]: the map extruded into walls, and obstacles; [`lidar`]: the 2D scanner.
+//! - [`pushes`]: the paper's training pushes as base-velocity overwrites.
 //! - [`leash`]: the person on the leash and their tugs; [`scenario`]: the TOML that sets a run up.
 //! - [`node`]: the process's logic without IPC.
 
@@ -14,6 +15,7 @@ pub mod lidar;
 pub mod motor;
 pub mod node;
 pub mod physics;
+pub mod pushes;
 pub mod scenario;
 pub mod sensors;
 pub mod watchdog;

@@ -57,6 +57,17 @@ impl MotorCommand {
     }
 }
 
+/// A `LowCmd` that holds every joint at `q` (hardware order) with the given gains.
+pub fn low_cmd_holding(q: &[f64; 12], kp: f64, kd: f64) -> ipc_types::LowCmd {
+    ipc_types::LowCmd {
+        q_rad: q.map(|v| v as f32),
+        kp_nm_per_rad: [kp as f32; 12],
+        kd_nm_s_per_rad: [kd as f32; 12],
+        motor_mode: [motor_mode::SERVO; 12],
+        ..Default::default()
+    }
+}
+
 /// A motor's physical limits.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MotorLimits {

@@ -52,9 +52,10 @@ impl Obstacle {
                 yaw_rad,
                 height,
             } => {
-                if ![x, y, yaw_rad].iter().all(|v| ok(*v))
-                    || !(size_x > 0.0 && size_y > 0.0 && height > 0.0)
-                {
+                let finite = [x, y, yaw_rad].iter().all(|v| ok(*v));
+                // Written so that NaN sizes fail too.
+                let positive = size_x > 0.0 && size_y > 0.0 && height > 0.0;
+                if !(finite && positive) {
                     return Err(
                         "box needs finite x, y, yaw_rad and positive size_x, size_y, height".into(),
                     );

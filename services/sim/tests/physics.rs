@@ -141,8 +141,10 @@ fn a_drop_from_half_a_metre_settles_without_sinking_into_the_ground() {
 
 #[test]
 fn an_impulse_in_the_air_changes_momentum_by_exactly_the_impulse() {
-    let mut cfg = PhysicsConfig::default();
-    cfg.gravity_m_s2 = 0.0;
+    let cfg = PhysicsConfig {
+        gravity_m_s2: 0.0,
+        ..Default::default()
+    };
     let mut robot = SimRobot::new(&a1(), cfg);
     let start = robot.base().position_m;
     robot.set_base_pose(nalgebra::Vector3::new(start.x, start.y, start.z + 1.0), 0.0);

@@ -102,13 +102,7 @@ fn standing_with_a_tug(side: Side) -> (Vector3<f64>, f64) {
     });
     let mut node = SimNode::new(&a1(), sim_config(), s, None);
     let q = node.robot.model().default_pose;
-    let mut cmd = ipc_types::LowCmd::default();
-    for i in 0..12 {
-        cmd.q_rad[i] = q[i] as f32;
-        cmd.kp_nm_per_rad[i] = 20.0;
-        cmd.kd_nm_s_per_rad[i] = 0.5;
-        cmd.motor_mode[i] = ipc_types::motor_mode::SERVO;
-    }
+    let cmd = sim::motor::low_cmd_holding(&q, 20.0, 0.5);
     let mut y0 = 0.0;
     let mut peak_force_y: f64 = 0.0;
     for i in 0..800 {

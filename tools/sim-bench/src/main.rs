@@ -65,13 +65,7 @@ fn world(
     }
     let node = SimNode::new(model, cfg, scenario.clone(), map);
     let q = node.robot.model().default_pose;
-    let mut cmd = ipc_types::LowCmd::default();
-    for i in 0..12 {
-        cmd.q_rad[i] = q[i] as f32;
-        cmd.kp_nm_per_rad[i] = 20.0;
-        cmd.kd_nm_s_per_rad[i] = 0.5;
-        cmd.motor_mode[i] = ipc_types::motor_mode::SERVO;
-    }
+    let cmd = sim::motor::low_cmd_holding(&q, 20.0, 0.5);
     World { node, cmd }
 }
 
@@ -97,7 +91,7 @@ fn percentile(sorted: &[u64], p: f64) -> f64 {
 }
 
 fn run(cli: Cli) -> Result<()> {
-    if !(cli.seconds > 0.0) || cli.threads == 0 {
+    if cli.seconds.is_nan() || cli.seconds <= 0.0 || cli.threads == 0 {
         bail!("--seconds must be positive and --threads at least 1");
     }
     let mut cfg: SimConfig = ipc_runtime::config::load(&cli.config)?;
