@@ -47,9 +47,15 @@ args = ["--config", "config/sim/sim.toml"]
     .unwrap_or_else(|| panic!("sim topics not flowing:\n{}", stack.log_text()));
     assert!(list.contains("seeing_eye::LowState.v1"), "{list}");
     // tail decodes the scan: 360 beams, the corridor's walls within range.
-    let scan: serde_json::Value = serde_json::from_str(tail(&["robot/lidar_scan", "-n", "1", "--json"]).trim()).unwrap();
+    let scan: serde_json::Value =
+        serde_json::from_str(tail(&["robot/lidar_scan", "-n", "1", "--json"]).trim()).unwrap();
     assert_eq!(scan["count"], serde_json::json!(360));
-    let finite = scan["ranges_m"].as_array().unwrap().iter().filter(|r| r.is_f64()).count();
+    let finite = scan["ranges_m"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|r| r.is_f64())
+        .count();
     assert!(finite > 100, "only {finite} beams hit the hallway walls");
 
     let config = ipc_config(Some(&prefix)).unwrap();

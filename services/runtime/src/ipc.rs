@@ -45,7 +45,11 @@ pub fn node_name(default: &str) -> String {
 pub fn ipc_config(prefix: Option<&str>) -> Result<Config, IpcError> {
     let prefix = match prefix {
         Some(p) => p.to_string(),
-        None => std::env::var(IPC_PREFIX_ENV).unwrap_or_else(|_| DEFAULT_PREFIX.to_string()),
+        // An empty variable means "not set", as shells make it easy to produce.
+        None => std::env::var(IPC_PREFIX_ENV)
+            .ok()
+            .filter(|p| !p.is_empty())
+            .unwrap_or_else(|| DEFAULT_PREFIX.to_string()),
     };
     let mut config = Config::default();
     config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| IpcError::Prefix {
