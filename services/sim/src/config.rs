@@ -44,6 +44,9 @@ pub struct PhysicsSection {
     pub dt_s: f64,
     pub solver_iterations: usize,
     pub ground_friction: f64,
+    /// When set, the ground friction of each run is drawn uniformly from [min, max] with the
+    /// run's seed (the paper trains over [0.5, 1.25]), in place of `ground_friction`.
+    pub ground_friction_range: Option<[f64; 2]>,
 }
 
 impl Default for PhysicsSection {
@@ -53,6 +56,7 @@ impl Default for PhysicsSection {
             dt_s: d.dt_s,
             solver_iterations: d.solver_iterations,
             ground_friction: d.ground_friction,
+            ground_friction_range: None,
         }
     }
 }

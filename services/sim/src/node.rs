@@ -48,7 +48,13 @@ impl SimNode {
         scenario: Scenario,
         map: Option<&OccupancyMap>,
     ) -> Self {
-        let mut robot = SimRobot::new(model, config.physics());
+        let seed = config.seed ^ scenario.seed.rotate_left(32);
+        let mut physics = config.physics();
+        if let Some([lo, hi]) = config.physics.ground_friction_range {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed.wrapping_add(2));
+            physics.ground_friction = rand::Rng::random_range(&mut rng, lo..=hi);
+        }
+        let mut robot = SimRobot::new(model, physics);
         let z = robot.base().position_m.z;
         robot.set_base_pose(
             nalgebra::Vector3::new(scenario.start.x, scenario.start.y, z),
@@ -67,7 +73,6 @@ impl SimNode {
         let dt = config.physics.dt_s;
         let truth_every_steps = ((1.0 / config.rates.truth_hz) / dt).round().max(1.0) as u64;
         let lidar_every_steps = ((1.0 / config.lidar.rate_hz) / dt).round().max(1.0) as u64;
-        let seed = config.seed ^ scenario.seed.rotate_left(32);
         let person = scenario.person.enabled.then(|| {
             let mut p = Person::behind(&robot, scenario.person);
             for t in &scenario.tugs {

@@ -211,3 +211,23 @@ fn broken_scenarios_name_the_file_and_the_key() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn friction_is_drawn_from_the_range_with_the_seed() {
+    let friction = |seed: u64| {
+        let mut cfg = sim_config();
+        cfg.seed = seed;
+        cfg.physics.ground_friction_range = Some([0.5, 1.25]);
+        SimNode::new(&a1(), cfg, Scenario::empty(), None)
+            .robot
+            .config()
+            .ground_friction
+    };
+    let draws: Vec<f64> = (0..8).map(friction).collect();
+    assert!(draws.iter().all(|f| (0.5..=1.25).contains(f)), "{draws:?}");
+    assert_eq!(friction(3), friction(3));
+    assert!(
+        draws.iter().any(|f| (f - draws[0]).abs() > 0.01),
+        "never varies: {draws:?}"
+    );
+}
