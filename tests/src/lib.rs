@@ -139,6 +139,16 @@ pub struct Stack {
 impl Stack {
     /// Starts `supervisor --config <config>` under `prefix`, logging to a file in `dir`.
     pub fn start(config: &Path, prefix: &str, dir: &Path) -> Stack {
+        Self::start_with_env(config, prefix, dir, &[])
+    }
+
+    /// As [`Stack::start`], with extra environment for the supervisor and its children.
+    pub fn start_with_env(
+        config: &Path,
+        prefix: &str,
+        dir: &Path,
+        env: &[(&str, String)],
+    ) -> Stack {
         let log = dir.join("supervisor.log");
         let out = std::fs::File::create(&log).expect("log file");
         let child = Command::new(bin("supervisor"))
@@ -148,6 +158,7 @@ impl Stack {
             .arg(config)
             .env(ipc_runtime::IPC_PREFIX_ENV, prefix)
             .env("RUST_LOG", "info")
+            .envs(env.iter().map(|(k, v)| (*k, v.as_str())))
             .stdin(Stdio::null())
             .stdout(out.try_clone().unwrap())
             .stderr(out)

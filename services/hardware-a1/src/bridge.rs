@@ -69,11 +69,11 @@ impl Bridge {
             imu_rpy_rad: s.imu.rpy,
             ..Default::default()
         };
-        for i in 0..12 {
-            out.q_rad[i] = m[i].q;
-            out.dq_rad_s[i] = m[i].dq;
-            out.tau_est_nm[i] = m[i].tau_est;
-            out.motor_temperature_c[i] = m[i].temperature;
+        for (i, motor) in m[..12].iter().enumerate() {
+            out.q_rad[i] = motor.q;
+            out.dq_rad_s[i] = motor.dq;
+            out.tau_est_nm[i] = motor.tau_est;
+            out.motor_temperature_c[i] = motor.temperature;
         }
         for k in 0..4 {
             out.foot_force_n[k] = s.foot_force[k] as f32 * self.foot_force_scale;

@@ -4,7 +4,7 @@
 //! - [`safety`]: the gate every command passes: ramp, watchdog, clamps, torque and power
 //!   guards, tilt cut-off, dry run.
 //! - [`bridge`]: the process's logic without sockets or IPC.
-//! - [`config`]: `config/hardware/a1.toml`.
+//! - [`config`] reads `config/hardware/a1.toml`.
 
 pub mod bridge;
 pub mod config;

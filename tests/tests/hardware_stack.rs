@@ -1,0 +1,186 @@
+//! `config/hardware.toml` runs the stack against the robot double: commands from the stack
+//! reach the double's motors after the stand-up ramp; when the command source dies the
+//! double sees hold, then damping, within the timeouts; corrupted packets are dropped and
+//! counted; NaN commands never go out.
+//!
+//! The locomotion process is not built yet: `publish robot/low_cmd` stands in for its
+//! output, as any process writing that topic would.
+
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use a1_double::{DoubleConfig, RobotDouble};
+use ipc_runtime::{ipc_config, Ipc};
+use ipc_types::{motor_mode, topics};
+use stack_tests::*;
+
+const STAND: [f32; 12] = [
+    -0.1, 0.8, -1.5, 0.1, 0.8, -1.5, -0.1, 1.0, -1.5, 0.1, 1.0, -1.5,
+];
+
+fn low_cmd_source(prefix: &str, q: &str) -> Child {
+    let json = format!(
+        r#"{{"q_rad": {q}, "kp_nm_per_rad": [25,25,25,25,25,25,25,25,25,25,25,25], "kd_nm_s_per_rad": [0.6,0.6,0.6,0.6,0.6,0.6,0.6,0.6,0.6,0.6,0.6,0.6], "motor_mode": [10,10,10,10,10,10,10,10,10,10,10,10]}}"#
+    );
+    Command::new(bin("publish"))
+        .args(["robot/low_cmd", "--rate-hz", "200", "--json", &json])
+        .env(ipc_runtime::IPC_PREFIX_ENV, prefix)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap()
+}
+
+#[test]
+fn the_hardware_stack_drives_the_double_safely() {
+    let double = RobotDouble::bind(
+        "127.0.0.1:0".parse().unwrap(),
+        None,
+        DoubleConfig {
+            corrupt_every: 50,
+            ..Default::default()
+        },
+    )
+    .unwrap()
+    .spawn();
+    let dir = TempDir::new("hwstack");
+    let prefix = unique_prefix("hwstack");
+    let env = [
+        (hardware_a1::config::ROBOT_ADDR_ENV, double.addr.to_string()),
+        (
+            hardware_a1::config::LOCAL_ADDR_ENV,
+            "127.0.0.1:0".to_string(),
+        ),
+    ];
+    let mut stack = Stack::start_with_env(
+        &workspace_root().join("config/hardware.toml"),
+        &prefix,
+        &dir.0,
+        &env,
+    );
+
+    let config = ipc_config(Some(&prefix)).unwrap();
+    let ipc = Ipc::with_config("test-observer", &config).unwrap();
+    let mut state = ipc.subscriber(&topics::LOW_STATE).unwrap();
+    let mut health = ipc.subscriber_with_buffer(&topics::HEALTH, 64).unwrap();
+    // The double's pose comes back on robot/low_state.
+    let s = wait_for(Duration::from_secs(30), || state.latest().unwrap())
+        .unwrap_or_else(|| panic!("no robot/low_state:\n{}", stack.log_text()));
+    assert!(
+        (s.q_rad[2] - a1_double::LYING_POSE[2] as f32).abs() < 0.3,
+        "not the double's pose: {:?}",
+        s.q_rad
+    );
+
+    // The stack's commands reach the motors once the ramp is done.
+    let stand = format!("{:?}", STAND.to_vec());
+    let mut source = low_cmd_source(&prefix, &stand);
+    let reached = wait_for(Duration::from_secs(20), || {
+        let o = double.snapshot();
+        let c = o.last.clone()?;
+        let arrived = (0..12).all(|i| {
+            c.motors[i].mode == motor_mode::SERVO && (c.motors[i].q - STAND[i]).abs() < 1e-3
+        }) && (c.motors[0].kp - 25.0).abs() < 0.05;
+        arrived.then_some(o)
+    });
+    assert!(
+        reached.is_some(),
+        "commands never reached the double's motors:\n{}",
+        stack.log_text()
+    );
+    let lying = a1_double::LYING_POSE;
+    assert!(
+        double
+            .snapshot()
+            .q
+            .iter()
+            .zip(&STAND)
+            .all(|(q, s)| (q - *s as f64).abs() < 0.1),
+        "the double did not stand up from {lying:?}"
+    );
+
+    // The command source dies: hold within the watchdog, then damping.
+    let _ = source.kill();
+    let killed = Instant::now();
+    let _ = source.wait();
+    let held = wait_for(Duration::from_secs(5), || {
+        let o = double.snapshot();
+        o.transitions
+            .iter()
+            .find(|(t, modes, kp)| {
+                *t > killed && modes[0] == motor_mode::SERVO && (*kp - 30.0).abs() < 0.05
+            })
+            .map(|t| t.0)
+    })
+    .expect("the double never saw the hold");
+    let damped = wait_for(Duration::from_secs(5), || {
+        let o = double.snapshot();
+        o.transitions
+            .iter()
+            .find(|(t, modes, _)| *t > killed && modes.iter().all(|m| *m == motor_mode::DAMPING))
+            .map(|t| t.0)
+    })
+    .expect("the double never saw damping");
+    let hold_after = held - killed;
+    let damp_after = damped - killed;
+    eprintln!(
+        "after the command source died: hold after {hold_after:?}, damping after {damp_after:?}"
+    );
+    // Watchdog 20 ms and 1 s, plus process exit and 2 ms cycles; generous bounds for a busy machine.
+    assert!(
+        hold_after < Duration::from_millis(300),
+        "hold came after {hold_after:?}"
+    );
+    assert!(
+        damp_after > Duration::from_millis(900) && damp_after < Duration::from_millis(2500),
+        "damping after {damp_after:?}"
+    );
+
+    // NaN commands are refused: the double never receives a non-finite value. (JSON has no
+    // NaN, so `publish` cannot send one: the test does.)
+    let mut bad = ipc.publisher(&topics::LOW_CMD).unwrap();
+    let mut cmd = ipc_types::LowCmd {
+        motor_mode: [motor_mode::SERVO; 12],
+        kp_nm_per_rad: [25.0; 12],
+        ..Default::default()
+    };
+    cmd.q_rad = STAND;
+    cmd.q_rad[4] = f32::NAN;
+    for _ in 0..50 {
+        bad.send(cmd).unwrap();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    std::thread::sleep(Duration::from_millis(200));
+    let o = double.snapshot();
+    assert_eq!(o.non_finite_commands, 0, "a non-finite value went out");
+    assert!(
+        o.last.as_ref().unwrap().motors[..12]
+            .iter()
+            .all(|m| m.mode == motor_mode::DAMPING),
+        "NaN commands woke the motors"
+    );
+
+    // The bridge counted the corrupted state packets and the refused commands in its health.
+    let rejected = wait_for(Duration::from_secs(5), || {
+        let mut best = None;
+        while let Some(h) = health.try_recv().unwrap() {
+            if h.node.as_str() == "hardware-a1" {
+                best = Some(h.rejected_inputs);
+            }
+        }
+        best.filter(|r| *r > 50)
+    });
+    assert!(
+        rejected.is_some(),
+        "rejections not counted in hardware-a1's health"
+    );
+    assert!(
+        o.bad_commands == 0,
+        "the double got {} malformed commands",
+        o.bad_commands
+    );
+
+    drop((state, health, bad, ipc));
+    assert!(stack.interrupt().success(), "{}", stack.log_text());
+    assert!(leftover_files(&prefix).is_empty());
+}
