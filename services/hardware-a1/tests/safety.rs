@@ -50,9 +50,9 @@ fn stands_up_in_small_steps_from_the_measured_pose() {
     let m = lying();
     let first = g.output(&m, 0.0, DT);
     // The first target is the measured pose plus at most one step.
-    for i in 0..12 {
+    for (i, (out, measured)) in first.iter().zip(&m.q).enumerate() {
         assert!(
-            (first[i].q as f64 - m.q[i]).abs() <= 1.0 * DT + 1e-6,
+            (out.q as f64 - measured).abs() <= 1.0 * DT + 1e-6,
             "joint {i} jumped"
         );
     }
