@@ -2,7 +2,9 @@
 """Draws maps/hallway.pgm + hallway.yaml: our 30 x 20 m building floor at 5 cm per cell.
 
 Corridors 2 m wide form a grid with six intersections; two rooms open onto the corridors
-through 1 m doorways; a pillar stands in one corridor and a dead end closes another. Walls
+through 1 m doorways; a pillar stands in one corridor and a dead end closes another; an
+alcove and a niche break the plan's near point symmetry (with it, no filter can tell the
+south corridor from the north one, which global localisation showed). Walls
 are 15 cm thick lines around the free space; the rest is unknown, as a SLAM tool leaves it.
 Run it again to regenerate the files (python3 maps/make_hallway.py).
 """
@@ -41,8 +43,10 @@ carve(24.0, 6.0, 26.0, 18.0)   # east north-south corridor (dead end at y = 6)
 # Rooms with 1 m doorways.
 carve(7.5, 12.5, 12.5, 16.5)   # meeting room north of the main corridor
 carve(9.5, 11.0, 10.5, 12.5)   # its doorway
-carve(18.0, 3.0, 22.0, 7.5)    # store room south of the main corridor
-carve(19.5, 7.5, 20.5, 9.0)    # its doorway
+carve(17.5, 4.5, 23.5, 7.5)    # store room south of the main corridor
+carve(21.5, 7.5, 22.5, 9.0)    # its doorway, off-centre
+carve(9.0, 4.0, 10.0, 5.5)     # an alcove off the south corridor
+carve(26.0, 12.0, 27.5, 14.0)  # a niche off the east corridor
 
 # Walls: unknown cells within 15 cm of free space.
 wall = int(round(0.15 / RES))
@@ -68,5 +72,5 @@ with open(os.path.join(here, "hallway.pgm"), "wb") as f:
         f.write(bytes(grid[r]))
 with open(os.path.join(here, "hallway.yaml"), "w") as f:
     f.write("image: hallway.pgm\nmode: trinary\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\n"
-            "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.25\n")
+            "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n")
 print("wrote hallway.pgm (%d x %d) and hallway.yaml" % (W, H))

@@ -1,0 +1,29 @@
+//! Adaptive Monte Carlo localisation on an occupancy map from a 2D lidar.
+//!
+//! The filter follows the ROS navigation stack's AMCL in its models and defaults
+//! (REFERENCE.md): an omnidirectional odometry motion model (alpha1..5), the likelihood-field
+//! sensor model over a precomputed distance field (z_hit, z_rand, sigma_hit, a subset of
+//! beams), low-variance resampling with KLD-sampling of the particle count, and recovery by
+//! injecting random particles when the short-term fit falls below the long-term fit.
+//!
+//! One difference on purpose: the KLD bound takes the upper standard normal quantile as a
+//! z-value (2.33 for 99%), where ROS passes the probability 0.99 itself.
+
+mod filter;
+mod motion;
+mod sensor;
+
+pub use filter::{Amcl, AmclConfig, Estimate, Particle};
+pub use motion::{OdometryDelta, OmniMotionModel};
+pub use sensor::LikelihoodField;
+
+/// Wraps an angle into (-pi, pi].
+pub fn wrap_angle(a: f64) -> f64 {
+    let mut a = a % (2.0 * std::f64::consts::PI);
+    if a > std::f64::consts::PI {
+        a -= 2.0 * std::f64::consts::PI;
+    } else if a <= -std::f64::consts::PI {
+        a += 2.0 * std::f64::consts::PI;
+    }
+    a
+}

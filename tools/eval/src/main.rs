@@ -1,0 +1,148 @@
+//! `eval`: in-process evaluations on the simulation.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+use eval::localisation::{percentile, track, OdometryNoise, Route, Start};
+use localisation::AmclConfig;
+use occupancy_map::OccupancyMap;
+
+/// Evaluations that drive the stack's libraries in-process, as fast as the CPU allows.
+#[derive(Debug, Parser)]
+#[command(version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// AMCL on a map: routes through its free space with the simulation's lidar and noisy
+    /// odometry; tracking error from a known start, convergence from an unknown one.
+    Localisation {
+        /// Any map_server YAML.
+        #[arg(long, default_value = "maps/hallway.yaml")]
+        map: PathBuf,
+        /// Routes per start condition.
+        #[arg(long, default_value_t = 5)]
+        routes: u64,
+        /// Length of each route.
+        #[arg(long, default_value_t = 100.0)]
+        route_m: f64,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Most particles (the filter adapts between 500 and this).
+        #[arg(long, default_value_t = 5000)]
+        max_particles: usize,
+        /// Beams the sensor model uses per scan.
+        #[arg(long, default_value_t = 60)]
+        beams: usize,
+        /// Standard deviation of the likelihood field.
+        #[arg(long, default_value_t = 0.2)]
+        sigma_hit_m: f64,
+        /// Skip the known-start routes.
+        #[arg(long)]
+        global_only: bool,
+    },
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("eval: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Localisation {
+            map,
+            routes,
+            route_m,
+            seed,
+            max_particles,
+            beams,
+            sigma_hit_m,
+            global_only,
+        } => {
+            let m = OccupancyMap::load(&map)?;
+            let name = map
+                .file_stem()
+                .and_then(|s| s.to_str())
+                .unwrap_or("map")
+                .to_string();
+            let mut config = AmclConfig {
+                max_particles,
+                ..Default::default()
+            };
+            config.sensor.max_beams = beams;
+            config.sensor.sigma_hit_m = sigma_hit_m;
+            println!("eval localisation: {} ({} x {} cells of {} m), {routes} routes of {route_m} m per start", map.display(), m.width, m.height, m.resolution_m);
+            let (mut errs, mut yaws, mut times, mut particles) =
+                (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+            for k in 0..if global_only { 0 } else { routes } {
+                let s = seed + k;
+                let route = Route::random(&m, s, route_m, None);
+                let r = track(
+                    &m,
+                    &route,
+                    config,
+                    Start::Known,
+                    OdometryNoise::default(),
+                    s,
+                );
+                println!(
+                    "  known start, route {k}: {:>5.1} m  rmse {:.3} m  p95 {:.3} m  max {:.3} m  yaw rmse {:.2} deg  particles {}",
+                    r.travelled_m, r.rmse_m(), r.p95_m(), r.max_m(), r.yaw_rmse_deg(), r.final_particles
+                );
+                errs.extend(r.position_errors_m.iter().copied());
+                yaws.extend(r.yaw_errors_rad.iter().copied());
+                times.extend(r.update_times_ms.iter().copied());
+                particles.push(r.final_particles as f64);
+            }
+            let mut converged = Vec::new();
+            for k in 0..routes {
+                let s = seed + 1000 + k;
+                let route = Route::random(&m, s, 40.0, None);
+                let r = track(
+                    &m,
+                    &route,
+                    config,
+                    Start::Unknown,
+                    OdometryNoise::default(),
+                    s,
+                );
+                println!(
+                    "  unknown start, route {k}: converged after {} (then rmse {:.3} m)",
+                    r.converged_after_m
+                        .map(|d| format!("{d:.1} m"))
+                        .unwrap_or_else(|| "never (40 m)".into()),
+                    r.rmse_m()
+                );
+                converged.push(r.converged_after_m.unwrap_or(f64::INFINITY));
+            }
+            let rms =
+                |v: &[f64]| (v.iter().map(|e| e * e).sum::<f64>() / v.len().max(1) as f64).sqrt();
+            let within10 = converged.iter().filter(|d| **d <= 10.0).count();
+            println!(
+                "global localisation: {within10} of {routes} converged within 10 m; median {:.1} m",
+                percentile(&converged, 50.0)
+            );
+            println!(
+                "localisation map={name} particles={:.0} rmse_m={:.3} p95_m={:.3} yaw_rmse_deg={:.2} update_ms_median={:.2} update_ms_p99={:.2}",
+                percentile(&particles, 50.0),
+                rms(&errs),
+                percentile(&errs, 95.0),
+                rms(&yaws).to_degrees(),
+                percentile(&times, 50.0),
+                percentile(&times, 99.0)
+            );
+        }
+    }
+    Ok(())
+}
