@@ -304,8 +304,11 @@ impl Amcl {
         for (p, ll) in self.particles.iter_mut().zip(&lls) {
             p.weight *= (ll - max_ll).exp();
             total += p.weight;
-            // The mean weight per beam: the fit measure for recovery.
-            fit += ll.exp() / beams.len() as f64;
+            // The fit measure for recovery: the mean probability per beam.
+            fit += match self.config.sensor.independent_beams {
+                None => ll.exp() / beams.len() as f64,
+                Some(k) => (ll / k).exp(),
+            };
         }
         let avg_fit = fit / self.particles.len() as f64;
         if !(total > 0.0 && total.is_finite()) {

@@ -6,8 +6,13 @@
 //! beams), low-variance resampling with KLD-sampling of the particle count, and recovery by
 //! injecting random particles when the short-term fit falls below the long-term fit.
 //!
-//! One difference on purpose: the KLD bound takes the upper standard normal quantile as a
-//! z-value (2.33 for 99%), where ROS passes the probability 0.99 itself.
+//! Differences on purpose, each measured with `eval localisation`:
+//! - the KLD bound takes the upper standard normal quantile as a z-value (2.33 for 99%),
+//!   where ROS passes the probability 0.99 itself;
+//! - beams combine as a product tempered to 10 independent beams rather than ROS's
+//!   `1 + sum(p^3)` (see [`LikelihoodField`]);
+//! - resampling waits until the effective sample size falls below half the particles, so
+//!   that hypotheses a self-similar corridor cannot yet tell apart survive.
 
 mod filter;
 mod motion;

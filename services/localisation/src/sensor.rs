@@ -16,6 +16,13 @@ pub struct LikelihoodField {
     pub max_distance_m: f64,
     /// Beams used per update (evenly spaced over the scan).
     pub max_beams: usize,
+    /// How the beams combine. `Some(k)` (default 10): the product of the beams'
+    /// probabilities tempered to `k` independent beams, since neighbouring beams of one scan
+    /// are far from independent and the full product is too sharp to resample. `None`: ROS
+    /// AMCL's `1 + sum(p^3)`. Measured on the hallway (`eval localisation --routes 10`):
+    /// tempered, 3.0 cm RMSE and 10 of 10 global starts converged within 10 m; ROS's sum,
+    /// 4.2 cm and 6 of 8.
+    pub independent_beams: Option<f64>,
 }
 
 impl Default for LikelihoodField {
@@ -26,6 +33,7 @@ impl Default for LikelihoodField {
             sigma_hit_m: 0.2,
             max_distance_m: 2.0,
             max_beams: 60,
+            independent_beams: Some(10.0),
         }
     }
 }
@@ -55,10 +63,8 @@ pub(crate) fn select_beams(scan: &LidarScan, max_beams: usize) -> Vec<(f64, f64)
 }
 
 impl LikelihoodField {
-    /// Log of the weight of pose (x, y, yaw) of the laser. As ROS AMCL does, the beams'
-    /// probabilities are combined as `1 + sum(p^3)` rather than multiplied: the product of
-    /// 60 nearly independent beams is so sharp that resampling collapses the cloud onto the
-    /// first plausible mode (measured: global localisation failing on the hallway).
+    /// Log of the weight of pose (x, y, yaw) of the laser, the beams combined as
+    /// [`LikelihoodField::independent_beams`] says.
     #[allow(clippy::too_many_arguments)] // the model's inputs, each named; a struct would only rename them
     pub(crate) fn log_likelihood(
         &self,
@@ -72,14 +78,19 @@ impl LikelihoodField {
     ) -> f64 {
         let norm = 1.0 / (2.0 * self.sigma_hit_m * self.sigma_hit_m);
         let rand = self.z_rand / range_max.max(1e-3);
-        let mut w = 1.0;
+        let mut cubes = 1.0;
+        let mut logs = 0.0;
         for (a, r) in beams {
             let ex = x + r * (yaw + a).cos();
             let ey = y + r * (yaw + a).sin();
             let d = field.at(map, ex, ey).min(self.max_distance_m);
             let p = self.z_hit * (-d * d * norm).exp() + rand;
-            w += p * p * p;
+            cubes += p * p * p;
+            logs += p.ln();
         }
-        w.ln()
+        match self.independent_beams {
+            None => cubes.ln(),
+            Some(k) => logs * (k / beams.len().max(1) as f64),
+        }
     }
 }

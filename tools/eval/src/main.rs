@@ -42,6 +42,12 @@ enum Command {
         /// Standard deviation of the likelihood field.
         #[arg(long, default_value_t = 0.2)]
         sigma_hit_m: f64,
+        /// Combine beams as a product tempered to this many independent beams.
+        #[arg(long, default_value_t = 10.0, conflicts_with = "ros_weighting")]
+        independent_beams: f64,
+        /// Combine beams as ROS AMCL does, 1 + sum(p^3), for comparison.
+        #[arg(long)]
+        ros_weighting: bool,
         /// Skip the known-start routes.
         #[arg(long)]
         global_only: bool,
@@ -68,6 +74,8 @@ fn run(cli: Cli) -> Result<()> {
             max_particles,
             beams,
             sigma_hit_m,
+            independent_beams,
+            ros_weighting,
             global_only,
         } => {
             let m = OccupancyMap::load(&map)?;
@@ -82,6 +90,7 @@ fn run(cli: Cli) -> Result<()> {
             };
             config.sensor.max_beams = beams;
             config.sensor.sigma_hit_m = sigma_hit_m;
+            config.sensor.independent_beams = (!ros_weighting).then_some(independent_beams);
             println!("eval localisation: {} ({} x {} cells of {} m), {routes} routes of {route_m} m per start", map.display(), m.width, m.height, m.resolution_m);
             let (mut errs, mut yaws, mut times, mut particles) =
                 (Vec::new(), Vec::new(), Vec::new(), Vec::new());

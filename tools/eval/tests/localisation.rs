@@ -16,7 +16,7 @@ fn hallway() -> OccupancyMap {
 }
 
 #[test]
-fn tracks_a_100_m_route_on_the_hallway_within_about_5_cm() {
+fn tracks_a_100_m_route_on_the_hallway_within_5_cm() {
     let map = hallway();
     for seed in [1, 2] {
         let route = Route::random(&map, seed, 100.0, None);
@@ -39,9 +39,8 @@ fn tracks_a_100_m_route_on_the_hallway_within_about_5_cm() {
             r.final_particles,
             eval::localisation::percentile(&r.update_times_ms, 50.0)
         );
-        // The goal is 5 cm; measured 4.1 and 5.0 cm on these seeds (4.2 cm over 4 routes with
-        // `eval localisation --routes 4`). This bound keeps it from getting worse.
-        assert!(r.rmse_m() < 0.06, "seed {seed}: rmse {} m", r.rmse_m());
+        // Measured about 3 cm (`eval localisation --routes 10`: 3.0 cm over ten routes).
+        assert!(r.rmse_m() < 0.05, "seed {seed}: rmse {} m", r.rmse_m());
         assert!(
             r.yaw_rmse_deg() < 2.0,
             "seed {seed}: yaw rmse {} deg",
@@ -50,16 +49,11 @@ fn tracks_a_100_m_route_on_the_hallway_within_about_5_cm() {
     }
 }
 
-/// Global localisation does not yet meet the 10 m goal on every route: on routes that stay
-/// in the hallway's longest, most self-similar corridors it takes longer. This pins what it
-/// does today (measured: 6 of 8 routes within 10 m, all within 20 m, median 5 m, with
-/// `eval localisation --global-only --routes 8`) so that it cannot silently get worse.
 #[test]
-fn global_localisation_converges_on_the_hallway() {
+fn global_localisation_converges_within_10_m_on_the_hallway() {
     let map = hallway();
-    let mut within_10 = 0;
-    let routes = [1000u64, 1001, 1002, 1004];
-    for seed in routes {
+    // Measured: all ten routes of `eval localisation --routes 10` within 10 m, median 0.6 m.
+    for seed in [1000u64, 1001, 1002, 1004] {
         let route = Route::random(&map, seed, 40.0, None);
         let r = track(
             &map,
@@ -77,19 +71,13 @@ fn global_localisation_converges_on_the_hallway() {
         let after = r
             .converged_after_m
             .unwrap_or_else(|| panic!("seed {seed}: never converged in 40 m"));
-        assert!(after <= 25.0, "seed {seed}: converged after {after} m");
+        assert!(after <= 10.0, "seed {seed}: converged after {after} m");
         assert!(
             r.rmse_m() < 0.1,
             "seed {seed}: rmse {} after converging",
             r.rmse_m()
         );
-        within_10 += usize::from(after <= 10.0);
     }
-    assert!(
-        within_10 >= 3,
-        "only {within_10} of {} routes converged within 10 m",
-        routes.len()
-    );
 }
 
 #[test]
