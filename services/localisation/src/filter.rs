@@ -463,6 +463,11 @@ impl Amcl {
         }
     }
 
+    /// Forces the next scan to update the filter (benchmarks, an explicit relocalisation).
+    pub fn force_next_update(&mut self) {
+        self.moved_d = f64::INFINITY;
+    }
+
     /// The latest estimate (None before the first update).
     pub fn estimate(&self) -> Option<Estimate> {
         self.estimate

@@ -14,6 +14,7 @@
 //! - resampling waits until the effective sample size falls below half the particles, so
 //!   that hypotheses a self-similar corridor cannot yet tell apart survive.
 
+pub mod config;
 mod filter;
 mod motion;
 mod sensor;

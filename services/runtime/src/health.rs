@@ -64,6 +64,16 @@ impl HealthReporter {
         Ok(true)
     }
 
+    /// For event-driven processes without a [`RateLoop`]: publishes `stats` if a period has
+    /// passed since the last report.
+    pub fn maybe_report_stats(&mut self, stats: LoopStats) -> Result<bool, IpcError> {
+        if self.last.is_some_and(|t| t.elapsed() < self.period) {
+            return Ok(false);
+        }
+        self.report(stats)?;
+        Ok(true)
+    }
+
     /// Publishes now.
     pub fn report(&mut self, stats: LoopStats) -> Result<(), IpcError> {
         self.last = Some(Instant::now());

@@ -280,3 +280,45 @@ pub fn track(
     result.final_particles = amcl.particles().len();
     result
 }
+
+/// Prints the time of one filter update for each particle count and beam count.
+pub fn bench(map: &OccupancyMap, updates: usize) {
+    let route = Route::random(map, 1, 20.0, None);
+    let (x, y, yaw) = route.poses(0.8, 1.0, 0.1)[0];
+    let model = robot_model::RobotModel::from_urdf_file(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/robots/a1.urdf"),
+    )
+    .expect("config/robots/a1.urdf");
+    let mut robot = SimRobot::new(&model, PhysicsConfig::default());
+    sim::world::build(&mut robot, Some(map), &[]);
+    robot.step(&[sim::MotorCommand::DAMPING; 12]);
+    let z = robot.base().position_m.z;
+    robot.set_base_pose(Vector3::new(x, y, z), yaw);
+    let mut lidar = Lidar::new(LidarConfig::default(), ChaCha8Rng::seed_from_u64(1));
+    let scan = lidar.scan(&robot);
+    println!("eval localisation-bench: one update, {updates} updates per configuration, scan of {} beams", scan.count);
+    let mut baseline = None;
+    for beams in [60usize, 360] {
+        for n in [500usize, 2000, 10000] {
+            let mut config = AmclConfig {
+                min_particles: n,
+                max_particles: n,
+                ..Default::default()
+            };
+            config.sensor.max_beams = beams;
+            let mut amcl = Amcl::new(map.clone(), config);
+            amcl.init_pose(x, y, yaw);
+            let mut times = Vec::with_capacity(updates);
+            for _ in 0..updates {
+                amcl.force_next_update();
+                let t0 = Instant::now();
+                amcl.update(&scan);
+                times.push(t0.elapsed().as_secs_f64() * 1e3);
+            }
+            let med = percentile(&times, 50.0);
+            let p99 = percentile(&times, 99.0);
+            let base = *baseline.get_or_insert(med);
+            println!("particles {n:>6}  beams {beams:>4}  update_ms median {med:>8.3}  p99 {p99:>8.3}  ratio to 500x60 {:>6.1}", med / base);
+        }
+    }
+}

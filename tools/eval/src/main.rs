@@ -19,6 +19,15 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Time of one AMCL update at 500, 2000 and 10000 particles with 60 and 360 beams, on a
+    /// hallway scan (median, p99, and the ratio to 500 particles x 60 beams).
+    LocalisationBench {
+        #[arg(long, default_value = "maps/hallway.yaml")]
+        map: PathBuf,
+        /// Updates per configuration.
+        #[arg(long, default_value_t = 200)]
+        updates: usize,
+    },
     /// AMCL on a map: routes through its free space with the simulation's lidar and noisy
     /// odometry; tracking error from a known start, convergence from an unknown one.
     Localisation {
@@ -66,6 +75,9 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
+        Command::LocalisationBench { map, updates } => {
+            eval::localisation::bench(&OccupancyMap::load(&map)?, updates)
+        }
         Command::Localisation {
             map,
             routes,
