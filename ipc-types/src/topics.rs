@@ -96,13 +96,16 @@ pub const SIM_TRUTH: Topic<SimTruth> = Topic::new("sim/truth", Qos::STREAM);
 pub const BASE_VELOCITY: Topic<BaseVelocity> = Topic::new("estimate/base_velocity", Qos::STREAM);
 pub const FORCE_ESTIMATE: Topic<ForceEstimate> = Topic::new("estimate/force", Qos::STREAM);
 pub const POSE: Topic<Pose2D> = Topic::new("localisation/pose", Qos::STREAM);
+/// A request to (re)initialise localisation: at the pose given, or globally when `status`
+/// is `pose_status::LOST`.
+pub const INITIAL_POSE: Topic<Pose2D> = Topic::new("localisation/initial_pose", Qos::EVENTS);
 pub const CMD_VEL: Topic<VelocityCommand> = Topic::new("planner/cmd_vel", Qos::STREAM);
 pub const TUG: Topic<TugEvent> = Topic::new("intent/tug", Qos::EVENTS);
 pub const GOAL: Topic<NavGoal> = Topic::new("intent/goal", Qos::EVENTS);
 pub const HEALTH: Topic<Health> = Topic::new("system/health", Qos::HEALTH);
 
 /// Every topic of the stack.
-pub fn all() -> [TopicInfo; 11] {
+pub fn all() -> [TopicInfo; 12] {
     [
         LOW_STATE.info(),
         LOW_CMD.info(),
@@ -111,6 +114,7 @@ pub fn all() -> [TopicInfo; 11] {
         BASE_VELOCITY.info(),
         FORCE_ESTIMATE.info(),
         POSE.info(),
+        INITIAL_POSE.info(),
         CMD_VEL.info(),
         TUG.info(),
         GOAL.info(),

@@ -30,6 +30,30 @@ fn the_sim_stack_localises_the_robot() {
     );
     assert!(err < 0.1, "localised {err} m from the truth");
     assert!(tracking.covariance[0] > 0.0 && tracking.covariance[0] < 0.1);
+
+    // A request for global localisation restarts the filter: the pose stops tracking.
+    let mut request = ipc.publisher(&topics::INITIAL_POSE).unwrap();
+    request
+        .send(ipc_types::Pose2D {
+            status: pose_status::LOST,
+            ..Default::default()
+        })
+        .unwrap();
+    let restarted = wait_for(Duration::from_secs(10), || {
+        let mut seen = None;
+        while let Some(p) = pose.try_recv().unwrap() {
+            if p.status != pose_status::TRACKING {
+                seen = Some(p);
+            }
+        }
+        seen
+    });
+    assert!(
+        restarted.is_some(),
+        "the global localisation request was not applied:\n{}",
+        stack.log_text()
+    );
+    drop(request);
     drop((pose, truth, ipc));
     assert!(stack.interrupt().success());
     assert!(leftover_files(&prefix).is_empty());

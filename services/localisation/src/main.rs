@@ -14,9 +14,11 @@ use tracing::info;
 
 /// Localises the robot on a map_server map from robot/lidar_scan, with odometry from
 /// estimate/base_velocity (body frame) and the IMU yaw rate in robot/low_state. Publishes
-/// localisation/pose with covariance for every scan.
+/// localisation/pose with covariance for every scan. A Pose2D on localisation/initial_pose
+/// restarts it at that pose (or globally when its status is 2, LOST), e.g.
+///   publish localisation/initial_pose -n 1 --json '{"x_m": 2.5, "y_m": 10.0}'
 #[derive(Debug, Parser)]
-#[command(version, about)]
+#[command(version, about, verbatim_doc_comment)]
 struct Cli {
     #[arg(long, short, default_value = "config/localisation.toml")]
     config: PathBuf,
@@ -53,6 +55,9 @@ fn run(cli: Cli) -> Result<()> {
         .subscriber(&topics::LOW_STATE)
         .context("robot/low_state")?;
     let mut poses = ipc.publisher(&topics::POSE).context("localisation/pose")?;
+    let mut requests = ipc
+        .subscriber(&topics::INITIAL_POSE)
+        .context("localisation/initial_pose")?;
     let mut health = HealthReporter::new(&ipc)?;
     let mut stats = ipc_runtime::LoopStats {
         target_rate_hz: 10.0,
@@ -75,6 +80,22 @@ fn run(cli: Cli) -> Result<()> {
         if let Some(s) = state.latest()? {
             if s.imu_gyro_rad_s[2].is_finite() {
                 yaw_rate = s.imu_gyro_rad_s[2] as f64;
+            }
+        }
+        while let Some(r) = requests.try_recv()? {
+            if r.status == pose_status::LOST {
+                info!("request: global localisation");
+                amcl.init_global();
+            } else if [r.x_m, r.y_m, r.yaw_rad].iter().all(|v| v.is_finite()) {
+                info!(
+                    x = r.x_m,
+                    y = r.y_m,
+                    yaw = r.yaw_rad,
+                    "request: initial pose"
+                );
+                amcl.init_pose(r.x_m, r.y_m, r.yaw_rad);
+            } else {
+                health.rejected("localisation/initial_pose with a non-finite value");
             }
         }
         while let Some(scan) = scans.try_recv()? {
