@@ -139,15 +139,17 @@ pub struct Stack {
 impl Stack {
     /// Starts `supervisor --config <config>` under `prefix`, logging to a file in `dir`.
     pub fn start(config: &Path, prefix: &str, dir: &Path) -> Stack {
-        Self::start_with_env(config, prefix, dir, &[])
+        Self::start_with(config, prefix, dir, &[], &[])
     }
 
-    /// As [`Stack::start`], with extra environment for the supervisor and its children.
-    pub fn start_with_env(
+    /// As [`Stack::start`], with extra environment for the supervisor and its children and
+    /// extra supervisor arguments (`--without record`).
+    pub fn start_with(
         config: &Path,
         prefix: &str,
         dir: &Path,
         env: &[(&str, String)],
+        args: &[&str],
     ) -> Stack {
         let log = dir.join("supervisor.log");
         let out = std::fs::File::create(&log).expect("log file");
@@ -156,6 +158,7 @@ impl Stack {
             .arg("--no-build")
             .arg("--config")
             .arg(config)
+            .args(args)
             .env(ipc_runtime::IPC_PREFIX_ENV, prefix)
             .env("RUST_LOG", "info")
             .envs(env.iter().map(|(k, v)| (*k, v.as_str())))

@@ -52,11 +52,12 @@ fn the_hardware_stack_drives_the_double_safely() {
             "127.0.0.1:0".to_string(),
         ),
     ];
-    let mut stack = Stack::start_with_env(
+    let mut stack = Stack::start_with(
         &workspace_root().join("config/hardware.toml"),
         &prefix,
         &dir.0,
         &env,
+        &[],
     );
 
     let config = ipc_config(Some(&prefix)).unwrap();

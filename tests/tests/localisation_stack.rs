@@ -11,7 +11,14 @@ use stack_tests::*;
 fn the_sim_stack_localises_the_robot() {
     let dir = TempDir::new("locstack");
     let prefix = unique_prefix("locstack");
-    let mut stack = Stack::start(&workspace_root().join("config/sim.toml"), &prefix, &dir.0);
+    // Without the recorder: it would write into the repository's recordings/.
+    let mut stack = Stack::start_with(
+        &workspace_root().join("config/sim.toml"),
+        &prefix,
+        &dir.0,
+        &[],
+        &["--without", "record"],
+    );
     let config = ipc_config(Some(&prefix)).unwrap();
     let ipc = Ipc::with_config("test-observer", &config).unwrap();
     let mut pose = ipc.subscriber(&topics::POSE).unwrap();

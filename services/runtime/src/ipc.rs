@@ -250,6 +250,22 @@ impl<M: Message> Publisher<M> {
         Ok(())
     }
 
+    /// Sends `msg` exactly as given, header included: for replaying recorded messages
+    /// byte for byte. Live publishers use [`Publisher::send`].
+    pub fn send_raw(&mut self, msg: M) -> Result<(), IpcError> {
+        let err = |reason: String| IpcError::Send {
+            topic: self.topic.to_string(),
+            reason,
+        };
+        self.publisher
+            .send_copy(msg)
+            .map_err(|e| err(e.to_string()))?;
+        self.notifier
+            .notify()
+            .map_err(|e| err(format!("notify: {e}")))?;
+        Ok(())
+    }
+
     /// Sequence number the next message will carry.
     pub fn next_seq(&self) -> u64 {
         self.seq

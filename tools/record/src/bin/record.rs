@@ -1,0 +1,219 @@
+//! `record`: every topic of the running stack into MCAP files; `record info FILE`.
+
+use std::collections::HashMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use ipc_runtime::{logging, monotonic_ns, Ipc};
+use ipc_types::{Layout, Message, Topic};
+use record::Recorder;
+use tail::TopicVisitor;
+use tracing::{info, warn};
+
+/// Records every topic of the running stack, including ones that appear later, into MCAP
+/// files (zstd chunks): raw bytes for exact replay, and a decoded JSON twin Foxglove opens.
+/// Chunks are flushed every second; Ctrl-C or SIGTERM closes the file with its summary.
+#[derive(Debug, Parser)]
+#[command(version, about, args_conflicts_with_subcommands = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+    /// Folder for the recordings.
+    #[arg(long, default_value = "recordings")]
+    output: PathBuf,
+    /// Only these topics (comma-separated; default: all).
+    #[arg(long, value_delimiter = ',')]
+    topics: Vec<String>,
+    /// Chunk flush interval: the most a killed recorder loses.
+    #[arg(long, default_value_t = 1000)]
+    flush_ms: u64,
+    /// Start a new file after this many megabytes (0: never).
+    #[arg(long, default_value_t = 0)]
+    split_mb: u64,
+    /// Start a new file after this many seconds (0: never).
+    #[arg(long, default_value_t = 0)]
+    split_s: u64,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// What a recording holds: topics, types, counts, rates, drops, duration. Reads files whose
+    /// writer was killed too, up to their last complete chunk.
+    Info { file: PathBuf },
+}
+
+fn main() -> ExitCode {
+    logging::init(None);
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Some(Command::Info { file }) => info_cmd(file),
+        None => run(&cli),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("record: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn info_cmd(file: &Path) -> Result<()> {
+    let bytes = std::fs::read(file).with_context(|| format!("cannot read {}", file.display()))?;
+    let info = record::read_info(&bytes);
+    println!(
+        "{}: {}",
+        file.display(),
+        if info.complete {
+            "complete"
+        } else {
+            "incomplete (writer did not close it): read up to the last complete chunk"
+        }
+    );
+    println!(
+        "{:<26} {:<34} {:>8} {:>9} {:>10} {:>6}",
+        "topic", "type", "messages", "rate_hz", "duration_s", "drops"
+    );
+    for (topic, (ty, n, first, last)) in &info.topics {
+        let dur = last.saturating_sub(*first) as f64 / 1e9;
+        let rate = if dur > 0.0 {
+            (*n as f64 - 1.0) / dur
+        } else {
+            0.0
+        };
+        let drops = info.drops.get(topic).cloned().unwrap_or_else(|| "?".into());
+        println!("{topic:<26} {ty:<34} {n:>8} {rate:>9.1} {dur:>10.2} {drops:>6}");
+    }
+    if let Some(e) = info.error {
+        println!("stopped reading at: {e}");
+    }
+    Ok(())
+}
+
+type Drain = Box<dyn FnMut(&mut Vec<Vec<u8>>) -> Result<()>>;
+
+struct Open<'a>(&'a Ipc);
+
+impl TopicVisitor for Open<'_> {
+    type Output = Result<(Drain, &'static ipc_types::Schema)>;
+    fn visit<M: Message>(self, topic: Topic<M>) -> Self::Output {
+        let mut sub = self.0.subscriber_with_buffer(&topic, usize::MAX)?;
+        let drain: Drain = Box::new(move |out| {
+            while let Some(m) = sub.try_recv()? {
+                out.push(m.as_bytes().to_vec());
+            }
+            Ok(())
+        });
+        Ok((drain, <M as Layout>::SCHEMA))
+    }
+}
+
+fn new_file(dir: &Path, part: u32) -> Result<(Recorder<BufWriter<File>>, PathBuf)> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    let path = dir.join(format!(
+        "stack-{secs}-{}-{part:03}.mcap",
+        std::process::id()
+    ));
+    let file = File::create(&path).with_context(|| format!("cannot create {}", path.display()))?;
+    Ok((Recorder::new(BufWriter::new(file))?, path))
+}
+
+fn run(cli: &Cli) -> Result<()> {
+    let ipc = Ipc::new(&tail::node_name("record"))?;
+    let mut part = 0;
+    let (mut rec, mut path) = new_file(&cli.output, part)?;
+    info!(file = %path.display(), "recording");
+    let mut drains: HashMap<String, (Drain, &'static ipc_types::Schema)> = HashMap::new();
+    // The stack's own topics are subscribed at once, so that nothing published after the
+    // recorder started is missed; others are found by discovery every half second.
+    for t in ipc_types::topics::all() {
+        if !cli.topics.is_empty() && !cli.topics.iter().any(|n| n == t.name) {
+            continue;
+        }
+        if let Ok(Ok((drain, schema))) = tail::with_topic(&ipc, t.name, Open(&ipc)) {
+            rec.add_topic(t.name, schema)?;
+            drains.insert(t.name.to_string(), (drain, schema));
+        }
+    }
+    let mut last_discovery = Instant::now();
+    let mut last_flush = Instant::now();
+    let mut file_start = Instant::now();
+    let mut buf = Vec::new();
+    while ipc.sleep(Duration::from_millis(10)) {
+        if last_discovery.elapsed() >= Duration::from_millis(500) {
+            last_discovery = Instant::now();
+            for t in tail::discover(&ipc)? {
+                if drains.contains_key(&t.name)
+                    || (!cli.topics.is_empty() && !cli.topics.contains(&t.name))
+                {
+                    continue;
+                }
+                match tail::with_topic(&ipc, &t.name, Open(&ipc)) {
+                    Ok(Ok((drain, schema))) => {
+                        rec.add_topic(&t.name, schema)?;
+                        info!(topic = %t.name, type_name = schema.type_name, "recording topic");
+                        drains.insert(t.name.clone(), (drain, schema));
+                    }
+                    Ok(Err(e)) | Err(e) => warn!(topic = %t.name, "cannot record: {e:#}"),
+                }
+            }
+        }
+        for (topic, (drain, _)) in drains.iter_mut() {
+            buf.clear();
+            drain(&mut buf)?;
+            let now = monotonic_ns();
+            for bytes in &buf {
+                rec.record(topic, bytes, now)?;
+            }
+        }
+        if last_flush.elapsed() >= Duration::from_millis(cli.flush_ms) {
+            last_flush = Instant::now();
+            rec.flush()?;
+            let size_mb = std::fs::metadata(&path)
+                .map(|m| m.len() / 1_000_000)
+                .unwrap_or(0);
+            let split = (cli.split_mb > 0 && size_mb >= cli.split_mb)
+                || (cli.split_s > 0 && file_start.elapsed().as_secs() >= cli.split_s);
+            if split {
+                // The next file starts before this one closes: no message falls between them.
+                part += 1;
+                let (next, next_path) = new_file(&cli.output, part)?;
+                let done = std::mem::replace(&mut rec, next);
+                for (topic, (_, schema)) in &drains {
+                    rec.add_topic(topic, schema)?;
+                }
+                done.finish()?;
+                info!(closed = %path.display(), next = %next_path.display(), "split");
+                path = next_path;
+                file_start = Instant::now();
+            }
+        }
+    }
+    // What arrived since the last cycle.
+    for (topic, (drain, _)) in drains.iter_mut() {
+        buf.clear();
+        drain(&mut buf)?;
+        let now = monotonic_ns();
+        for bytes in &buf {
+            rec.record(topic, bytes, now)?;
+        }
+    }
+    let summary = rec.finish()?;
+    println!("record: {} closed", path.display());
+    for (topic, s) in summary.into_iter().filter(|(_, s)| s.messages > 0) {
+        println!(
+            "  {topic:<26} {:<34} {:>8} messages  {:>4} dropped  {} publisher(s)",
+            s.type_name, s.messages, s.lost, s.publishers
+        );
+    }
+    Ok(())
+}

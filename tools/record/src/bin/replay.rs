@@ -1,0 +1,111 @@
+//! `replay`: a recording's raw channels back onto the topics, at the recorded timing.
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use clap::Parser;
+use ipc_runtime::{logging, Ipc};
+use ipc_types::{Message, Topic};
+use tail::TopicVisitor;
+use tracing::info;
+
+/// Publishes a recording's raw channels back onto their topics, byte for byte (headers
+/// included), at the recorded timing scaled by --rate, so a recording can stand in for the
+/// simulation or the robot.
+#[derive(Debug, Parser)]
+#[command(version, about)]
+struct Cli {
+    file: PathBuf,
+    /// Playback speed (2: twice as fast).
+    #[arg(long, default_value_t = 1.0)]
+    rate: f64,
+    /// Start over at the end.
+    #[arg(long = "loop")]
+    repeat: bool,
+    /// Only these topics (comma-separated; default: all).
+    #[arg(long, value_delimiter = ',')]
+    topics: Vec<String>,
+}
+
+fn main() -> ExitCode {
+    logging::init(None);
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("replay: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+type Send = Box<dyn FnMut(&[u8]) -> Result<()>>;
+
+struct Open<'a>(&'a Ipc);
+
+impl TopicVisitor for Open<'_> {
+    type Output = Result<Send>;
+    fn visit<M: Message>(self, topic: Topic<M>) -> Self::Output {
+        let mut publisher = self.0.publisher(&topic)?;
+        Ok(Box::new(move |bytes| {
+            let m = M::from_bytes(bytes)?;
+            publisher.send_raw(m)?;
+            Ok(())
+        }))
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    if !(cli.rate > 0.0 && cli.rate.is_finite()) {
+        bail!("--rate must be positive");
+    }
+    let bytes =
+        std::fs::read(&cli.file).with_context(|| format!("cannot read {}", cli.file.display()))?;
+    let mut messages = Vec::new();
+    let stream =
+        mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
+            .with_context(|| format!("{} is not an MCAP file", cli.file.display()))?;
+    for m in stream {
+        let Ok(m) = m else { break }; // a killed writer's file: replay what is there
+        if m.channel.message_encoding != record::RAW_ENCODING
+            || (!cli.topics.is_empty() && !cli.topics.contains(&m.channel.topic))
+        {
+            continue;
+        }
+        messages.push((m.channel.topic.clone(), m.log_time, m.data.into_owned()));
+    }
+    if messages.is_empty() {
+        bail!("{}: no recorded messages to replay", cli.file.display());
+    }
+    let ipc = Ipc::new(&tail::node_name("replay"))?;
+    let mut senders: HashMap<String, Send> = HashMap::new();
+    for (topic, _, _) in &messages {
+        if !senders.contains_key(topic) {
+            senders.insert(topic.clone(), tail::with_topic(&ipc, topic, Open(&ipc))??);
+        }
+    }
+    // Give subscribers a moment to connect to the new publishers.
+    ipc.sleep(Duration::from_millis(300));
+    info!(file = %cli.file.display(), messages = messages.len(), topics = senders.len(), "replaying");
+    let t0 = messages[0].1;
+    loop {
+        let start = Instant::now();
+        for (topic, log_time, data) in &messages {
+            let due = Duration::from_secs_f64(log_time.saturating_sub(t0) as f64 / 1e9 / cli.rate);
+            let now = start.elapsed();
+            if due > now && !ipc.sleep(due - now) {
+                return Ok(());
+            }
+            if let Some(send) = senders.get_mut(topic) {
+                send(data)?;
+            }
+        }
+        if !cli.repeat || !ipc.keep_running() {
+            break;
+        }
+    }
+    ipc.sleep(Duration::from_millis(200));
+    Ok(())
+}
