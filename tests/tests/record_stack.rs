@@ -215,3 +215,49 @@ fn a_killed_recorder_leaves_a_file_that_reads_up_to_its_last_flush() {
     drop(ipc);
     let _ = ipc_runtime::clean_domain(&config);
 }
+
+#[test]
+fn splitting_by_time_leaves_no_gap_between_files() {
+    let dir = TempDir::new("recordsplit");
+    let out = dir.0.join("rec");
+    let prefix = unique_prefix("recordsplit");
+    let config = ipc_config(Some(&prefix)).unwrap();
+    let ipc = Ipc::with_config("test-publisher", &config).unwrap();
+    let mut recorder = Command::new(bin("record"))
+        .arg("--output")
+        .arg(&out)
+        .args(["--split-s", "1", "--topics", "robot/low_state"])
+        .env(ipc_runtime::IPC_PREFIX_ENV, &prefix)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    let n = 1500; // 3 s at 500 Hz: three or four files
+    publish_low_states(&ipc, n);
+    std::thread::sleep(Duration::from_millis(300));
+    send_signal(recorder.id(), libc::SIGINT);
+    assert!(recorder.wait().unwrap().success());
+    let mut files: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .collect();
+    files.sort();
+    assert!(files.len() >= 3, "{} files", files.len());
+    let mut seqs = Vec::new();
+    for f in &files {
+        seqs.extend(
+            raw_messages(&std::fs::read(f).unwrap(), "robot/low_state")
+                .into_iter()
+                .map(|(s, _)| s),
+        );
+    }
+    assert_eq!(
+        seqs,
+        (0..n as u32).collect::<Vec<_>>(),
+        "a message fell between two files, or twice into them"
+    );
+    drop(ipc);
+    let _ = ipc_runtime::clean_domain(&config);
+}

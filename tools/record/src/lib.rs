@@ -27,6 +27,8 @@ pub const LAYOUT_ENCODING: &str = "seeing_eye.layout";
 struct Channels {
     raw: u16,
     json: u16,
+    /// `foxglove.FrameTransform` twin for poses.
+    tf: Option<u16>,
     schema: &'static Schema,
     tracker: SeqTracker,
     count: u64,
@@ -182,7 +184,7 @@ impl<W: Write + Seek> Recorder<W> {
         self.topics.contains_key(topic)
     }
 
-    /// Declares a topic: its raw channel and its JSON twin.
+    /// Declares a topic: its raw channel and its JSON twin (and a transform for poses).
     pub fn add_topic(&mut self, topic: &str, schema: &'static Schema) -> mcap::McapResult<()> {
         if self.topics.contains_key(topic) {
             return Ok(());
@@ -197,40 +199,52 @@ impl<W: Write + Seek> Recorder<W> {
             .writer
             .add_channel(raw_schema, topic, RAW_ENCODING, &meta)?;
         let (name, js) = twin_schema(schema);
-        let json_schema = self.writer.add_schema(
-            name,
-            "jsonschema",
-            &serde_json::to_vec(&js).expect("serialisable"),
-        )?;
+        let js = serde_json::to_vec(&js).expect("serialisable");
+        let json_schema = self.writer.add_schema(name, "jsonschema", &js)?;
         let json = self
             .writer
             .add_channel(json_schema, &format!("{topic}/json"), "json", &meta)?;
-        self.topics.insert(
-            topic.to_string(),
-            Channels {
-                raw,
-                json,
-                schema,
-                tracker: SeqTracker::default(),
-                count: 0,
-                last_health_state: HashMap::new(),
-            },
-        );
+        let tf = if matches!(schema.name, "Pose2D" | "SimTruth") {
+            let js = json!({"type": "object", "properties": {"timestamp": {"type": "object"},
+                "parent_frame_id": {"type": "string"}, "child_frame_id": {"type": "string"},
+                "translation": {"type": "object"}, "rotation": {"type": "object"}}});
+            let js = serde_json::to_vec(&js).expect("serialisable");
+            let id = self
+                .writer
+                .add_schema("foxglove.FrameTransform", "jsonschema", &js)?;
+            Some(
+                self.writer
+                    .add_channel(id, &format!("{topic}/tf"), "json", &meta)?,
+            )
+        } else {
+            None
+        };
+        let channels = Channels {
+            raw,
+            json,
+            tf,
+            schema,
+            tracker: SeqTracker::default(),
+            count: 0,
+            last_health_state: HashMap::new(),
+        };
+        self.topics.insert(topic.to_string(), channels);
         Ok(())
     }
 
-    /// Writes one message, received at `log_time_ns` (the recorder's clock).
-    pub fn record(&mut self, topic: &str, bytes: &[u8], log_time_ns: u64) -> mcap::McapResult<()> {
+    /// Writes one message, received at `log_time_ns` (the recorder's clock). Returns how
+    /// many messages of its publisher went missing just before it (sequence gap).
+    pub fn record(&mut self, topic: &str, bytes: &[u8], log_time_ns: u64) -> mcap::McapResult<u64> {
         let Some(ch) = self.topics.get_mut(topic) else {
-            return Ok(());
+            return Ok(0);
         };
         if bytes.len() != ch.schema.size {
-            return Ok(());
+            return Ok(0);
         }
         let header: Header =
             ipc_types::Layout::from_bytes(&bytes[..core::mem::size_of::<Header>()])
                 .unwrap_or_default();
-        ch.tracker.observe(&header);
+        let gap = ch.tracker.observe(&header);
         ch.count += 1;
         let mh = mcap::records::MessageHeader {
             channel_id: ch.raw,
@@ -239,23 +253,40 @@ impl<W: Write + Seek> Recorder<W> {
             publish_time: header.stamp_ns,
         };
         self.writer.write_to_known_channel(&mh, bytes)?;
-        if let Ok(decoded) = ch.schema.decode(bytes) {
-            if let Some(j) = twin(
-                ch.schema,
-                bytes,
-                &decoded,
-                &mut ch.last_health_state,
-                header.publisher_id,
-            ) {
-                let mh = mcap::records::MessageHeader {
-                    channel_id: ch.json,
-                    ..mh
-                };
-                self.writer
-                    .write_to_known_channel(&mh, &serde_json::to_vec(&j).expect("serialisable"))?;
-            }
+        let Ok(decoded) = ch.schema.decode(bytes) else {
+            return Ok(gap);
+        };
+        let Some(j) = twin(
+            ch.schema,
+            bytes,
+            &decoded,
+            &mut ch.last_health_state,
+            header.publisher_id,
+        ) else {
+            return Ok(gap);
+        };
+        if let Some(tf) = ch.tf {
+            let (parent, child) = if ch.schema.name == "Pose2D" {
+                ("map", "base")
+            } else {
+                ("world", "base_truth")
+            };
+            let t = json!({"timestamp": j["timestamp"], "parent_frame_id": parent, "child_frame_id": child,
+                "translation": j["pose"]["position"], "rotation": j["pose"]["orientation"]});
+            let th = mcap::records::MessageHeader {
+                channel_id: tf,
+                ..mh
+            };
+            self.writer
+                .write_to_known_channel(&th, &serde_json::to_vec(&t).expect("serialisable"))?;
         }
-        Ok(())
+        let jh = mcap::records::MessageHeader {
+            channel_id: ch.json,
+            ..mh
+        };
+        self.writer
+            .write_to_known_channel(&jh, &serde_json::to_vec(&j).expect("serialisable"))?;
+        Ok(gap)
     }
 
     /// Ends the current chunk: everything so far survives a crash.

@@ -172,7 +172,10 @@ fn run(cli: &Cli) -> Result<()> {
             drain(&mut buf)?;
             let now = monotonic_ns();
             for bytes in &buf {
-                rec.record(topic, bytes, now)?;
+                let gap = rec.record(topic, bytes, now)?;
+                if gap > 0 {
+                    warn!(topic = %topic, missing = gap, "messages lost before this one (sequence gap)");
+                }
             }
         }
         if last_flush.elapsed() >= Duration::from_millis(cli.flush_ms) {
