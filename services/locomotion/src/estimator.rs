@@ -1,0 +1,115 @@
+//! The trunk's state from the robot's own sensors: orientation and angular velocity from
+//! the IMU, linear velocity from the stance legs' kinematics fused with the accelerometer
+//! (a complementary filter), height from the stance feet.
+
+use ipc_types::LowState;
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use robot_model::RobotModel;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BaseEstimate {
+    pub orientation: UnitQuaternion<f64>,
+    pub angular_velocity_world: Vector3<f64>,
+    pub velocity_world: Vector3<f64>,
+    pub height_m: f64,
+    pub roll: f64,
+    pub pitch: f64,
+    pub yaw: f64,
+}
+
+pub struct StateEstimator {
+    model: RobotModel,
+    velocity_world: Vector3<f64>,
+    height_m: f64,
+    /// Weight of the accelerometer prediction against the leg measurement per step.
+    pub trust_prediction: f64,
+}
+
+/// Foot position (body frame) and velocity relative to the trunk (body frame) of a leg.
+pub fn foot_state(model: &RobotModel, s: &LowState, leg: usize) -> (Vector3<f64>, Vector3<f64>) {
+    let q = [
+        s.q_rad[3 * leg] as f64,
+        s.q_rad[3 * leg + 1] as f64,
+        s.q_rad[3 * leg + 2] as f64,
+    ];
+    let dq = Vector3::new(
+        s.dq_rad_s[3 * leg] as f64,
+        s.dq_rad_s[3 * leg + 1] as f64,
+        s.dq_rad_s[3 * leg + 2] as f64,
+    );
+    (
+        model.foot_position(leg, q),
+        model.foot_jacobian(leg, q) * dq,
+    )
+}
+
+impl StateEstimator {
+    pub fn new(model: &RobotModel) -> Self {
+        Self {
+            model: model.clone(),
+            velocity_world: Vector3::zeros(),
+            height_m: 0.27,
+            trust_prediction: 0.5,
+        }
+    }
+
+    pub fn update(&mut self, s: &LowState, stance: [bool; 4], dt_s: f64) -> BaseEstimate {
+        let [w, x, y, z] = s.imu_quat_wxyz.map(f64::from);
+        let r = UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z));
+        let gyro = Vector3::new(
+            s.imu_gyro_rad_s[0] as f64,
+            s.imu_gyro_rad_s[1] as f64,
+            s.imu_gyro_rad_s[2] as f64,
+        );
+        let accel = Vector3::new(
+            s.imu_accel_m_s2[0] as f64,
+            s.imu_accel_m_s2[1] as f64,
+            s.imu_accel_m_s2[2] as f64,
+        );
+        let a_world = r * accel + Vector3::new(0.0, 0.0, -9.81);
+        let predicted = self.velocity_world + a_world * dt_s;
+        let mut sum = Vector3::zeros();
+        let mut heights = 0.0;
+        let mut n = 0;
+        for (leg, on) in stance.iter().enumerate() {
+            if !on {
+                continue;
+            }
+            let (p, v) = foot_state(&self.model, s, leg);
+            // The ground touches the foot sphere below its centre, and the sphere rolls with
+            // the calf: the contact point, not the centre, is at rest.
+            let dq = [
+                s.dq_rad_s[3 * leg] as f64,
+                s.dq_rad_s[3 * leg + 1] as f64,
+                s.dq_rad_s[3 * leg + 2] as f64,
+            ];
+            let calf_rate = Vector3::new(dq[0], dq[1] + dq[2], 0.0);
+            let down = r.inverse() * Vector3::new(0.0, 0.0, -self.model.feet[leg].radius_m);
+            let p_contact = p + down;
+            let v_contact = v + calf_rate.cross(&down);
+            // A contact point at rest on the ground: the trunk moves opposite to it.
+            sum += -(r * (v_contact + gyro.cross(&p_contact)));
+            heights += -(r * p).z + self.model.feet[leg].radius_m;
+            n += 1;
+        }
+        self.velocity_world = if n > 0 {
+            let measured = sum / n as f64;
+            predicted * self.trust_prediction + measured * (1.0 - self.trust_prediction)
+        } else {
+            predicted
+        };
+        if n > 0 {
+            self.height_m = heights / n as f64;
+        }
+        let (roll, pitch, yaw) = r.euler_angles();
+        BaseEstimate {
+            orientation: r,
+            angular_velocity_world: r * gyro,
+            velocity_world: self.velocity_world,
+            height_m: self.height_m,
+            roll,
+            pitch,
+            yaw,
+        }
+    }
+}

@@ -1,0 +1,30 @@
+//! Locomotion for the A1.
+//!
+//! - [`Controller`]: (LowState, velocity command, force estimate) -> LowCmd, plus the base
+//!   velocity estimate it publishes.
+//! - [`mpc::ModelBased`]: the class of the paper's MPC baseline: a trotting gait, Raibert-style
+//!   footholds, stance forces from a convex QP on the single-rigid-body model (clarabel),
+//!   Jacobian-transpose torques, and a base state estimate from leg kinematics and the IMU.
+//!
+//! Work in progress (issue 4): the learned policy's runtime, the process and the force
+//! tolerance evaluation are not built yet.
+
+pub mod estimator;
+pub mod mpc;
+pub mod qp;
+
+use ipc_types::{ForceEstimate, LowCmd, LowState, VelocityCommand};
+
+/// A locomotion controller.
+pub trait Controller {
+    /// One control step: the command to send for the newest state.
+    fn step(
+        &mut self,
+        state: &LowState,
+        command: &VelocityCommand,
+        force: Option<&ForceEstimate>,
+        dt_s: f64,
+    ) -> LowCmd;
+    /// The controller's estimate of the trunk's linear velocity, body frame.
+    fn base_velocity(&self) -> [f64; 3];
+}

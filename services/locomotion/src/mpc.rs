@@ -1,0 +1,273 @@
+//! The model-based controller: a trot with Raibert footholds, stance forces from the QP on
+//! the single-rigid-body model, Jacobian-transpose torques for stance and swing legs.
+
+use ipc_types::{motor_mode, ForceEstimate, LowCmd, LowState, VelocityCommand};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use robot_model::RobotModel;
+
+use crate::estimator::{foot_state, BaseEstimate, StateEstimator};
+use crate::qp::{self, ForceQpConfig};
+use crate::Controller;
+
+#[derive(Debug, Clone, Copy)]
+pub struct ModelBasedConfig {
+    pub gait_period_s: f64,
+    pub duty: f64,
+    pub swing_height_m: f64,
+    pub body_height_m: f64,
+    pub kp_height: f64,
+    pub kd_velocity: [f64; 3],
+    pub kp_orientation: [f64; 3],
+    pub kd_angular: [f64; 3],
+    pub swing_kp: f64,
+    pub swing_kd: f64,
+    pub raibert_gain: f64,
+    pub joint_kd: f64,
+    /// Command limits: vx, vy, wz.
+    pub max_command: [f64; 3],
+    pub qp: ForceQpConfig,
+}
+
+impl Default for ModelBasedConfig {
+    fn default() -> Self {
+        Self {
+            gait_period_s: 0.3,
+            duty: 0.5,
+            swing_height_m: 0.07,
+            body_height_m: 0.28,
+            kp_height: 300.0,
+            kd_velocity: [40.0, 40.0, 40.0],
+            kp_orientation: [300.0, 300.0, 80.0],
+            kd_angular: [25.0, 25.0, 20.0],
+            swing_kp: 600.0,
+            swing_kd: 12.0,
+            raibert_gain: 0.05,
+            joint_kd: 0.3,
+            max_command: [1.0, 0.3, 1.0],
+            qp: ForceQpConfig::default(),
+        }
+    }
+}
+
+pub struct ModelBased {
+    pub config: ModelBasedConfig,
+    model: RobotModel,
+    estimator: StateEstimator,
+    t: f64,
+    stance_prev: [bool; 4],
+    /// Foot position at lift-off in the yaw-aligned frame, and the time since.
+    liftoff: [(Vector3<f64>, f64); 4],
+    yaw_des: Option<f64>,
+    idle_s: f64,
+    standing: bool,
+    last: Option<BaseEstimate>,
+    mass: f64,
+    inertia_body: Matrix3<f64>,
+}
+
+fn yaw_rot(yaw: f64) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw)
+}
+
+impl ModelBased {
+    pub fn new(model: &RobotModel, config: ModelBasedConfig) -> Self {
+        Self {
+            config,
+            model: model.clone(),
+            estimator: StateEstimator::new(model),
+            t: 0.0,
+            stance_prev: [true; 4],
+            liftoff: [(Vector3::zeros(), 0.0); 4],
+            yaw_des: None,
+            idle_s: 10.0,
+            standing: true,
+            last: None,
+            mass: model.total_mass_kg(),
+            // The trunk dominates; the legs add to roll and yaw (rough single-rigid-body values).
+            inertia_body: Matrix3::from_diagonal(&Vector3::new(0.07, 0.26, 0.27)),
+        }
+    }
+
+    fn phase_stance(&self) -> [bool; 4] {
+        if self.standing {
+            return [true; 4];
+        }
+        let c = self.config;
+        // Trot: FR with RL, FL with RR, half a period apart.
+        let offsets = [0.0, 0.5, 0.5, 0.0];
+        core::array::from_fn(|leg| ((self.t / c.gait_period_s + offsets[leg]) % 1.0) < c.duty)
+    }
+
+    /// Nominal foothold under the shoulder, body frame.
+    fn shoulder(&self, leg: usize) -> Vector3<f64> {
+        let p = self.model.foot_position(leg, [0.0, 0.0, 0.0]);
+        Vector3::new(p.x, p.y, 0.0)
+    }
+
+    pub fn estimate(&self) -> Option<BaseEstimate> {
+        self.last
+    }
+}
+
+impl Controller for ModelBased {
+    fn base_velocity(&self) -> [f64; 3] {
+        self.last
+            .map(|e| (e.orientation.inverse() * e.velocity_world).into())
+            .unwrap_or([0.0; 3])
+    }
+
+    fn step(
+        &mut self,
+        s: &LowState,
+        command: &VelocityCommand,
+        _force: Option<&ForceEstimate>,
+        dt: f64,
+    ) -> LowCmd {
+        let c = self.config;
+        let finite = |v: f32| if v.is_finite() { v as f64 } else { 0.0 };
+        let cmd = [
+            finite(command.vx_m_s).clamp(-c.max_command[0], c.max_command[0]),
+            finite(command.vy_m_s).clamp(-c.max_command[1], c.max_command[1]),
+            finite(command.wz_rad_s).clamp(-c.max_command[2], c.max_command[2]),
+        ];
+        let moving = cmd.iter().any(|v| v.abs() > 0.02);
+        self.idle_s = if moving { 0.0 } else { self.idle_s + dt };
+        if moving && self.standing {
+            self.standing = false;
+            self.t = 0.0;
+        }
+        if !moving && !self.standing && self.idle_s > 0.5 {
+            // Stop on a phase where all feet are down: the end of a half cycle.
+            let half = c.gait_period_s * c.duty;
+            if (self.t % half) < dt * 1.5 {
+                self.standing = true;
+            }
+        }
+        self.t += dt;
+        let stance = self.phase_stance();
+        let est = self.estimator.update(s, stance, dt);
+        self.last = Some(est);
+        let r = est.orientation;
+        let yaw = est.yaw;
+        let h = yaw_rot(yaw);
+        let v_des = h * Vector3::new(cmd[0], cmd[1], 0.0);
+        let yaw_des = self.yaw_des.get_or_insert(yaw);
+        *yaw_des += cmd[2] * dt;
+        let yaw_err = ipc_yaw_wrap(*yaw_des - yaw);
+        if yaw_err.abs() > 0.3 {
+            *yaw_des = yaw + yaw_err.signum() * 0.3;
+        }
+        let yaw_err = ipc_yaw_wrap(*yaw_des - yaw);
+
+        // The wrench the stance feet should produce.
+        let v = est.velocity_world;
+        let a_des = Vector3::new(
+            c.kd_velocity[0] * (v_des.x - v.x),
+            c.kd_velocity[1] * (v_des.y - v.y),
+            c.kp_height * (c.body_height_m - est.height_m) + c.kd_velocity[2] * (0.0 - v.z),
+        );
+        let force = (a_des + Vector3::new(0.0, 0.0, 9.81)) * self.mass;
+        let w = est.angular_velocity_world;
+        // Orientation error as a rotation vector in the world frame (level, heading yaw_des):
+        // per-axis roll and pitch errors would act about the wrong axes once the robot turns.
+        let r_des = yaw_rot(yaw + yaw_err);
+        let e = (r_des * r.inverse()).scaled_axis();
+        let alpha = Vector3::new(
+            c.kp_orientation[0] * e.x + c.kd_angular[0] * (0.0 - w.x),
+            c.kp_orientation[1] * e.y + c.kd_angular[1] * (0.0 - w.y),
+            c.kp_orientation[2] * e.z + c.kd_angular[2] * (cmd[2] - w.z),
+        );
+        let rm = r.to_rotation_matrix();
+        let inertia_world = rm.matrix() * self.inertia_body * rm.matrix().transpose();
+        let torque = inertia_world * alpha;
+        let wrench = [force.x, force.y, force.z, torque.x, torque.y, torque.z];
+
+        let feet_body: Vec<(Vector3<f64>, Vector3<f64>)> =
+            (0..4).map(|leg| foot_state(&self.model, s, leg)).collect();
+        let stance_legs: Vec<usize> = (0..4).filter(|l| stance[*l]).collect();
+        let rel: Vec<Vector3<f64>> = stance_legs.iter().map(|l| r * feet_body[*l].0).collect();
+        let forces = qp::solve(&c.qp, &rel, &wrench).unwrap_or_else(|| {
+            rel.iter()
+                .map(|_| Vector3::new(0.0, 0.0, self.mass * 9.81 / rel.len().max(1) as f64))
+                .collect()
+        });
+
+        let mut out = LowCmd {
+            motor_mode: [motor_mode::SERVO; 12],
+            kd_nm_s_per_rad: [c.joint_kd as f32; 12],
+            ..Default::default()
+        };
+        let stance_time = c.gait_period_s * c.duty;
+        let swing_time = c.gait_period_s * (1.0 - c.duty);
+        for leg in 0..4 {
+            let q = [
+                s.q_rad[3 * leg] as f64,
+                s.q_rad[3 * leg + 1] as f64,
+                s.q_rad[3 * leg + 2] as f64,
+            ];
+            let jac = self.model.foot_jacobian(leg, q);
+            let (p_b, v_b) = feet_body[leg];
+            let tau = if stance[leg] {
+                let i = stance_legs
+                    .iter()
+                    .position(|l| *l == leg)
+                    .expect("stance leg");
+                // The foot pushes the ground with -f: in the body frame.
+                jac.transpose() * (r.inverse() * (-forces[i]))
+            } else {
+                // Swing: from where the foot left the ground (carried back by the trunk's
+                // motion) to a Raibert foothold under the shoulder.
+                let roll_pitch = h.inverse() * r;
+                let p_h = roll_pitch * p_b;
+                if self.stance_prev[leg] {
+                    self.liftoff[leg] = (p_h, 0.0);
+                }
+                let (p0, t0) = self.liftoff[leg];
+                let t_sw = t0 + dt;
+                self.liftoff[leg].1 = t_sw;
+                let sph = (t_sw / swing_time).clamp(0.0, 1.0);
+                let v_h = h.inverse() * v;
+                let v_cmd_h = Vector3::new(cmd[0], cmd[1], 0.0);
+                let shoulder = self.shoulder(leg);
+                // Turning: the shoulder moves along a circle.
+                let turn = Vector3::new(-shoulder.y, shoulder.x, 0.0) * cmd[2] * stance_time / 2.0;
+                let target =
+                    shoulder + v_h * (stance_time / 2.0) + (v_h - v_cmd_h) * c.raibert_gain + turn;
+                // The lift-off point is fixed in the world: in the trunk's yaw frame it slides
+                // back with the trunk's velocity and turns against its yaw rate.
+                let turned = yaw_rot(-w.z * t_sw) * p0;
+                let start = turned - Vector3::new(v_h.x, v_h.y, 0.0) * t_sw;
+                let b = sph * sph * (3.0 - 2.0 * sph);
+                let ground = -c.body_height_m + self.model.feet[leg].radius_m;
+                let mut p_des_h = start * (1.0 - b) + target * b;
+                p_des_h.z = ground + c.swing_height_m * (std::f64::consts::PI * sph).sin();
+                let p_des_b = roll_pitch.inverse() * p_des_h;
+                let e = p_des_b - p_b;
+                jac.transpose() * (e * c.swing_kp - v_b * c.swing_kd)
+            };
+            for k in 0..3 {
+                let i = 3 * leg + k;
+                let limit = self.model.joints[i].effort_nm;
+                let t = if tau[k].is_finite() {
+                    tau[k].clamp(-limit, limit)
+                } else {
+                    0.0
+                };
+                out.tau_ff_nm[i] = t as f32;
+                out.q_rad[i] = s.q_rad[i];
+            }
+        }
+        self.stance_prev = stance;
+        out
+    }
+}
+
+fn ipc_yaw_wrap(a: f64) -> f64 {
+    let mut a = a % (2.0 * std::f64::consts::PI);
+    if a > std::f64::consts::PI {
+        a -= 2.0 * std::f64::consts::PI;
+    } else if a < -std::f64::consts::PI {
+        a += 2.0 * std::f64::consts::PI;
+    }
+    a
+}

@@ -1,0 +1,166 @@
+//! The model-based controller walks the simulated A1.
+
+use std::path::Path;
+
+use ipc_types::VelocityCommand;
+use locomotion::mpc::{ModelBased, ModelBasedConfig};
+use locomotion::Controller;
+use rand::SeedableRng;
+use robot_model::RobotModel;
+use sim::sensors::{SensorNoise, Sensors};
+use sim::{MotorCommand, PhysicsConfig, SimRobot};
+
+fn a1() -> RobotModel {
+    RobotModel::from_urdf_file(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/robots/a1.urdf"),
+    )
+    .unwrap()
+}
+
+struct Run {
+    mean_vx: f64,
+    mean_vy: f64,
+    mean_wz: f64,
+    fell: bool,
+    drift_m: f64,
+}
+
+fn walk(cmd: [f32; 3], seconds: f64, seed: u64, verbose: bool) -> Run {
+    let model = a1();
+    let mut robot = SimRobot::new(&model, PhysicsConfig::default());
+    let mut sensors = Sensors::new(
+        SensorNoise::default(),
+        rand_chacha::ChaCha8Rng::seed_from_u64(seed),
+    );
+    let mut ctrl = ModelBased::new(&model, ModelBasedConfig::default());
+    let dt = robot.config().dt_s;
+    let q0 = model.default_pose;
+    let hold: [MotorCommand; 12] = core::array::from_fn(|i| MotorCommand::hold(q0[i], 20.0, 0.5));
+    for _ in 0..250 {
+        robot.step(&hold);
+    }
+    let command = VelocityCommand {
+        vx_m_s: cmd[0],
+        vy_m_s: cmd[1],
+        wz_rad_s: cmd[2],
+        ..Default::default()
+    };
+    let steps = (seconds / dt) as usize;
+    let start = robot.base();
+    let mut fell = false;
+    let (mut sum_vx, mut sum_vy, mut sum_wz, mut n) = (0.0, 0.0, 0.0, 0);
+    for i in 0..steps {
+        let state = sensors.low_state(&robot);
+        let low = ctrl.step(&state, &command, None, dt);
+        let cmds = MotorCommand::from_low_cmd(&low).expect("finite command");
+        robot.step(&cmds);
+        let b = robot.base();
+        if robot.non_foot_contact() || b.position_m.z < 0.15 {
+            fell = true;
+            if verbose {
+                eprintln!("fell at t {:.2}: z {:.3}", robot.time_s(), b.position_m.z);
+            }
+            break;
+        }
+        if i as f64 * dt > 2.0 {
+            let v_body = b.orientation.inverse() * b.linear_velocity_world_m_s;
+            sum_vx += v_body.x;
+            sum_vy += v_body.y;
+            sum_wz += b.angular_velocity_world_rad_s.z;
+            n += 1;
+        }
+        if verbose && i % 250 == 0 {
+            let (r, p, y) = b.orientation.euler_angles();
+            eprintln!(
+                "t {:.1} pos ({:.2},{:.2},{:.3}) rpy ({r:.2},{p:.2},{y:.2}) v {:?} est {:?}",
+                robot.time_s(),
+                b.position_m.x,
+                b.position_m.y,
+                b.position_m.z,
+                (b.orientation.inverse() * b.linear_velocity_world_m_s)
+                    .map(|v| (v * 100.0).round() / 100.0)
+                    .as_slice(),
+                ctrl.base_velocity().map(|v| (v * 100.0).round() / 100.0)
+            );
+        }
+    }
+    let n = n.max(1) as f64;
+    let end = robot.base();
+    // Drift: distance from the straight line the command asks for (forward and sideways only).
+    let heading = start.orientation * nalgebra::Vector3::new(cmd[0] as f64, cmd[1] as f64, 0.0);
+    let d = end.position_m - start.position_m;
+    let drift_m = if heading.norm() > 1e-6 {
+        (d - heading.normalize() * d.dot(&heading.normalize()))
+            .xy()
+            .norm()
+    } else {
+        d.xy().norm()
+    };
+    Run {
+        mean_vx: sum_vx / n,
+        mean_vy: sum_vy / n,
+        mean_wz: sum_wz / n,
+        fell,
+        drift_m,
+    }
+}
+
+fn assert_tracks(cmd: [f32; 3], seeds: &[u64]) {
+    for &seed in seeds {
+        let r = walk(cmd, 10.0, seed, false);
+        eprintln!(
+            "cmd {cmd:?} seed {seed}: vx {:.3} vy {:.3} wz {:.3} drift {:.2} m",
+            r.mean_vx, r.mean_vy, r.mean_wz, r.drift_m
+        );
+        assert!(!r.fell, "cmd {cmd:?} seed {seed}: fell");
+        for (got, want, what) in [
+            (r.mean_vx, cmd[0], "vx"),
+            (r.mean_vy, cmd[1], "vy"),
+            (r.mean_wz, cmd[2], "wz"),
+        ] {
+            if want != 0.0 {
+                let err = (got - want as f64).abs() / (want as f64).abs();
+                assert!(
+                    err < 0.10,
+                    "cmd {cmd:?} seed {seed}: mean {what} {got:.3}, {:.0}% off",
+                    err * 100.0
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn walks_forward_at_half_a_metre_per_second() {
+    assert_tracks([0.5, 0.0, 0.0], &[1, 2, 3]);
+}
+
+#[test]
+fn walks_forward_at_one_metre_per_second() {
+    assert_tracks([1.0, 0.0, 0.0], &[4]);
+}
+
+#[test]
+fn walks_sideways_both_ways() {
+    assert_tracks([0.0, 0.3, 0.0], &[5]);
+    assert_tracks([0.0, -0.3, 0.0], &[6]);
+}
+
+#[test]
+fn turns_in_place_and_while_walking() {
+    assert_tracks([0.0, 0.0, 1.0], &[7]);
+    assert_tracks([0.0, 0.0, -1.0], &[8]);
+    assert_tracks([0.3, 0.0, -1.0], &[9]);
+}
+
+#[test]
+fn stands_still_on_a_zero_command() {
+    let r = walk([0.0, 0.0, 0.0], 10.0, 10, false);
+    eprintln!(
+        "zero command: vx {:.3} vy {:.3} wz {:.3}, moved {:.3} m",
+        r.mean_vx, r.mean_vy, r.mean_wz, r.drift_m
+    );
+    assert!(!r.fell);
+    assert!(r.mean_vx.abs() < 0.02 && r.mean_vy.abs() < 0.02 && r.mean_wz.abs() < 0.02);
+    assert!(r.drift_m < 0.15, "moved {} m standing", r.drift_m);
+}
