@@ -3,8 +3,8 @@
 //! double sees hold, then damping, within the timeouts; corrupted packets are dropped and
 //! counted; NaN commands never go out.
 //!
-//! The locomotion process is not built yet: `publish robot/low_cmd` stands in for its
-//! output, as any process writing that topic would.
+//! `publish robot/low_cmd` stands in for locomotion's output, as any process writing that
+//! topic would: the double has no body for the walking controller to balance.
 
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -52,12 +52,13 @@ fn the_hardware_stack_drives_the_double_safely() {
             "127.0.0.1:0".to_string(),
         ),
     ];
+    // The test is the command source (see the module doc): locomotion stays out.
     let mut stack = Stack::start_with(
         &workspace_root().join("config/hardware.toml"),
         &prefix,
         &dir.0,
         &env,
-        &[],
+        &["--without", "locomotion"],
     );
 
     let config = ipc_config(Some(&prefix)).unwrap();

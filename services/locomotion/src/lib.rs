@@ -11,6 +11,7 @@
 
 pub mod estimator;
 pub mod mpc;
+pub mod node;
 pub mod qp;
 
 use ipc_types::{ForceEstimate, LowCmd, LowState, VelocityCommand};

@@ -1,0 +1,150 @@
+//! The locomotion process's logic without IPC: a stand-up ramp, then the controller, with
+//! the command and force-estimate timeouts and the last check that nothing non-finite goes
+//! out.
+
+use ipc_types::{motor_mode, ForceEstimate, LowCmd, LowState, VelocityCommand};
+use robot_model::RobotModel;
+
+use crate::mpc::{ModelBased, ModelBasedConfig};
+use crate::Controller;
+
+/// What the node is doing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    /// Moving the joints from where they were to the standing pose.
+    StandingUp,
+    /// The controller is in charge.
+    Walking,
+}
+
+pub struct LocomotionNode {
+    controller: ModelBased,
+    stand_pose: [f64; 12],
+    ramp_from: Option<[f64; 12]>,
+    ramp_s: f64,
+    t: f64,
+    phase: Phase,
+    last_cmd: Option<(VelocityCommand, f64)>,
+    last_force: Option<(ForceEstimate, f64)>,
+    /// Without a velocity command for this long: stand.
+    pub command_timeout_s: f64,
+    /// Without a force estimate for this long: run with zero.
+    pub force_timeout_s: f64,
+    pub rejected_inputs: u64,
+    pub non_finite_outputs: u64,
+}
+
+impl LocomotionNode {
+    pub fn new(model: &RobotModel) -> Self {
+        Self {
+            controller: ModelBased::new(model, ModelBasedConfig::default()),
+            stand_pose: model.default_pose,
+            ramp_from: None,
+            ramp_s: 1.5,
+            t: 0.0,
+            phase: Phase::StandingUp,
+            last_cmd: None,
+            last_force: None,
+            command_timeout_s: 0.5,
+            force_timeout_s: 0.5,
+            rejected_inputs: 0,
+            non_finite_outputs: 0,
+        }
+    }
+
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    pub fn on_command(&mut self, c: &VelocityCommand) {
+        if [c.vx_m_s, c.vy_m_s, c.wz_rad_s]
+            .iter()
+            .all(|v| v.is_finite())
+        {
+            self.last_cmd = Some((*c, self.t));
+        } else {
+            self.rejected_inputs += 1;
+        }
+    }
+
+    pub fn on_force(&mut self, f: &ForceEstimate) {
+        if f.value.iter().all(|v| v.is_finite()) {
+            self.last_force = Some((*f, self.t));
+        } else {
+            self.rejected_inputs += 1;
+        }
+    }
+
+    /// Whether the force estimate is missing or stale (the controller runs with zero).
+    pub fn force_silent(&self) -> bool {
+        self.last_force
+            .is_none_or(|(_, t)| self.t - t > self.force_timeout_s)
+    }
+
+    /// Whether the velocity command is missing or stale (the robot stands).
+    pub fn command_stale(&self) -> bool {
+        self.last_cmd
+            .is_none_or(|(_, t)| self.t - t > self.command_timeout_s)
+    }
+
+    pub fn base_velocity(&self) -> [f64; 3] {
+        self.controller.base_velocity()
+    }
+
+    /// The command for the newest state.
+    pub fn step(&mut self, s: &LowState, dt_s: f64) -> LowCmd {
+        self.t += dt_s;
+        let out = match self.phase {
+            Phase::StandingUp => {
+                let from = *self.ramp_from.get_or_insert(s.q_rad.map(f64::from));
+                let k = (self.t / self.ramp_s).clamp(0.0, 1.0);
+                // Smooth start and end; gains grow as the legs take the weight.
+                let b = k * k * (3.0 - 2.0 * k);
+                let mut c = LowCmd {
+                    motor_mode: [motor_mode::SERVO; 12],
+                    ..Default::default()
+                };
+                for i in 0..12 {
+                    c.q_rad[i] = (from[i] + (self.stand_pose[i] - from[i]) * b) as f32;
+                    c.kp_nm_per_rad[i] = (20.0 + 40.0 * b) as f32;
+                    c.kd_nm_s_per_rad[i] = 1.0;
+                }
+                if k >= 1.0 {
+                    self.phase = Phase::Walking;
+                }
+                c
+            }
+            Phase::Walking => {
+                let cmd = if self.command_stale() {
+                    VelocityCommand::default()
+                } else {
+                    self.last_cmd.map(|(c, _)| c).unwrap_or_default()
+                };
+                let force = if self.force_silent() {
+                    None
+                } else {
+                    self.last_force.map(|(f, _)| f)
+                };
+                self.controller.step(s, &cmd, force.as_ref(), dt_s)
+            }
+        };
+        let finite = [
+            out.q_rad,
+            out.dq_rad_s,
+            out.kp_nm_per_rad,
+            out.kd_nm_s_per_rad,
+            out.tau_ff_nm,
+        ]
+        .iter()
+        .all(|a| a.iter().all(|v| v.is_finite()));
+        if finite {
+            out
+        } else {
+            self.non_finite_outputs += 1;
+            LowCmd {
+                motor_mode: [motor_mode::DAMPING; 12],
+                ..Default::default()
+            }
+        }
+    }
+}
