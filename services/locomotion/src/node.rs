@@ -104,8 +104,8 @@ impl LocomotionNode {
                     motor_mode: [motor_mode::SERVO; 12],
                     ..Default::default()
                 };
-                for i in 0..12 {
-                    c.q_rad[i] = (from[i] + (self.stand_pose[i] - from[i]) * b) as f32;
+                for (i, (start, goal)) in from.iter().zip(&self.stand_pose).enumerate() {
+                    c.q_rad[i] = (start + (goal - start) * b) as f32;
                     c.kp_nm_per_rad[i] = (20.0 + 40.0 * b) as f32;
                     c.kd_nm_s_per_rad[i] = 1.0;
                 }

@@ -19,6 +19,23 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Time of one model-based controller step while walking (median, p99), with the physics
+    /// step of the same walk as the baseline.
+    LocomotionBench,
+    /// The paper's force-tolerance protocol: 0.5 m/s forward for 5 s, one push per trial
+    /// (25 to 100 N, random horizontal direction, 0.25 to 0.5 s, starting 1 to 2 s in).
+    ForceTolerance {
+        #[arg(long, default_value_t = 1000)]
+        trials: usize,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Worlds run in parallel, one per thread.
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// Folder for the CSV and the plot.
+        #[arg(long, default_value = "eval-results")]
+        output: PathBuf,
+    },
     /// Time of one AMCL update at 500, 2000 and 10000 particles with 60 and 360 beams, on a
     /// hallway scan (median, p99, and the ratio to 500 particles x 60 beams).
     LocalisationBench {
@@ -75,6 +92,47 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
+        Command::LocomotionBench => {
+            let ((c50, c99), (p50, p99)) = eval::force_tolerance::bench_controller_step();
+            println!("model-based controller step: median {c50:.1} us, p99 {c99:.1} us");
+            println!("physics step (baseline):      median {p50:.1} us, p99 {p99:.1} us");
+            println!(
+                "ratio controller/physics: median {:.2}, p99 {:.2}",
+                c50 / p50,
+                c99 / p99
+            );
+            println!("(no learned policy yet: the MLP runtime is not built)");
+        }
+        Command::ForceTolerance {
+            trials,
+            seed,
+            threads,
+            output,
+        } => {
+            anyhow::ensure!(
+                trials > 0 && threads > 0,
+                "--trials and --threads must be at least 1"
+            );
+            println!("eval force-tolerance: {trials} trials, 0.5 m/s for 5 s, one push of 25-100 N for 0.25-0.5 s starting 1-2 s in");
+            let s = eval::force_tolerance::evaluate(trials, seed, threads);
+            std::fs::create_dir_all(&output)?;
+            let csv = output.join("force-tolerance-mpc.csv");
+            std::fs::write(&csv, eval::force_tolerance::csv(&s))?;
+            let svg = output.join("force-tolerance-mpc.svg");
+            std::fs::write(&svg, eval::force_tolerance::svg(&s, "mpc"))?;
+            println!(
+                "{:.0} s; trials in {}, plot in {}",
+                s.wall_s,
+                csv.display(),
+                svg.display()
+            );
+            println!("| controller | proportion fell | drift (m), trials that stayed up |");
+            println!(
+                "| mpc (ours) | {:.4} | {:.4} +- {:.4} |",
+                s.fell, s.drift_mean, s.drift_sd
+            );
+            println!("force-tolerance controller=mpc trials={trials} fell={:.4} drift_mean={:.4} drift_sd={:.4}", s.fell, s.drift_mean, s.drift_sd);
+        }
         Command::LocalisationBench { map, updates } => {
             eval::localisation::bench(&OccupancyMap::load(&map)?, updates)
         }
