@@ -31,6 +31,9 @@ pub struct SafetyConfig {
     pub power_limit_w: f64,
     pub tilt_limit_rad: f64,
     pub damping_kd: f64,
+    /// While running, a joint target moves at most this fast (above the motors' 21 rad/s, so
+    /// real motion passes; a jump from a second command source does not).
+    pub max_target_rate_rad_s: f64,
 }
 
 impl Default for SafetyConfig {
@@ -48,6 +51,7 @@ impl Default for SafetyConfig {
             power_limit_w: 800.0,
             tilt_limit_rad: 0.8,
             damping_kd: 2.0,
+            max_target_rate_rad_s: 30.0,
         }
     }
 }
@@ -69,6 +73,7 @@ impl SafetyConfig {
         pos("max_kd", self.max_kd);
         pos("power_limit_w", self.power_limit_w);
         pos("tilt_limit_rad", self.tilt_limit_rad);
+        pos("max_target_rate_rad_s", self.max_target_rate_rad_s);
         if self.damping_after_ms < self.hold_after_ms {
             bad.push(("damping_after_ms", "must not be below hold_after_ms".into()));
         }
@@ -161,6 +166,8 @@ pub struct SafetyGate {
     last_cmd: Option<(Command, f64)>,
     ramp_target: Option<[f64; 12]>,
     hold_pose: [f64; 12],
+    /// The joint targets sent last while running.
+    last_q: Option<[f64; 12]>,
     pub counters: GateCounters,
 }
 
@@ -178,6 +185,7 @@ impl SafetyGate {
             last_cmd: None,
             ramp_target: None,
             hold_pose: [0.0; 12],
+            last_q: None,
             counters: GateCounters::default(),
         }
     }
@@ -266,6 +274,7 @@ impl SafetyGate {
         let dead = age_s.is_some_and(|a| a * 1e3 > self.config.damping_after_ms);
         match self.state {
             GateState::Running | GateState::Ramping if stale => {
+                self.last_q = None;
                 self.state = GateState::Holding;
                 self.hold_pose = self.clamp_q(&m.q);
             }
@@ -293,12 +302,14 @@ impl SafetyGate {
                 let reached = next.iter().zip(&goal).all(|(a, b)| (a - b).abs() < 1e-9);
                 if reached && self.last_cmd.is_some() {
                     self.state = GateState::Running;
+                    // Running continues from the ramp's last targets.
+                    self.last_q = Some(next);
                 }
                 Self::servo(&next, self.config.stand_kp, self.config.stand_kd)
             }
             GateState::Running => {
                 let (c, _) = self.last_cmd.expect("running means a command arrived");
-                self.guarded(&c, m)
+                self.guarded(&c, m, dt_s)
             }
             GateState::TiltLatched | GateState::DryRun => unreachable!("handled above"),
         };
@@ -314,8 +325,19 @@ impl SafetyGate {
         }
     }
 
-    fn guarded(&mut self, c: &Command, m: &Measured) -> [MotorCmd; 12] {
-        let q_target = self.clamp_q(&c.q);
+    fn guarded(&mut self, c: &Command, m: &Measured, dt_s: f64) -> [MotorCmd; 12] {
+        let mut q_target = self.clamp_q(&c.q);
+        // Rate-limit the targets from the last ones sent (or the measured pose).
+        let prev = self.last_q.unwrap_or(m.q);
+        let step = self.config.max_target_rate_rad_s * dt_s;
+        for (q, p) in q_target.iter_mut().zip(&prev) {
+            let limited = q.clamp(p - step, p + step);
+            if limited != *q {
+                self.counters.clamped_targets += 1;
+            }
+            *q = limited;
+        }
+        self.last_q = Some(q_target);
         let mut out = [MotorCmd::default(); 12];
         let mut tau_pred = [0.0; 12];
         for i in 0..12 {

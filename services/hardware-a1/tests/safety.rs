@@ -162,7 +162,11 @@ fn targets_are_clamped_to_the_joint_limits() {
                     // The torque guard would also move these; give the joints room by lowering the gain.
     let mut c = cmd(wild);
     c.kp_nm_per_rad = [5.0; 12];
-    let out = g.command_then_output(&c, &m, t);
+    // Targets move at the rate limit; after a while they rest on the joint limits.
+    let mut out = g.command_then_output(&c, &m, t);
+    for k in 1..100 {
+        out = g.command_then_output(&c, &m, t + k as f64 * DT);
+    }
     assert_eq!(out[0].q, 0.8);
     assert_eq!(out[2].q, -0.9);
     assert!(g.counters.clamped_targets >= 2);
@@ -175,7 +179,11 @@ fn torque_guard_keeps_predicted_torque_within_limits() {
     c.q_rad[1] = 2.0; // 1.2 rad of error at Kp 100: 120 N m asked
     c.kp_nm_per_rad[1] = 100.0;
     c.tau_ff_nm[1] = 10.0;
-    let out = g.command_then_output(&c, &m, t);
+    // Hold the command until the rate-limited target has moved far from the joint.
+    let mut out = g.command_then_output(&c, &m, t);
+    for k in 1..60 {
+        out = g.command_then_output(&c, &m, t + k as f64 * DT);
+    }
     let o = out[1];
     let predicted = o.kp as f64 * (o.q as f64 - m.q[1]) + o.tau as f64;
     assert!(predicted.abs() <= 33.5 + 1e-3, "predicted {predicted} N m");
@@ -242,4 +250,26 @@ fn dry_run_sends_damping_only() {
             .all(|o| o.mode == motor_mode::DAMPING && o.kp == 0.0));
     }
     assert_eq!(g.state(), GateState::DryRun);
+}
+
+#[test]
+fn a_jump_in_the_targets_while_running_is_rate_limited() {
+    let (mut g, m, t) = running_gate();
+    let mut jump = cmd(STAND);
+    jump.q_rad[1] = 2.3; // 1.5 rad away from where the running targets are
+    jump.kp_nm_per_rad = [5.0; 12]; // keep the torque guard out of it
+    let out = g.command_then_output(&jump, &m, t);
+    assert!(
+        (out[1].q as f64 - 0.8).abs() <= 30.0 * DT + 1e-6,
+        "target jumped to {}",
+        out[1].q
+    );
+    // It gets there, at the rate limit.
+    let mut tt = t;
+    for _ in 0..60 {
+        tt += DT;
+        g.command_then_output(&jump, &m, tt);
+    }
+    let out = g.command_then_output(&jump, &m, tt + DT);
+    assert!((out[1].q - 2.3).abs() < 1e-3, "{}", out[1].q);
 }
