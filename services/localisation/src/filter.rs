@@ -155,9 +155,10 @@ pub struct Amcl {
 }
 
 fn gauss(rng: &mut ChaCha8Rng, sigma: f64) -> f64 {
-    let u1: f64 = rng.random::<f64>().max(f64::MIN_POSITIVE);
-    let u2: f64 = rng.random();
-    sigma * (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    if sigma <= 0.0 {
+        return 0.0;
+    }
+    sigma * rng.sample::<f64, _>(rand_distr::StandardNormal)
 }
 
 impl Amcl {

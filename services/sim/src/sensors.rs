@@ -45,17 +45,10 @@ impl SensorNoise {
 /// A zero-mean Gaussian sample of standard deviation `sigma` (0: none).
 pub fn gaussian(rng: &mut ChaCha8Rng, sigma: f64) -> f64 {
     if sigma > 0.0 {
-        sigma * gauss(rng)
+        sigma * rng.sample::<f64, _>(rand_distr::StandardNormal)
     } else {
         0.0
     }
-}
-
-/// Standard normal sample (Box-Muller), to keep the dependency list short.
-fn gauss(rng: &mut ChaCha8Rng) -> f64 {
-    let u1: f64 = rng.random::<f64>().max(f64::MIN_POSITIVE);
-    let u2: f64 = rng.random();
-    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
 }
 
 /// Reads the simulated robot like its sensors would.

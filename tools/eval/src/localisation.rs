@@ -233,11 +233,7 @@ pub fn track(
         final_particles: 0,
     };
     let mut good_since: Option<f64> = None;
-    let gauss = |rng: &mut ChaCha8Rng, s: f64| {
-        let u1: f64 = rng.random::<f64>().max(f64::MIN_POSITIVE);
-        let u2: f64 = rng.random();
-        s * (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
-    };
+    let gauss = |rng: &mut ChaCha8Rng, s: f64| s * rng.sample::<f64, _>(rand_distr::StandardNormal);
     for (i, &(x, y, yaw)) in poses.iter().enumerate() {
         if i > 0 {
             let truth = OdometryDelta::between(poses[i - 1], (x, y, yaw));
