@@ -41,7 +41,7 @@ impl Default for ModelBasedConfig {
             kd_angular: [25.0, 25.0, 20.0],
             swing_kp: 600.0,
             swing_kd: 12.0,
-            raibert_gain: 0.05,
+            raibert_gain: 0.3,
             joint_kd: 0.3,
             max_command: [1.0, 0.3, 1.0],
             qp: ForceQpConfig::default(),
