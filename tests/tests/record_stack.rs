@@ -20,6 +20,19 @@ fn raw_messages(bytes: &[u8], topic: &str) -> Vec<(u32, Vec<u8>)> {
         .collect()
 }
 
+/// A `record` process writing into `out` under `prefix`.
+fn spawn_recorder(out: &std::path::Path, prefix: &str, extra: &[&str]) -> std::process::Child {
+    Command::new(bin("record"))
+        .arg("--output")
+        .arg(out)
+        .args(extra)
+        .env(ipc_runtime::IPC_PREFIX_ENV, prefix)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap()
+}
+
 fn the_file(dir: &std::path::Path) -> std::path::PathBuf {
     let mut files: Vec<_> = std::fs::read_dir(dir)
         .unwrap()
@@ -171,14 +184,7 @@ fn a_killed_recorder_leaves_a_file_that_reads_up_to_its_last_flush() {
     let prefix = unique_prefix("recordkill");
     let config = ipc_config(Some(&prefix)).unwrap();
     let ipc = Ipc::with_config("test-publisher", &config).unwrap();
-    let mut recorder = Command::new(bin("record"))
-        .arg("--output")
-        .arg(&out)
-        .env(ipc_runtime::IPC_PREFIX_ENV, &prefix)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut recorder = spawn_recorder(&out, &prefix, &[]);
     std::thread::sleep(Duration::from_millis(1500));
     // 2.5 s of LowStates, then SIGKILL: at most the last second (one flush interval) is lost.
     publish_low_states(&ipc, 1250);
@@ -223,15 +229,11 @@ fn splitting_by_time_leaves_no_gap_between_files() {
     let prefix = unique_prefix("recordsplit");
     let config = ipc_config(Some(&prefix)).unwrap();
     let ipc = Ipc::with_config("test-publisher", &config).unwrap();
-    let mut recorder = Command::new(bin("record"))
-        .arg("--output")
-        .arg(&out)
-        .args(["--split-s", "1", "--topics", "robot/low_state"])
-        .env(ipc_runtime::IPC_PREFIX_ENV, &prefix)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut recorder = spawn_recorder(
+        &out,
+        &prefix,
+        &["--split-s", "1", "--topics", "robot/low_state"],
+    );
     std::thread::sleep(Duration::from_millis(1500));
     let n = 1500; // 3 s at 500 Hz: three or four files
     publish_low_states(&ipc, n);

@@ -236,17 +236,8 @@ impl<M: Message> Publisher<M> {
         if h.sim_time_ns == 0 {
             h.sim_time_ns = -1;
         }
-        let err = |reason: String| IpcError::Send {
-            topic: self.topic.to_string(),
-            reason,
-        };
-        self.publisher
-            .send_copy(msg)
-            .map_err(|e| err(e.to_string()))?;
+        self.send_raw(msg)?;
         self.seq += 1;
-        self.notifier
-            .notify()
-            .map_err(|e| err(format!("notify: {e}")))?;
         Ok(())
     }
 

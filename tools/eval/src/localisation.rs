@@ -174,6 +174,17 @@ pub fn percentile(v: &[f64], p: f64) -> f64 {
     s[rank.clamp(1, s.len()) - 1]
 }
 
+/// The simulation's world with the map's walls and a robot that only carries the lidar
+/// (teleported along routes), stepped once so that ray casts see the walls.
+fn lidar_carrier(map: &OccupancyMap) -> SimRobot {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/robots/a1.urdf");
+    let model = robot_model::RobotModel::from_urdf_file(&path).expect("config/robots/a1.urdf");
+    let mut robot = SimRobot::new(&model, PhysicsConfig::default());
+    sim::world::build(&mut robot, Some(map), &[]);
+    robot.step(&[sim::MotorCommand::DAMPING; 12]);
+    robot
+}
+
 /// How the filter starts.
 #[derive(Debug, Clone, Copy)]
 pub enum Start {
@@ -198,14 +209,7 @@ pub fn track(
 ) -> TrackingResult {
     let dt = 0.1;
     let poses = route.poses(0.8, 1.0, dt);
-    // The simulation's world: the map's walls; the robot is only the lidar's carrier.
-    let model = robot_model::RobotModel::from_urdf_file(
-        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/robots/a1.urdf"),
-    )
-    .expect("config/robots/a1.urdf");
-    let mut robot = SimRobot::new(&model, PhysicsConfig::default());
-    sim::world::build(&mut robot, Some(map), &[]);
-    robot.step(&[sim::MotorCommand::DAMPING; 12]);
+    let mut robot = lidar_carrier(map);
     let lidar_cfg = LidarConfig {
         mount_m: [config.laser_pose[0], config.laser_pose[1], 0.1],
         ..Default::default()
@@ -281,13 +285,7 @@ pub fn track(
 pub fn bench(map: &OccupancyMap, updates: usize) {
     let route = Route::random(map, 1, 20.0, None);
     let (x, y, yaw) = route.poses(0.8, 1.0, 0.1)[0];
-    let model = robot_model::RobotModel::from_urdf_file(
-        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/robots/a1.urdf"),
-    )
-    .expect("config/robots/a1.urdf");
-    let mut robot = SimRobot::new(&model, PhysicsConfig::default());
-    sim::world::build(&mut robot, Some(map), &[]);
-    robot.step(&[sim::MotorCommand::DAMPING; 12]);
+    let mut robot = lidar_carrier(map);
     let z = robot.base().position_m.z;
     robot.set_base_pose(Vector3::new(x, y, z), yaw);
     let mut lidar = Lidar::new(LidarConfig::default(), ChaCha8Rng::seed_from_u64(1));

@@ -97,6 +97,26 @@ fn info_cmd(file: &Path) -> Result<()> {
 
 type Drain = Box<dyn FnMut(&mut Vec<Vec<u8>>) -> Result<()>>;
 
+/// Moves whatever arrived on every topic into the file, warning about sequence gaps.
+fn drain_all(
+    drains: &mut HashMap<String, (Drain, &'static ipc_types::Schema)>,
+    rec: &mut Recorder<BufWriter<File>>,
+    buf: &mut Vec<Vec<u8>>,
+) -> Result<()> {
+    for (topic, (drain, _)) in drains.iter_mut() {
+        buf.clear();
+        drain(buf)?;
+        let now = monotonic_ns();
+        for bytes in buf.iter() {
+            let gap = rec.record(topic, bytes, now)?;
+            if gap > 0 {
+                warn!(topic = %topic, missing = gap, "messages lost before this one (sequence gap)");
+            }
+        }
+    }
+    Ok(())
+}
+
 struct Open<'a>(&'a Ipc);
 
 impl TopicVisitor for Open<'_> {
@@ -167,17 +187,7 @@ fn run(cli: &Cli) -> Result<()> {
                 }
             }
         }
-        for (topic, (drain, _)) in drains.iter_mut() {
-            buf.clear();
-            drain(&mut buf)?;
-            let now = monotonic_ns();
-            for bytes in &buf {
-                let gap = rec.record(topic, bytes, now)?;
-                if gap > 0 {
-                    warn!(topic = %topic, missing = gap, "messages lost before this one (sequence gap)");
-                }
-            }
-        }
+        drain_all(&mut drains, &mut rec, &mut buf)?;
         if last_flush.elapsed() >= Duration::from_millis(cli.flush_ms) {
             last_flush = Instant::now();
             rec.flush()?;
@@ -202,14 +212,7 @@ fn run(cli: &Cli) -> Result<()> {
         }
     }
     // What arrived since the last cycle.
-    for (topic, (drain, _)) in drains.iter_mut() {
-        buf.clear();
-        drain(&mut buf)?;
-        let now = monotonic_ns();
-        for bytes in &buf {
-            rec.record(topic, bytes, now)?;
-        }
-    }
+    drain_all(&mut drains, &mut rec, &mut buf)?;
     let summary = rec.finish()?;
     println!("record: {} closed", path.display());
     for (topic, s) in summary.into_iter().filter(|(_, s)| s.messages > 0) {
