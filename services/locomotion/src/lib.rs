@@ -12,6 +12,7 @@
 pub mod estimator;
 pub mod mpc;
 pub mod node;
+pub mod policy;
 pub mod qp;
 
 use ipc_types::{ForceEstimate, LowCmd, LowState, VelocityCommand};

@@ -256,3 +256,34 @@ pub fn bench_controller_step() -> ((f64, f64), (f64, f64)) {
     };
     (stats(&mut ctrl_us), stats(&mut phys_us))
 }
+
+/// Times one policy step of the learned controller's runtime (velocity estimator + actor at
+/// the paper's sizes, untrained pseudo-random weights), median and p99 in microseconds.
+pub fn bench_policy_step() -> (f64, f64) {
+    use locomotion::policy::{LearnedPolicy, Mlp};
+    let model = model();
+    let robot = SimRobot::new(&model, PhysicsConfig::default());
+    let mut sensors = Sensors::new(SensorNoise::default(), ChaCha8Rng::seed_from_u64(1));
+    let state = sensors.low_state(&robot);
+    let mut policy = LearnedPolicy::from_networks(
+        Mlp::pseudo_random(&[48, 512, 256, 128, 12], 1),
+        Mlp::pseudo_random(&[42, 128, 128, 3], 2),
+        model.default_pose,
+    );
+    let command = VelocityCommand {
+        vx_m_s: 0.5,
+        ..Default::default()
+    };
+    let mut us = Vec::new();
+    for _ in 0..2000 {
+        let t0 = Instant::now();
+        // A full policy period, so every call runs both networks.
+        std::hint::black_box(policy.step(&state, &command, None, LearnedPolicy::POLICY_DT_S));
+        us.push(t0.elapsed().as_secs_f64() * 1e6);
+    }
+    us.sort_by(f64::total_cmp);
+    (
+        crate::localisation::percentile(&us, 50.0),
+        crate::localisation::percentile(&us, 99.0),
+    )
+}

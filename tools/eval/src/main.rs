@@ -101,7 +101,13 @@ fn run(cli: Cli) -> Result<()> {
                 c50 / p50,
                 c99 / p99
             );
-            println!("(no learned policy yet: the MLP runtime is not built)");
+            let (m50, m99) = eval::force_tolerance::bench_policy_step();
+            println!("learned policy step (48-512-256-128-12 + 42-128-128-3, untrained weights): median {m50:.1} us, p99 {m99:.1} us");
+            println!(
+                "ratio policy/physics: median {:.2}, p99 {:.2}",
+                m50 / p50,
+                m99 / p99
+            );
         }
         Command::ForceTolerance {
             trials,

@@ -1,0 +1,251 @@
+//! The learned policy's runtime, as REFERENCE.md describes the paper's: the 48-value
+//! observation, the actor MLP 48-512-256-128-12 and the velocity estimator MLP 42-128-128-3
+//! (ELU between layers), actions to joint targets (0.25 * action + default pose, Kp 20,
+//! Kd 0.5), at 50 Hz. Weights load from safetensors with the layer names PyTorch gives a
+//! `nn.Sequential` (`actor.0.weight`, `actor.0.bias`, `actor.2.weight`, ...).
+//!
+//! Not yet: ONNX loading, and trained weights (the training issue produces them).
+
+use ipc_types::joints::{hardware_to_policy, policy_to_hardware};
+use ipc_types::{motor_mode, ForceEstimate, LowCmd, LowState, VelocityCommand};
+use nalgebra::{DMatrix, DVector};
+
+/// Why weights could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum PolicyError {
+    #[error("not a safetensors file: {0}")]
+    Format(String),
+    #[error("tensor `{0}` is missing")]
+    Missing(String),
+    #[error("tensor `{name}` has shape {found:?}, expected {expected:?}")]
+    Shape {
+        name: String,
+        found: Vec<usize>,
+        expected: Vec<usize>,
+    },
+    #[error("tensor `{0}` is not float32")]
+    Dtype(String),
+}
+
+/// A multilayer perceptron with ELU between layers (none after the last).
+#[derive(Debug, Clone)]
+pub struct Mlp {
+    pub layers: Vec<(DMatrix<f32>, DVector<f32>)>,
+}
+
+fn elu(x: f32) -> f32 {
+    if x > 0.0 {
+        x
+    } else {
+        x.exp_m1()
+    }
+}
+
+impl Mlp {
+    /// A network of the given sizes with deterministic pseudo-random weights (for timing only).
+    pub fn pseudo_random(dims: &[usize], seed: u64) -> Self {
+        let mut state = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+        let mut next = move || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((state >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 0.2
+        };
+        let layers = dims
+            .windows(2)
+            .map(|w| {
+                (
+                    DMatrix::from_fn(w[1], w[0], |_, _| next()),
+                    DVector::from_fn(w[1], |_, _| next()),
+                )
+            })
+            .collect();
+        Self { layers }
+    }
+
+    /// Loads `prefix.{2k}.weight` / `.bias` for consecutive sizes `dims` (PyTorch's
+    /// Sequential numbering: Linear, ELU, Linear, ...).
+    pub fn from_safetensors(
+        bytes: &[u8],
+        prefix: &str,
+        dims: &[usize],
+    ) -> Result<Self, PolicyError> {
+        let st = safetensors::SafeTensors::deserialize(bytes)
+            .map_err(|e| PolicyError::Format(e.to_string()))?;
+        let mut layers = Vec::new();
+        for (k, w) in dims.windows(2).enumerate() {
+            let (n_in, n_out) = (w[0], w[1]);
+            let load = |name: String, shape: Vec<usize>| -> Result<Vec<f32>, PolicyError> {
+                let t = st
+                    .tensor(&name)
+                    .map_err(|_| PolicyError::Missing(name.clone()))?;
+                if t.dtype() != safetensors::Dtype::F32 {
+                    return Err(PolicyError::Dtype(name));
+                }
+                if t.shape() != shape.as_slice() {
+                    return Err(PolicyError::Shape {
+                        name,
+                        found: t.shape().to_vec(),
+                        expected: shape,
+                    });
+                }
+                Ok(t.data()
+                    .chunks_exact(4)
+                    .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                    .collect())
+            };
+            let weight = load(format!("{prefix}.{}.weight", 2 * k), vec![n_out, n_in])?;
+            let bias = load(format!("{prefix}.{}.bias", 2 * k), vec![n_out])?;
+            layers.push((
+                DMatrix::from_row_slice(n_out, n_in, &weight),
+                DVector::from_vec(bias),
+            ));
+        }
+        Ok(Self { layers })
+    }
+
+    pub fn forward(&self, input: &[f32]) -> Vec<f32> {
+        let mut x = DVector::from_column_slice(input);
+        for (i, (w, b)) in self.layers.iter().enumerate() {
+            x = w * x + b;
+            if i + 1 < self.layers.len() {
+                x.apply(|v| *v = elu(*v));
+            }
+        }
+        x.iter().copied().collect()
+    }
+}
+
+/// The paper's observation: 48 values in the policy's joint order (FL, FR, RL, RR).
+pub fn observation(
+    s: &LowState,
+    command: &VelocityCommand,
+    default_pose: &[f64; 12],
+    previous_action: &[f32; 12],
+    velocity_estimate: [f32; 3],
+    force_estimate: [f32; 3],
+) -> [f32; 48] {
+    let mut o = [0.0f32; 48];
+    o[0] = command.vx_m_s * 2.0;
+    o[1] = command.vy_m_s * 2.0;
+    o[2] = command.wz_rad_s * 0.25;
+    for k in 0..3 {
+        o[3 + k] = s.imu_accel_m_s2[k] * 0.25;
+    }
+    let q = hardware_to_policy(&s.q_rad);
+    let dq = hardware_to_policy(&s.dq_rad_s);
+    let q0 = hardware_to_policy(default_pose);
+    for i in 0..12 {
+        o[6 + i] = q[i] - q0[i] as f32;
+        o[18 + i] = dq[i] * 0.05;
+        o[30 + i] = previous_action[i];
+    }
+    for k in 0..3 {
+        o[42 + k] = velocity_estimate[k] * 2.0;
+        o[45 + k] = force_estimate[k];
+    }
+    o.map(|v| v.clamp(-100.0, 100.0))
+}
+
+/// Actions (policy order) to the LowCmd of the paper's PD law (hardware order).
+pub fn action_to_low_cmd(action: &[f32; 12], default_pose: &[f64; 12]) -> LowCmd {
+    let q0 = hardware_to_policy(default_pose);
+    let targets: [f32; 12] =
+        core::array::from_fn(|i| 0.25 * action[i].clamp(-100.0, 100.0) + q0[i] as f32);
+    LowCmd {
+        q_rad: policy_to_hardware(&targets),
+        kp_nm_per_rad: [20.0; 12],
+        kd_nm_s_per_rad: [0.5; 12],
+        motor_mode: [motor_mode::SERVO; 12],
+        ..Default::default()
+    }
+}
+
+/// The learned controller: the velocity estimator and the actor, at 50 Hz.
+pub struct LearnedPolicy {
+    pub actor: Mlp,
+    pub velocity_estimator: Mlp,
+    default_pose: [f64; 12],
+    previous_action: [f32; 12],
+    velocity: [f32; 3],
+    since_policy_s: f64,
+    last: Option<LowCmd>,
+}
+
+impl LearnedPolicy {
+    pub const POLICY_DT_S: f64 = 0.02;
+
+    /// A policy from weights already in memory (benchmarks, tests).
+    pub fn from_networks(actor: Mlp, velocity_estimator: Mlp, default_pose: [f64; 12]) -> Self {
+        Self {
+            actor,
+            velocity_estimator,
+            default_pose,
+            previous_action: [0.0; 12],
+            velocity: [0.0; 3],
+            since_policy_s: f64::INFINITY,
+            last: None,
+        }
+    }
+
+    pub fn from_safetensors(bytes: &[u8], default_pose: [f64; 12]) -> Result<Self, PolicyError> {
+        Ok(Self {
+            actor: Mlp::from_safetensors(bytes, "actor", &[48, 512, 256, 128, 12])?,
+            velocity_estimator: Mlp::from_safetensors(
+                bytes,
+                "velocity_estimator",
+                &[42, 128, 128, 3],
+            )?,
+            default_pose,
+            previous_action: [0.0; 12],
+            velocity: [0.0; 3],
+            since_policy_s: f64::INFINITY,
+            last: None,
+        })
+    }
+}
+
+impl crate::Controller for LearnedPolicy {
+    fn step(
+        &mut self,
+        s: &LowState,
+        command: &VelocityCommand,
+        force: Option<&ForceEstimate>,
+        dt_s: f64,
+    ) -> LowCmd {
+        self.since_policy_s += dt_s;
+        if let (Some(last), true) = (self.last, self.since_policy_s < Self::POLICY_DT_S - 1e-9) {
+            return last;
+        }
+        self.since_policy_s = 0.0;
+        let f = force.map(|f| f.value).unwrap_or([0.0; 3]);
+        let obs = observation(
+            s,
+            command,
+            &self.default_pose,
+            &self.previous_action,
+            self.velocity,
+            f,
+        );
+        let v = self.velocity_estimator.forward(&obs[..42]);
+        self.velocity = [v[0], v[1], v[2]];
+        let obs = observation(
+            s,
+            command,
+            &self.default_pose,
+            &self.previous_action,
+            self.velocity,
+            f,
+        );
+        let a = self.actor.forward(&obs);
+        let action: [f32; 12] = core::array::from_fn(|i| if a[i].is_finite() { a[i] } else { 0.0 });
+        self.previous_action = action;
+        let cmd = action_to_low_cmd(&action, &self.default_pose);
+        self.last = Some(cmd);
+        cmd
+    }
+
+    fn base_velocity(&self) -> [f64; 3] {
+        self.velocity.map(f64::from)
+    }
+}

@@ -1,0 +1,127 @@
+//! The learned policy's runtime: a forward pass that matches arithmetic done by hand, shape
+//! and name errors that say which tensor, and the observation in the policy's joint order.
+
+use std::collections::HashMap;
+
+use ipc_types::{LowState, VelocityCommand};
+use locomotion::policy::{action_to_low_cmd, observation, Mlp, PolicyError};
+use safetensors::tensor::TensorView;
+use safetensors::Dtype;
+
+fn file(tensors: &[(&str, Vec<usize>, Vec<f32>)]) -> Vec<u8> {
+    let bytes: Vec<(String, Vec<usize>, Vec<u8>)> = tensors
+        .iter()
+        .map(|(n, s, v)| {
+            (
+                n.to_string(),
+                s.clone(),
+                v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+            )
+        })
+        .collect();
+    let views: HashMap<String, TensorView> = bytes
+        .iter()
+        .map(|(n, s, b)| {
+            (
+                n.clone(),
+                TensorView::new(Dtype::F32, s.clone(), b).unwrap(),
+            )
+        })
+        .collect();
+    safetensors::serialize(views, None).unwrap()
+}
+
+#[test]
+fn forward_pass_matches_hand_arithmetic() {
+    // 2 -> 2 -> 1. Layer 1: W = [[1, -1], [0.5, 2]], b = [0, -1]; ELU; layer 2: [1, 1], b = 0.5.
+    let f = file(&[
+        ("net.0.weight", vec![2, 2], vec![1.0, -1.0, 0.5, 2.0]),
+        ("net.0.bias", vec![2], vec![0.0, -1.0]),
+        ("net.2.weight", vec![1, 2], vec![1.0, 1.0]),
+        ("net.2.bias", vec![1], vec![0.5]),
+    ]);
+    let mlp = Mlp::from_safetensors(&f, "net", &[2, 2, 1]).unwrap();
+    // x = (1, 2): h = (1 - 2, 0.5 + 4 - 1) = (-1, 3.5); ELU: (e^-1 - 1, 3.5); out = 0.5 + sum.
+    let expected = 0.5 + ((-1.0f64).exp() - 1.0) + 3.5;
+    let out = mlp.forward(&[1.0, 2.0]);
+    assert!(
+        (out[0] as f64 - expected).abs() < 1e-6,
+        "{} vs {expected}",
+        out[0]
+    );
+    // x = (0, 0): h = (0, -1) -> (0, e^-1 - 1); out = 0.5 + e^-1 - 1.
+    let out = mlp.forward(&[0.0, 0.0]);
+    assert!((out[0] as f64 - (0.5 + (-1.0f64).exp() - 1.0)).abs() < 1e-6);
+}
+
+#[test]
+fn wrong_shapes_and_names_are_named() {
+    let f = file(&[
+        ("actor.0.weight", vec![3, 2], vec![0.0; 6]),
+        ("actor.0.bias", vec![3], vec![0.0; 3]),
+    ]);
+    match Mlp::from_safetensors(&f, "actor", &[2, 4]) {
+        Err(PolicyError::Shape {
+            name,
+            found,
+            expected,
+        }) => {
+            assert_eq!(name, "actor.0.weight");
+            assert_eq!((found, expected), (vec![3, 2], vec![4, 2]));
+        }
+        other => panic!("{other:?}"),
+    }
+    let e = Mlp::from_safetensors(&f, "critic", &[2, 3])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("critic.0.weight"), "{e}");
+    assert!(Mlp::from_safetensors(b"not a file", "actor", &[2, 3]).is_err());
+}
+
+#[test]
+fn observation_layout_and_joint_order() {
+    let mut s = LowState::default();
+    // Hardware order FR, FL, RR, RL: mark FL's thigh (hardware index 4).
+    let default = [0.0f64; 12];
+    s.q_rad[4] = 0.7;
+    s.dq_rad_s[4] = 2.0;
+    s.imu_accel_m_s2 = [0.0, 0.0, 9.8];
+    let cmd = VelocityCommand {
+        vx_m_s: 0.5,
+        vy_m_s: -0.1,
+        wz_rad_s: 0.4,
+        ..Default::default()
+    };
+    let mut prev = [0.0f32; 12];
+    prev[0] = 0.3;
+    let o = observation(
+        &s,
+        &cmd,
+        &default,
+        &prev,
+        [0.25, 0.0, 0.0],
+        [0.0, -0.2, 0.0],
+    );
+    assert_eq!(&o[0..3], &[1.0, -0.2, 0.1], "command scaled 2, 2, 0.25");
+    assert!((o[5] - 2.45).abs() < 1e-6, "acceleration scaled 0.25");
+    // In the policy's order FL comes first: its thigh is policy index 1.
+    assert!((o[6 + 1] - 0.7).abs() < 1e-6, "{:?}", &o[6..18]);
+    assert!((o[18 + 1] - 0.1).abs() < 1e-6, "joint velocity scaled 0.05");
+    assert_eq!(o[30], 0.3);
+    assert_eq!(o[42], 0.5, "velocity estimate scaled 2");
+    assert_eq!(o[46], -0.2);
+}
+
+#[test]
+fn actions_become_targets_around_the_default_pose() {
+    let default = [
+        -0.1, 0.8, -1.5, 0.1, 0.8, -1.5, -0.1, 1.0, -1.5, 0.1, 1.0, -1.5,
+    ];
+    let mut a = [0.0f32; 12];
+    a[0] = 1.0; // policy index 0: FL hip
+    let c = action_to_low_cmd(&a, &default);
+    // FL hip is hardware index 3: default 0.1 + 0.25.
+    assert!((c.q_rad[3] - 0.35).abs() < 1e-6, "{:?}", c.q_rad);
+    assert!((c.q_rad[0] - (-0.1)).abs() < 1e-6);
+    assert_eq!((c.kp_nm_per_rad[5], c.kd_nm_s_per_rad[5]), (20.0, 0.5));
+}
