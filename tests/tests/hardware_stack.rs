@@ -186,3 +186,106 @@ fn the_hardware_stack_drives_the_double_safely() {
     assert!(stack.interrupt().success(), "{}", stack.log_text());
     assert!(leftover_files(&prefix).is_empty());
 }
+
+/// With locomotion itself in the stack: its commands (torque control, kd 0.3, kp 0, once it
+/// has stood up) reach the double's motors; after `kill -9` of locomotion the double holds
+/// within the watchdog, and the restarted locomotion's commands come back through the ramp.
+/// (Hold then damping when the command source stays dead: the test above.)
+#[test]
+fn locomotion_output_reaches_the_double_and_its_death_is_caught() {
+    let double = RobotDouble::bind(
+        "127.0.0.1:0".parse().unwrap(),
+        None,
+        DoubleConfig::default(),
+    )
+    .unwrap()
+    .spawn();
+    let dir = TempDir::new("hwloco");
+    let prefix = unique_prefix("hwloco");
+    let env = [
+        (hardware_a1::config::ROBOT_ADDR_ENV, double.addr.to_string()),
+        (
+            hardware_a1::config::LOCAL_ADDR_ENV,
+            "127.0.0.1:0".to_string(),
+        ),
+    ];
+    let mut stack = Stack::start_with(
+        &workspace_root().join("config/hardware.toml"),
+        &prefix,
+        &dir.0,
+        &env,
+        &[],
+    );
+    let config = ipc_config(Some(&prefix)).unwrap();
+    let ipc = Ipc::with_config("test-observer", &config).unwrap();
+    let mut health = ipc.subscriber_with_buffer(&topics::HEALTH, 128).unwrap();
+    // Locomotion's walking commands: every motor in servo mode with kp 0 and kd 0.3.
+    let walking = |o: &a1_double::Observed| {
+        o.last.as_ref().is_some_and(|c| {
+            c.motors[..12]
+                .iter()
+                .all(|m| m.mode == motor_mode::SERVO && m.kp == 0.0 && (m.kd - 0.3125).abs() < 0.07)
+        })
+    };
+    wait_for(Duration::from_secs(30), || {
+        walking(&double.snapshot()).then_some(())
+    })
+    .unwrap_or_else(|| {
+        panic!(
+            "locomotion's commands never reached the double:\n{}",
+            stack.log_text()
+        )
+    });
+    let pid = wait_for(Duration::from_secs(5), || {
+        let mut pid = None;
+        while let Some(h) = health.try_recv().unwrap() {
+            if h.node.as_str() == "locomotion" {
+                pid = Some(h.pid);
+            }
+        }
+        pid
+    })
+    .expect("locomotion's health");
+    send_signal(pid, libc::SIGKILL);
+    let killed = Instant::now();
+    let held = wait_for(Duration::from_secs(5), || {
+        double
+            .snapshot()
+            .transitions
+            .iter()
+            .find(|(t, modes, kp)| {
+                *t > killed && modes[0] == motor_mode::SERVO && (*kp - 30.0).abs() < 0.05
+            })
+            .map(|t| t.0)
+    })
+    .expect("no hold after locomotion died");
+    // The supervisor restarts locomotion (before the 1 s damping timeout): its commands come
+    // back through the gate's ramp.
+    let back = wait_for(Duration::from_secs(20), || {
+        let o = double.snapshot();
+        (o.last_at.is_some_and(|t| t > held) && walking(&o)).then_some(Instant::now())
+    })
+    .unwrap_or_else(|| {
+        panic!(
+            "locomotion's commands did not come back:\n{}",
+            stack.log_text()
+        )
+    });
+    eprintln!(
+        "locomotion killed: hold after {:?}, walking commands again after {:?}",
+        held - killed,
+        back - killed
+    );
+    assert!(held - killed < Duration::from_millis(300));
+    assert!(
+        stack
+            .log_text()
+            .matches("started service=locomotion")
+            .count()
+            >= 2,
+        "no restart logged"
+    );
+    drop((health, ipc));
+    assert!(stack.interrupt().success(), "{}", stack.log_text());
+    assert!(leftover_files(&prefix).is_empty());
+}
