@@ -18,6 +18,31 @@ const STAND: [f32; 12] = [
     -0.1, 0.8, -1.5, 0.1, 0.8, -1.5, -0.1, 1.0, -1.5, 0.1, 1.0, -1.5,
 ];
 
+/// config/hardware.toml under the supervisor, pointed at `double` on loopback.
+fn hardware_stack(
+    tag: &str,
+    double: &a1_double::DoubleHandle,
+    args: &[&str],
+) -> (TempDir, String, Stack) {
+    let dir = TempDir::new(tag);
+    let prefix = unique_prefix(tag);
+    let env = [
+        (hardware_a1::config::ROBOT_ADDR_ENV, double.addr.to_string()),
+        (
+            hardware_a1::config::LOCAL_ADDR_ENV,
+            "127.0.0.1:0".to_string(),
+        ),
+    ];
+    let stack = Stack::start_with(
+        &workspace_root().join("config/hardware.toml"),
+        &prefix,
+        &dir.0,
+        &env,
+        args,
+    );
+    (dir, prefix, stack)
+}
+
 fn low_cmd_source(prefix: &str, q: &str) -> Child {
     let json = format!(
         r#"{{"q_rad": {q}, "kp_nm_per_rad": [25,25,25,25,25,25,25,25,25,25,25,25], "kd_nm_s_per_rad": [0.6,0.6,0.6,0.6,0.6,0.6,0.6,0.6,0.6,0.6,0.6,0.6], "motor_mode": [10,10,10,10,10,10,10,10,10,10,10,10]}}"#
@@ -43,23 +68,9 @@ fn the_hardware_stack_drives_the_double_safely() {
     )
     .unwrap()
     .spawn();
-    let dir = TempDir::new("hwstack");
-    let prefix = unique_prefix("hwstack");
-    let env = [
-        (hardware_a1::config::ROBOT_ADDR_ENV, double.addr.to_string()),
-        (
-            hardware_a1::config::LOCAL_ADDR_ENV,
-            "127.0.0.1:0".to_string(),
-        ),
-    ];
     // The test is the command source (see the module doc): locomotion stays out.
-    let mut stack = Stack::start_with(
-        &workspace_root().join("config/hardware.toml"),
-        &prefix,
-        &dir.0,
-        &env,
-        &["--without", "locomotion"],
-    );
+    let (_dir, prefix, mut stack) =
+        hardware_stack("hwstack", &double, &["--without", "locomotion"]);
 
     let config = ipc_config(Some(&prefix)).unwrap();
     let ipc = Ipc::with_config("test-observer", &config).unwrap();
@@ -200,22 +211,7 @@ fn locomotion_output_reaches_the_double_and_its_death_is_caught() {
     )
     .unwrap()
     .spawn();
-    let dir = TempDir::new("hwloco");
-    let prefix = unique_prefix("hwloco");
-    let env = [
-        (hardware_a1::config::ROBOT_ADDR_ENV, double.addr.to_string()),
-        (
-            hardware_a1::config::LOCAL_ADDR_ENV,
-            "127.0.0.1:0".to_string(),
-        ),
-    ];
-    let mut stack = Stack::start_with(
-        &workspace_root().join("config/hardware.toml"),
-        &prefix,
-        &dir.0,
-        &env,
-        &[],
-    );
+    let (_dir, prefix, mut stack) = hardware_stack("hwloco", &double, &[]);
     let config = ipc_config(Some(&prefix)).unwrap();
     let ipc = Ipc::with_config("test-observer", &config).unwrap();
     let mut health = ipc.subscriber_with_buffer(&topics::HEALTH, 128).unwrap();
