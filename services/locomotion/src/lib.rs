@@ -6,12 +6,14 @@
 //!   footholds, stance forces from a convex QP on the single-rigid-body model (clarabel),
 //!   Jacobian-transpose torques, and a base state estimate from leg kinematics and the IMU.
 //!
-//! Work in progress (issue 4): the learned policy's runtime, the process and the force
-//! tolerance evaluation are not built yet.
+//! - [`policy`]: the learned policy's runtime (observation, MLPs, actions to PD targets);
+//!   weights from safetensors or, through [`onnx`], from ONNX.
+//! - [`node`]: the process's logic without IPC (stand-up ramp, timeouts, last checks).
 
 pub mod estimator;
 pub mod mpc;
 pub mod node;
+pub mod onnx;
 pub mod policy;
 pub mod qp;
 

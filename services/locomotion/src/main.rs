@@ -1,6 +1,6 @@
 //! `locomotion`: walks the robot on planner/cmd_vel.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
@@ -9,10 +9,12 @@ use clap::Parser;
 use ipc_runtime::{logging, HealthReporter, Ipc, LoopStats};
 use ipc_types::{topics, BaseVelocity, HealthState};
 use locomotion::node::{LocomotionNode, Phase};
+use locomotion::policy::{LearnedPolicy, Mlp};
 use robot_model::RobotModel;
 use tracing::{info, warn};
 
-/// Walks the A1 (or its simulation) with the model-based trotting controller: one command
+/// Walks the A1 (or its simulation) with the model-based trotting controller (or the
+/// learned policy, `--controller learned --policy FILE`): one command
 /// per robot/low_state, robot/low_cmd out, estimate/base_velocity published. Stands up from
 /// the measured pose with a ramp at start, stands when planner/cmd_vel is silent for 0.5 s,
 /// runs with a zero force estimate (and says so in its health) when estimate/force is
@@ -23,6 +25,56 @@ struct Cli {
     /// The robot description.
     #[arg(long, default_value = "config/robots/a1.urdf")]
     urdf: PathBuf,
+    /// Which controller walks the robot.
+    #[arg(long, value_enum, default_value_t = ControllerKind::ModelBased)]
+    controller: ControllerKind,
+    /// The learned policy's weights: a .safetensors file holding `actor.*` and
+    /// `velocity_estimator.*`, or the actor's .onnx (then give --velocity-estimator too).
+    #[arg(long, required_if_eq("controller", "learned"))]
+    policy: Option<PathBuf>,
+    /// The velocity estimator's .onnx, with an ONNX --policy.
+    #[arg(long)]
+    velocity_estimator: Option<PathBuf>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum ControllerKind {
+    /// The trotting controller with QP stance forces.
+    ModelBased,
+    /// The paper's MLP policy at 50 Hz, from --policy.
+    Learned,
+}
+
+fn read(path: &Path) -> Result<Vec<u8>> {
+    std::fs::read(path).with_context(|| format!("reading {}", path.display()))
+}
+
+fn learned_policy(cli: &Cli, model: &RobotModel) -> Result<LearnedPolicy> {
+    let policy = cli
+        .policy
+        .as_deref()
+        .context("--controller learned needs --policy")?;
+    let is_onnx = policy.extension().is_some_and(|e| e == "onnx");
+    if is_onnx {
+        let estimator = cli
+            .velocity_estimator
+            .as_deref()
+            .context("an ONNX --policy needs --velocity-estimator FILE.onnx")?;
+        let actor = Mlp::from_onnx(&read(policy)?, &LearnedPolicy::ACTOR_DIMS)
+            .with_context(|| format!("{}: the actor", policy.display()))?;
+        let est = Mlp::from_onnx(&read(estimator)?, &LearnedPolicy::VELOCITY_ESTIMATOR_DIMS)
+            .with_context(|| format!("{}: the velocity estimator", estimator.display()))?;
+        Ok(LearnedPolicy::from_networks(actor, est, model.default_pose))
+    } else {
+        if cli.velocity_estimator.is_some() {
+            anyhow::bail!(
+                "--velocity-estimator goes with an ONNX --policy; {} holds both networks",
+                policy.display()
+            );
+        }
+        LearnedPolicy::from_safetensors(&read(policy)?, model.default_pose)
+            .with_context(|| format!("{}", policy.display()))
+    }
 }
 
 fn main() -> ExitCode {
@@ -38,7 +90,12 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<()> {
     let model = RobotModel::from_urdf_file(&cli.urdf)?;
-    let mut node = LocomotionNode::new(&model);
+    let mut node = match cli.controller {
+        ControllerKind::ModelBased => LocomotionNode::new(&model),
+        ControllerKind::Learned => {
+            LocomotionNode::with_controller(&model, Box::new(learned_policy(&cli, &model)?))
+        }
+    };
     let ipc = Ipc::new(&ipc_runtime::node_name("locomotion"))?;
     let mut state = ipc
         .subscriber(&topics::LOW_STATE)
@@ -62,7 +119,7 @@ fn run(cli: Cli) -> Result<()> {
     let mut last_stamp: Option<u64> = None;
     let mut phase = node.phase();
     let mut silent = true;
-    info!(urdf = %cli.urdf.display(), "waiting for robot/low_state");
+    info!(urdf = %cli.urdf.display(), controller = ?cli.controller, "waiting for robot/low_state");
     while ipc.keep_running() {
         if !state.wait(Duration::from_millis(100))? {
             continue;

@@ -18,7 +18,7 @@ pub enum Phase {
 }
 
 pub struct LocomotionNode {
-    controller: ModelBased,
+    controller: Box<dyn Controller + Send>,
     stand_pose: [f64; 12],
     ramp_from: Option<[f64; 12]>,
     ramp_s: f64,
@@ -35,9 +35,18 @@ pub struct LocomotionNode {
 }
 
 impl LocomotionNode {
+    /// The node with the model-based controller.
     pub fn new(model: &RobotModel) -> Self {
+        Self::with_controller(
+            model,
+            Box::new(ModelBased::new(model, ModelBasedConfig::default())),
+        )
+    }
+
+    /// The node with any controller (the learned policy, for one).
+    pub fn with_controller(model: &RobotModel, controller: Box<dyn Controller + Send>) -> Self {
         Self {
-            controller: ModelBased::new(model, ModelBasedConfig::default()),
+            controller,
             stand_pose: model.default_pose,
             ramp_from: None,
             ramp_s: 1.5,

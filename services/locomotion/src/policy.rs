@@ -3,8 +3,9 @@
 //! (ELU between layers), actions to joint targets (0.25 * action + default pose, Kp 20,
 //! Kd 0.5), at 50 Hz. Weights load from safetensors with the layer names PyTorch gives a
 //! `nn.Sequential` (`actor.0.weight`, `actor.0.bias`, `actor.2.weight`, ...).
+//! ONNX files load through [`crate::onnx`] into the same [`Mlp`].
 //!
-//! Not yet: ONNX loading, and trained weights (the training issue produces them).
+//! Not yet: trained weights (the training issue produces them).
 
 use ipc_types::joints::{hardware_to_policy, policy_to_hardware};
 use ipc_types::{motor_mode, ForceEstimate, LowCmd, LowState, VelocityCommand};
@@ -188,20 +189,18 @@ impl LearnedPolicy {
         }
     }
 
+    /// The actor's layer sizes (REFERENCE.md).
+    pub const ACTOR_DIMS: [usize; 5] = [48, 512, 256, 128, 12];
+    /// The velocity estimator's layer sizes.
+    pub const VELOCITY_ESTIMATOR_DIMS: [usize; 4] = [42, 128, 128, 3];
+
+    /// Both networks from one safetensors file (`actor.*`, `velocity_estimator.*`).
     pub fn from_safetensors(bytes: &[u8], default_pose: [f64; 12]) -> Result<Self, PolicyError> {
-        Ok(Self {
-            actor: Mlp::from_safetensors(bytes, "actor", &[48, 512, 256, 128, 12])?,
-            velocity_estimator: Mlp::from_safetensors(
-                bytes,
-                "velocity_estimator",
-                &[42, 128, 128, 3],
-            )?,
+        Ok(Self::from_networks(
+            Mlp::from_safetensors(bytes, "actor", &Self::ACTOR_DIMS)?,
+            Mlp::from_safetensors(bytes, "velocity_estimator", &Self::VELOCITY_ESTIMATOR_DIMS)?,
             default_pose,
-            previous_action: [0.0; 12],
-            velocity: [0.0; 3],
-            since_policy_s: f64::INFINITY,
-            last: None,
-        })
+        ))
     }
 }
 

@@ -51,11 +51,24 @@ pub fn model() -> RobotModel {
     .expect("config/robots/a1.urdf")
 }
 
-/// One trial of the model-based controller.
-pub fn run_trial(model: &RobotModel, seed: u64, push: Option<Push>) -> Trial {
+/// Makes a fresh controller for one trial.
+pub type MakeController = dyn Fn(&RobotModel) -> Box<dyn Controller> + Sync;
+
+/// The model-based controller with its defaults.
+pub fn model_based(model: &RobotModel) -> Box<dyn Controller> {
+    Box::new(ModelBased::new(model, ModelBasedConfig::default()))
+}
+
+/// One trial of the controller `make` builds.
+pub fn run_trial(
+    model: &RobotModel,
+    seed: u64,
+    push: Option<Push>,
+    make: &MakeController,
+) -> Trial {
     let mut robot = SimRobot::new(model, PhysicsConfig::default());
     let mut sensors = Sensors::new(SensorNoise::default(), ChaCha8Rng::seed_from_u64(seed));
-    let mut ctrl = ModelBased::new(model, ModelBasedConfig::default());
+    let mut ctrl = make(model);
     let dt = robot.config().dt_s;
     let q0 = model.default_pose;
     let hold: [MotorCommand; 12] = core::array::from_fn(|i| MotorCommand::hold(q0[i], 20.0, 0.5));
@@ -103,11 +116,12 @@ pub struct Summary {
     pub wall_s: f64,
 }
 
-/// Runs `n` trials from `seed` on `threads` threads, printing progress.
-pub fn evaluate(n: usize, seed: u64, threads: usize) -> Summary {
+/// Runs `n` trials of one controller from `seed` on `threads` threads, printing progress.
+/// Every controller meets the same pushes: trial k's push depends only on `seed` and k.
+pub fn evaluate(n: usize, seed: u64, threads: usize, make: &MakeController) -> Summary {
     let model = model();
     let start = Instant::now();
-    let reference = run_trial(&model, seed, None);
+    let reference = run_trial(&model, seed, None, make);
     let done = std::sync::atomic::AtomicUsize::new(0);
     let mut trials: Vec<Trial> = std::thread::scope(|scope| {
         let handles: Vec<_> = (0..threads)
@@ -118,7 +132,7 @@ pub fn evaluate(n: usize, seed: u64, threads: usize) -> Summary {
                     for k in (t..n).step_by(threads) {
                         let s = seed + 1 + k as u64;
                         let mut rng = ChaCha8Rng::seed_from_u64(s);
-                        out.push(run_trial(model, s, Some(Push::draw(&mut rng))));
+                        out.push(run_trial(model, s, Some(Push::draw(&mut rng)), make));
                         let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
                         if d % 50 == 0 || d == n {
                             let el = start.elapsed().as_secs_f64();

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use eval::localisation::{percentile, track, OdometryNoise, Route, Start};
 use localisation::AmclConfig;
@@ -35,6 +35,13 @@ enum Command {
         /// Folder for the CSV and the plot.
         #[arg(long, default_value = "eval-results")]
         output: PathBuf,
+        /// Also evaluate a learned policy: NAME=FILE, FILE a .safetensors with `actor.*` and
+        /// `velocity_estimator.*` (repeatable; runs with a zero force estimate).
+        #[arg(long, value_name = "NAME=FILE")]
+        learned: Vec<String>,
+        /// Leave out the model-based controller.
+        #[arg(long)]
+        no_model_based: bool,
     },
     /// Time of one AMCL update at 500, 2000 and 10000 particles with 60 and 360 beams, on a
     /// hallway scan (median, p99, and the ratio to 500 particles x 60 beams).
@@ -114,30 +121,71 @@ fn run(cli: Cli) -> Result<()> {
             seed,
             threads,
             output,
+            learned,
+            no_model_based,
         } => {
+            use eval::force_tolerance::{self as ft, MakeController};
+            use locomotion::policy::LearnedPolicy;
             anyhow::ensure!(
                 trials > 0 && threads > 0,
                 "--trials and --threads must be at least 1"
             );
+            let model = ft::model();
+            let mut controllers: Vec<(String, Box<MakeController>)> = Vec::new();
+            if !no_model_based {
+                controllers.push(("mpc".into(), Box::new(ft::model_based)));
+            }
+            for spec in &learned {
+                let (name, file) = spec
+                    .split_once('=')
+                    .with_context(|| format!("--learned {spec}: expected NAME=FILE"))?;
+                let bytes =
+                    std::fs::read(file).with_context(|| format!("--learned: reading {file}"))?;
+                let policy = LearnedPolicy::from_safetensors(&bytes, model.default_pose)
+                    .with_context(|| format!("--learned: {file}"))?;
+                let actor = policy.actor.clone();
+                let est = policy.velocity_estimator.clone();
+                controllers.push((
+                    name.to_string(),
+                    Box::new(move |m: &robot_model::RobotModel| {
+                        Box::new(LearnedPolicy::from_networks(
+                            actor.clone(),
+                            est.clone(),
+                            m.default_pose,
+                        )) as Box<dyn locomotion::Controller>
+                    }),
+                ));
+            }
+            anyhow::ensure!(!controllers.is_empty(), "no controller to evaluate");
             println!("eval force-tolerance: {trials} trials, 0.5 m/s for 5 s, one push of 25-100 N for 0.25-0.5 s starting 1-2 s in");
-            let s = eval::force_tolerance::evaluate(trials, seed, threads);
-            std::fs::create_dir_all(&output)?;
-            let csv = output.join("force-tolerance-mpc.csv");
-            std::fs::write(&csv, eval::force_tolerance::csv(&s))?;
-            let svg = output.join("force-tolerance-mpc.svg");
-            std::fs::write(&svg, eval::force_tolerance::svg(&s, "mpc"))?;
-            println!(
-                "{:.0} s; trials in {}, plot in {}",
-                s.wall_s,
-                csv.display(),
-                svg.display()
-            );
+            std::fs::create_dir_all(&output)
+                .with_context(|| format!("creating {}", output.display()))?;
+            let mut rows = Vec::new();
+            for (name, make) in &controllers {
+                println!("controller {name}:");
+                let s = ft::evaluate(trials, seed, threads, make.as_ref());
+                let csv = output.join(format!("force-tolerance-{name}.csv"));
+                std::fs::write(&csv, ft::csv(&s))?;
+                let svg = output.join(format!("force-tolerance-{name}.svg"));
+                std::fs::write(&svg, ft::svg(&s, name))?;
+                println!(
+                    "{:.0} s; trials in {}, plot in {}",
+                    s.wall_s,
+                    csv.display(),
+                    svg.display()
+                );
+                rows.push((name.clone(), s));
+            }
             println!("| controller | proportion fell | drift (m), trials that stayed up |");
-            println!(
-                "| mpc (ours) | {:.4} | {:.4} +- {:.4} |",
-                s.fell, s.drift_mean, s.drift_sd
-            );
-            println!("force-tolerance controller=mpc trials={trials} fell={:.4} drift_mean={:.4} drift_sd={:.4}", s.fell, s.drift_mean, s.drift_sd);
+            for (name, s) in &rows {
+                println!(
+                    "| {name} (ours) | {:.4} | {:.4} +- {:.4} |",
+                    s.fell, s.drift_mean, s.drift_sd
+                );
+            }
+            for (name, s) in &rows {
+                println!("force-tolerance controller={name} trials={trials} fell={:.4} drift_mean={:.4} drift_sd={:.4}", s.fell, s.drift_mean, s.drift_sd);
+            }
         }
         Command::LocalisationBench { map, updates } => {
             eval::localisation::bench(&OccupancyMap::load(&map)?, updates)
