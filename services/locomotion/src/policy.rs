@@ -117,6 +117,47 @@ impl Mlp {
     }
 }
 
+/// How many values the estimators' state has: the observation's first 42.
+pub const STATE_LEN: usize = 42;
+
+/// The state the velocity and force estimators see: the observation's first 42 values
+/// (command, acceleration, joint positions, joint velocities, previous action), scaled and
+/// in the policy's joint order, exactly as [`observation`] lays them out.
+pub fn state(
+    s: &LowState,
+    command: &VelocityCommand,
+    default_pose: &[f64; 12],
+    previous_action: &[f32; 12],
+) -> [f32; STATE_LEN] {
+    let o = observation(
+        s,
+        command,
+        default_pose,
+        previous_action,
+        [0.0; 3],
+        [0.0; 3],
+    );
+    core::array::from_fn(|i| o[i])
+}
+
+/// The action (policy order) a LowCmd stands for: the offset from the default pose, in
+/// quarter radians, of the target that the paper's PD law (Kp 20) would need to give the
+/// command's torque at rest: `(q_target + tau_ff / 20 - q_default) / 0.25`. For the learned
+/// policy's own commands (no feed-forward) this is exactly its action; for the model-based
+/// controller (target = measured q, torques feed-forward) it carries the torques, so the
+/// force estimator sees what either controller asked of the motors.
+pub fn action_of_low_cmd(cmd: &LowCmd, default_pose: &[f64; 12]) -> [f32; 12] {
+    let hw: [f32; 12] = core::array::from_fn(|i| {
+        let a = (cmd.q_rad[i] + cmd.tau_ff_nm[i] / 20.0 - default_pose[i] as f32) / 0.25;
+        if a.is_finite() {
+            a.clamp(-100.0, 100.0)
+        } else {
+            0.0
+        }
+    });
+    hardware_to_policy(&hw)
+}
+
 /// The paper's observation: 48 values in the policy's joint order (FL, FR, RL, RR).
 pub fn observation(
     s: &LowState,

@@ -3,3 +3,4 @@
 
 pub mod force_tolerance;
 pub mod localisation;
+pub mod tug_signal;

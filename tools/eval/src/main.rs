@@ -43,6 +43,30 @@ enum Command {
         #[arg(long)]
         no_model_based: bool,
     },
+    /// The tug detector over a recorded signal (a CSV: one value per line, or --column NAME
+    /// with a header line), at the detector's rates unless overridden. Prints one line per
+    /// tug: `tug sample=I side=LEFT|RIGHT peak=V`, I the peak's index among the values.
+    TugSignal {
+        file: PathBuf,
+        /// The column to read, named in the first line.
+        #[arg(long)]
+        column: Option<String>,
+        /// How far the signal must come back from an extremum (signal units).
+        #[arg(long, default_value_t = 0.25)]
+        delta: f32,
+        /// Samples after a candidate that must stay on its far side.
+        #[arg(long, default_value_t = 1)]
+        lookahead: usize,
+        /// Samples each query looks at.
+        #[arg(long, default_value_t = 200)]
+        window: usize,
+        /// A peak within this many newest samples is a tug.
+        #[arg(long, default_value_t = 50)]
+        recent: usize,
+        /// Query every this many samples.
+        #[arg(long, default_value_t = 25)]
+        every: usize,
+    },
     /// Time of one AMCL update at 500, 2000 and 10000 particles with 60 and 360 beams, on a
     /// hallway scan (median, p99, and the ratio to 500 particles x 60 beams).
     LocalisationBench {
@@ -186,6 +210,43 @@ fn run(cli: Cli) -> Result<()> {
             for (name, s) in &rows {
                 println!("force-tolerance controller={name} trials={trials} fell={:.4} drift_mean={:.4} drift_sd={:.4}", s.fell, s.drift_mean, s.drift_sd);
             }
+        }
+        Command::TugSignal {
+            file,
+            column,
+            delta,
+            lookahead,
+            window,
+            recent,
+            every,
+        } => {
+            let config = intent::TugDetectorConfig {
+                delta,
+                lookahead,
+                window,
+                recent,
+                every,
+            };
+            config
+                .check()
+                .map_err(|e| anyhow::anyhow!("detector settings: {e}"))?;
+            let signal = eval::tug_signal::read_signal(&file, column.as_deref())?;
+            let tugs = intent::tug::detect_all(&signal, config);
+            for t in &tugs {
+                println!(
+                    "tug sample={} side={} peak={:.4}",
+                    t.sample,
+                    t.side.name(),
+                    t.peak
+                );
+            }
+            let left = tugs.iter().filter(|t| t.side == intent::Side::Left).count();
+            println!(
+                "tug-signal samples={} tugs={} left={left} right={}",
+                signal.len(),
+                tugs.len(),
+                tugs.len() - left
+            );
         }
         Command::LocalisationBench { map, updates } => {
             eval::localisation::bench(&OccupancyMap::load(&map)?, updates)

@@ -1,0 +1,143 @@
+//! Force estimation from the robot's own sensors (the paper's central idea): the last 25
+//! states at 50 Hz, through a 1-D CNN, give the velocity a tug pushes the trunk with; its
+//! lateral value peaks when the person tugs the leash left (positive) or right (negative).
+//!
+//! - [`cnn::ForceCnn`]: the network's forward pass, weights from safetensors.
+//! - [`StateSampler`]: the 42-value state at 50 Hz from LowState, the last LowCmd and the
+//!   velocity command; training and the process both use it, so what is trained is what runs.
+//! - [`Estimator`]: sampler + history + network: the process's logic without IPC.
+//! - [`manifest::Manifest`]: what the training tool writes beside the weights.
+
+pub mod cnn;
+pub mod manifest;
+
+use std::collections::VecDeque;
+
+use ipc_types::{ForceEstimate, LowCmd, LowState, VelocityCommand};
+use locomotion::policy::{action_of_low_cmd, state, STATE_LEN};
+
+pub use cnn::{ForceCnn, HISTORY};
+
+/// The estimator's rate, as the paper's policy: 50 Hz.
+pub const SAMPLE_DT_S: f64 = 0.02;
+
+/// Turns the 500 Hz LowState stream into the 42-value state at 50 Hz.
+pub struct StateSampler {
+    default_pose: [f64; 12],
+    last_action: [f32; 12],
+    since_s: f64,
+}
+
+impl StateSampler {
+    pub fn new(default_pose: [f64; 12]) -> Self {
+        Self {
+            default_pose,
+            last_action: [0.0; 12],
+            // The first state is sampled at once.
+            since_s: f64::INFINITY,
+        }
+    }
+
+    /// The newest command sent to the motors (its action goes into the next state).
+    pub fn on_low_cmd(&mut self, cmd: &LowCmd) {
+        self.last_action = action_of_low_cmd(cmd, &self.default_pose);
+    }
+
+    /// Feeds one LowState `dt_s` after the previous one; a state every 20 ms.
+    pub fn on_low_state(
+        &mut self,
+        s: &LowState,
+        command: &VelocityCommand,
+        dt_s: f64,
+    ) -> Option<[f32; STATE_LEN]> {
+        self.since_s += dt_s;
+        if self.since_s < SAMPLE_DT_S - 1e-6 {
+            return None;
+        }
+        self.since_s = if self.since_s.is_finite() {
+            (self.since_s - SAMPLE_DT_S).min(SAMPLE_DT_S)
+        } else {
+            0.0
+        };
+        Some(state(s, command, &self.default_pose, &self.last_action))
+    }
+}
+
+/// The last `HISTORY` states, oldest first.
+#[derive(Debug, Clone, Default)]
+pub struct History {
+    states: VecDeque<[f32; STATE_LEN]>,
+}
+
+impl History {
+    pub fn push(&mut self, s: [f32; STATE_LEN]) {
+        if self.states.len() == HISTORY {
+            self.states.pop_front();
+        }
+        self.states.push_back(s);
+    }
+
+    pub fn is_full(&self) -> bool {
+        self.states.len() == HISTORY
+    }
+
+    pub fn clear(&mut self) {
+        self.states.clear();
+    }
+
+    /// The window, oldest first, once full.
+    pub fn window(&self) -> Option<[[f32; STATE_LEN]; HISTORY]> {
+        self.is_full()
+            .then(|| core::array::from_fn(|i| self.states[i]))
+    }
+}
+
+/// Sampler, history and network: a ForceEstimate at 50 Hz.
+pub struct Estimator {
+    pub cnn: ForceCnn,
+    sampler: StateSampler,
+    history: History,
+    pub rejected_inputs: u64,
+}
+
+impl Estimator {
+    pub fn new(cnn: ForceCnn, default_pose: [f64; 12]) -> Self {
+        Self {
+            cnn,
+            sampler: StateSampler::new(default_pose),
+            history: History::default(),
+            rejected_inputs: 0,
+        }
+    }
+
+    pub fn on_low_cmd(&mut self, cmd: &LowCmd) {
+        self.sampler.on_low_cmd(cmd);
+    }
+
+    /// One LowState; at 50 Hz the estimate (valid once 25 states are in). A state with a
+    /// non-finite value is counted and skipped, and restarts the history.
+    pub fn on_low_state(
+        &mut self,
+        s: &LowState,
+        command: &VelocityCommand,
+        dt_s: f64,
+    ) -> Option<ForceEstimate> {
+        let st = self.sampler.on_low_state(s, command, dt_s)?;
+        if st.iter().any(|v| !v.is_finite()) {
+            self.rejected_inputs += 1;
+            self.history.clear();
+            return None;
+        }
+        self.history.push(st);
+        let mut out = ForceEstimate {
+            frame: 0,
+            ..Default::default()
+        };
+        out.header.sim_time_ns = s.header.sim_time_ns;
+        if let Some(w) = self.history.window() {
+            out.value = self.cnn.forward(&w);
+            out.valid = 1;
+        }
+        Some(out)
+    }
+}

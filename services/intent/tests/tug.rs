@@ -1,0 +1,131 @@
+//! The detector on constructed signals whose answer is known by construction.
+
+use intent::peakdet::peakdet;
+use intent::tug::{detect_all, Side, TugDetectorConfig};
+
+/// A smooth bump of `height` centred on sample `at`, about 0.3 s wide at 50 Hz.
+fn bump(n: usize, at: usize, height: f32) -> Vec<f32> {
+    (0..n)
+        .map(|i| {
+            let d = (i as f32 - at as f32) / 5.0;
+            height * (-d * d).exp()
+        })
+        .collect()
+}
+
+/// Deterministic noise uniform in +-amplitude.
+fn noise(n: usize, amplitude: f32, seed: u64) -> Vec<f32> {
+    let mut s = seed.wrapping_mul(0x9E3779B97F4A7C15) | 1;
+    (0..n)
+        .map(|_| {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            ((s >> 11) as f32 / (1u64 << 53) as f32 * 2.0 - 1.0) * amplitude
+        })
+        .collect()
+}
+
+fn add(a: &[f32], b: &[f32]) -> Vec<f32> {
+    a.iter().zip(b).map(|(x, y)| x + y).collect()
+}
+
+#[test]
+fn a_clean_positive_peak_is_one_left_tug_at_its_sample() {
+    let s = bump(400, 230, 0.6);
+    let tugs = detect_all(&s, TugDetectorConfig::default());
+    assert_eq!(tugs.len(), 1, "{tugs:?}");
+    assert_eq!(tugs[0].side, Side::Left);
+    assert_eq!(tugs[0].sample, 230);
+    assert!((tugs[0].peak - 0.6).abs() < 1e-6);
+}
+
+#[test]
+fn a_clean_negative_peak_is_a_right_tug() {
+    let s = bump(400, 180, -0.4);
+    let tugs = detect_all(&s, TugDetectorConfig::default());
+    assert_eq!(tugs.len(), 1, "{tugs:?}");
+    assert_eq!(tugs[0].side, Side::Right);
+    assert_eq!(tugs[0].sample, 180);
+}
+
+#[test]
+fn noise_below_delta_gives_no_tug() {
+    // Peak to peak 0.2 < delta 0.25: no swing can confirm an extremum.
+    for seed in 1..20 {
+        let s = noise(2000, 0.1, seed);
+        assert!(detect_all(&s, TugDetectorConfig::default()).is_empty());
+    }
+}
+
+#[test]
+fn a_peak_rising_out_of_noise_is_still_found() {
+    let s = add(&bump(600, 300, -0.5), &noise(600, 0.08, 3));
+    let tugs = detect_all(&s, TugDetectorConfig::default());
+    assert_eq!(tugs.len(), 1, "{tugs:?}");
+    assert_eq!(tugs[0].side, Side::Right);
+    assert!(tugs[0].sample.abs_diff(300) <= 3, "{tugs:?}");
+}
+
+#[test]
+fn the_first_extremum_is_discarded() {
+    // The window starts on a maximum that decays: peakdet confirms it first and drops it.
+    let s: Vec<f32> = (0..100).map(|i| 0.8 * (-(i as f32) / 10.0).exp()).collect();
+    let p = peakdet(&s, 0.25, 1);
+    assert!(p.maxima.is_empty() && p.minima.is_empty(), "{p:?}");
+    // With a real peak later, only that one stays.
+    let mut s2 = s.clone();
+    s2.extend(bump(100, 50, 0.5));
+    let p = peakdet(&s2, 0.25, 1);
+    assert_eq!(p.maxima.len(), 1, "{p:?}");
+    assert_eq!(p.maxima[0].index, 150);
+}
+
+#[test]
+fn both_signs_in_order() {
+    let s = add(&bump(700, 150, 0.5), &bump(700, 450, -0.5));
+    let tugs = detect_all(&s, TugDetectorConfig::default());
+    let sides: Vec<Side> = tugs.iter().map(|t| t.side).collect();
+    assert_eq!(sides, vec![Side::Left, Side::Right], "{tugs:?}");
+    assert_eq!((tugs[0].sample, tugs[1].sample), (150, 450));
+}
+
+#[test]
+fn peakdet_alternates_on_a_sine() {
+    // Period 40 samples, amplitude 1: maxima at 10 + 40k, minima at 30 + 40k; the first
+    // extremum found (the minimum the rise from 0 confirms at index 0) is dropped.
+    let s: Vec<f32> = (0..300)
+        .map(|i| (i as f32 * std::f32::consts::TAU / 40.0).sin())
+        .collect();
+    let p = peakdet(&s, 0.5, 1);
+    let max_at: Vec<usize> = p.maxima.iter().map(|m| m.index).collect();
+    let min_at: Vec<usize> = p.minima.iter().map(|m| m.index).collect();
+    assert_eq!(max_at, (0..8).map(|k| 10 + 40 * k).collect::<Vec<_>>());
+    assert_eq!(min_at, (0..7).map(|k| 30 + 40 * k).collect::<Vec<_>>());
+}
+
+#[test]
+fn a_peak_outside_the_recent_samples_is_not_a_tug() {
+    // Queries only every 100 samples with recent = 10: a peak confirmed between queries is
+    // older than the recent part by the next one.
+    let cfg = TugDetectorConfig {
+        every: 100,
+        recent: 10,
+        ..TugDetectorConfig::default()
+    };
+    let s = bump(400, 130, 0.6);
+    assert!(detect_all(&s, cfg).is_empty());
+    // The same peak with the paper's numbers is found.
+    assert_eq!(detect_all(&s, TugDetectorConfig::default()).len(), 1);
+}
+
+#[test]
+fn bad_configs_are_refused() {
+    assert!(TugDetectorConfig::default().check().is_ok());
+    assert!(TugDetectorConfig::with_delta(0.0).check().is_err());
+    let cfg = TugDetectorConfig {
+        recent: 300,
+        ..TugDetectorConfig::default()
+    };
+    assert!(cfg.check().is_err());
+}
