@@ -25,6 +25,10 @@ pub struct ModelBasedConfig {
     pub joint_kd: f64,
     /// Command limits: vx, vy, wz.
     pub max_command: [f64; 3],
+    /// How fast the followed command may change: m/s^2, m/s^2, rad/s^2. A step in the
+    /// command (a new planner goal, a switch in a test) would otherwise ask the trunk for
+    /// the whole change in one stride, which the trot cannot give without tripping.
+    pub max_command_rate: [f64; 3],
     pub qp: ForceQpConfig,
 }
 
@@ -44,6 +48,7 @@ impl Default for ModelBasedConfig {
             raibert_gain: 0.3,
             joint_kd: 0.3,
             max_command: [1.0, 0.3, 1.0],
+            max_command_rate: [1.5, 1.0, 3.0],
             qp: ForceQpConfig::default(),
         }
     }
@@ -61,6 +66,8 @@ pub struct ModelBased {
     idle_s: f64,
     standing: bool,
     last: Option<BaseEstimate>,
+    /// The command followed, rate-limited toward the one asked for.
+    followed: [f64; 3],
     mass: f64,
     inertia_body: Matrix3<f64>,
 }
@@ -82,6 +89,7 @@ impl ModelBased {
             idle_s: 10.0,
             standing: true,
             last: None,
+            followed: [0.0; 3],
             mass: model.total_mass_kg(),
             // The trunk dominates; the legs add to roll and yaw (rough single-rigid-body values).
             inertia_body: Matrix3::from_diagonal(&Vector3::new(0.07, 0.26, 0.27)),
@@ -125,11 +133,16 @@ impl Controller for ModelBased {
     ) -> LowCmd {
         let c = self.config;
         let finite = |v: f32| if v.is_finite() { v as f64 } else { 0.0 };
-        let cmd = [
+        let asked = [
             finite(command.vx_m_s).clamp(-c.max_command[0], c.max_command[0]),
             finite(command.vy_m_s).clamp(-c.max_command[1], c.max_command[1]),
             finite(command.wz_rad_s).clamp(-c.max_command[2], c.max_command[2]),
         ];
+        for k in 0..3 {
+            let step = c.max_command_rate[k] * dt;
+            self.followed[k] += (asked[k] - self.followed[k]).clamp(-step, step);
+        }
+        let cmd = self.followed;
         let moving = cmd.iter().any(|v| v.abs() > 0.02);
         self.idle_s = if moving { 0.0 } else { self.idle_s + dt };
         if moving && self.standing {

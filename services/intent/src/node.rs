@@ -1,0 +1,75 @@
+//! The intent process's logic without IPC. For now: tugs from the force estimate, each
+//! published as a TugEvent (logged: acting on tugs at decision points comes with the
+//! planning and intent issue).
+
+use std::collections::VecDeque;
+
+use ipc_types::{tug, ForceEstimate, TugEvent};
+use serde::Deserialize;
+
+use crate::tug::{TugDetector, TugDetectorConfig};
+
+/// `config/intent.toml`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IntentConfig {
+    #[serde(default)]
+    pub tug: TugDetectorConfig,
+}
+
+impl ipc_runtime::config::Validate for IntentConfig {
+    fn validate(&self, problems: &mut Vec<ipc_runtime::config::Invalid>) {
+        if let Err(e) = self.tug.check() {
+            problems.push(ipc_runtime::config::Invalid::new("tug", e));
+        }
+    }
+}
+
+/// Runs the tug detector on the estimate's lateral value (valid estimates only).
+pub struct TugMonitor {
+    detector: TugDetector,
+    /// (sample number, stamp) of the samples in the detector's window.
+    stamps: VecDeque<(u64, u64)>,
+    pub tugs: u64,
+}
+
+impl TugMonitor {
+    pub fn new(config: TugDetectorConfig) -> Self {
+        Self {
+            detector: TugDetector::new(config),
+            stamps: VecDeque::with_capacity(config.window),
+            tugs: 0,
+        }
+    }
+
+    /// One estimate; a TugEvent when a query finds a new tug.
+    pub fn on_force(&mut self, f: &ForceEstimate) -> Option<TugEvent> {
+        if f.valid != 1 {
+            return None;
+        }
+        let sample = self.detector.samples();
+        if self.stamps.len() == self.detector.config.window {
+            self.stamps.pop_front();
+        }
+        self.stamps.push_back((sample, f.header.stamp_ns));
+        let t = self.detector.push(f.value[1])?;
+        self.tugs += 1;
+        let peak_stamp_ns = self
+            .stamps
+            .iter()
+            .find(|(s, _)| *s == t.sample)
+            .map(|(_, st)| *st)
+            .unwrap_or(f.header.stamp_ns);
+        let mut ev = TugEvent {
+            side: t.side.code(),
+            disposition: tug::LOGGED,
+            source: 0,
+            peak_value: t.peak,
+            peak_stamp_ns,
+            decision_point_id: u32::MAX,
+            ..Default::default()
+        };
+        ev.header.sim_time_ns = f.header.sim_time_ns;
+        Some(ev)
+    }
+}

@@ -1,0 +1,174 @@
+//! The force estimator's data, from the simulation in-process: the model-based controller
+//! walks the A1 under the paper's two push schedules (tug pushes: the labels; leash pushes:
+//! labelled zero), with friction randomised and sensor noise on, and the 42-value state is
+//! recorded at 50 Hz through the same [`StateSampler`] the process uses.
+
+use force_estimator::{StateSampler, HISTORY};
+use ipc_types::VelocityCommand;
+use locomotion::mpc::{ModelBased, ModelBasedConfig};
+use locomotion::policy::STATE_LEN;
+use locomotion::Controller;
+use nalgebra::UnitQuaternion;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use robot_model::RobotModel;
+use sim::pushes::{PushSchedule, PushScheduleConfig};
+use sim::sensors::{SensorNoise, Sensors};
+use sim::{MotorCommand, PhysicsConfig, SimRobot};
+
+/// One episode's 50 Hz record.
+#[derive(Debug, Clone, Default)]
+pub struct Episode {
+    pub states: Vec<[f32; STATE_LEN]>,
+    /// The tug push velocity of the previous policy step (the paper's one-step lag), in the
+    /// robot's yaw frame (x forward, y left), m/s; zero without a tug.
+    pub labels: Vec<[f32; 3]>,
+    pub fell: bool,
+}
+
+impl Episode {
+    /// Ends of the windows of `HISTORY` states this episode holds (index of the newest).
+    pub fn window_ends(&self) -> impl Iterator<Item = usize> + '_ {
+        (HISTORY - 1)..self.states.len()
+    }
+}
+
+/// The paper's command distribution cut to what the model-based controller walks: forward
+/// 0 to 1 m/s, sideways +-0.3 m/s, turning +-1 rad/s; half the time straight ahead, a tenth
+/// of the time standing; planar commands under 0.1 zeroed.
+pub fn sample_command(rng: &mut ChaCha8Rng) -> VelocityCommand {
+    let mut c = VelocityCommand::default();
+    let r: f64 = rng.random();
+    if r < 0.1 {
+        return c;
+    }
+    c.vx_m_s = rng.random_range(0.0..=1.0);
+    if r > 0.55 {
+        c.vy_m_s = rng.random_range(-0.3..=0.3);
+        c.wz_rad_s = rng.random_range(-1.0..=1.0);
+    }
+    if c.vx_m_s.hypot(c.vy_m_s) < 0.1 {
+        c.vx_m_s = 0.0;
+        c.vy_m_s = 0.0;
+    }
+    c
+}
+
+/// What an episode does to the robot.
+#[derive(Debug, Clone, Copy)]
+pub struct EpisodeConfig {
+    pub duration_s: f64,
+    /// The push schedules (None: no pushes).
+    pub pushes: Option<PushScheduleConfig>,
+    /// Ground friction uniform in this range (the paper's: 0.5 to 1.25).
+    pub friction: (f64, f64),
+    /// Commands from [`sample_command`], or always this one.
+    pub command: Option<VelocityCommand>,
+}
+
+impl Default for EpisodeConfig {
+    fn default() -> Self {
+        Self {
+            duration_s: 20.0,
+            pushes: Some(PushScheduleConfig::default()),
+            friction: (0.5, 1.25),
+            command: None,
+        }
+    }
+}
+
+/// Walks one episode (ends early on a fall).
+pub fn run_episode(model: &RobotModel, seed: u64, config: &EpisodeConfig) -> Episode {
+    let duration_s = config.duration_s;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let physics = PhysicsConfig {
+        ground_friction: rng.random_range(config.friction.0..=config.friction.1),
+        ..PhysicsConfig::default()
+    };
+    let mut robot = SimRobot::new(model, physics);
+    let mut sensors = Sensors::new(
+        SensorNoise::default(),
+        ChaCha8Rng::seed_from_u64(seed ^ 0x5EED),
+    );
+    let mut ctrl = ModelBased::new(model, ModelBasedConfig::default());
+    let mut pushes = config
+        .pushes
+        .map(|c| PushSchedule::new(c, seed.wrapping_add(17)));
+    let draw = |rng: &mut ChaCha8Rng| config.command.unwrap_or_else(|| sample_command(rng));
+    let mut sampler = StateSampler::new(model.default_pose);
+    let dt = robot.config().dt_s;
+    let q0 = model.default_pose;
+    let hold: [MotorCommand; 12] = core::array::from_fn(|i| MotorCommand::hold(q0[i], 20.0, 0.5));
+    for _ in 0..250 {
+        robot.step(&hold);
+    }
+    let mut ep = Episode::default();
+    let mut command = draw(&mut rng);
+    let mut policy_step = 0u64;
+    let mut previous_label = [0.0f32; 3];
+    let steps = (duration_s / dt) as usize;
+    for i in 0..steps {
+        if i > 0 && i % (10.0 / dt) as usize == 0 {
+            command = draw(&mut rng);
+        }
+        let s = sensors.low_state(&robot);
+        if let Some(st) = sampler.on_low_state(&s, &command, dt) {
+            ep.states.push(st);
+            ep.labels.push(previous_label);
+            let yaw = robot.base().orientation.euler_angles().2;
+            let push = pushes.as_mut().and_then(|p| p.at(policy_step, yaw));
+            policy_step += 1;
+            previous_label = match push {
+                Some(p) => {
+                    let body =
+                        UnitQuaternion::from_euler_angles(0.0, 0.0, -yaw) * p.label_world_m_s;
+                    [body.x as f32, body.y as f32, body.z as f32]
+                }
+                None => [0.0; 3],
+            };
+            // Overwritten once per policy step, as the paper's environment sets the root
+            // state between policy steps; the physics substeps in between run free.
+            if let Some(p) = push {
+                robot.set_base_linear_velocity(p.velocity_world_m_s);
+            }
+        }
+        let low = ctrl.step(&s, &command, None, dt);
+        sampler.on_low_cmd(&low);
+        let cmds = MotorCommand::from_low_cmd(&low).unwrap_or([MotorCommand::DAMPING; 12]);
+        robot.step(&cmds);
+        if robot.non_foot_contact() {
+            ep.fell = true;
+            break;
+        }
+    }
+    ep
+}
+
+/// Which windows to train on: every window whose label is not zero, and zero-labelled ones
+/// (drawn at random) up to `max_zero_fraction` of the result. (episode, window end) pairs.
+pub fn rebalance(
+    episodes: &[Episode],
+    max_zero_fraction: f64,
+    rng: &mut ChaCha8Rng,
+) -> Vec<(usize, usize)> {
+    let mut nonzero = Vec::new();
+    let mut zero = Vec::new();
+    for (e, ep) in episodes.iter().enumerate() {
+        for t in ep.window_ends() {
+            if ep.labels[t].iter().any(|v| *v != 0.0) {
+                nonzero.push((e, t));
+            } else {
+                zero.push((e, t));
+            }
+        }
+    }
+    let f = max_zero_fraction.clamp(0.0, 0.99);
+    let keep_zero = ((nonzero.len() as f64 * f / (1.0 - f)).floor() as usize).min(zero.len());
+    // Partial Fisher-Yates: a uniform sample of zero windows.
+    for k in 0..keep_zero {
+        let j = rng.random_range(k..zero.len());
+        zero.swap(k, j);
+    }
+    nonzero.extend_from_slice(&zero[..keep_zero]);
+    nonzero
+}

@@ -1,0 +1,186 @@
+//! The paper's force-estimator CNN in candle, trained with MSE and Adam on the rebalanced
+//! windows; the tensor names are the ones [`force_estimator::cnn`] loads.
+
+use candle_core::{DType, Device, Tensor, Var};
+use candle_nn::{Conv1d, Conv1dConfig, Linear, Module, Optimizer, VarMap};
+use force_estimator::cnn::{tensor_shapes, CHANNELS, CONVS, HISTORY, OUTPUTS};
+use locomotion::policy::STATE_LEN;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::force_data::Episode;
+
+/// The network over a VarMap.
+pub struct ForceNet {
+    embed: Linear,
+    convs: Vec<Conv1d>,
+    head: Linear,
+}
+
+/// A VarMap holding the network's tensors, initialised as PyTorch initialises Linear and
+/// Conv1d (uniform in +-1/sqrt(fan_in)), from `seed`, so a training is reproducible.
+pub fn init_varmap(seed: u64, device: &Device) -> candle_core::Result<VarMap> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let varmap = VarMap::new();
+    {
+        let mut data = varmap.data().lock().expect("varmap lock");
+        for (name, shape) in tensor_shapes() {
+            // A weight and its bias share the layer's fan-in.
+            let fan_in = match name.split('.').next().unwrap_or("") {
+                "embed" => STATE_LEN,
+                "head" => CHANNELS,
+                conv => {
+                    let k = conv
+                        .trim_start_matches("conv")
+                        .parse::<usize>()
+                        .ok()
+                        .and_then(|i| CONVS.get(i.wrapping_sub(1)))
+                        .map(|c| c.0)
+                        .unwrap_or(1);
+                    CHANNELS * k
+                }
+            };
+            let bound = 1.0 / (fan_in as f32).sqrt();
+            let n: usize = shape.iter().product();
+            let values: Vec<f32> = (0..n).map(|_| rng.random_range(-bound..bound)).collect();
+            let t = Tensor::from_vec(values, shape.as_slice(), device)?;
+            data.insert(name, Var::from_tensor(&t)?);
+        }
+    }
+    Ok(varmap)
+}
+
+impl ForceNet {
+    pub fn new(varmap: &VarMap) -> candle_core::Result<Self> {
+        let data = varmap.data().lock().expect("varmap lock");
+        let get = |n: &str| -> candle_core::Result<Tensor> {
+            data.get(n)
+                .map(|v| v.as_tensor().clone())
+                .ok_or_else(|| candle_core::Error::Msg(format!("no tensor {n}")))
+        };
+        let convs = CONVS
+            .iter()
+            .enumerate()
+            .map(|(i, &(_, stride))| {
+                Ok(Conv1d::new(
+                    get(&format!("conv{}.weight", i + 1))?,
+                    Some(get(&format!("conv{}.bias", i + 1))?),
+                    Conv1dConfig {
+                        stride,
+                        ..Default::default()
+                    },
+                ))
+            })
+            .collect::<candle_core::Result<Vec<_>>>()?;
+        Ok(Self {
+            embed: Linear::new(get("embed.weight")?, Some(get("embed.bias")?)),
+            convs,
+            head: Linear::new(get("head.weight")?, Some(get("head.bias")?)),
+        })
+    }
+
+    /// `x`: [batch, 25, 42] -> [batch, 3].
+    pub fn forward(&self, x: &Tensor) -> candle_core::Result<Tensor> {
+        let mut h = self
+            .embed
+            .forward(x)?
+            .elu(1.0)?
+            .transpose(1, 2)?
+            .contiguous()?;
+        for c in &self.convs {
+            h = c.forward(&h)?.elu(1.0)?;
+        }
+        self.head.forward(&h.squeeze(2)?)
+    }
+}
+
+/// Windows gathered into a batch: ([n, 25, 42], [n, 3]).
+pub fn batch(
+    episodes: &[Episode],
+    index: &[(usize, usize)],
+    device: &Device,
+) -> candle_core::Result<(Tensor, Tensor)> {
+    let mut x = Vec::with_capacity(index.len() * HISTORY * STATE_LEN);
+    let mut y = Vec::with_capacity(index.len() * OUTPUTS);
+    for &(e, t) in index {
+        let ep = &episodes[e];
+        for s in &ep.states[t + 1 - HISTORY..=t] {
+            x.extend_from_slice(s);
+        }
+        y.extend_from_slice(&ep.labels[t]);
+    }
+    Ok((
+        Tensor::from_vec(x, (index.len(), HISTORY, STATE_LEN), device)?,
+        Tensor::from_vec(y, (index.len(), OUTPUTS), device)?,
+    ))
+}
+
+/// Mean squared error over `index`, in batches (no gradients), and that of answering zero.
+pub fn evaluate(
+    net: &ForceNet,
+    episodes: &[Episode],
+    index: &[(usize, usize)],
+    device: &Device,
+) -> candle_core::Result<(f64, f64)> {
+    let (mut sum, mut zero, mut n) = (0.0f64, 0.0f64, 0usize);
+    for chunk in index.chunks(1024) {
+        let (x, y) = batch(episodes, chunk, device)?;
+        let err = (net.forward(&x)? - &y)?
+            .sqr()?
+            .sum_all()?
+            .to_scalar::<f32>()?;
+        sum += f64::from(err);
+        zero += f64::from(y.sqr()?.sum_all()?.to_scalar::<f32>()?);
+        n += chunk.len() * OUTPUTS;
+    }
+    Ok((sum / n.max(1) as f64, zero / n.max(1) as f64))
+}
+
+/// Training settings (the paper's: batch 64, Adam 1e-3; it trains 5 epochs).
+#[derive(Debug, Clone, Copy)]
+pub struct TrainConfig {
+    pub epochs: usize,
+    pub batch_size: usize,
+    pub learning_rate: f64,
+    pub seed: u64,
+}
+
+/// One epoch over `train` in a shuffled order; the mean training loss.
+pub fn train_epoch(
+    net: &ForceNet,
+    opt: &mut candle_nn::AdamW,
+    episodes: &[Episode],
+    train: &mut [(usize, usize)],
+    cfg: &TrainConfig,
+    rng: &mut ChaCha8Rng,
+    device: &Device,
+    mut on_batch: impl FnMut(usize),
+) -> candle_core::Result<f64> {
+    for k in (1..train.len()).rev() {
+        let j = rng.random_range(0..=k);
+        train.swap(k, j);
+    }
+    let (mut sum, mut batches) = (0.0f64, 0usize);
+    for chunk in train.chunks(cfg.batch_size) {
+        let (x, y) = batch(episodes, chunk, device)?;
+        let loss = candle_nn::loss::mse(&net.forward(&x)?, &y)?;
+        opt.backward_step(&loss)?;
+        sum += f64::from(loss.to_scalar::<f32>()?);
+        batches += 1;
+        on_batch(chunk.len());
+    }
+    Ok(sum / batches.max(1) as f64)
+}
+
+pub fn adam(varmap: &VarMap, lr: f64) -> candle_core::Result<candle_nn::AdamW> {
+    candle_nn::AdamW::new(
+        varmap.all_vars(),
+        candle_nn::ParamsAdamW {
+            lr,
+            weight_decay: 0.0,
+            ..Default::default()
+        },
+    )
+}
+
+pub const DTYPE: DType = DType::F32;

@@ -1,0 +1,7 @@
+//! Training from the project's own simulation, in-process, so what is trained is what runs.
+//!
+//! - [`force_data`]: the force estimator's data (model-based walking under the paper's pushes).
+//! - [`force_train`]: the paper's 1-D CNN in candle, MSE and Adam.
+
+pub mod force_data;
+pub mod force_train;
