@@ -2,6 +2,10 @@
 //! Linear(42 -> 32) + ELU, then Conv1d(32, 32, k7, s3), Conv1d(32, 32, k5, s1),
 //! Conv1d(32, 32, k3, s1), ELU after each (length 25 -> 7 -> 3 -> 1), then Linear(32 -> 3).
 //!
+//! The inputs are standardised first with the training data's per-value mean and standard
+//! deviation (`norm.mean`, `norm.std`, stored with the weights): the state mixes radians,
+//! scaled velocities and accelerations, and unscaled they made the training diverge.
+//!
 //! The forward pass is written out here (no ML runtime in the process); the training tool
 //! builds the same network in candle with the same tensor names, and a test checks this
 //! forward pass against candle's on the same weights.
@@ -20,6 +24,8 @@ pub const OUTPUTS: usize = 3;
 /// Tensor names and shapes, as candle's `linear`/`conv1d` (and PyTorch) name them.
 pub fn tensor_shapes() -> Vec<(String, Vec<usize>)> {
     let mut v = vec![
+        ("norm.mean".to_string(), vec![STATE_LEN]),
+        ("norm.std".to_string(), vec![STATE_LEN]),
         ("embed.weight".to_string(), vec![CHANNELS, STATE_LEN]),
         ("embed.bias".to_string(), vec![CHANNELS]),
     ];
@@ -54,6 +60,7 @@ pub enum WeightsError {
     NonFinite(String),
 }
 
+#[derive(Debug, Clone)]
 struct Conv {
     kernel: usize,
     stride: usize,
@@ -63,7 +70,10 @@ struct Conv {
 }
 
 /// The trained network.
+#[derive(Debug, Clone)]
 pub struct ForceCnn {
+    mean: Vec<f32>,
+    std: Vec<f32>,
     embed_w: Vec<f32>,
     embed_b: Vec<f32>,
     convs: Vec<Conv>,
@@ -109,7 +119,13 @@ impl ForceCnn {
             tensors.insert(name, v);
         }
         let mut take = |n: &str| tensors.remove(n).expect("checked above");
+        let std = take("norm.std");
+        if std.iter().any(|v| *v <= 0.0) {
+            return Err(WeightsError::NonFinite("norm.std (a value <= 0)".into()));
+        }
         Ok(Self {
+            mean: take("norm.mean"),
+            std,
             embed_w: take("embed.weight"),
             embed_b: take("embed.bias"),
             convs: CONVS
@@ -131,10 +147,12 @@ impl ForceCnn {
     pub fn forward(&self, history: &[[f32; STATE_LEN]; HISTORY]) -> [f32; OUTPUTS] {
         // x[c][t]: channels by time.
         let mut x = vec![vec![0.0f32; HISTORY]; CHANNELS];
-        for (t, s) in history.iter().enumerate() {
+        for (t, raw) in history.iter().enumerate() {
+            let s: [f32; STATE_LEN] =
+                core::array::from_fn(|j| (raw[j] - self.mean[j]) / self.std[j]);
             for (c, row) in x.iter_mut().enumerate() {
                 let w = &self.embed_w[c * STATE_LEN..(c + 1) * STATE_LEN];
-                let z: f32 = w.iter().zip(s).map(|(a, b)| a * b).sum::<f32>() + self.embed_b[c];
+                let z: f32 = w.iter().zip(&s).map(|(a, b)| a * b).sum::<f32>() + self.embed_b[c];
                 row[t] = elu(z);
             }
         }

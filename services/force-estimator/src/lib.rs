@@ -3,8 +3,9 @@
 //! lateral value peaks when the person tugs the leash left (positive) or right (negative).
 //!
 //! - [`cnn::ForceCnn`]: the network's forward pass, weights from safetensors.
-//! - [`StateSampler`]: the 42-value state at 50 Hz from LowState, the last LowCmd and the
-//!   velocity command; training and the process both use it, so what is trained is what runs.
+//! - [`StateSampler`] (from `locomotion::policy`): the 42-value state at 50 Hz from LowState,
+//!   the last LowCmd and the velocity command; training and the process both use it, so what
+//!   is trained is what runs.
 //! - [`Estimator`]: sampler + history + network: the process's logic without IPC.
 //! - [`manifest::Manifest`]: what the training tool writes beside the weights.
 
@@ -14,54 +15,10 @@ pub mod manifest;
 use std::collections::VecDeque;
 
 use ipc_types::{ForceEstimate, LowCmd, LowState, VelocityCommand};
-use locomotion::policy::{action_of_low_cmd, state, STATE_LEN};
+pub use locomotion::policy::StateSampler;
+use locomotion::policy::STATE_LEN;
 
 pub use cnn::{ForceCnn, HISTORY};
-
-/// The estimator's rate, as the paper's policy: 50 Hz.
-pub const SAMPLE_DT_S: f64 = 0.02;
-
-/// Turns the 500 Hz LowState stream into the 42-value state at 50 Hz.
-pub struct StateSampler {
-    default_pose: [f64; 12],
-    last_action: [f32; 12],
-    since_s: f64,
-}
-
-impl StateSampler {
-    pub fn new(default_pose: [f64; 12]) -> Self {
-        Self {
-            default_pose,
-            last_action: [0.0; 12],
-            // The first state is sampled at once.
-            since_s: f64::INFINITY,
-        }
-    }
-
-    /// The newest command sent to the motors (its action goes into the next state).
-    pub fn on_low_cmd(&mut self, cmd: &LowCmd) {
-        self.last_action = action_of_low_cmd(cmd, &self.default_pose);
-    }
-
-    /// Feeds one LowState `dt_s` after the previous one; a state every 20 ms.
-    pub fn on_low_state(
-        &mut self,
-        s: &LowState,
-        command: &VelocityCommand,
-        dt_s: f64,
-    ) -> Option<[f32; STATE_LEN]> {
-        self.since_s += dt_s;
-        if self.since_s < SAMPLE_DT_S - 1e-6 {
-            return None;
-        }
-        self.since_s = if self.since_s.is_finite() {
-            (self.since_s - SAMPLE_DT_S).min(SAMPLE_DT_S)
-        } else {
-            0.0
-        };
-        Some(state(s, command, &self.default_pose, &self.last_action))
-    }
-}
 
 /// The last `HISTORY` states, oldest first.
 #[derive(Debug, Clone, Default)]

@@ -27,7 +27,11 @@ fn weights(dev: &Device) -> HashMap<String, Tensor> {
         .enumerate()
         .map(|(i, (name, shape))| {
             let n = shape.iter().product();
-            let t = Tensor::from_vec(pseudo(n, i as u64 + 1, 0.3), shape.as_slice(), dev).unwrap();
+            let mut v = pseudo(n, i as u64 + 1, 0.3);
+            if name == "norm.std" {
+                v.iter_mut().for_each(|x| *x = x.abs() + 0.5);
+            }
+            let t = Tensor::from_vec(v, shape.as_slice(), dev).unwrap();
             (name, t)
         })
         .collect()
@@ -53,6 +57,11 @@ fn candle_forward(w: &HashMap<String, Tensor>, x: &Tensor) -> Vec<f32> {
             .broadcast_add(&w[&format!("{name}.bias")])
             .unwrap()
     };
+    let x = &x
+        .broadcast_sub(&w["norm.mean"])
+        .unwrap()
+        .broadcast_div(&w["norm.std"])
+        .unwrap();
     let mut h = lin(x, "embed")
         .elu(1.0)
         .unwrap()

@@ -158,6 +158,75 @@ pub fn action_of_low_cmd(cmd: &LowCmd, default_pose: &[f64; 12]) -> [f32; 12] {
     hardware_to_policy(&hw)
 }
 
+/// The policy's and the estimators' rate: 50 Hz.
+pub const SAMPLE_DT_S: f64 = 0.02;
+
+/// Turns the 500 Hz LowState stream into the 42-value [`state`] at 50 Hz. The acceleration
+/// in the state is the mean over the samples since the previous state (the trunk's velocity
+/// change over the policy step, as the paper's simulation measures it): a single 2 ms
+/// accelerometer sample at 50 Hz would alias the footfall spikes of the trot.
+pub struct StateSampler {
+    default_pose: [f64; 12],
+    last_action: [f32; 12],
+    since_s: f64,
+    accel_sum: [f32; 3],
+    accel_n: u32,
+}
+
+impl StateSampler {
+    pub fn new(default_pose: [f64; 12]) -> Self {
+        Self {
+            default_pose,
+            last_action: [0.0; 12],
+            // The first state is sampled at once.
+            since_s: f64::INFINITY,
+            accel_sum: [0.0; 3],
+            accel_n: 0,
+        }
+    }
+
+    /// The newest command sent to the motors (its action goes into the next state).
+    pub fn on_low_cmd(&mut self, cmd: &LowCmd) {
+        self.last_action = action_of_low_cmd(cmd, &self.default_pose);
+    }
+
+    /// Feeds one LowState `dt_s` after the previous one; a state every 20 ms.
+    pub fn on_low_state(
+        &mut self,
+        s: &LowState,
+        command: &VelocityCommand,
+        dt_s: f64,
+    ) -> Option<[f32; STATE_LEN]> {
+        if s.imu_accel_m_s2.iter().all(|v| v.is_finite()) {
+            for k in 0..3 {
+                self.accel_sum[k] += s.imu_accel_m_s2[k];
+            }
+            self.accel_n += 1;
+        }
+        self.since_s += dt_s;
+        if self.since_s < SAMPLE_DT_S - 1e-6 {
+            return None;
+        }
+        self.since_s = if self.since_s.is_finite() {
+            (self.since_s - SAMPLE_DT_S).min(SAMPLE_DT_S)
+        } else {
+            0.0
+        };
+        let mut averaged = *s;
+        if self.accel_n > 0 {
+            averaged.imu_accel_m_s2 = self.accel_sum.map(|v| v / self.accel_n as f32);
+        }
+        self.accel_sum = [0.0; 3];
+        self.accel_n = 0;
+        Some(state(
+            &averaged,
+            command,
+            &self.default_pose,
+            &self.last_action,
+        ))
+    }
+}
+
 /// The paper's observation: 48 values in the policy's joint order (FL, FR, RL, RR).
 pub fn observation(
     s: &LowState,

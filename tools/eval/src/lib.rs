@@ -3,4 +3,5 @@
 
 pub mod force_tolerance;
 pub mod localisation;
+pub mod tug_detection;
 pub mod tug_signal;

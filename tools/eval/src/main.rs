@@ -43,6 +43,36 @@ enum Command {
         #[arg(long)]
         no_model_based: bool,
     },
+    /// Tug detection in the simulation: (a) the paper's protocol (0.5 m/s forward, one push
+    /// per trial starting 2 to 3 s in, 0.25 to 0.5 s long, Fx uniform in +-50 N, |Fy| at
+    /// 25, 30, ..., 60 N) and (b) a participant protocol (a LEFT tug in the first half of a
+    /// 10 s walk, a RIGHT one in the second, "expert" and "beginner" profiles), for the
+    /// force estimator and the raw lateral accelerometer. Prints tables, writes a CSV and
+    /// an SVG plot, and ends with `tug-detection method=NAME fy=N accuracy=A fpr=F` lines.
+    TugDetection {
+        /// Trials per force level (and per participant profile).
+        #[arg(long, default_value_t = 1000)]
+        trials: usize,
+        /// The force estimator's weights.
+        #[arg(long, default_value = "config/models/force_estimator.safetensors")]
+        weights: PathBuf,
+        /// The detector's delta on the force estimate (m/s).
+        #[arg(long, default_value_t = 0.25)]
+        delta: f32,
+        /// The detector's delta on the lateral accelerometer (m/s^2).
+        #[arg(long, default_value_t = 2.0)]
+        accel_delta: f32,
+        /// Only these |Fy| levels (N); default 25 to 60 in steps of 5.
+        #[arg(long, value_delimiter = ',')]
+        levels: Vec<f64>,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// Folder for the CSV and the plot.
+        #[arg(long, default_value = "eval-results")]
+        output: PathBuf,
+    },
     /// The tug detector over a recorded signal (a CSV: one value per line, or --column NAME
     /// with a header line), at the detector's rates unless overridden. Prints one line per
     /// tug: `tug sample=I side=LEFT|RIGHT peak=V`, I the peak's index among the values.
@@ -209,6 +239,124 @@ fn run(cli: Cli) -> Result<()> {
             }
             for (name, s) in &rows {
                 println!("force-tolerance controller={name} trials={trials} fell={:.4} drift_mean={:.4} drift_sd={:.4}", s.fell, s.drift_mean, s.drift_sd);
+            }
+        }
+        Command::TugDetection {
+            trials,
+            weights,
+            delta,
+            accel_delta,
+            levels,
+            seed,
+            threads,
+            output,
+        } => {
+            use eval::tug_detection as td;
+            anyhow::ensure!(
+                trials > 0 && threads > 0,
+                "--trials and --threads must be at least 1"
+            );
+            let bytes = std::fs::read(&weights)
+                .with_context(|| format!("reading {}", weights.display()))?;
+            let cnn = force_estimator::ForceCnn::from_safetensors(&bytes)
+                .with_context(|| format!("{}", weights.display()))?;
+            let model = eval::force_tolerance::model();
+            let est_cfg = intent::TugDetectorConfig::with_delta(delta);
+            let acc_cfg = intent::TugDetectorConfig::with_delta(accel_delta);
+            est_cfg
+                .check()
+                .and(acc_cfg.check())
+                .map_err(|e| anyhow::anyhow!("detector settings: {e}"))?;
+            let levels = if levels.is_empty() {
+                td::PAPER_ACCURACY.iter().map(|l| l.0).collect()
+            } else {
+                levels
+            };
+            let start = std::time::Instant::now();
+            let mut rows: Vec<(String, td::TrialResult)> = Vec::new();
+            let mut table = Vec::new();
+            println!("eval tug-detection: {trials} trials per level, delta {delta} (estimate), {accel_delta} m/s^2 (accelerometer)");
+            for (li, &fy) in levels.iter().enumerate() {
+                let plans: Vec<td::TrialPlan> = (0..trials)
+                    .map(|k| td::paper_trial(seed * 1_000_003 + (li * trials + k) as u64, fy))
+                    .collect();
+                let res = td::run_all(
+                    &model,
+                    &cnn,
+                    &plans,
+                    est_cfg,
+                    acc_cfg,
+                    threads,
+                    &format!("|Fy| {fy} N"),
+                );
+                let e = td::score(&res, false);
+                let a = td::score(&res, true);
+                let fell = res.iter().filter(|r| r.fell).count() as f64 / res.len() as f64;
+                println!("  |Fy| {fy:.0} N: estimator {:.3} / {:.3}, accelerometer {:.3} / {:.3}, fell {fell:.3}", e.0, e.1, a.0, a.1);
+                table.push((fy, e, a, fell));
+                rows.extend(res.into_iter().map(|r| (format!("sim-{fy:.0}"), r)));
+            }
+            let mut participants = Vec::new();
+            for (pi, p) in [td::EXPERT, td::BEGINNER].iter().enumerate() {
+                let plans: Vec<td::TrialPlan> = (0..trials)
+                    .map(|k| td::participant_trial(seed * 2_000_003 + (pi * trials + k) as u64, p))
+                    .collect();
+                let res = td::run_all(&model, &cnn, &plans, est_cfg, acc_cfg, threads, p.name);
+                let e = td::score(&res, false);
+                let a = td::score(&res, true);
+                let fell = res.iter().filter(|r| r.fell).count() as f64 / res.len() as f64;
+                participants.push((p.name, e, a, fell));
+                rows.extend(res.into_iter().map(|r| (p.name.to_string(), r)));
+            }
+            std::fs::create_dir_all(&output)
+                .with_context(|| format!("creating {}", output.display()))?;
+            let csv = output.join("tug-detection.csv");
+            std::fs::write(&csv, td::csv(&rows))?;
+            let svg = output.join("tug-detection.svg");
+            let plot: Vec<(f64, (f64, f64), (f64, f64))> =
+                table.iter().map(|t| (t.0, t.1, t.2)).collect();
+            std::fs::write(&svg, td::svg(&plot))?;
+            println!(
+                "{:.0} s; trials in {}, plot in {}",
+                start.elapsed().as_secs_f64(),
+                csv.display(),
+                svg.display()
+            );
+            println!("| abs(Fy) N | paper accuracy | estimator accuracy | estimator fpr | accelerometer accuracy | accelerometer fpr | fell |");
+            println!("|---|---|---|---|---|---|---|");
+            for (fy, e, a, fell) in &table {
+                let paper = td::PAPER_ACCURACY
+                    .iter()
+                    .find(|p| (p.0 - fy).abs() < 1e-9)
+                    .map(|p| format!("{:.2}", p.1))
+                    .unwrap_or_else(|| "-".into());
+                println!(
+                    "| {fy:.0} | {paper} | {:.3} | {:.3} | {:.3} | {:.3} | {fell:.3} |",
+                    e.0, e.1, a.0, a.1
+                );
+            }
+            println!("| participant | paper (estimator / accelerometer) | estimator accuracy | estimator fpr | accelerometer accuracy | accelerometer fpr | fell |");
+            println!("|---|---|---|---|---|---|---|");
+            for (name, e, a, fell) in &participants {
+                let paper = if *name == "expert" {
+                    "1.00 / 0.044 vs 0.20 / 0.215"
+                } else {
+                    "0.70 / 0.050 vs 0.13 / 0.191"
+                };
+                println!(
+                    "| {name} | {paper} | {:.3} | {:.3} | {:.3} | {:.3} | {fell:.3} |",
+                    e.0, e.1, a.0, a.1
+                );
+            }
+            for (method, acc) in [("force-estimator", false), ("accelerometer", true)] {
+                for (fy, e, a, _) in &table {
+                    let (x, f) = if acc { a } else { e };
+                    println!("tug-detection method={method} fy={fy:.0} accuracy={x:.3} fpr={f:.3}");
+                }
+                for (name, e, a, _) in &participants {
+                    let (x, f) = if acc { a } else { e };
+                    println!("tug-detection method={method} fy={name} accuracy={x:.3} fpr={f:.3}");
+                }
             }
         }
         Command::TugSignal {

@@ -54,12 +54,27 @@ pub fn sample_command(rng: &mut ChaCha8Rng) -> VelocityCommand {
     c
 }
 
+/// How the schedule's pushes reach the trunk.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PushKind {
+    /// The paper's: the trunk's velocity overwritten with the push velocity once per policy
+    /// step. Our model-based controller falls in almost every such episode (298 of 300 with
+    /// the defaults), so the data is mostly falling robot.
+    VelocityOverwrite,
+    /// The same draws as a force on the trunk, `newtons_per_m_s` per m/s of the drawn push
+    /// (100: a 0.75 m/s tug is 75 N, the 0.25 m/s leash push 25 N), held for the push's
+    /// policy steps. The label keeps the drawn numbers, so one label unit is 100 N and the
+    /// paper's delta of 0.25 is a 25 N swing.
+    Force { newtons_per_m_s: f64 },
+}
+
 /// What an episode does to the robot.
 #[derive(Debug, Clone, Copy)]
 pub struct EpisodeConfig {
     pub duration_s: f64,
     /// The push schedules (None: no pushes).
     pub pushes: Option<PushScheduleConfig>,
+    pub push_kind: PushKind,
     /// Ground friction uniform in this range (the paper's: 0.5 to 1.25).
     pub friction: (f64, f64),
     /// Commands from [`sample_command`], or always this one.
@@ -71,6 +86,9 @@ impl Default for EpisodeConfig {
         Self {
             duration_s: 20.0,
             pushes: Some(PushScheduleConfig::default()),
+            push_kind: PushKind::Force {
+                newtons_per_m_s: 100.0,
+            },
             friction: (0.5, 1.25),
             command: None,
         }
@@ -128,8 +146,15 @@ pub fn run_episode(model: &RobotModel, seed: u64, config: &EpisodeConfig) -> Epi
             };
             // Overwritten once per policy step, as the paper's environment sets the root
             // state between policy steps; the physics substeps in between run free.
-            if let Some(p) = push {
-                robot.set_base_linear_velocity(p.velocity_world_m_s);
+            match (config.push_kind, push) {
+                (PushKind::VelocityOverwrite, Some(p)) => {
+                    robot.set_base_linear_velocity(p.velocity_world_m_s)
+                }
+                (PushKind::Force { newtons_per_m_s }, p) => robot.set_external_force(
+                    p.map(|p| p.velocity_world_m_s * newtons_per_m_s)
+                        .unwrap_or_default(),
+                ),
+                (PushKind::VelocityOverwrite, None) => {}
             }
         }
         let low = ctrl.step(&s, &command, None, dt);
@@ -141,8 +166,17 @@ pub fn run_episode(model: &RobotModel, seed: u64, config: &EpisodeConfig) -> Epi
             break;
         }
     }
+    if ep.fell {
+        // The last half second is the robot going down, not walking under a push.
+        let keep = ep.states.len().saturating_sub(FALL_TRIM_STATES);
+        ep.states.truncate(keep);
+        ep.labels.truncate(keep);
+    }
     ep
 }
+
+/// States dropped before a fall (0.5 s at 50 Hz).
+pub const FALL_TRIM_STATES: usize = 25;
 
 /// Which windows to train on: every window whose label is not zero, and zero-labelled ones
 /// (drawn at random) up to `max_zero_fraction` of the result. (episode, window end) pairs.

@@ -12,19 +12,28 @@ use crate::force_data::Episode;
 
 /// The network over a VarMap.
 pub struct ForceNet {
+    mean: Tensor,
+    std: Tensor,
     embed: Linear,
     convs: Vec<Conv1d>,
     head: Linear,
 }
 
 /// A VarMap holding the network's tensors, initialised as PyTorch initialises Linear and
-/// Conv1d (uniform in +-1/sqrt(fan_in)), from `seed`, so a training is reproducible.
+/// Conv1d (uniform in +-1/sqrt(fan_in)), from `seed`, so a training is reproducible. The
+/// input standardisation (`norm.*`) starts as the identity: see [`set_normalisation`].
 pub fn init_varmap(seed: u64, device: &Device) -> candle_core::Result<VarMap> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let varmap = VarMap::new();
     {
         let mut data = varmap.data().lock().expect("varmap lock");
         for (name, shape) in tensor_shapes() {
+            if name.starts_with("norm.") {
+                let fill = if name == "norm.std" { 1.0f32 } else { 0.0 };
+                let t = Tensor::full(fill, shape.as_slice(), device)?;
+                data.insert(name, Var::from_tensor(&t)?);
+                continue;
+            }
             // A weight and its bias share the layer's fan-in.
             let fan_in = match name.split('.').next().unwrap_or("") {
                 "embed" => STATE_LEN,
@@ -73,6 +82,8 @@ impl ForceNet {
             })
             .collect::<candle_core::Result<Vec<_>>>()?;
         Ok(Self {
+            mean: get("norm.mean")?,
+            std: get("norm.std")?,
             embed: Linear::new(get("embed.weight")?, Some(get("embed.bias")?)),
             convs,
             head: Linear::new(get("head.weight")?, Some(get("head.bias")?)),
@@ -81,9 +92,10 @@ impl ForceNet {
 
     /// `x`: [batch, 25, 42] -> [batch, 3].
     pub fn forward(&self, x: &Tensor) -> candle_core::Result<Tensor> {
+        let x = x.broadcast_sub(&self.mean)?.broadcast_div(&self.std)?;
         let mut h = self
             .embed
-            .forward(x)?
+            .forward(&x)?
             .elu(1.0)?
             .transpose(1, 2)?
             .contiguous()?;
@@ -172,9 +184,46 @@ pub fn train_epoch(
     Ok(sum / batches.max(1) as f64)
 }
 
+/// Sets the input standardisation to the per-value mean and standard deviation of the
+/// states in `index`'s windows (a floor of 1e-3 on the deviation: some values never move).
+pub fn set_normalisation(
+    varmap: &VarMap,
+    episodes: &[Episode],
+    index: &[(usize, usize)],
+) -> candle_core::Result<()> {
+    let mut sum = [0.0f64; STATE_LEN];
+    let mut sq = [0.0f64; STATE_LEN];
+    for &(e, t) in index {
+        // The newest state of each window stands for the window.
+        for (j, v) in episodes[e].states[t].iter().enumerate() {
+            sum[j] += f64::from(*v);
+            sq[j] += f64::from(*v) * f64::from(*v);
+        }
+    }
+    let n = index.len().max(1) as f64;
+    let mean: Vec<f32> = sum.iter().map(|s| (s / n) as f32).collect();
+    let std: Vec<f32> = (0..STATE_LEN)
+        .map(|j| ((sq[j] / n - (sum[j] / n).powi(2)).max(0.0).sqrt() as f32).max(1e-3))
+        .collect();
+    let data = varmap.data().lock().expect("varmap lock");
+    let dev = data["norm.mean"].device().clone();
+    data["norm.mean"].set(&Tensor::from_vec(mean, STATE_LEN, &dev)?)?;
+    data["norm.std"].set(&Tensor::from_vec(std, STATE_LEN, &dev)?)?;
+    Ok(())
+}
+
+/// Adam (AdamW without weight decay) over the trainable tensors: all but `norm.*`.
 pub fn adam(varmap: &VarMap, lr: f64) -> candle_core::Result<candle_nn::AdamW> {
+    let trainable: Vec<Var> = varmap
+        .data()
+        .lock()
+        .expect("varmap lock")
+        .iter()
+        .filter(|(name, _)| !name.starts_with("norm."))
+        .map(|(_, v)| v.clone())
+        .collect();
     candle_nn::AdamW::new(
-        varmap.all_vars(),
+        trainable,
         candle_nn::ParamsAdamW {
             lr,
             weight_decay: 0.0,

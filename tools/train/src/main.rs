@@ -11,8 +11,10 @@ use force_estimator::manifest::Manifest;
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use train::force_data::{rebalance, run_episode, Episode, EpisodeConfig};
-use train::force_train::{adam, evaluate, init_varmap, train_epoch, ForceNet, TrainConfig};
+use train::force_data::{rebalance, run_episode, Episode, EpisodeConfig, PushKind};
+use train::force_train::{
+    adam, evaluate, init_varmap, set_normalisation, train_epoch, ForceNet, TrainConfig,
+};
 
 /// Trains the stack's models in-process on its own simulation; weights and a manifest (the
 /// command, the seed, the data, the losses) go into config/models/.
@@ -42,6 +44,14 @@ enum Command {
         batch_size: usize,
         #[arg(long, default_value_t = 1e-3)]
         learning_rate: f64,
+        /// How the pushes reach the trunk: `force` (the schedule's draws as forces,
+        /// --newtons-per-m-s per m/s) or `velocity` (the paper's velocity overwrites, which
+        /// our model-based controller does not survive).
+        #[arg(long, value_enum, default_value_t = PushKindArg::Force)]
+        push_kind: PushKindArg,
+        /// With --push-kind force: newtons per m/s of the drawn push (one label unit).
+        #[arg(long, default_value_t = 100.0)]
+        newtons_per_m_s: f64,
         /// Share of the training windows that may carry a zero label.
         #[arg(long, default_value_t = 0.2)]
         max_zero_fraction: f64,
@@ -62,6 +72,12 @@ enum Command {
     },
 }
 
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum PushKindArg {
+    Force,
+    Velocity,
+}
+
 fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
@@ -72,7 +88,33 @@ fn main() -> ExitCode {
     }
 }
 
+/// A progress bar on a terminal; elsewhere (a log, CI) a line every 10%.
 fn bar(len: u64, what: &str) -> ProgressBar {
+    use std::io::IsTerminal;
+    if !std::io::stderr().is_terminal() {
+        let pb = ProgressBar::hidden();
+        pb.set_length(len);
+        let what = what.to_string();
+        let started = Instant::now();
+        let step = (len / 10).max(1);
+        let ticker = pb.clone();
+        std::thread::spawn(move || {
+            let mut next = step;
+            while !ticker.is_finished() {
+                std::thread::sleep(std::time::Duration::from_millis(500));
+                let pos = ticker.position();
+                if pos >= next && pos < len {
+                    let el = started.elapsed().as_secs_f64();
+                    eprintln!(
+                        "{what}: {pos}/{len}, {el:.0} s, eta {:.0} s",
+                        el / pos as f64 * (len - pos) as f64
+                    );
+                    next = (pos / step + 1) * step;
+                }
+            }
+        });
+        return pb;
+    }
     let pb = ProgressBar::new(len);
     pb.set_style(
         ProgressStyle::with_template(&format!(
@@ -97,6 +139,8 @@ fn run(cli: Cli) -> Result<()> {
             epochs,
             batch_size,
             learning_rate,
+            push_kind,
+            newtons_per_m_s,
             max_zero_fraction,
             validation_fraction,
             seed,
@@ -119,6 +163,10 @@ fn run(cli: Cli) -> Result<()> {
             let start = Instant::now();
             let model = model()?;
             let n_episodes = (sim_seconds / episode_s).ceil().max(2.0) as usize;
+            let push_kind = match push_kind {
+                PushKindArg::Force => PushKind::Force { newtons_per_m_s },
+                PushKindArg::Velocity => PushKind::VelocityOverwrite,
+            };
             println!(
                 "train force-estimator: {n_episodes} episodes of {episode_s} s on {threads} threads, seed {seed}"
             );
@@ -136,6 +184,7 @@ fn run(cli: Cli) -> Result<()> {
                                         seed.wrapping_mul(1_000_003).wrapping_add(k as u64),
                                         &EpisodeConfig {
                                             duration_s: episode_s,
+                                            push_kind,
                                             ..EpisodeConfig::default()
                                         },
                                     );
@@ -182,6 +231,7 @@ fn run(cli: Cli) -> Result<()> {
             );
             let device = Device::Cpu;
             let varmap = init_varmap(seed, &device)?;
+            set_normalisation(&varmap, train_eps, &train_idx)?;
             let net = ForceNet::new(&varmap)?;
             let cfg = TrainConfig {
                 epochs,
