@@ -35,14 +35,17 @@ pub struct ModelBasedConfig {
 impl Default for ModelBasedConfig {
     fn default() -> Self {
         Self {
-            gait_period_s: 0.3,
+            // A faster trot and a stiff roll loop are what lateral pushes need: a 50 N sideways
+            // push for 0.25-0.5 s while walking felled 11 of 12 trials at 0.3 s and roll
+            // 300/25, none at 0.2 s and roll 1500/60 (tools/eval/examples/lateral.rs).
+            gait_period_s: 0.2,
             duty: 0.5,
             swing_height_m: 0.07,
             body_height_m: 0.28,
             kp_height: 300.0,
             kd_velocity: [40.0, 40.0, 40.0],
-            kp_orientation: [300.0, 300.0, 80.0],
-            kd_angular: [25.0, 25.0, 20.0],
+            kp_orientation: [1500.0, 300.0, 80.0],
+            kd_angular: [60.0, 25.0, 20.0],
             swing_kp: 600.0,
             swing_kd: 12.0,
             raibert_gain: 0.3,

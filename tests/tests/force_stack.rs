@@ -1,0 +1,181 @@
+//! The force estimator and the tug detector in the running stack: the simulated person tugs
+//! the leash LEFT and then RIGHT while the robot walks; estimate/force peaks with the right
+//! sign during each tug, and intent/tug names each side.
+
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use ipc_runtime::{ipc_config, Ipc};
+use ipc_types::{topics, tug};
+use stack_tests::*;
+
+const LEFT_AT_S: f64 = 9.0;
+const RIGHT_AT_S: f64 = 14.0;
+const TUG_S: f64 = 0.4;
+
+fn write_configs(dir: &std::path::Path) -> std::path::PathBuf {
+    let root = workspace_root();
+    let scenario = dir.join("tugs.toml");
+    std::fs::write(
+        &scenario,
+        format!(
+            r#"name = "tugs"
+map = "{map}"
+seed = 3
+[start]
+x = 2.5
+y = 10.0
+yaw_rad = 0.0
+[person]
+leash_length_m = 1.0
+[[tug]]
+at_s = {LEFT_AT_S}
+side = "left"
+force_n = 50.0
+duration_s = {TUG_S}
+[[tug]]
+at_s = {RIGHT_AT_S}
+side = "right"
+force_n = 50.0
+duration_s = {TUG_S}
+"#,
+            map = root.join("maps/hallway.yaml").display()
+        ),
+    )
+    .unwrap();
+    let sim = std::fs::read_to_string(root.join("config/sim/sim.toml"))
+        .unwrap()
+        .replace(
+            "scenario = \"config/scenarios/hallway.toml\"",
+            &format!("scenario = \"{}\"", scenario.display()),
+        );
+    assert!(
+        sim.contains("tugs.toml"),
+        "config/sim/sim.toml has no scenario line to replace"
+    );
+    let sim_path = dir.join("sim.toml");
+    std::fs::write(&sim_path, sim).unwrap();
+    let stack = dir.join("stack.toml");
+    std::fs::write(
+        &stack,
+        format!(
+            r#"[stack]
+name = "force-test"
+[[service]]
+name = "sim"
+binary = "sim"
+args = ["--config", "{sim}"]
+[[service]]
+name = "locomotion"
+binary = "locomotion"
+[[service]]
+name = "force-estimator"
+binary = "force-estimator"
+[[service]]
+name = "intent"
+binary = "intent"
+"#,
+            sim = sim_path.display()
+        ),
+    )
+    .unwrap();
+    stack
+}
+
+#[test]
+fn a_tug_in_the_simulation_is_a_peak_of_its_sign_and_a_tug_event_of_its_side() {
+    let dir = TempDir::new("forcestack");
+    let prefix = unique_prefix("forcestack");
+    let config = write_configs(&dir.0);
+    let mut stack = Stack::start_with(&config, &prefix, &dir.0, &[], &[]);
+    let ipc = Ipc::with_config("test-observer", &ipc_config(Some(&prefix)).unwrap()).unwrap();
+    let mut force = ipc
+        .subscriber_with_buffer(&topics::FORCE_ESTIMATE, 1024)
+        .unwrap();
+    let mut tugs = ipc.subscriber_with_buffer(&topics::TUG, 16).unwrap();
+    let mut velocity = ipc.subscriber(&topics::BASE_VELOCITY).unwrap();
+    wait_for(Duration::from_secs(30), || velocity.latest().unwrap())
+        .unwrap_or_else(|| panic!("no estimate/base_velocity:\n{}", stack.log_text()));
+    let mut teleop = Command::new(bin("publish"))
+        .args([
+            "planner/cmd_vel",
+            "--rate-hz",
+            "20",
+            "--json",
+            r#"{"vx_m_s": 0.4}"#,
+        ])
+        .env(ipc_runtime::IPC_PREFIX_ENV, &prefix)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut samples: Vec<(f64, f32)> = Vec::new();
+    let mut events = Vec::new();
+    let deadline = std::time::Instant::now() + Duration::from_secs(40);
+    while std::time::Instant::now() < deadline {
+        while let Some(f) = force.try_recv().unwrap() {
+            if f.valid == 1 && f.header.sim_time_ns >= 0 {
+                samples.push((f.header.sim_time_ns as f64 / 1e9, f.value[1]));
+            }
+        }
+        while let Some(t) = tugs.try_recv().unwrap() {
+            events.push(t);
+        }
+        if samples.last().is_some_and(|s| s.0 > RIGHT_AT_S + 3.0) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let _ = teleop.kill();
+    let _ = teleop.wait();
+    let extreme = |from: f64, positive: bool| {
+        samples
+            .iter()
+            .filter(|(t, _)| *t >= from && *t <= from + TUG_S + 0.6)
+            .map(|(_, v)| if positive { *v } else { -*v })
+            .fold(f32::NEG_INFINITY, f32::max)
+    };
+    let (left_peak, right_peak) = (extreme(LEFT_AT_S, true), extreme(RIGHT_AT_S, false));
+    let quiet: Vec<f32> = samples
+        .iter()
+        .filter(|(t, _)| *t > 4.0 && *t < LEFT_AT_S - 0.5)
+        .map(|(_, v)| v.abs())
+        .collect();
+    let quiet_max = quiet.iter().copied().fold(0.0f32, f32::max);
+    eprintln!(
+        "{} estimates; LEFT tug peak {left_peak:.3}, RIGHT tug peak {:.3}, walking before the tugs |Fy| <= {quiet_max:.3}; events {:?}",
+        samples.len(),
+        -right_peak,
+        events.iter().map(|e| (e.side, e.header.sim_time_ns as f64 / 1e9, e.peak_value)).collect::<Vec<_>>()
+    );
+    assert!(
+        samples.len() > 300,
+        "too few estimates:\n{}",
+        stack.log_text()
+    );
+    assert!(
+        left_peak > quiet_max && left_peak > 0.15,
+        "no positive peak for the LEFT tug"
+    );
+    assert!(
+        right_peak > quiet_max && right_peak > 0.15,
+        "no negative peak for the RIGHT tug"
+    );
+    let in_window = |side: u8, at: f64| {
+        events.iter().any(|e| {
+            let t = e.header.sim_time_ns as f64 / 1e9;
+            e.side == side && t >= at && t <= at + TUG_S + 1.5
+        })
+    };
+    assert!(
+        in_window(tug::LEFT, LEFT_AT_S),
+        "no LEFT TugEvent after the LEFT tug"
+    );
+    assert!(
+        in_window(tug::RIGHT, RIGHT_AT_S),
+        "no RIGHT TugEvent after the RIGHT tug"
+    );
+    drop((force, tugs, velocity, ipc));
+    assert!(stack.interrupt().success());
+    assert!(leftover_files(&prefix).is_empty());
+}
