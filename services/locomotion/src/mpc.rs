@@ -29,6 +29,10 @@ pub struct ModelBasedConfig {
     /// command (a new planner goal, a switch in a test) would otherwise ask the trunk for
     /// the whole change in one stride, which the trot cannot give without tripping.
     pub max_command_rate: [f64; 3],
+    /// Standing, the robot starts stepping when the trunk moves faster than this (a push)...
+    pub step_when_pushed_m_s: f64,
+    /// ...or tilts more than this.
+    pub step_when_tilted_rad: f64,
     pub qp: ForceQpConfig,
 }
 
@@ -52,6 +56,8 @@ impl Default for ModelBasedConfig {
             joint_kd: 0.3,
             max_command: [1.0, 0.3, 1.0],
             max_command_rate: [1.5, 1.0, 3.0],
+            step_when_pushed_m_s: 0.15,
+            step_when_tilted_rad: 0.12,
             qp: ForceQpConfig::default(),
         }
     }
@@ -146,7 +152,14 @@ impl Controller for ModelBased {
             self.followed[k] += (asked[k] - self.followed[k]).clamp(-step, step);
         }
         let cmd = self.followed;
-        let moving = cmd.iter().any(|v| v.abs() > 0.02);
+        // A push while standing: step (trot in place, the velocity loop pulling back) instead
+        // of taking it on four planted feet, which tips over at the first strong tug.
+        let pushed = self.last.is_some_and(|e| {
+            let (roll, pitch, _) = e.orientation.euler_angles();
+            e.velocity_world.xy().norm() > c.step_when_pushed_m_s
+                || roll.abs().max(pitch.abs()) > c.step_when_tilted_rad
+        });
+        let moving = cmd.iter().any(|v| v.abs() > 0.02) || pushed;
         self.idle_s = if moving { 0.0 } else { self.idle_s + dt };
         if moving && self.standing {
             self.standing = false;

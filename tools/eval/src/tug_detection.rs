@@ -10,7 +10,8 @@
 //! A tug is detected when a query within its window (from its start to 1 s after its end)
 //! names its side. A trial has a false positive when any query names a tug outside every
 //! tug's window, or names the wrong side inside one. Both detectors run on every trial:
-//! the force estimator's lateral value (delta 0.25) and the raw lateral accelerometer.
+//! the force estimator's lateral value (delta 0.25) and the raw lateral accelerometer
+//! (averaged over each 20 ms sample; its delta is in m/s^2).
 
 use std::time::Instant;
 
@@ -217,6 +218,9 @@ pub fn run_trial(
     let (mut hits_est, mut hits_acc) = (Vec::new(), Vec::new());
     let mut peak_estimate = [0.0f32; 2];
     let mut fell = false;
+    // The accelerometer baseline sees the lateral acceleration averaged over each 20 ms
+    // sample, as the estimator's state does (a single 2 ms reading aliases the footfalls).
+    let (mut acc_sum, mut acc_n) = (0.0f32, 0u32);
     for i in 0..(plan.walk_s / dt).round() as usize {
         let t = i as f64 * dt;
         let yaw = robot.base().orientation.euler_angles().2;
@@ -229,6 +233,8 @@ pub fn run_trial(
             .unwrap_or_else(Vector3::zeros);
         robot.set_external_force(f);
         let state = sensors.low_state(&robot);
+        acc_sum += state.imu_accel_m_s2[1];
+        acc_n += 1;
         if let Some(fe) = est.on_low_state(&state, &command, dt) {
             let sample_t = t;
             if fe.valid == 1 {
@@ -243,9 +249,10 @@ pub fn run_trial(
             if let Some(tug) = det_est.push(v) {
                 hits_est.push((sample_t, tug.side));
             }
-            if let Some(tug) = det_acc.push(state.imu_accel_m_s2[1]) {
+            if let Some(tug) = det_acc.push(acc_sum / acc_n.max(1) as f32) {
                 hits_acc.push((sample_t, tug.side));
             }
+            (acc_sum, acc_n) = (0.0, 0);
         }
         let low = ctrl.step(&state, &command, None, dt);
         est.on_low_cmd(&low);
@@ -424,4 +431,71 @@ pub fn svg(levels: &[(f64, (f64, f64), (f64, f64))]) -> String {
     }
     s.push_str("</svg>\n");
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn plan_with(tugs: Vec<TugPush>) -> TrialPlan {
+        TrialPlan {
+            seed: 0,
+            walk_s: 10.0,
+            tugs,
+        }
+    }
+
+    fn push(start_s: f64, fy_n: f64) -> TugPush {
+        TugPush {
+            start_s,
+            duration_s: 0.4,
+            fx_n: 0.0,
+            fy_n,
+            shape: Shape::Square,
+        }
+    }
+
+    #[test]
+    fn a_detection_counts_only_on_its_side_within_the_window() {
+        let plan = plan_with(vec![push(2.0, 40.0), push(7.0, -40.0)]);
+        let v = judge(&plan, &[(2.5, Side::Left), (7.9, Side::Right)]);
+        assert_eq!(v.detected, [true, true]);
+        assert!(!v.false_positive);
+        // The right side too late (window ends 1 s after the tug), the wrong side in time.
+        let v = judge(&plan, &[(3.5, Side::Left), (7.2, Side::Left)]);
+        assert_eq!(v.detected, [false, false]);
+        assert!(v.false_positive);
+        // Nothing said: nothing detected, nothing false.
+        let v = judge(&plan, &[]);
+        assert_eq!(v.detected, [false, false]);
+        assert!(!v.false_positive);
+    }
+
+    #[test]
+    fn protocols_draw_what_they_promise() {
+        for seed in 0..50 {
+            let p = paper_trial(seed, 35.0);
+            let t = p.tugs[0];
+            assert!((2.0..=3.0).contains(&t.start_s) && (0.25..=0.5).contains(&t.duration_s));
+            assert!(t.fx_n.abs() <= 50.0 && (t.fy_n.abs() - 35.0).abs() < 1e-12);
+            let q = participant_trial(seed, &BEGINNER);
+            assert_eq!(
+                (q.tugs[0].side(), q.tugs[1].side()),
+                (Side::Left, Side::Right)
+            );
+            assert!(q.tugs[0].window().1 < q.tugs[1].start_s && q.tugs[1].window().1 <= q.walk_s);
+        }
+    }
+
+    #[test]
+    fn half_sine_tugs_build_and_ease() {
+        let t = TugPush {
+            shape: Shape::HalfSine,
+            ..push(1.0, 30.0)
+        };
+        let mid = t.force_at(1.2).unwrap().1;
+        let early = t.force_at(1.02).unwrap().1;
+        assert!((mid - 30.0).abs() < 1e-9 && early < 5.0);
+        assert!(t.force_at(0.99).is_none() && t.force_at(1.4).is_none());
+    }
 }

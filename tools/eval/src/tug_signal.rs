@@ -51,3 +51,36 @@ pub fn read_signal(path: &Path, column: Option<&str>) -> Result<Vec<f32>> {
     }
     Ok(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn file(name: &str, text: &str) -> std::path::PathBuf {
+        let p = std::env::temp_dir().join(format!("tug-signal-{}-{name}", std::process::id()));
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+
+    #[test]
+    fn reads_plain_values_headers_and_columns() {
+        let p = file("plain", "0.1\n-0.2\n\n0.3\n");
+        assert_eq!(read_signal(&p, None).unwrap(), vec![0.1, -0.2, 0.3]);
+        let p = file("header", "fy\n0.5\n");
+        assert_eq!(read_signal(&p, None).unwrap(), vec![0.5]);
+        let p = file("columns", "t,fy\n0.00,1.5\n0.02,-1.5\n");
+        assert_eq!(read_signal(&p, Some("fy")).unwrap(), vec![1.5, -1.5]);
+    }
+
+    #[test]
+    fn errors_name_the_file_and_line() {
+        let p = file("bad", "0.1\nabc\n");
+        let e = read_signal(&p, None).unwrap_err().to_string();
+        assert!(e.contains(":2:") && e.contains("abc"), "{e}");
+        let p = file("nocol", "t,fy\n0,1\n");
+        let e = read_signal(&p, Some("fx")).unwrap_err().to_string();
+        assert!(e.contains("no column `fx`") && e.contains("t, fy"), "{e}");
+        let p = file("short", "t,fy\n0\n");
+        assert!(read_signal(&p, Some("fy")).is_err());
+    }
+}

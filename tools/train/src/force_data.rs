@@ -33,19 +33,21 @@ impl Episode {
     }
 }
 
-/// The paper's command distribution cut to what the model-based controller walks: forward
-/// 0 to 1 m/s, sideways +-0.3 m/s, turning +-1 rad/s; half the time straight ahead, a tenth
-/// of the time standing; planar commands under 0.1 zeroed.
+/// Commands as a guide dog's planner gives them (it limits forward speed to about 0.5 m/s for
+/// a person on the leash): forward 0 to 0.6 m/s, half the time with sideways +-0.2 m/s and
+/// turning +-0.8 rad/s, a tenth of the time standing; planar commands under 0.1 zeroed. (The
+/// paper's [-1, 1] on every axis, with its pushes, fells our controller within the first
+/// tug in most episodes.)
 pub fn sample_command(rng: &mut ChaCha8Rng) -> VelocityCommand {
     let mut c = VelocityCommand::default();
     let r: f64 = rng.random();
     if r < 0.1 {
         return c;
     }
-    c.vx_m_s = rng.random_range(0.0..=1.0);
+    c.vx_m_s = rng.random_range(0.0..=0.6);
     if r > 0.55 {
-        c.vy_m_s = rng.random_range(-0.3..=0.3);
-        c.wz_rad_s = rng.random_range(-1.0..=1.0);
+        c.vy_m_s = rng.random_range(-0.2..=0.2);
+        c.wz_rad_s = rng.random_range(-0.8..=0.8);
     }
     if c.vx_m_s.hypot(c.vy_m_s) < 0.1 {
         c.vx_m_s = 0.0;
