@@ -18,9 +18,11 @@ pub struct Manifest {
     /// Share of zero labels after rebalancing (the paper: at most 0.2).
     pub zero_label_fraction: f64,
     pub epochs: usize,
+    /// The epoch whose weights were kept (lowest validation loss; 0: none beat the start).
+    pub best_epoch: usize,
     pub batch_size: usize,
     pub learning_rate: f64,
-    /// Mean squared error per output, (m/s)^2.
+    /// Mean squared error per output (label units squared), at the kept epoch.
     pub train_loss: f64,
     pub validation_loss: f64,
     /// The validation loss of always answering zero: what the network is compared with.

@@ -147,9 +147,8 @@ impl Controller for ModelBased {
             finite(command.vy_m_s).clamp(-c.max_command[1], c.max_command[1]),
             finite(command.wz_rad_s).clamp(-c.max_command[2], c.max_command[2]),
         ];
-        for k in 0..3 {
-            let step = c.max_command_rate[k] * dt;
-            self.followed[k] += (asked[k] - self.followed[k]).clamp(-step, step);
+        for ((f, a), rate) in self.followed.iter_mut().zip(asked).zip(c.max_command_rate) {
+            *f += (a - *f).clamp(-rate * dt, rate * dt);
         }
         let cmd = self.followed;
         // A push while standing: step (trot in place, the velocity loop pulling back) instead

@@ -313,8 +313,7 @@ fn run(cli: Cli) -> Result<()> {
             let csv = output.join("tug-detection.csv");
             std::fs::write(&csv, td::csv(&rows))?;
             let svg = output.join("tug-detection.svg");
-            let plot: Vec<(f64, (f64, f64), (f64, f64))> =
-                table.iter().map(|t| (t.0, t.1, t.2)).collect();
+            let plot: Vec<td::LevelScores> = table.iter().map(|t| (t.0, t.1, t.2)).collect();
             std::fs::write(&svg, td::svg(&plot))?;
             println!(
                 "{:.0} s; trials in {}, plot in {}",

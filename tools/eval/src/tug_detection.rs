@@ -174,11 +174,9 @@ fn judge(plan: &TrialPlan, detections: &[(f64, Side)]) -> Verdict {
         let mut explained = false;
         for (k, tug) in plan.tugs.iter().enumerate() {
             let (a, b) = tug.window();
-            if t >= a && t <= b {
-                if side == tug.side() {
-                    v.detected[k] = true;
-                    explained = true;
-                }
+            if t >= a && t <= b && side == tug.side() {
+                v.detected[k] = true;
+                explained = true;
             }
         }
         if !explained {
@@ -298,7 +296,7 @@ pub fn run_all(
                             run_trial(model, cnn, &plans[k], estimator_cfg, accel_cfg),
                         ));
                         let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-                        if d % step == 0 || d == n {
+                        if d.is_multiple_of(step) || d == n {
                             let el = start.elapsed().as_secs_f64();
                             eprintln!(
                                 "  {what}: {d}/{n} trials, {el:.0} s, eta {:.0} s",
@@ -379,8 +377,11 @@ pub fn csv(rows: &[(String, TrialResult)]) -> String {
     s
 }
 
+/// One force level's scores: |Fy|, (accuracy, fpr) of the estimator, of the accelerometer.
+pub type LevelScores = (f64, (f64, f64), (f64, f64));
+
 /// Accuracy against |Fy| for both detectors and the paper (SVG), like the paper's figure.
-pub fn svg(levels: &[(f64, (f64, f64), (f64, f64))]) -> String {
+pub fn svg(levels: &[LevelScores]) -> String {
     let (w, h, left, bottom) = (560.0, 340.0, 50.0, 300.0);
     let x = |fy: f64| left + (fy - 20.0) / 45.0 * (w - left - 20.0);
     let y = |a: f64| bottom - a * (bottom - 30.0);
@@ -401,7 +402,8 @@ pub fn svg(levels: &[(f64, (f64, f64), (f64, f64))]) -> String {
             bottom + 15.0
         ));
     }
-    let series: [(&str, &str, Vec<(f64, f64)>); 3] = [
+    type Series<'a> = (&'a str, &'a str, Vec<(f64, f64)>);
+    let series: [Series; 3] = [
         ("paper (force estimator)", "gray", PAPER_ACCURACY.to_vec()),
         (
             "ours: force estimator",

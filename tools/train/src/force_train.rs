@@ -12,6 +12,7 @@ use crate::force_data::Episode;
 
 /// The network over a VarMap.
 pub struct ForceNet {
+    pub device: Device,
     mean: Tensor,
     std: Tensor,
     embed: Linear,
@@ -82,6 +83,7 @@ impl ForceNet {
             })
             .collect::<candle_core::Result<Vec<_>>>()?;
         Ok(Self {
+            device: get("norm.mean")?.device().clone(),
             mean: get("norm.mean")?,
             std: get("norm.std")?,
             embed: Linear::new(get("embed.weight")?, Some(get("embed.bias")?)),
@@ -154,18 +156,73 @@ pub struct TrainConfig {
     pub epochs: usize,
     pub batch_size: usize,
     pub learning_rate: f64,
+    /// Gradients are scaled down to this global norm: without it a rare batch of extreme
+    /// states threw the network back by several epochs.
+    pub max_grad_norm: f64,
     pub seed: u64,
+}
+
+/// Scales the gradients of `vars` so that their global norm is at most `max_norm`.
+pub fn clip_grad_norm(
+    grads: &mut candle_core::backprop::GradStore,
+    vars: &[Var],
+    max_norm: f64,
+) -> candle_core::Result<()> {
+    let mut sq = 0.0f64;
+    for v in vars {
+        if let Some(g) = grads.get(v.as_tensor()) {
+            sq += f64::from(g.sqr()?.sum_all()?.to_scalar::<f32>()?);
+        }
+    }
+    let norm = sq.sqrt();
+    if norm > max_norm && norm.is_finite() {
+        let k = max_norm / norm;
+        for v in vars {
+            if let Some(g) = grads.remove(v.as_tensor()) {
+                grads.insert(v.as_tensor(), (g * k)?);
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The trainable tensors: all but the input standardisation.
+pub fn trainable(varmap: &VarMap) -> Vec<Var> {
+    let data = varmap.data().lock().expect("varmap lock");
+    let mut named: Vec<(&String, &Var)> = data
+        .iter()
+        .filter(|(name, _)| !name.starts_with("norm."))
+        .collect();
+    named.sort_by(|a, b| a.0.cmp(b.0));
+    named.into_iter().map(|(_, v)| v.clone()).collect()
+}
+
+/// A copy of every tensor's values, to come back to the best epoch.
+pub fn snapshot(varmap: &VarMap) -> candle_core::Result<Vec<(String, Tensor)>> {
+    let data = varmap.data().lock().expect("varmap lock");
+    data.iter()
+        .map(|(n, v)| Ok((n.clone(), v.as_tensor().copy()?)))
+        .collect()
+}
+
+pub fn restore(varmap: &VarMap, snap: &[(String, Tensor)]) -> candle_core::Result<()> {
+    let data = varmap.data().lock().expect("varmap lock");
+    for (n, t) in snap {
+        if let Some(v) = data.get(n) {
+            v.set(t)?;
+        }
+    }
+    Ok(())
 }
 
 /// One epoch over `train` in a shuffled order; the mean training loss.
 pub fn train_epoch(
     net: &ForceNet,
-    opt: &mut candle_nn::AdamW,
+    opt: &mut Optimiser,
     episodes: &[Episode],
     train: &mut [(usize, usize)],
     cfg: &TrainConfig,
     rng: &mut ChaCha8Rng,
-    device: &Device,
     mut on_batch: impl FnMut(usize),
 ) -> candle_core::Result<f64> {
     for k in (1..train.len()).rev() {
@@ -174,9 +231,11 @@ pub fn train_epoch(
     }
     let (mut sum, mut batches) = (0.0f64, 0usize);
     for chunk in train.chunks(cfg.batch_size) {
-        let (x, y) = batch(episodes, chunk, device)?;
+        let (x, y) = batch(episodes, chunk, &net.device)?;
         let loss = candle_nn::loss::mse(&net.forward(&x)?, &y)?;
-        opt.backward_step(&loss)?;
+        let mut grads = loss.backward()?;
+        clip_grad_norm(&mut grads, &opt.params, cfg.max_grad_norm)?;
+        opt.adam.step(&grads)?;
         sum += f64::from(loss.to_scalar::<f32>()?);
         batches += 1;
         on_batch(chunk.len());
@@ -212,24 +271,24 @@ pub fn set_normalisation(
     Ok(())
 }
 
+/// Adam and the tensors it trains.
+pub struct Optimiser {
+    pub adam: candle_nn::AdamW,
+    pub params: Vec<Var>,
+}
+
 /// Adam (AdamW without weight decay) over the trainable tensors: all but `norm.*`.
-pub fn adam(varmap: &VarMap, lr: f64) -> candle_core::Result<candle_nn::AdamW> {
-    let trainable: Vec<Var> = varmap
-        .data()
-        .lock()
-        .expect("varmap lock")
-        .iter()
-        .filter(|(name, _)| !name.starts_with("norm."))
-        .map(|(_, v)| v.clone())
-        .collect();
-    candle_nn::AdamW::new(
-        trainable,
+pub fn adam(varmap: &VarMap, lr: f64) -> candle_core::Result<Optimiser> {
+    let params = trainable(varmap);
+    let adam = candle_nn::AdamW::new(
+        params.clone(),
         candle_nn::ParamsAdamW {
             lr,
             weight_decay: 0.0,
             ..Default::default()
         },
-    )
+    )?;
+    Ok(Optimiser { adam, params })
 }
 
 pub const DTYPE: DType = DType::F32;

@@ -13,7 +13,8 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use train::force_data::{rebalance, run_episode, Episode, EpisodeConfig, PushKind};
 use train::force_train::{
-    adam, evaluate, init_varmap, set_normalisation, train_epoch, ForceNet, TrainConfig,
+    adam, evaluate, init_varmap, restore, set_normalisation, snapshot, train_epoch, ForceNet,
+    TrainConfig,
 };
 
 /// Trains the stack's models in-process on its own simulation; weights and a manifest (the
@@ -52,6 +53,9 @@ enum Command {
         /// With --push-kind force: newtons per m/s of the drawn push (one label unit).
         #[arg(long, default_value_t = 100.0)]
         newtons_per_m_s: f64,
+        /// Gradients are scaled down to this global norm.
+        #[arg(long, default_value_t = 1.0)]
+        max_grad_norm: f64,
         /// Share of the training windows that may carry a zero label.
         #[arg(long, default_value_t = 0.2)]
         max_zero_fraction: f64,
@@ -141,6 +145,7 @@ fn run(cli: Cli) -> Result<()> {
             learning_rate,
             push_kind,
             newtons_per_m_s,
+            max_grad_norm,
             max_zero_fraction,
             validation_fraction,
             seed,
@@ -237,6 +242,7 @@ fn run(cli: Cli) -> Result<()> {
                 epochs,
                 batch_size,
                 learning_rate,
+                max_grad_norm,
                 seed,
             };
             let mut opt = adam(&varmap, cfg.learning_rate)?;
@@ -244,8 +250,10 @@ fn run(cli: Cli) -> Result<()> {
             println!(
                 "before training: validation loss {v0:.5}, answering zero {zero_loss:.5} (m/s)^2"
             );
-            let mut train_loss = f64::NAN;
-            let mut val_loss = v0;
+            let mut train_loss;
+            let mut val_loss;
+            // The weights kept: those of the epoch with the lowest validation loss.
+            let mut best = (v0, 0usize, f64::NAN, snapshot(&varmap)?);
             for epoch in 1..=cfg.epochs {
                 let pb = bar(
                     train_idx.len() as u64,
@@ -258,7 +266,6 @@ fn run(cli: Cli) -> Result<()> {
                     &mut train_idx,
                     &cfg,
                     &mut rng,
-                    &device,
                     |n| pb.inc(n as u64),
                 )?;
                 pb.finish_and_clear();
@@ -267,7 +274,13 @@ fn run(cli: Cli) -> Result<()> {
                     "epoch {epoch}: train loss {train_loss:.5}, validation loss {val_loss:.5} ({:.0} s)",
                     start.elapsed().as_secs_f64()
                 );
+                if val_loss < best.0 {
+                    best = (val_loss, epoch, train_loss, snapshot(&varmap)?);
+                }
             }
+            restore(&varmap, &best.3)?;
+            let (val_loss, best_epoch, train_loss) = (best.0, best.1, best.2);
+            println!("keeping epoch {best_epoch}: validation loss {val_loss:.5}");
             std::fs::create_dir_all(&output)
                 .with_context(|| format!("creating {}", output.display()))?;
             let weights = output.join(format!("{name}.safetensors"));
@@ -299,6 +312,7 @@ fn run(cli: Cli) -> Result<()> {
                 validation_samples: val_idx.len(),
                 zero_label_fraction: zf,
                 epochs: cfg.epochs,
+                best_epoch,
                 batch_size: cfg.batch_size,
                 learning_rate: cfg.learning_rate,
                 train_loss,

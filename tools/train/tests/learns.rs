@@ -50,6 +50,7 @@ fn the_network_learns_a_learnable_signal() {
         epochs: 10,
         batch_size: 64,
         learning_rate: 1e-3,
+        max_grad_norm: 1.0,
         seed: 3,
     };
     let mut opt = adam(&varmap, cfg.learning_rate).unwrap();
@@ -63,7 +64,6 @@ fn the_network_learns_a_learnable_signal() {
             &mut index,
             &cfg,
             &mut rng,
-            &device,
             |_| {},
         )
         .unwrap();
