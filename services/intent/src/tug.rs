@@ -45,6 +45,10 @@ pub struct TugDetectorConfig {
     pub recent: usize,
     /// Query every this many samples (25 at 50 Hz: 2 Hz).
     pub every: usize,
+    /// After a tug, peaks within this many samples of it are not tugs (0: the paper's
+    /// detector). A tug is followed by the robot's own recovery, which swings the estimate
+    /// the other way; a person does not tug left and right within a second.
+    pub refractory: usize,
 }
 
 impl Default for TugDetectorConfig {
@@ -55,6 +59,7 @@ impl Default for TugDetectorConfig {
             window: 200,
             recent: 50,
             every: 25,
+            refractory: 0,
         }
     }
 }
@@ -158,7 +163,7 @@ impl TugDetector {
             .filter(|(_, p)| p.index >= recent_from)
             .filter(|(_, p)| {
                 self.reported_up_to
-                    .is_none_or(|r| first + p.index as u64 > r)
+                    .is_none_or(|r| first + p.index as u64 > r + c.refractory as u64)
             });
         let best = candidates.max_by(|a, b| a.1.value.abs().total_cmp(&b.1.value.abs()))?;
         let sample = first + best.1.index as u64;

@@ -129,3 +129,27 @@ fn bad_configs_are_refused() {
     };
     assert!(cfg.check().is_err());
 }
+
+#[test]
+fn the_refractory_period_drops_the_rebound_after_a_tug() {
+    // A LEFT tug and the opposite swing 0.5 s later (the robot recovering), then a real RIGHT
+    // tug 3 s later.
+    let s = add(
+        &add(&bump(700, 150, 0.6), &bump(700, 175, -0.4)),
+        &bump(700, 330, -0.5),
+    );
+    let paper = detect_all(&s, TugDetectorConfig::default());
+    let sides: Vec<Side> = paper.iter().map(|t| t.side).collect();
+    assert_eq!(
+        sides,
+        vec![Side::Left, Side::Right, Side::Right],
+        "{paper:?}"
+    );
+    let cfg = TugDetectorConfig {
+        refractory: 50,
+        ..TugDetectorConfig::default()
+    };
+    let ours = detect_all(&s, cfg);
+    let got: Vec<(Side, u64)> = ours.iter().map(|t| (t.side, t.sample)).collect();
+    assert_eq!(got, vec![(Side::Left, 150), (Side::Right, 330)], "{ours:?}");
+}

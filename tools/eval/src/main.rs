@@ -59,6 +59,12 @@ enum Command {
         /// The detector's delta on the force estimate (m/s).
         #[arg(long, default_value_t = 0.25)]
         delta: f32,
+        /// The tuned detector's delta on the force estimate.
+        #[arg(long, default_value_t = 0.4)]
+        tuned_delta: f32,
+        /// The tuned detector's refractory period after a tug, in samples (50: 1 s).
+        #[arg(long, default_value_t = 50)]
+        tuned_refractory: usize,
         /// The detector's delta on the lateral accelerometer (m/s^2).
         #[arg(long, default_value_t = 2.0)]
         accel_delta: f32,
@@ -96,6 +102,9 @@ enum Command {
         /// Query every this many samples.
         #[arg(long, default_value_t = 25)]
         every: usize,
+        /// Samples after a tug in which no other tug is reported (0: the paper's detector).
+        #[arg(long, default_value_t = 0)]
+        refractory: usize,
     },
     /// Time of one AMCL update at 500, 2000 and 10000 particles with 60 and 360 beams, on a
     /// hallway scan (median, p99, and the ratio to 500 particles x 60 beams).
@@ -245,13 +254,15 @@ fn run(cli: Cli) -> Result<()> {
             trials,
             weights,
             delta,
+            tuned_delta,
+            tuned_refractory,
             accel_delta,
             levels,
             seed,
             threads,
             output,
         } => {
-            use eval::tug_detection as td;
+            use eval::tug_detection::{self as td, Which};
             anyhow::ensure!(
                 trials > 0 && threads > 0,
                 "--trials and --threads must be at least 1"
@@ -261,12 +272,22 @@ fn run(cli: Cli) -> Result<()> {
             let cnn = force_estimator::ForceCnn::from_safetensors(&bytes)
                 .with_context(|| format!("{}", weights.display()))?;
             let model = eval::force_tolerance::model();
-            let est_cfg = intent::TugDetectorConfig::with_delta(delta);
-            let acc_cfg = intent::TugDetectorConfig::with_delta(accel_delta);
-            est_cfg
-                .check()
-                .and(acc_cfg.check())
-                .map_err(|e| anyhow::anyhow!("detector settings: {e}"))?;
+            let detectors = td::Detectors {
+                estimator: intent::TugDetectorConfig::with_delta(delta),
+                tuned: intent::TugDetectorConfig {
+                    refractory: tuned_refractory,
+                    ..intent::TugDetectorConfig::with_delta(tuned_delta)
+                },
+                accelerometer: intent::TugDetectorConfig::with_delta(accel_delta),
+            };
+            for c in [
+                detectors.estimator,
+                detectors.tuned,
+                detectors.accelerometer,
+            ] {
+                c.check()
+                    .map_err(|e| anyhow::anyhow!("detector settings: {e}"))?;
+            }
             let levels = if levels.is_empty() {
                 td::PAPER_ACCURACY.iter().map(|l| l.0).collect()
             } else {
@@ -274,46 +295,45 @@ fn run(cli: Cli) -> Result<()> {
             };
             let start = std::time::Instant::now();
             let mut rows: Vec<(String, td::TrialResult)> = Vec::new();
-            let mut table = Vec::new();
-            println!("eval tug-detection: {trials} trials per level, delta {delta} (estimate), {accel_delta} m/s^2 (accelerometer)");
+            let mut table: Vec<(String, [(f64, f64); 3], f64)> = Vec::new();
+            println!("eval tug-detection: {trials} trials per level; force-estimator: delta {delta}; force-estimator-tuned: delta {tuned_delta}, refractory {tuned_refractory} samples; accelerometer: delta {accel_delta} m/s^2");
+            let mut run = |name: String, plans: Vec<td::TrialPlan>| {
+                let res = td::run_all(&model, &cnn, &plans, detectors, threads, &name);
+                let scores = Which::ALL.map(|w| td::score(&res, w));
+                let fell = res.iter().filter(|r| r.fell).count() as f64 / res.len() as f64;
+                println!(
+                    "  {name}: {} fell {fell:.3}",
+                    Which::ALL
+                        .iter()
+                        .zip(&scores)
+                        .map(|(w, s)| format!("{} {:.3} / {:.3},", w.name(), s.0, s.1))
+                        .collect::<Vec<_>>()
+                        .join(" ")
+                );
+                table.push((name.clone(), scores, fell));
+                rows.extend(res.into_iter().map(|r| (name.clone(), r)));
+            };
             for (li, &fy) in levels.iter().enumerate() {
-                let plans: Vec<td::TrialPlan> = (0..trials)
+                let plans = (0..trials)
                     .map(|k| td::paper_trial(seed * 1_000_003 + (li * trials + k) as u64, fy))
                     .collect();
-                let res = td::run_all(
-                    &model,
-                    &cnn,
-                    &plans,
-                    est_cfg,
-                    acc_cfg,
-                    threads,
-                    &format!("|Fy| {fy} N"),
-                );
-                let e = td::score(&res, false);
-                let a = td::score(&res, true);
-                let fell = res.iter().filter(|r| r.fell).count() as f64 / res.len() as f64;
-                println!("  |Fy| {fy:.0} N: estimator {:.3} / {:.3}, accelerometer {:.3} / {:.3}, fell {fell:.3}", e.0, e.1, a.0, a.1);
-                table.push((fy, e, a, fell));
-                rows.extend(res.into_iter().map(|r| (format!("sim-{fy:.0}"), r)));
+                run(format!("{fy:.0}"), plans);
             }
-            let mut participants = Vec::new();
             for (pi, p) in [td::EXPERT, td::BEGINNER].iter().enumerate() {
-                let plans: Vec<td::TrialPlan> = (0..trials)
+                let plans = (0..trials)
                     .map(|k| td::participant_trial(seed * 2_000_003 + (pi * trials + k) as u64, p))
                     .collect();
-                let res = td::run_all(&model, &cnn, &plans, est_cfg, acc_cfg, threads, p.name);
-                let e = td::score(&res, false);
-                let a = td::score(&res, true);
-                let fell = res.iter().filter(|r| r.fell).count() as f64 / res.len() as f64;
-                participants.push((p.name, e, a, fell));
-                rows.extend(res.into_iter().map(|r| (p.name.to_string(), r)));
+                run(p.name.to_string(), plans);
             }
             std::fs::create_dir_all(&output)
                 .with_context(|| format!("creating {}", output.display()))?;
             let csv = output.join("tug-detection.csv");
             std::fs::write(&csv, td::csv(&rows))?;
             let svg = output.join("tug-detection.svg");
-            let plot: Vec<td::LevelScores> = table.iter().map(|t| (t.0, t.1, t.2)).collect();
+            let plot: Vec<td::LevelScores> = table
+                .iter()
+                .filter_map(|(n, s, _)| n.parse::<f64>().ok().map(|fy| (fy, *s)))
+                .collect();
             std::fs::write(&svg, td::svg(&plot))?;
             println!(
                 "{:.0} s; trials in {}, plot in {}",
@@ -321,40 +341,31 @@ fn run(cli: Cli) -> Result<()> {
                 csv.display(),
                 svg.display()
             );
-            println!("| abs(Fy) N | paper accuracy | estimator accuracy | estimator fpr | accelerometer accuracy | accelerometer fpr | fell |");
-            println!("|---|---|---|---|---|---|---|");
-            for (fy, e, a, fell) in &table {
-                let paper = td::PAPER_ACCURACY
-                    .iter()
-                    .find(|p| (p.0 - fy).abs() < 1e-9)
-                    .map(|p| format!("{:.2}", p.1))
-                    .unwrap_or_else(|| "-".into());
-                println!(
-                    "| {fy:.0} | {paper} | {:.3} | {:.3} | {:.3} | {:.3} | {fell:.3} |",
-                    e.0, e.1, a.0, a.1
-                );
-            }
-            println!("| participant | paper (estimator / accelerometer) | estimator accuracy | estimator fpr | accelerometer accuracy | accelerometer fpr | fell |");
-            println!("|---|---|---|---|---|---|---|");
-            for (name, e, a, fell) in &participants {
-                let paper = if *name == "expert" {
-                    "1.00 / 0.044 vs 0.20 / 0.215"
-                } else {
-                    "0.70 / 0.050 vs 0.13 / 0.191"
+            println!("| abs(Fy) N or participant | paper accuracy (fpr) | force-estimator accuracy / fpr | force-estimator-tuned | accelerometer | fell |");
+            println!("|---|---|---|---|---|---|");
+            for (name, s, fell) in &table {
+                let paper = match name.as_str() {
+                    "expert" => "1.00 (0.044); accelerometer 0.20 (0.215)".to_string(),
+                    "beginner" => "0.70 (0.050); accelerometer 0.13 (0.191)".to_string(),
+                    n => td::PAPER_ACCURACY
+                        .iter()
+                        .find(|p| n.parse::<f64>().is_ok_and(|fy| (p.0 - fy).abs() < 1e-9))
+                        .map(|p| format!("{:.2}", p.1))
+                        .unwrap_or_else(|| "-".into()),
                 };
                 println!(
-                    "| {name} | {paper} | {:.3} | {:.3} | {:.3} | {:.3} | {fell:.3} |",
-                    e.0, e.1, a.0, a.1
+                    "| {name} | {paper} | {:.3} / {:.3} | {:.3} / {:.3} | {:.3} / {:.3} | {fell:.3} |",
+                    s[0].0, s[0].1, s[1].0, s[1].1, s[2].0, s[2].1
                 );
             }
-            for (method, acc) in [("force-estimator", false), ("accelerometer", true)] {
-                for (fy, e, a, _) in &table {
-                    let (x, f) = if acc { a } else { e };
-                    println!("tug-detection method={method} fy={fy:.0} accuracy={x:.3} fpr={f:.3}");
-                }
-                for (name, e, a, _) in &participants {
-                    let (x, f) = if acc { a } else { e };
-                    println!("tug-detection method={method} fy={name} accuracy={x:.3} fpr={f:.3}");
+            for (k, w) in Which::ALL.iter().enumerate() {
+                for (name, s, _) in &table {
+                    println!(
+                        "tug-detection method={} fy={name} accuracy={:.3} fpr={:.3}",
+                        w.name(),
+                        s[k].0,
+                        s[k].1
+                    );
                 }
             }
         }
@@ -366,6 +377,7 @@ fn run(cli: Cli) -> Result<()> {
             window,
             recent,
             every,
+            refractory,
         } => {
             let config = intent::TugDetectorConfig {
                 delta,
@@ -373,6 +385,7 @@ fn run(cli: Cli) -> Result<()> {
                 window,
                 recent,
                 every,
+                refractory,
             };
             config
                 .check()

@@ -163,6 +163,8 @@ pub struct TrialResult {
     pub plan: TrialPlan,
     pub fell: bool,
     pub estimator: Verdict,
+    /// The estimator through [`Detectors::tuned`].
+    pub tuned: Verdict,
     pub accelerometer: Verdict,
     /// The estimate's largest |value[1]| within each tug's window (signal units).
     pub peak_estimate: [f32; 2],
@@ -186,13 +188,44 @@ fn judge(plan: &TrialPlan, detections: &[(f64, Side)]) -> Verdict {
     v
 }
 
+/// The detectors every trial runs.
+#[derive(Debug, Clone, Copy)]
+pub struct Detectors {
+    /// On the estimate, the paper's settings.
+    pub estimator: TugDetectorConfig,
+    /// On the estimate, settings chosen for our estimator (a larger delta for its units and
+    /// noise, a refractory period against the recovery's rebound).
+    pub tuned: TugDetectorConfig,
+    /// On the lateral accelerometer.
+    pub accelerometer: TugDetectorConfig,
+}
+
+/// Which detector to score.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Which {
+    Estimator,
+    Tuned,
+    Accelerometer,
+}
+
+impl Which {
+    pub const ALL: [Which; 3] = [Which::Estimator, Which::Tuned, Which::Accelerometer];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Which::Estimator => "force-estimator",
+            Which::Tuned => "force-estimator-tuned",
+            Which::Accelerometer => "accelerometer",
+        }
+    }
+}
+
 /// Runs one trial with the model-based controller walking at 0.5 m/s.
 pub fn run_trial(
     model: &RobotModel,
     cnn: &ForceCnn,
     plan: &TrialPlan,
-    estimator_cfg: TugDetectorConfig,
-    accel_cfg: TugDetectorConfig,
+    detectors: Detectors,
 ) -> TrialResult {
     let mut robot = SimRobot::new(model, PhysicsConfig::default());
     let mut sensors = Sensors::new(
@@ -201,8 +234,10 @@ pub fn run_trial(
     );
     let mut ctrl = ModelBased::new(model, ModelBasedConfig::default());
     let mut est = Estimator::new(cnn.clone(), model.default_pose);
-    let mut det_est = TugDetector::new(estimator_cfg);
-    let mut det_acc = TugDetector::new(accel_cfg);
+    let mut det_est = TugDetector::new(detectors.estimator);
+    let mut det_tuned = TugDetector::new(detectors.tuned);
+    let mut det_acc = TugDetector::new(detectors.accelerometer);
+    let mut hits_tuned = Vec::new();
     let dt = robot.config().dt_s;
     let q0 = model.default_pose;
     let hold: [MotorCommand; 12] = core::array::from_fn(|i| MotorCommand::hold(q0[i], 20.0, 0.5));
@@ -247,6 +282,9 @@ pub fn run_trial(
             if let Some(tug) = det_est.push(v) {
                 hits_est.push((sample_t, tug.side));
             }
+            if let Some(tug) = det_tuned.push(v) {
+                hits_tuned.push((sample_t, tug.side));
+            }
             if let Some(tug) = det_acc.push(acc_sum / acc_n.max(1) as f32) {
                 hits_acc.push((sample_t, tug.side));
             }
@@ -265,6 +303,7 @@ pub fn run_trial(
         plan: plan.clone(),
         fell,
         estimator: judge(plan, &hits_est),
+        tuned: judge(plan, &hits_tuned),
         accelerometer: judge(plan, &hits_acc),
         peak_estimate,
     }
@@ -275,8 +314,7 @@ pub fn run_all(
     model: &RobotModel,
     cnn: &ForceCnn,
     plans: &[TrialPlan],
-    estimator_cfg: TugDetectorConfig,
-    accel_cfg: TugDetectorConfig,
+    detectors: Detectors,
     threads: usize,
     what: &str,
 ) -> Vec<TrialResult> {
@@ -291,10 +329,7 @@ pub fn run_all(
                 scope.spawn(move || {
                     let mut v = Vec::new();
                     for k in (t..n).step_by(threads) {
-                        v.push((
-                            k,
-                            run_trial(model, cnn, &plans[k], estimator_cfg, accel_cfg),
-                        ));
+                        v.push((k, run_trial(model, cnn, &plans[k], detectors)));
                         let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
                         if d.is_multiple_of(step) || d == n {
                             let el = start.elapsed().as_secs_f64();
@@ -319,13 +354,13 @@ pub fn run_all(
 
 /// Accuracy (share of tugs detected on their side) and false-positive rate (share of trials
 /// with a false detection) of one detector over results.
-pub fn score(results: &[TrialResult], accelerometer: bool) -> (f64, f64) {
+pub fn score(results: &[TrialResult], which: Which) -> (f64, f64) {
     let (mut tugs, mut hits, mut fps) = (0usize, 0usize, 0usize);
     for r in results {
-        let v = if accelerometer {
-            r.accelerometer
-        } else {
-            r.estimator
+        let v = match which {
+            Which::Estimator => r.estimator,
+            Which::Tuned => r.tuned,
+            Which::Accelerometer => r.accelerometer,
         };
         for k in 0..r.plan.tugs.len().min(2) {
             tugs += 1;
@@ -354,12 +389,12 @@ pub const PAPER_ACCURACY: [(f64, f64); 8] = [
 /// The results as CSV, one row per trial and tug.
 pub fn csv(rows: &[(String, TrialResult)]) -> String {
     let mut s = String::from(
-        "protocol,seed,tug,start_s,duration_s,fx_n,fy_n,fell,estimator_detected,estimator_false_positive,accelerometer_detected,accelerometer_false_positive,peak_estimate\n",
+        "protocol,seed,tug,start_s,duration_s,fx_n,fy_n,fell,estimator_detected,estimator_false_positive,tuned_detected,tuned_false_positive,accelerometer_detected,accelerometer_false_positive,peak_estimate\n",
     );
     for (protocol, r) in rows {
         for (k, t) in r.plan.tugs.iter().enumerate() {
             s.push_str(&format!(
-                "{protocol},{},{k},{:.3},{:.3},{:.2},{:.2},{},{},{},{},{},{:.4}\n",
+                "{protocol},{},{k},{:.3},{:.3},{:.2},{:.2},{},{},{},{},{},{},{},{:.4}\n",
                 r.plan.seed,
                 t.start_s,
                 t.duration_s,
@@ -368,6 +403,8 @@ pub fn csv(rows: &[(String, TrialResult)]) -> String {
                 u8::from(r.fell),
                 u8::from(r.estimator.detected[k]),
                 u8::from(r.estimator.false_positive),
+                u8::from(r.tuned.detected[k]),
+                u8::from(r.tuned.false_positive),
                 u8::from(r.accelerometer.detected[k]),
                 u8::from(r.accelerometer.false_positive),
                 r.peak_estimate[k]
@@ -377,8 +414,8 @@ pub fn csv(rows: &[(String, TrialResult)]) -> String {
     s
 }
 
-/// One force level's scores: |Fy|, (accuracy, fpr) of the estimator, of the accelerometer.
-pub type LevelScores = (f64, (f64, f64), (f64, f64));
+/// One force level's scores: |Fy|, and (accuracy, fpr) per detector in [`Which::ALL`] order.
+pub type LevelScores = (f64, [(f64, f64); 3]);
 
 /// Accuracy against |Fy| for both detectors and the paper (SVG), like the paper's figure.
 pub fn svg(levels: &[LevelScores]) -> String {
@@ -403,19 +440,15 @@ pub fn svg(levels: &[LevelScores]) -> String {
         ));
     }
     type Series<'a> = (&'a str, &'a str, Vec<(f64, f64)>);
-    let series: [Series; 3] = [
-        ("paper (force estimator)", "gray", PAPER_ACCURACY.to_vec()),
-        (
-            "ours: force estimator",
-            "blue",
-            levels.iter().map(|l| (l.0, l.1 .0)).collect(),
-        ),
-        (
-            "ours: accelerometer",
-            "orange",
-            levels.iter().map(|l| (l.0, l.2 .0)).collect(),
-        ),
-    ];
+    let mut series: Vec<Series> =
+        vec![("paper (force estimator)", "gray", PAPER_ACCURACY.to_vec())];
+    for (k, colour) in ["blue", "green", "orange"].into_iter().enumerate() {
+        series.push((
+            Which::ALL[k].name(),
+            colour,
+            levels.iter().map(|l| (l.0, l.1[k].0)).collect(),
+        ));
+    }
     for (i, (name, colour, pts)) in series.iter().enumerate() {
         let path: Vec<String> = pts
             .iter()
