@@ -34,12 +34,13 @@ enum Command {
     /// 1-D CNN with MSE and Adam. Validation is on held-out episodes.
     ForceEstimator {
         /// Simulated walking to collect, in seconds (episodes end early on a fall).
-        #[arg(long, default_value_t = 6000.0)]
+        #[arg(long, default_value_t = 8000.0)]
         sim_seconds: f64,
         /// Length of one episode, s (the command is resampled every 10 s).
         #[arg(long, default_value_t = 20.0)]
         episode_s: f64,
-        #[arg(long, default_value_t = 5)]
+        /// Epochs (the paper trains 5; the epoch with the lowest validation loss is kept).
+        #[arg(long, default_value_t = 20)]
         epochs: usize,
         #[arg(long, default_value_t = 64)]
         batch_size: usize,
