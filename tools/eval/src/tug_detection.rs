@@ -131,7 +131,7 @@ pub fn paper_trial(seed: u64, fy_level_n: f64) -> TrialPlan {
     }
 }
 
-/// The participant trial: LEFT in the first half of 10 s, RIGHT in the second.
+/// The participant trial: LEFT in the first half of a 10 s walk, RIGHT in the second.
 pub fn participant_trial(seed: u64, p: &Profile) -> TrialPlan {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut tug = |side: f64, from: f64| TugPush {
@@ -145,7 +145,8 @@ pub fn participant_trial(seed: u64, p: &Profile) -> TrialPlan {
     let right = tug(-1.0, 6.5);
     TrialPlan {
         seed,
-        walk_s: 10.0,
+        // Long enough for the RIGHT tug's whole window (a late, slow tug ends past 10 s).
+        walk_s: right.window().1.max(10.0),
         tugs: vec![left, right],
     }
 }
@@ -531,6 +532,6 @@ mod tests {
         let mid = t.force_at(1.2).unwrap().1;
         let early = t.force_at(1.02).unwrap().1;
         assert!((mid - 30.0).abs() < 1e-9 && early < 5.0);
-        assert!(t.force_at(0.99).is_none() && t.force_at(1.4).is_none());
+        assert!(t.force_at(0.99).is_none() && t.force_at(1.45).is_none());
     }
 }
