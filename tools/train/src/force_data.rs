@@ -60,8 +60,8 @@ pub fn sample_command(rng: &mut ChaCha8Rng) -> VelocityCommand {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum PushKind {
     /// The paper's: the trunk's velocity overwritten with the push velocity once per policy
-    /// step. Our model-based controller falls in almost every such episode (298 of 300 with
-    /// the defaults), so the data is mostly falling robot.
+    /// step. Our model-based controller, with its gains before the roll fix, fell in 298 of
+    /// 300 such episodes, so the data was mostly falling robot.
     VelocityOverwrite,
     /// The same draws as a force on the trunk, `newtons_per_m_s` per m/s of the drawn push
     /// (100: a 0.75 m/s tug is 75 N, the 0.25 m/s leash push 25 N), held for the push's
