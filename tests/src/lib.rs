@@ -54,6 +54,17 @@ pub fn bin(name: &str) -> PathBuf {
     p
 }
 
+/// Starts `publish ARGS` on the stack instance `prefix`, output discarded (kill it when done).
+pub fn spawn_publish(prefix: &str, args: &[&str]) -> std::process::Child {
+    Command::new(bin("publish"))
+        .args(args)
+        .env(ipc_runtime::IPC_PREFIX_ENV, prefix)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start publish")
+}
+
 /// The repository root: services find `config/` relative to it, as under the supervisor.
 pub fn workspace_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -6,7 +6,7 @@
 //! `publish robot/low_cmd` stands in for locomotion's output, as any process writing that
 //! topic would: the double has no body for the walking controller to balance.
 
-use std::process::{Child, Command, Stdio};
+use std::process::Child;
 use std::time::{Duration, Instant};
 
 use a1_double::{DoubleConfig, RobotDouble};
@@ -47,13 +47,10 @@ fn low_cmd_source(prefix: &str, q: &str) -> Child {
     let json = format!(
         r#"{{"q_rad": {q}, "kp_nm_per_rad": [25,25,25,25,25,25,25,25,25,25,25,25], "kd_nm_s_per_rad": [0.6,0.6,0.6,0.6,0.6,0.6,0.6,0.6,0.6,0.6,0.6,0.6], "motor_mode": [10,10,10,10,10,10,10,10,10,10,10,10]}}"#
     );
-    Command::new(bin("publish"))
-        .args(["robot/low_cmd", "--rate-hz", "200", "--json", &json])
-        .env(ipc_runtime::IPC_PREFIX_ENV, prefix)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap()
+    spawn_publish(
+        prefix,
+        &["robot/low_cmd", "--rate-hz", "200", "--json", &json],
+    )
 }
 
 #[test]

@@ -2,7 +2,7 @@
 //! flow at their rates, `tail` shows them, and a `robot/low_cmd` from another process
 //! reaches its motors.
 
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::Duration;
 
 use ipc_runtime::{ipc_config, Ipc};
@@ -68,13 +68,7 @@ args = ["--config", "config/sim/sim.toml"]
     assert!(standing > 0.25, "not standing at start: {standing}");
 
     // All-zero LowCmds put every motor in damping mode: the robot must sink.
-    let mut publisher = Command::new(bin("publish"))
-        .args(["robot/low_cmd", "--rate-hz", "100"])
-        .env(ipc_runtime::IPC_PREFIX_ENV, &prefix)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut publisher = spawn_publish(&prefix, &["robot/low_cmd", "--rate-hz", "100"]);
     let sunk = wait_for(Duration::from_secs(20), || {
         height(&mut truth).filter(|z| *z < 0.2)
     });

@@ -1,7 +1,6 @@
 //! The stack of `config/sim.toml` walks: a velocity command on planner/cmd_vel moves the
 //! simulated robot forward through locomotion's commands, in real time, without a fall.
 
-use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use ipc_runtime::{ipc_config, Ipc};
@@ -29,19 +28,16 @@ fn the_sim_stack_walks_on_a_velocity_command() {
     std::thread::sleep(Duration::from_secs(2));
     let start = wait_for(Duration::from_secs(5), || truth.latest().unwrap()).unwrap();
     assert_eq!(start.fallen, 0, "fell while standing up");
-    let mut teleop = Command::new(bin("publish"))
-        .args([
+    let mut teleop = spawn_publish(
+        &prefix,
+        &[
             "planner/cmd_vel",
             "--rate-hz",
             "20",
             "--json",
             r#"{"vx_m_s": 0.4}"#,
-        ])
-        .env(ipc_runtime::IPC_PREFIX_ENV, &prefix)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+        ],
+    );
     std::thread::sleep(Duration::from_secs(5));
     let _ = teleop.kill();
     let _ = teleop.wait();

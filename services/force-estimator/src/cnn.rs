@@ -10,7 +10,7 @@
 //! builds the same network in candle with the same tensor names, and a test checks this
 //! forward pass against candle's on the same weights.
 
-use locomotion::policy::STATE_LEN;
+use locomotion::policy::{elu, read_f32, STATE_LEN};
 
 /// Steps of history the estimator sees.
 pub const HISTORY: usize = 25;
@@ -41,24 +41,8 @@ pub fn tensor_shapes() -> Vec<(String, Vec<usize>)> {
     v
 }
 
-/// Why weights could not be used.
-#[derive(Debug, thiserror::Error)]
-pub enum WeightsError {
-    #[error("not a safetensors file: {0}")]
-    Format(String),
-    #[error("tensor `{0}` is missing")]
-    Missing(String),
-    #[error("tensor `{name}` has shape {found:?}, expected {expected:?}")]
-    Shape {
-        name: String,
-        found: Vec<usize>,
-        expected: Vec<usize>,
-    },
-    #[error("tensor `{0}` is not float32")]
-    Dtype(String),
-    #[error("tensor `{0}` holds a non-finite value")]
-    NonFinite(String),
-}
+/// Why weights could not be used: the same errors as the policy's weights.
+pub use locomotion::policy::PolicyError as WeightsError;
 
 #[derive(Debug, Clone)]
 struct Conv {
@@ -81,38 +65,13 @@ pub struct ForceCnn {
     head_b: Vec<f32>,
 }
 
-fn elu(x: f32) -> f32 {
-    if x > 0.0 {
-        x
-    } else {
-        x.exp_m1()
-    }
-}
-
 impl ForceCnn {
     pub fn from_safetensors(bytes: &[u8]) -> Result<Self, WeightsError> {
         let st = safetensors::SafeTensors::deserialize(bytes)
             .map_err(|e| WeightsError::Format(e.to_string()))?;
         let mut tensors = std::collections::HashMap::new();
         for (name, shape) in tensor_shapes() {
-            let t = st
-                .tensor(&name)
-                .map_err(|_| WeightsError::Missing(name.clone()))?;
-            if t.dtype() != safetensors::Dtype::F32 {
-                return Err(WeightsError::Dtype(name));
-            }
-            if t.shape() != shape.as_slice() {
-                return Err(WeightsError::Shape {
-                    name,
-                    found: t.shape().to_vec(),
-                    expected: shape,
-                });
-            }
-            let v: Vec<f32> = t
-                .data()
-                .chunks_exact(4)
-                .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
-                .collect();
+            let v = read_f32(&st, &name, &shape)?;
             if v.iter().any(|x| !x.is_finite()) {
                 return Err(WeightsError::NonFinite(name));
             }

@@ -11,7 +11,8 @@ use ipc_types::joints::{hardware_to_policy, policy_to_hardware};
 use ipc_types::{motor_mode, ForceEstimate, LowCmd, LowState, VelocityCommand};
 use nalgebra::{DMatrix, DVector};
 
-/// Why weights could not be used.
+/// Why weights could not be used (the policy's, and the estimators' through the same
+/// [`read_f32`]).
 #[derive(Debug, thiserror::Error)]
 pub enum PolicyError {
     #[error("not a safetensors file: {0}")]
@@ -26,6 +27,33 @@ pub enum PolicyError {
     },
     #[error("tensor `{0}` is not float32")]
     Dtype(String),
+    #[error("tensor `{0}` holds a non-finite value")]
+    NonFinite(String),
+}
+
+/// A float32 tensor of exactly `shape` from a safetensors file, row-major.
+pub fn read_f32(
+    st: &safetensors::SafeTensors<'_>,
+    name: &str,
+    shape: &[usize],
+) -> Result<Vec<f32>, PolicyError> {
+    let t = st
+        .tensor(name)
+        .map_err(|_| PolicyError::Missing(name.to_string()))?;
+    if t.dtype() != safetensors::Dtype::F32 {
+        return Err(PolicyError::Dtype(name.to_string()));
+    }
+    if t.shape() != shape {
+        return Err(PolicyError::Shape {
+            name: name.to_string(),
+            found: t.shape().to_vec(),
+            expected: shape.to_vec(),
+        });
+    }
+    Ok(t.data()
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect())
 }
 
 /// A multilayer perceptron with ELU between layers (none after the last).
@@ -34,7 +62,8 @@ pub struct Mlp {
     pub layers: Vec<(DMatrix<f32>, DVector<f32>)>,
 }
 
-fn elu(x: f32) -> f32 {
+/// The ELU (alpha 1) every network here uses between layers.
+pub fn elu(x: f32) -> f32 {
     if x > 0.0 {
         x
     } else {
@@ -76,25 +105,7 @@ impl Mlp {
         let mut layers = Vec::new();
         for (k, w) in dims.windows(2).enumerate() {
             let (n_in, n_out) = (w[0], w[1]);
-            let load = |name: String, shape: Vec<usize>| -> Result<Vec<f32>, PolicyError> {
-                let t = st
-                    .tensor(&name)
-                    .map_err(|_| PolicyError::Missing(name.clone()))?;
-                if t.dtype() != safetensors::Dtype::F32 {
-                    return Err(PolicyError::Dtype(name));
-                }
-                if t.shape() != shape.as_slice() {
-                    return Err(PolicyError::Shape {
-                        name,
-                        found: t.shape().to_vec(),
-                        expected: shape,
-                    });
-                }
-                Ok(t.data()
-                    .chunks_exact(4)
-                    .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-                    .collect())
-            };
+            let load = |name: String, shape: Vec<usize>| read_f32(&st, &name, &shape);
             let weight = load(format!("{prefix}.{}.weight", 2 * k), vec![n_out, n_in])?;
             let bias = load(format!("{prefix}.{}.bias", 2 * k), vec![n_out])?;
             layers.push((

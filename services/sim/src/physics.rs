@@ -590,6 +590,24 @@ impl SimRobot {
             .sum()
     }
 
+    /// Holds the model's default pose under the paper's PD (Kp 20, Kd 0.5) for `seconds`:
+    /// how the in-process tools let the robot settle before a controller takes over.
+    pub fn settle_in_default_pose(&mut self, seconds: f64) {
+        let q0 = self.model.default_pose;
+        let hold: [MotorCommand; 12] =
+            core::array::from_fn(|i| MotorCommand::hold(q0[i], 20.0, 0.5));
+        for _ in 0..(seconds / self.config.dt_s).round() as usize {
+            self.step(&hold);
+        }
+    }
+
+    /// One physics step under a LowCmd; a command with a non-finite value damps instead, as
+    /// the robot's own safety layer would.
+    pub fn step_low_cmd(&mut self, cmd: &ipc_types::LowCmd) {
+        let cmds = MotorCommand::from_low_cmd(cmd).unwrap_or([MotorCommand::DAMPING; 12]);
+        self.step(&cmds);
+    }
+
     /// One physics step with the motor law evaluated for `commands` (hardware order).
     pub fn step(&mut self, commands: &[MotorCommand; 12]) {
         let q = self.joint_positions();

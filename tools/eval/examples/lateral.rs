@@ -13,7 +13,7 @@ use nalgebra::Vector3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use sim::sensors::{SensorNoise, Sensors};
-use sim::{MotorCommand, PhysicsConfig, SimRobot};
+use sim::{PhysicsConfig, SimRobot};
 
 fn trial(
     model: &robot_model::RobotModel,
@@ -27,11 +27,7 @@ fn trial(
     let mut sensors = Sensors::new(SensorNoise::default(), ChaCha8Rng::seed_from_u64(seed));
     let mut ctrl = ModelBased::new(model, cfg);
     let dt = 0.002;
-    let q0 = model.default_pose;
-    let hold: [MotorCommand; 12] = core::array::from_fn(|i| MotorCommand::hold(q0[i], 20.0, 0.5));
-    for _ in 0..250 {
-        robot.step(&hold);
-    }
+    robot.settle_in_default_pose(0.5);
     let cmd = VelocityCommand {
         vx_m_s: 0.5,
         ..Default::default()
@@ -46,7 +42,7 @@ fn trial(
         robot.set_external_force(f);
         let s = sensors.low_state(&robot);
         let low = ctrl.step(&s, &cmd, None, dt);
-        robot.step(&MotorCommand::from_low_cmd(&low).unwrap());
+        robot.step_low_cmd(&low);
         if robot.non_foot_contact() {
             let (r, p, _) = robot.base().orientation.euler_angles();
             return Some((t, robot.ground_contacts(), r, p));

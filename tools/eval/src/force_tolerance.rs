@@ -70,11 +70,7 @@ pub fn run_trial(
     let mut sensors = Sensors::new(SensorNoise::default(), ChaCha8Rng::seed_from_u64(seed));
     let mut ctrl = make(model);
     let dt = robot.config().dt_s;
-    let q0 = model.default_pose;
-    let hold: [MotorCommand; 12] = core::array::from_fn(|i| MotorCommand::hold(q0[i], 20.0, 0.5));
-    for _ in 0..250 {
-        robot.step(&hold);
-    }
+    robot.settle_in_default_pose(0.5);
     let command = VelocityCommand {
         vx_m_s: 0.5,
         ..Default::default()
@@ -91,8 +87,7 @@ pub fn run_trial(
         robot.set_external_force(force);
         let state = sensors.low_state(&robot);
         let low = ctrl.step(&state, &command, None, dt);
-        let cmds = MotorCommand::from_low_cmd(&low).unwrap_or([MotorCommand::DAMPING; 12]);
-        robot.step(&cmds);
+        robot.step_low_cmd(&low);
         if robot.non_foot_contact() {
             fell = true;
             break;

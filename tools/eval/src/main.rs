@@ -295,7 +295,9 @@ fn run(cli: Cli) -> Result<()> {
             };
             let start = std::time::Instant::now();
             let mut rows: Vec<(String, td::TrialResult)> = Vec::new();
-            let mut table: Vec<(String, [(f64, f64); 3], f64)> = Vec::new();
+            // (protocol, (accuracy, fpr) per detector, share fallen)
+            type Row = (String, [(f64, f64); 3], f64);
+            let mut table: Vec<Row> = Vec::new();
             println!("eval tug-detection: {trials} trials per level; force-estimator: delta {delta}; force-estimator-tuned: delta {tuned_delta}, refractory {tuned_refractory} samples; accelerometer: delta {accel_delta} m/s^2");
             let mut run = |name: String, plans: Vec<td::TrialPlan>| {
                 let res = td::run_all(&model, &cnn, &plans, detectors, threads, &name);

@@ -25,7 +25,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use robot_model::RobotModel;
 use sim::sensors::{SensorNoise, Sensors};
-use sim::{MotorCommand, PhysicsConfig, SimRobot};
+use sim::{PhysicsConfig, SimRobot};
 
 /// How a tug's force rises and falls.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -240,11 +240,7 @@ pub fn run_trial(
     let mut det_acc = TugDetector::new(detectors.accelerometer);
     let mut hits_tuned = Vec::new();
     let dt = robot.config().dt_s;
-    let q0 = model.default_pose;
-    let hold: [MotorCommand; 12] = core::array::from_fn(|i| MotorCommand::hold(q0[i], 20.0, 0.5));
-    for _ in 0..250 {
-        robot.step(&hold);
-    }
+    robot.settle_in_default_pose(0.5);
     let command = VelocityCommand {
         vx_m_s: 0.5,
         ..Default::default()
@@ -293,8 +289,7 @@ pub fn run_trial(
         }
         let low = ctrl.step(&state, &command, None, dt);
         est.on_low_cmd(&low);
-        let cmds = MotorCommand::from_low_cmd(&low).unwrap_or([MotorCommand::DAMPING; 12]);
-        robot.step(&cmds);
+        robot.step_low_cmd(&low);
         if robot.non_foot_contact() {
             fell = true;
             break;

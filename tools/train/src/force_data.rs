@@ -14,7 +14,7 @@ use rand_chacha::ChaCha8Rng;
 use robot_model::RobotModel;
 use sim::pushes::{PushSchedule, PushScheduleConfig};
 use sim::sensors::{SensorNoise, Sensors};
-use sim::{MotorCommand, PhysicsConfig, SimRobot};
+use sim::{PhysicsConfig, SimRobot};
 
 /// One episode's 50 Hz record.
 #[derive(Debug, Clone, Default)]
@@ -117,11 +117,7 @@ pub fn run_episode(model: &RobotModel, seed: u64, config: &EpisodeConfig) -> Epi
     let draw = |rng: &mut ChaCha8Rng| config.command.unwrap_or_else(|| sample_command(rng));
     let mut sampler = StateSampler::new(model.default_pose);
     let dt = robot.config().dt_s;
-    let q0 = model.default_pose;
-    let hold: [MotorCommand; 12] = core::array::from_fn(|i| MotorCommand::hold(q0[i], 20.0, 0.5));
-    for _ in 0..250 {
-        robot.step(&hold);
-    }
+    robot.settle_in_default_pose(0.5);
     let mut ep = Episode::default();
     let mut command = draw(&mut rng);
     let mut policy_step = 0u64;
@@ -161,8 +157,7 @@ pub fn run_episode(model: &RobotModel, seed: u64, config: &EpisodeConfig) -> Epi
         }
         let low = ctrl.step(&s, &command, None, dt);
         sampler.on_low_cmd(&low);
-        let cmds = MotorCommand::from_low_cmd(&low).unwrap_or([MotorCommand::DAMPING; 12]);
-        robot.step(&cmds);
+        robot.step_low_cmd(&low);
         if robot.non_foot_contact() {
             ep.fell = true;
             break;
