@@ -54,12 +54,30 @@ fn edt_1d(f: &[f64], out: &mut [f64], v: &mut [usize], z: &mut [f64]) {
 
 impl DistanceField {
     pub fn new(map: &OccupancyMap, max_distance_m: f64) -> Self {
-        let (w, h) = (map.width, map.height);
+        let occupied: Vec<bool> = map.cells.iter().map(|c| *c == Cell::Occupied).collect();
+        Self::from_occupied(
+            map.width,
+            map.height,
+            &occupied,
+            map.resolution_m,
+            max_distance_m,
+        )
+    }
+
+    /// The field of a row-major grid of occupied flags (`width * height`), as the planner's
+    /// local window of map and scan points needs.
+    pub fn from_occupied(
+        w: usize,
+        h: usize,
+        occupied: &[bool],
+        resolution_m: f64,
+        max_distance_m: f64,
+    ) -> Self {
+        assert_eq!(occupied.len(), w * h, "grid size");
         let big = 1e20;
-        let mut grid: Vec<f64> = map
-            .cells
+        let mut grid: Vec<f64> = occupied
             .iter()
-            .map(|c| if *c == Cell::Occupied { 0.0 } else { big })
+            .map(|o| if *o { 0.0 } else { big })
             .collect();
         let n = w.max(h);
         let (mut f, mut out, mut v, mut z) = (
@@ -84,7 +102,7 @@ impl DistanceField {
         }
         let distances_m = grid
             .iter()
-            .map(|d2| (d2.sqrt() * map.resolution_m).min(max_distance_m) as f32)
+            .map(|d2| (d2.sqrt() * resolution_m).min(max_distance_m) as f32)
             .collect();
         Self {
             width: w,

@@ -7,6 +7,7 @@
 //! allowed) or PNG. The image's bottom row lies at the origin, so row 0 of [`OccupancyMap`] is
 //! the image's last row. Errors name the file and the field.
 
+pub mod decisions;
 mod distance;
 mod image;
 

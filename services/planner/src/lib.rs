@@ -1,0 +1,287 @@
+//! Local planning for the guide dog: a dynamic-window planner for the omnidirectional base.
+//!
+//! Each cycle (20 Hz) it samples (vx, vy, wz) commands reachable from the last one within the
+//! acceleration limits, rolls each forward 1.7 s, throws out those whose footprint would come
+//! closer to an obstacle than the safety margin before the robot could stop, and picks the
+//! cheapest by progress along a cost-to-goal field, distance from the route, heading along
+//! the route, clearance and speed. Obstacles are the map's and the live scan's; the
+//! cost-to-goal field is Dijkstra over the map with the scan's obstacles merged in around the
+//! robot, recomputed a few times a second, so a box in a corridor is planned around rather
+//! than stalled at. With no safe command, no route or no fresh scan it commands zero.
+
+pub mod config;
+pub mod costmap;
+pub mod dwa;
+
+use ipc_types::LidarScan;
+use occupancy_map::OccupancyMap;
+
+use crate::config::PlannerConfig;
+use crate::costmap::{CostParams, CostToGo, Costmap, GoalError};
+use crate::dwa::{Counts, LocalPath, Window};
+pub use crate::dwa::{Pose, Velocity};
+
+/// Where to go.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Goal {
+    pub x_m: f64,
+    pub y_m: f64,
+    pub tolerance_m: f64,
+    /// Stop here and hold (intent's "wait for a tug", "arrived").
+    pub stop: bool,
+    pub id: u32,
+}
+
+impl Goal {
+    /// From intent's message; None for a non-finite one.
+    pub fn from_msg(g: &ipc_types::NavGoal) -> Option<Self> {
+        (g.x_m.is_finite() && g.y_m.is_finite() && g.tolerance_m.is_finite()).then(|| Self {
+            x_m: g.x_m,
+            y_m: g.y_m,
+            tolerance_m: (g.tolerance_m as f64).clamp(0.05, 5.0),
+            stop: g.kind == 1,
+            id: g.goal_id,
+        })
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Status {
+    /// No goal yet.
+    Idle,
+    Moving,
+    Arrived,
+    /// The goal says stop.
+    Holding,
+    /// Every sampled command would hit something before the robot could stop.
+    Blocked,
+    /// The goal cannot be reached on the map (with the scan's obstacles).
+    NoPath,
+    /// No scan recent enough to see what is in the way.
+    NoScan,
+    /// Moving, but hardly, for a while.
+    Stalled,
+}
+
+impl Status {
+    pub fn name(self) -> &'static str {
+        match self {
+            Status::Idle => "idle",
+            Status::Moving => "moving",
+            Status::Arrived => "arrived",
+            Status::Holding => "holding",
+            Status::Blocked => "blocked",
+            Status::NoPath => "no path",
+            Status::NoScan => "no scan",
+            Status::Stalled => "stalled",
+        }
+    }
+}
+
+/// One cycle's outcome.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Decision {
+    pub command: Velocity,
+    pub status: Status,
+    /// The chosen trajectory's least footprint clearance.
+    pub clearance_m: Option<f64>,
+    /// Cost-to-goal at the robot (route length, inflated near obstacles).
+    pub to_goal_m: Option<f64>,
+    pub counts: Counts,
+}
+
+pub struct Planner {
+    pub config: PlannerConfig,
+    costmap: Costmap,
+    field: Option<Result<CostToGo, GoalError>>,
+    goal: Option<Goal>,
+    path: Vec<(f64, f64)>,
+    last_command: Velocity,
+    last_scan_s: Option<f64>,
+    cycles: u64,
+    slow_since_s: Option<f64>,
+}
+
+impl Planner {
+    pub fn new(map: OccupancyMap, config: PlannerConfig) -> Self {
+        Self {
+            costmap: Costmap::new(map),
+            config,
+            field: None,
+            goal: None,
+            path: Vec::new(),
+            last_command: Velocity::default(),
+            last_scan_s: None,
+            cycles: 0,
+            slow_since_s: None,
+        }
+    }
+
+    pub fn map(&self) -> &OccupancyMap {
+        &self.costmap.map
+    }
+
+    pub fn costmap(&self) -> &Costmap {
+        &self.costmap
+    }
+
+    pub fn goal(&self) -> Option<Goal> {
+        self.goal
+    }
+
+    /// The route last planned, from the robot to the goal.
+    pub fn path(&self) -> &[(f64, f64)] {
+        &self.path
+    }
+
+    pub fn set_goal(&mut self, goal: Goal) {
+        if self.goal != Some(goal) {
+            self.goal = Some(goal);
+            self.field = None;
+            self.slow_since_s = None;
+        }
+    }
+
+    /// A scan taken at `pose`: its points become obstacles around the robot.
+    pub fn on_scan(&mut self, scan: &LidarScan, pose: Pose, now_s: f64) {
+        let [lx, ly, lyaw] = self.config.laser_pose;
+        let (s, c) = pose.yaw_rad.sin_cos();
+        let (ox, oy) = (pose.x_m + c * lx - s * ly, pose.y_m + s * lx + c * ly);
+        let g = self.config.global;
+        let self_radius = self.config.footprint.circumscribed_m();
+        let n = (scan.count as usize).min(scan.ranges_m.len());
+        let mut points = Vec::with_capacity(n);
+        for (i, r) in scan.ranges_m[..n].iter().enumerate() {
+            let r = *r as f64;
+            if !r.is_finite() || r < scan.range_min_m as f64 || r > g.scan_range_m {
+                continue;
+            }
+            let a = pose.yaw_rad
+                + lyaw
+                + scan.angle_min_rad as f64
+                + i as f64 * scan.angle_increment_rad as f64;
+            let (px, py) = (ox + r * a.cos(), oy + r * a.sin());
+            // Returns from inside the footprint are the robot itself (legs, the leash).
+            if (px - pose.x_m).hypot(py - pose.y_m) < 0.5 * self_radius {
+                continue;
+            }
+            points.push((px, py));
+        }
+        self.costmap
+            .set_scan(&points, pose.x_m, pose.y_m, g.window_m);
+        self.last_scan_s = Some(now_s);
+    }
+
+    fn stop(&mut self, status: Status, to_goal_m: Option<f64>, counts: Counts) -> Decision {
+        self.last_command = Velocity::default();
+        Decision {
+            command: Velocity::default(),
+            status,
+            clearance_m: None,
+            to_goal_m,
+            counts,
+        }
+    }
+
+    /// One planning cycle from `pose` at time `now_s`.
+    pub fn step(&mut self, pose: Pose, now_s: f64) -> Decision {
+        self.cycles += 1;
+        let counts = Counts::default();
+        let Some(goal) = self.goal else {
+            return self.stop(Status::Idle, None, counts);
+        };
+        let scan_fresh = self
+            .last_scan_s
+            .is_some_and(|t| now_s - t <= self.config.scan_timeout_ms / 1000.0);
+        if !scan_fresh {
+            return self.stop(Status::NoScan, None, counts);
+        }
+        if goal.stop {
+            return self.stop(Status::Holding, None, counts);
+        }
+        if (goal.x_m - pose.x_m).hypot(goal.y_m - pose.y_m) <= goal.tolerance_m {
+            return self.stop(Status::Arrived, Some(0.0), counts);
+        }
+        let fp = &self.config.footprint;
+        let g = self.config.global;
+        if self.field.is_none() || self.cycles % g.replan_every as u64 == 0 {
+            let params = CostParams {
+                lethal_m: fp.inscribed_m() + fp.safety_margin_m,
+                inflation_m: g.inflation_m,
+                inflation_cost: g.inflation_cost,
+            };
+            let field = CostToGo::compute(&self.costmap, (goal.x_m, goal.y_m), params);
+            self.path = match &field {
+                Ok(f) => f.path_from(&self.costmap.map, pose.x_m, pose.y_m),
+                Err(_) => Vec::new(),
+            };
+            self.field = Some(field);
+        }
+        let Some(Ok(field)) = &self.field else {
+            return self.stop(Status::NoPath, None, counts);
+        };
+        let g0 = field.at(&self.costmap.map, pose.x_m, pose.y_m);
+        // The robot's own cell can be judged too close while nearby cells are fine: the
+        // planned path starts from the best one, so only an empty path means "no route".
+        if self.path.is_empty() {
+            return self.stop(Status::NoPath, None, counts);
+        }
+        let to_goal_m = g0.is_finite().then_some(g0);
+        // The part of the route near the robot: from its nearest point, a few metres on.
+        let nearest = self
+            .path
+            .iter()
+            .enumerate()
+            .map(|(i, q)| (i, (q.0 - pose.x_m).hypot(q.1 - pose.y_m)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map_or(0, |(i, _)| i);
+        let reach = ((self.config.dwa.sim_time_s * self.config.limits.vx_max_m_s
+            + 2.0 * g.lookahead_m)
+            / self.costmap.map.resolution_m)
+            .ceil() as usize
+            * 2;
+        let end = (nearest + reach).min(self.path.len());
+        let local = LocalPath {
+            points: &self.path[nearest..end],
+            lookahead_m: g.lookahead_m,
+        };
+        let window = Window {
+            limits: &self.config.limits,
+            dwa: &self.config.dwa,
+            footprint: fp,
+        };
+        let mut counts = counts;
+        let choice = window.choose(
+            &self.costmap,
+            field,
+            &local,
+            pose,
+            self.last_command,
+            &mut counts,
+        );
+        let Some(choice) = choice else {
+            return self.stop(Status::Blocked, to_goal_m, counts);
+        };
+        self.last_command = choice.command;
+        let c = choice.command;
+        let speed = c.vx_m_s.hypot(c.vy_m_s) + 0.2 * c.wz_rad_s.abs();
+        let status = if speed < self.config.dwa.stall_speed_m_s {
+            let since = *self.slow_since_s.get_or_insert(now_s);
+            if now_s - since >= self.config.dwa.stall_s {
+                Status::Stalled
+            } else {
+                Status::Moving
+            }
+        } else {
+            self.slow_since_s = None;
+            Status::Moving
+        };
+        Decision {
+            command: c,
+            status,
+            clearance_m: Some(choice.clearance_m),
+            to_goal_m,
+            counts,
+        }
+    }
+}
