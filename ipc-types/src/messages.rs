@@ -112,6 +112,30 @@ impl LidarScan {
     pub fn ranges(&self) -> &[f32] {
         &self.ranges_m[..(self.count as usize).min(LIDAR_MAX_BEAMS)]
     }
+
+    /// The returns as points in the map frame, for a scan taken with the body at `pose`
+    /// (x, y, yaw) and the lidar at `laser_pose` on the body; returns that are non-finite,
+    /// nearer than `range_min_m` or further than `max_range_m` are left out.
+    pub fn world_points(
+        &self,
+        pose: [f64; 3],
+        laser_pose: [f64; 3],
+        max_range_m: f64,
+    ) -> impl Iterator<Item = (f64, f64)> + '_ {
+        let (s, c) = pose[2].sin_cos();
+        let ox = pose[0] + c * laser_pose[0] - s * laser_pose[1];
+        let oy = pose[1] + s * laser_pose[0] + c * laser_pose[1];
+        let a0 = pose[2] + laser_pose[2] + self.angle_min_rad as f64;
+        let step = self.angle_increment_rad as f64;
+        let min = self.range_min_m as f64;
+        self.ranges().iter().enumerate().filter_map(move |(i, r)| {
+            let r = *r as f64;
+            (r.is_finite() && r >= min && r <= max_range_m).then(|| {
+                let a = a0 + i as f64 * step;
+                (ox + r * a.cos(), oy + r * a.sin())
+            })
+        })
+    }
 }
 
 message! {

@@ -251,7 +251,7 @@ impl DecisionMap {
                             Target::Point(pid)
                         }
                         (None, Some([gx, gy])) => {
-                            if !(gx.is_finite() && gy.is_finite()) || !free(gx, gy) {
+                            if !(gx.is_finite() && gy.is_finite() && free(gx, gy)) {
                                 return Err(err(
                                     Some(id),
                                     field + ".goal",

@@ -144,29 +144,17 @@ impl Planner {
 
     /// A scan taken at `pose`: its points become obstacles around the robot.
     pub fn on_scan(&mut self, scan: &LidarScan, pose: Pose, now_s: f64) {
-        let [lx, ly, lyaw] = self.config.laser_pose;
-        let (s, c) = pose.yaw_rad.sin_cos();
-        let (ox, oy) = (pose.x_m + c * lx - s * ly, pose.y_m + s * lx + c * ly);
         let g = self.config.global;
-        let self_radius = self.config.footprint.circumscribed_m();
-        let n = (scan.count as usize).min(scan.ranges_m.len());
-        let mut points = Vec::with_capacity(n);
-        for (i, r) in scan.ranges_m[..n].iter().enumerate() {
-            let r = *r as f64;
-            if !r.is_finite() || r < scan.range_min_m as f64 || r > g.scan_range_m {
-                continue;
-            }
-            let a = pose.yaw_rad
-                + lyaw
-                + scan.angle_min_rad as f64
-                + i as f64 * scan.angle_increment_rad as f64;
-            let (px, py) = (ox + r * a.cos(), oy + r * a.sin());
-            // Returns from inside the footprint are the robot itself (legs, the leash).
-            if (px - pose.x_m).hypot(py - pose.y_m) < 0.5 * self_radius {
-                continue;
-            }
-            points.push((px, py));
-        }
+        // Returns from inside the footprint are the robot itself (legs, the leash).
+        let self_radius = 0.5 * self.config.footprint.circumscribed_m();
+        let points: Vec<(f64, f64)> = scan
+            .world_points(
+                [pose.x_m, pose.y_m, pose.yaw_rad],
+                self.config.laser_pose,
+                g.scan_range_m,
+            )
+            .filter(|(px, py)| (px - pose.x_m).hypot(py - pose.y_m) >= self_radius)
+            .collect();
         self.costmap
             .set_scan(&points, pose.x_m, pose.y_m, g.window_m);
         self.last_scan_s = Some(now_s);
@@ -204,7 +192,7 @@ impl Planner {
         }
         let fp = &self.config.footprint;
         let g = self.config.global;
-        if self.field.is_none() || self.cycles % g.replan_every as u64 == 0 {
+        if self.field.is_none() || self.cycles.is_multiple_of(g.replan_every as u64) {
             let params = CostParams {
                 lethal_m: fp.inscribed_m() + fp.safety_margin_m,
                 inflation_m: g.inflation_m,
