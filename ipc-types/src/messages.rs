@@ -122,6 +122,20 @@ impl LidarScan {
         laser_pose: [f64; 3],
         max_range_m: f64,
     ) -> impl Iterator<Item = (f64, f64)> + '_ {
+        self.world_rays(pose, laser_pose, max_range_m)
+            .filter(|r| r.hit)
+            .map(|r| r.end)
+    }
+
+    /// Every beam as a ray in the map frame from the lidar: to its return (`hit`), or, for a
+    /// beam with no return within `max_range_m`, to that range (what it saw to be empty).
+    /// Returns nearer than `range_min_m` are left out.
+    pub fn world_rays(
+        &self,
+        pose: [f64; 3],
+        laser_pose: [f64; 3],
+        max_range_m: f64,
+    ) -> impl Iterator<Item = ScanRay> + '_ {
         let (s, c) = pose[2].sin_cos();
         let ox = pose[0] + c * laser_pose[0] - s * laser_pose[1];
         let oy = pose[1] + s * laser_pose[0] + c * laser_pose[1];
@@ -130,12 +144,28 @@ impl LidarScan {
         let min = self.range_min_m as f64;
         self.ranges().iter().enumerate().filter_map(move |(i, r)| {
             let r = *r as f64;
-            (r.is_finite() && r >= min && r <= max_range_m).then(|| {
-                let a = a0 + i as f64 * step;
-                (ox + r * a.cos(), oy + r * a.sin())
+            if r.is_nan() || r < min {
+                return None;
+            }
+            let hit = r <= max_range_m;
+            let r = r.min(max_range_m);
+            let a = a0 + i as f64 * step;
+            Some(ScanRay {
+                origin: (ox, oy),
+                end: (ox + r * a.cos(), oy + r * a.sin()),
+                hit,
             })
         })
     }
+}
+
+/// One beam of a scan in the map frame (see [`LidarScan::world_rays`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScanRay {
+    pub origin: (f64, f64),
+    pub end: (f64, f64),
+    /// Whether `end` is a return (else the beam saw nothing up to there).
+    pub hit: bool,
 }
 
 message! {

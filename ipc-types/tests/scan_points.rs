@@ -19,7 +19,10 @@ fn scan_returns_land_where_the_beams_point() {
     let near = |a: (f64, f64), b: (f64, f64)| (a.0 - b.0).hypot(a.1 - b.1) < 1e-6;
     assert!(near(pts[0], (1.0, 2.1)), "{pts:?}");
     // The right-hand beam (-x in the map) 2 m from the lidar at (1, 1.1).
-    assert!(near(pts[1], (3.0, 1.1)), "right of a robot facing +y is +x: {pts:?}");
+    assert!(
+        near(pts[1], (3.0, 1.1)),
+        "right of a robot facing +y is +x: {pts:?}"
+    );
     // A shorter range limit drops the 2 m return.
     assert_eq!(scan.world_points(pose, [0.1, 0.0, 0.0], 1.5).count(), 1);
 }

@@ -4,6 +4,7 @@
 //! - [`peakdet`]: Billauer's peak detection as the paper used it.
 //! - [`tug::TugDetector`]: the paper's 2 Hz detector over the last 200 samples.
 
+pub mod guide;
 pub mod node;
 pub mod peakdet;
 pub mod tug;

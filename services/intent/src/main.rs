@@ -1,24 +1,33 @@
-//! `intent`: tugs from the force estimate.
+//! `intent`: tugs from the force estimate, and the guide's route over the decision points.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use clap::Parser;
+use intent::guide::Guide;
 use intent::node::{IntentConfig, TugMonitor};
+use intent::Side;
 use ipc_runtime::{logging, HealthReporter, Ipc, LoopStats};
-use ipc_types::{topics, HealthState};
-use tracing::info;
+use ipc_types::{pose_status, topics, tug, HealthState};
+use occupancy_map::decisions::DecisionMap;
+use occupancy_map::OccupancyMap;
+use planner::Pose;
+use tracing::{info, warn};
 
 /// Human intent: runs the paper's tug detector (peak detection at 2 Hz over the last 200
-/// samples of estimate/force's lateral value) and publishes each tug on intent/tug, LEFT for
-/// a positive peak, RIGHT for a negative one. Tugs are logged; choosing goals at decision
-/// points comes with the planner.
+/// samples of estimate/force's lateral value; a positive peak is LEFT, a negative one RIGHT)
+/// and, with a map and its decision points, the guide: it walks to the next decision point,
+/// takes a tug near it to choose the exit by the direction the robot came from (no tug:
+/// straight on, or wait where there is no straight on), and publishes each next goal on
+/// intent/goal. Every tug goes out on intent/tug as acted on, refused (a wall or a blocked
+/// way: the person is not led there; the reason also goes to system/health) or logged (far
+/// from a decision point).
 #[derive(Debug, Parser)]
-#[command(version, about)]
+#[command(version, about, verbatim_doc_comment)]
 struct Cli {
-    /// The detector's settings (`[tug]`: delta, lookahead, window, recent, every).
+    /// `[tug]` detector settings, `map`, `decisions` and `[guide]` (see the file).
     #[arg(long, default_value = "config/intent.toml")]
     config: PathBuf,
 }
@@ -34,25 +43,73 @@ fn main() -> ExitCode {
     }
 }
 
+/// The current goal is sent again this often, for a planner that restarted.
+const GOAL_REPEAT: Duration = Duration::from_secs(2);
+
+fn side_name(code: u8) -> &'static str {
+    if code == tug::LEFT {
+        "LEFT"
+    } else {
+        "RIGHT"
+    }
+}
+
 fn run(cli: Cli) -> Result<()> {
     let config: IntentConfig = ipc_runtime::config::load(&cli.config)?;
     let mut monitor = TugMonitor::new(config.tug);
+    let mut guide = match &config.map {
+        Some(map_path) => {
+            let map = OccupancyMap::load(map_path)
+                .with_context(|| format!("{}: `map`", cli.config.display()))?;
+            let path = config
+                .decisions
+                .clone()
+                .unwrap_or_else(|| DecisionMap::path_beside(map_path));
+            let decisions = DecisionMap::load(&path, &map)
+                .with_context(|| format!("{}: `decisions`", cli.config.display()))?;
+            info!(decisions = %path.display(), points = decisions.points.len(), "decision points loaded");
+            Some(Guide::new(map, decisions, config.guide))
+        }
+        None => {
+            info!("no map: tugs are logged, not acted on");
+            None
+        }
+    };
     let ipc = Ipc::new(&ipc_runtime::node_name("intent"))?;
     let mut force = ipc
         .subscriber(&topics::FORCE_ESTIMATE)
         .context("estimate/force")?;
+    let mut poses = ipc.subscriber(&topics::POSE).context("localisation/pose")?;
+    let mut scans = ipc
+        .subscriber(&topics::LIDAR_SCAN)
+        .context("robot/lidar_scan")?;
     let mut tugs = ipc.publisher(&topics::TUG).context("intent/tug")?;
+    let mut goals = ipc.publisher(&topics::GOAL).context("intent/goal")?;
     let mut health = HealthReporter::new(&ipc)?;
     health.set_state(HealthState::Running);
     let mut stats = LoopStats {
         target_rate_hz: 50.0,
         ..Default::default()
     };
+    let mut last_goal_sent = Instant::now();
     info!(delta = config.tug.delta, "waiting for estimate/force");
     while ipc.keep_running() {
-        if !force.wait(Duration::from_millis(200))? {
-            health.maybe_report_stats(stats)?;
-            continue;
+        force.wait(Duration::from_millis(100))?;
+        if let Some(g) = guide.as_mut() {
+            while let Some(p) = poses.try_recv()? {
+                if ![p.x_m, p.y_m, p.yaw_rad].iter().all(|v| v.is_finite()) {
+                    health.rejected("localisation/pose with a non-finite value");
+                } else if p.status == pose_status::TRACKING {
+                    g.on_pose(Pose {
+                        x_m: p.x_m,
+                        y_m: p.y_m,
+                        yaw_rad: p.yaw_rad,
+                    });
+                }
+            }
+            if let Some(s) = scans.latest()? {
+                g.on_scan(&s);
+            }
         }
         while let Some(f) = force.try_recv()? {
             stats.iterations += 1;
@@ -60,17 +117,67 @@ fn run(cli: Cli) -> Result<()> {
                 health.rejected("estimate/force: a non-finite estimate");
                 continue;
             }
-            if let Some(ev) = monitor.on_force(&f) {
+            let Some(ev) = monitor.on_force(&f) else {
+                continue;
+            };
+            let Some(g) = guide.as_mut() else {
                 info!(
-                    side = if ev.side == ipc_types::tug::LEFT {
-                        "LEFT"
-                    } else {
-                        "RIGHT"
-                    },
+                    side = side_name(ev.side),
                     peak = ev.peak_value,
-                    "tug"
+                    "tug (logged)"
                 );
                 tugs.send(ev)?;
+                continue;
+            };
+            let side = if ev.side == tug::LEFT {
+                Side::Left
+            } else {
+                Side::Right
+            };
+            let out = g.on_tug(side, ev);
+            match (&out.refusal, out.event.disposition) {
+                (Some(why), _) => {
+                    warn!(side = side_name(ev.side), "tug refused: {why}");
+                    health.error(format!("tug refused: {why}"));
+                }
+                (None, tug::ACTED) => info!(
+                    side = side_name(ev.side),
+                    point = out.event.decision_point_id,
+                    "tug acted on"
+                ),
+                _ => info!(
+                    side = side_name(ev.side),
+                    "tug away from a decision point: logged"
+                ),
+            }
+            tugs.send(out.event)?;
+        }
+        if let Some(g) = guide.as_mut() {
+            for out in std::mem::take(&mut g.late_refusals) {
+                let why = out.refusal.unwrap_or_default();
+                warn!("tug refused: {why}");
+                health.error(format!("tug refused: {why}"));
+                tugs.send(out.event)?;
+            }
+            let new = g.take_goals();
+            for goal in &new {
+                info!(
+                    id = goal.goal_id,
+                    x = goal.x_m,
+                    y = goal.y_m,
+                    point = goal.decision_point_id,
+                    stop = goal.kind == 1,
+                    phase = ?g.phase(),
+                    "goal"
+                );
+                goals.send(*goal)?;
+                last_goal_sent = Instant::now();
+            }
+            if new.is_empty() && last_goal_sent.elapsed() >= GOAL_REPEAT {
+                if let Some(goal) = g.goal() {
+                    goals.send(*goal)?;
+                }
+                last_goal_sent = Instant::now();
             }
         }
         health.maybe_report_stats(stats)?;

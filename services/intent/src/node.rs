@@ -1,6 +1,5 @@
-//! The intent process's logic without IPC. For now: tugs from the force estimate, each
-//! published as a TugEvent (logged: acting on tugs at decision points comes with the
-//! planning and intent issue).
+//! The intent process's logic without IPC: tugs from the force estimate, which the guide
+//! ([`crate::guide`]) acts on, refuses or logs.
 
 use std::collections::VecDeque;
 
@@ -15,12 +14,23 @@ use crate::tug::{TugDetector, TugDetectorConfig};
 pub struct IntentConfig {
     #[serde(default)]
     pub tug: TugDetectorConfig,
+    /// The map walked on; without one, tugs are only logged.
+    #[serde(default)]
+    pub map: Option<std::path::PathBuf>,
+    /// Its decision points; by default `NAME.decisions.yaml` beside the map.
+    #[serde(default)]
+    pub decisions: Option<std::path::PathBuf>,
+    #[serde(default)]
+    pub guide: crate::guide::GuideConfig,
 }
 
 impl ipc_runtime::config::Validate for IntentConfig {
     fn validate(&self, problems: &mut Vec<ipc_runtime::config::Invalid>) {
         if let Err(e) = self.tug.check() {
             problems.push(ipc_runtime::config::Invalid::new("tug", e));
+        }
+        if let Err(e) = self.guide.check() {
+            problems.push(ipc_runtime::config::Invalid::new("guide", e));
         }
     }
 }

@@ -198,12 +198,17 @@ impl Controller for ModelBased {
         let w = est.angular_velocity_world;
         // Orientation error as a rotation vector in the world frame (level, heading yaw_des):
         // per-axis roll and pitch errors would act about the wrong axes once the robot turns.
+        // The roll and pitch gains differ, so they act in the heading frame (x along the
+        // trunk's heading): applied about the world's x and y they swapped once the robot
+        // faced north, and the weak pitch gain on the roll axis let it rock (0.44 rad of roll
+        // turning at 0.3 rad/s, a fall in the navigation evaluation).
         let r_des = yaw_rot(yaw + yaw_err);
-        let e = (r_des * r.inverse()).scaled_axis();
-        let alpha = Vector3::new(
-            c.kp_orientation[0] * e.x + c.kd_angular[0] * (0.0 - w.x),
-            c.kp_orientation[1] * e.y + c.kd_angular[1] * (0.0 - w.y),
-            c.kp_orientation[2] * e.z + c.kd_angular[2] * (cmd[2] - w.z),
+        let e = h.inverse() * (r_des * r.inverse()).scaled_axis();
+        let w_h = h.inverse() * w;
+        let alpha = h * Vector3::new(
+            c.kp_orientation[0] * e.x + c.kd_angular[0] * (0.0 - w_h.x),
+            c.kp_orientation[1] * e.y + c.kd_angular[1] * (0.0 - w_h.y),
+            c.kp_orientation[2] * e.z + c.kd_angular[2] * (cmd[2] - w_h.z),
         );
         let rm = r.to_rotation_matrix();
         let inertia_world = rm.matrix() * self.inertia_body * rm.matrix().transpose();

@@ -9,25 +9,28 @@ use occupancy_map::{Cell, DistanceField, OccupancyMap};
 /// Clearance is capped here: further than this from everything is "open floor".
 pub const MAX_CLEARANCE_M: f64 = 2.0;
 
-/// Clearance per map cell: the static map's (occupied and unknown cells are obstacles) and,
-/// in a window around the robot, the latest scan's points too.
+/// Clearance per map cell from the static map (occupied and unknown cells are obstacles)
+/// and the obstacles the scans have shown. Scan obstacles are remembered where seen and
+/// forgotten when a later beam passes through them, so a box stays on the map after it has
+/// gone out of range or out of sight (without that memory the route flips between going past
+/// it and going round it each time it drops out of the scan).
 pub struct Costmap {
     pub map: OccupancyMap,
+    static_obstacle: Vec<bool>,
     static_m: Vec<f32>,
     clear_m: Vec<f32>,
-    /// (col0, row0, cols, rows) of the window last merged in.
-    window: Option<(usize, usize, usize, usize)>,
-    /// The scan points (world frame) merged in.
-    pub scan_points: Vec<(f64, f64)>,
+    /// Cells a scan return fell in and no later beam passed through.
+    marks: Vec<bool>,
+    marked: usize,
 }
 
 impl Costmap {
     pub fn new(map: OccupancyMap) -> Self {
-        let obstacle: Vec<bool> = map.cells.iter().map(|c| *c != Cell::Free).collect();
+        let static_obstacle: Vec<bool> = map.cells.iter().map(|c| *c != Cell::Free).collect();
         let field = DistanceField::from_occupied(
             map.width,
             map.height,
-            &obstacle,
+            &static_obstacle,
             map.resolution_m,
             MAX_CLEARANCE_M,
         );
@@ -36,10 +39,11 @@ impl Costmap {
             .collect();
         Self {
             clear_m: static_m.clone(),
+            marks: vec![false; map.width * map.height],
+            marked: 0,
+            static_obstacle,
             static_m,
             map,
-            window: None,
-            scan_points: Vec::new(),
         }
     }
 
@@ -50,16 +54,59 @@ impl Costmap {
         self.map.height
     }
 
-    /// Replaces the scan obstacles: `points` (world frame) within `half_m` of `(cx, cy)`.
-    pub fn set_scan(&mut self, points: &[(f64, f64)], cx: f64, cy: f64, half_m: f64) {
-        if let Some((c0, r0, w, h)) = self.window.take() {
-            for r in r0..r0 + h {
-                let row = r * self.map.width;
-                self.clear_m[row + c0..row + c0 + w]
-                    .copy_from_slice(&self.static_m[row + c0..row + c0 + w]);
+    /// Cells marked as obstacles by scans.
+    pub fn marked(&self) -> usize {
+        self.marked
+    }
+
+    fn index(&self, x: f64, y: f64) -> Option<usize> {
+        let (c, r) = self.map.world_to_cell(x, y);
+        (c >= 0 && r >= 0 && (c as usize) < self.map.width && (r as usize) < self.map.height)
+            .then(|| r as usize * self.map.width + c as usize)
+    }
+
+    /// Forgets every scan obstacle.
+    pub fn clear_marks(&mut self) {
+        self.marks.fill(false);
+        self.marked = 0;
+        self.clear_m.copy_from_slice(&self.static_m);
+    }
+
+    /// Takes in one scan's rays (map frame): cells a beam passed through are cleared, cells
+    /// it ended in (a return) are marked; then clearance is recomputed within `half_m` of
+    /// (cx, cy). Call [`refresh`](Self::refresh) to bring the whole map up to date.
+    pub fn update_scan(&mut self, rays: &[ipc_types::ScanRay], cx: f64, cy: f64, half_m: f64) {
+        let step = 0.5 * self.map.resolution_m;
+        for ray in rays {
+            let (ox, oy) = ray.origin;
+            let (ex, ey) = ray.end;
+            let len = (ex - ox).hypot(ey - oy);
+            let end_cell = self.index(ex, ey);
+            let n = (len / step) as usize;
+            for k in 0..n {
+                let f = k as f64 * step / len.max(1e-9);
+                if let Some(i) = self.index(ox + f * (ex - ox), oy + f * (ey - oy)) {
+                    if Some(i) != end_cell && self.marks[i] {
+                        self.marks[i] = false;
+                        self.marked -= 1;
+                    }
+                }
+            }
+            if ray.hit {
+                if let Some(i) = end_cell {
+                    if !self.marks[i] {
+                        self.marks[i] = true;
+                        self.marked += 1;
+                    }
+                }
             }
         }
-        let res = self.map.resolution_m;
+        self.recompute_window(cx, cy, half_m);
+    }
+
+    /// Clearance within `half_m` of (cx, cy) from the static map and the marks; outside the
+    /// window it stays as last computed.
+    fn recompute_window(&mut self, cx: f64, cy: f64, half_m: f64) {
         let (ca, ra) = self.map.world_to_cell(cx - half_m, cy - half_m);
         let (cb, rb) = self.map.world_to_cell(cx + half_m, cy + half_m);
         let clamp_c = |c: i64| c.clamp(0, self.map.width as i64 - 1) as usize;
@@ -68,28 +115,44 @@ impl Costmap {
         let (w, h) = (c1 - c0 + 1, r1 - r0 + 1);
         let mut occupied = vec![false; w * h];
         for r in 0..h {
+            let row = (r0 + r) * self.map.width + c0;
             for c in 0..w {
-                occupied[r * w + c] =
-                    self.map.cells[(r0 + r) * self.map.width + c0 + c] != Cell::Free;
+                occupied[r * w + c] = self.static_obstacle[row + c] || self.marks[row + c];
             }
         }
-        self.scan_points.clear();
-        for &(x, y) in points {
-            let (c, r) = self.map.world_to_cell(x, y);
-            if c >= c0 as i64 && c <= c1 as i64 && r >= r0 as i64 && r <= r1 as i64 {
-                occupied[(r as usize - r0) * w + (c as usize - c0)] = true;
-                self.scan_points.push((x, y));
-            }
-        }
+        let res = self.map.resolution_m;
         let local = DistanceField::from_occupied(w, h, &occupied, res, MAX_CLEARANCE_M);
         for r in 0..h {
             for c in 0..w {
                 let i = (r0 + r) * self.map.width + c0 + c;
                 // Obstacles just outside the window still count through the static field.
-                self.clear_m[i] = self.clear_m[i].min(local.at_cell(c as i64, r as i64) as f32);
+                self.clear_m[i] = self.static_m[i].min(local.at_cell(c as i64, r as i64) as f32);
             }
         }
-        self.window = Some((c0, r0, w, h));
+    }
+
+    /// Clearance over the whole map from the static map and every mark.
+    pub fn refresh(&mut self) {
+        if self.marked == 0 {
+            self.clear_m.copy_from_slice(&self.static_m);
+            return;
+        }
+        let occupied: Vec<bool> = self
+            .static_obstacle
+            .iter()
+            .zip(&self.marks)
+            .map(|(a, b)| *a || *b)
+            .collect();
+        let field = DistanceField::from_occupied(
+            self.map.width,
+            self.map.height,
+            &occupied,
+            self.map.resolution_m,
+            MAX_CLEARANCE_M,
+        );
+        for (i, v) in self.clear_m.iter_mut().enumerate() {
+            *v = field.at_cell((i % self.map.width) as i64, (i / self.map.width) as i64) as f32;
+        }
     }
 
     /// Clearance of a cell (0 outside the map).

@@ -142,21 +142,22 @@ impl Planner {
         }
     }
 
-    /// A scan taken at `pose`: its points become obstacles around the robot.
+    /// A scan taken at `pose`: its returns become obstacles (remembered until a later beam
+    /// passes through them), the space its beams crossed is cleared.
     pub fn on_scan(&mut self, scan: &LidarScan, pose: Pose, now_s: f64) {
         let g = self.config.global;
         // Returns from inside the footprint are the robot itself (legs, the leash).
         let self_radius = 0.5 * self.config.footprint.circumscribed_m();
-        let points: Vec<(f64, f64)> = scan
-            .world_points(
+        let rays: Vec<ipc_types::ScanRay> = scan
+            .world_rays(
                 [pose.x_m, pose.y_m, pose.yaw_rad],
                 self.config.laser_pose,
                 g.scan_range_m,
             )
-            .filter(|(px, py)| (px - pose.x_m).hypot(py - pose.y_m) >= self_radius)
+            .filter(|r| (r.end.0 - pose.x_m).hypot(r.end.1 - pose.y_m) >= self_radius)
             .collect();
         self.costmap
-            .set_scan(&points, pose.x_m, pose.y_m, g.window_m);
+            .update_scan(&rays, pose.x_m, pose.y_m, g.window_m);
         self.last_scan_s = Some(now_s);
     }
 
@@ -198,6 +199,7 @@ impl Planner {
                 inflation_m: g.inflation_m,
                 inflation_cost: g.inflation_cost,
             };
+            self.costmap.refresh();
             let field = CostToGo::compute(&self.costmap, (goal.x_m, goal.y_m), params);
             self.path = match &field {
                 Ok(f) => f.path_from(&self.costmap.map, pose.x_m, pose.y_m),

@@ -42,8 +42,8 @@ const POSE_TIMEOUT_S: f64 = 1.0;
 
 fn run(cli: Cli) -> Result<()> {
     let cfg: PlannerConfig = config::load(&cli.config)?;
-    let map = OccupancyMap::load(&cfg.map)
-        .with_context(|| format!("{}: `map`", cli.config.display()))?;
+    let map =
+        OccupancyMap::load(&cfg.map).with_context(|| format!("{}: `map`", cli.config.display()))?;
     info!(map = %cfg.map.display(), vx_max = cfg.limits.vx_max_m_s, "map loaded");
     let rate_hz = cfg.rate_hz;
     let mut planner = Planner::new(map, cfg);
@@ -77,13 +77,21 @@ fn run(cli: Cli) -> Result<()> {
         while let Some(g) = goals.try_recv()? {
             match Goal::from_msg(&g) {
                 Some(goal) => {
-                    info!(id = goal.id, x = goal.x_m, y = goal.y_m, stop = goal.stop, "goal");
+                    info!(
+                        id = goal.id,
+                        x = goal.x_m,
+                        y = goal.y_m,
+                        stop = goal.stop,
+                        "goal"
+                    );
                     planner.set_goal(goal);
                 }
                 None => health.rejected("intent/goal with a non-finite value"),
             }
         }
-        let fresh_pose = pose.filter(|(_, t)| now - t <= POSE_TIMEOUT_S).map(|(p, _)| p);
+        let fresh_pose = pose
+            .filter(|(_, t)| now - t <= POSE_TIMEOUT_S)
+            .map(|(p, _)| p);
         if let Some(scan) = scans.latest()? {
             match fresh_pose {
                 Some(p) if scan.count as usize <= scan.ranges_m.len() => {

@@ -3,5 +3,6 @@
 
 pub mod force_tolerance;
 pub mod localisation;
+pub mod navigation;
 pub mod tug_detection;
 pub mod tug_signal;

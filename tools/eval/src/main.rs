@@ -117,6 +117,33 @@ enum Command {
     },
     /// AMCL on a map: routes through its free space with the simulation's lidar and noisy
     /// odometry; tracking error from a known start, convergence from an unknown one.
+    /// Guided walks on the hallway: the simulated A1 under the model-based controller, the
+    /// planner on the simulation's scans, the guide choosing goals from a scripted person's
+    /// tugs at the decision points, boxes the map does not show in the corridors (true pose,
+    /// no AMCL). Reports success, collisions, least clearance, time to goal and planner cycle
+    /// time; ends with `navigation routes=N success=S collisions=C min_clearance_m=X
+    /// cycle_ms_p99=Y`.
+    Navigation {
+        #[arg(long, default_value_t = 50)]
+        routes: usize,
+        /// Decision points per route (a route ends earlier at a dead end or a room).
+        #[arg(long, default_value_t = 3)]
+        decisions: usize,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// The planner's settings.
+        #[arg(long, default_value = "config/planner.toml")]
+        planner: PathBuf,
+        /// Folder for the CSV.
+        #[arg(long, default_value = "eval-results")]
+        output: PathBuf,
+        /// Print each walk as it goes: pose, command and planner status four times a second,
+        /// every goal and tug (use with --routes 1 --seed S to look at one route).
+        #[arg(long)]
+        trace: bool,
+    },
     Localisation {
         /// Any map_server YAML.
         #[arg(long, default_value = "maps/hallway.yaml")]
@@ -177,6 +204,98 @@ fn run(cli: Cli) -> Result<()> {
                 "ratio policy/physics: median {:.2}, p99 {:.2}",
                 m50 / p50,
                 m99 / p99
+            );
+        }
+        Command::Navigation {
+            routes,
+            decisions,
+            seed,
+            threads,
+            planner,
+            output,
+            trace,
+        } => {
+            use eval::navigation as nav;
+            anyhow::ensure!(
+                routes > 0 && threads > 0 && decisions > 0,
+                "--routes, --threads and --decisions must be at least 1"
+            );
+            let cfg: planner::config::PlannerConfig = ipc_runtime::config::load(&planner)?;
+            let (map, points) = nav::load_world(std::path::Path::new("."))
+                .context("maps/hallway.yaml and its decision points")?;
+            let model = eval::force_tolerance::model();
+            let world = nav::World {
+                model: &model,
+                map: &map,
+                decisions: &points,
+                planner: &cfg,
+                trace,
+            };
+            println!("eval navigation: {routes} routes of up to {decisions} decision points on maps/hallway.yaml, seed {seed}");
+            let t0 = std::time::Instant::now();
+            let results = nav::evaluate(&world, routes, decisions, seed, threads);
+            std::fs::create_dir_all(&output)
+                .with_context(|| format!("creating {}", output.display()))?;
+            let csv = output.join("navigation.csv");
+            std::fs::write(&csv, nav::csv(&results))?;
+            let n = results.len();
+            let ok: Vec<_> = results.iter().filter(|r| r.success).collect();
+            let collisions = results.iter().filter(|r| r.collided).count();
+            let falls = results.iter().filter(|r| r.fell).count();
+            let refused: usize = results.iter().map(|r| r.refused_tugs).sum();
+            let boxes: usize = results.iter().map(|r| r.plan.boxes.len()).sum();
+            let tugs: usize = results
+                .iter()
+                .map(|r| {
+                    r.plan
+                        .steps
+                        .iter()
+                        .filter(|(_, c)| *c != occupancy_map::decisions::Choice::Straight)
+                        .count()
+                })
+                .sum();
+            let min_clear = results
+                .iter()
+                .map(|r| r.min_clearance_m)
+                .fold(f64::INFINITY, f64::min);
+            let mut times: Vec<f64> = ok.iter().map(|r| r.time_s).collect();
+            let mut speeds: Vec<f64> = ok
+                .iter()
+                .map(|r| r.plan.length_m / r.time_s.max(1e-9))
+                .collect();
+            let mut cycles: Vec<f64> = results
+                .iter()
+                .flat_map(|r| r.cycle_s.iter().map(|s| s * 1e3))
+                .collect();
+            times.sort_by(f64::total_cmp);
+            speeds.sort_by(f64::total_cmp);
+            cycles.sort_by(f64::total_cmp);
+            let success = ok.len() as f64 / n as f64;
+            println!(
+                "{} of {n} routes reached their end ({:.0} s of wall time); {boxes} boxes and {tugs} tugs on the way; {collisions} collisions, {falls} falls, {refused} tugs refused",
+                ok.len(),
+                t0.elapsed().as_secs_f64()
+            );
+            println!(
+                "time to goal median {:.1} s (p90 {:.1} s); legs' length over time median {:.2} m/s; least footprint clearance {min_clear:.3} m",
+                percentile(&times, 50.0),
+                percentile(&times, 90.0),
+                percentile(&speeds, 50.0)
+            );
+            println!(
+                "planner cycle (scan merge + step, {} cycles): median {:.2} ms, p99 {:.2} ms, max {:.2} ms",
+                cycles.len(),
+                percentile(&cycles, 50.0),
+                percentile(&cycles, 99.0),
+                cycles.last().copied().unwrap_or(0.0)
+            );
+            for r in results.iter().filter(|r| !r.success) {
+                println!("  failed: seed {}: {}", r.plan.seed, r.why);
+            }
+            println!("routes in {}", csv.display());
+            println!(
+                "navigation routes={n} success={success:.3} collisions={collisions} min_clearance_m={min_clear:.3} cycle_ms_p99={:.2}",
+                percentile(&cycles, 99.0)
             );
         }
         Command::ForceTolerance {

@@ -1,0 +1,435 @@
+//! The guide's route logic: follow the corridor to the next decision point; near it, take
+//! the person's LEFT or RIGHT tug (by the direction the robot arrives from) to choose the
+//! exit; with no tug, go straight on or the only way, or wait at the point for a tug where
+//! there is none. Tugs away from decision points are logged, not acted on.
+//!
+//! Intelligent disobedience: a tug toward a way that is not there (a wall on the map) or
+//! that the live scan shows blocked is refused, and the refusal is reported, so a person is
+//! never led into a wall. A way counts as blocked when the route to it through what the
+//! scan sees is gone, or much longer than on the map (a box that leaves room to pass is not
+//! a blockage; a corridor closed off is, even where the building's loop would go round).
+//! The chosen way is checked again on reaching the point, where the robot sees into it.
+
+use ipc_types::{tug, NavGoal, TugEvent};
+use occupancy_map::decisions::{angle_diff, Choice, DecisionMap, Target};
+use occupancy_map::OccupancyMap;
+use planner::costmap::{CostParams, CostToGo, Costmap};
+use planner::Pose;
+use serde::Deserialize;
+
+use crate::tug::Side;
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GuideConfig {
+    /// Within this of a decision point the robot has reached it and takes the chosen exit
+    /// (before the planner stops there, so the walk flows through).
+    pub reach_m: f64,
+    /// Goal tolerance sent to the planner for decision points.
+    pub point_tolerance_m: f64,
+    /// ... and for the place where a walk ends.
+    pub goal_tolerance_m: f64,
+    /// Half the width the robot needs: passages narrower than twice this are closed.
+    pub half_width_m: f64,
+    /// A way is blocked when the route through the scan's obstacles is longer than
+    /// `detour_factor` times the map's route plus `detour_slack_m`.
+    pub detour_factor: f64,
+    pub detour_slack_m: f64,
+    /// Scan returns further than this are not obstacles.
+    pub scan_range_m: f64,
+    /// Lidar pose on the body (x, y, yaw).
+    pub laser_pose: [f64; 3],
+    /// The first decision point to walk to; by default the nearest one ahead.
+    pub start_point: Option<u32>,
+}
+
+impl Default for GuideConfig {
+    fn default() -> Self {
+        Self {
+            reach_m: 0.8,
+            point_tolerance_m: 0.5,
+            goal_tolerance_m: 0.4,
+            half_width_m: 0.25,
+            detour_factor: 1.5,
+            detour_slack_m: 3.0,
+            scan_range_m: 4.0,
+            laser_pose: [0.1, 0.0, 0.0],
+            start_point: None,
+        }
+    }
+}
+
+impl GuideConfig {
+    pub fn check(&self) -> Result<(), String> {
+        let pos = |v: f64| v > 0.0 && v.is_finite();
+        if !(pos(self.reach_m)
+            && pos(self.point_tolerance_m)
+            && pos(self.goal_tolerance_m)
+            && pos(self.half_width_m)
+            && pos(self.scan_range_m))
+        {
+            return Err(
+                "reach_m, point_tolerance_m, goal_tolerance_m, half_width_m and scan_range_m must be positive"
+                    .into(),
+            );
+        }
+        let detour_ok = self.detour_factor >= 1.0
+            && self.detour_factor.is_finite()
+            && self.detour_slack_m >= 0.0
+            && self.detour_slack_m.is_finite();
+        if !detour_ok {
+            return Err("detour_factor must be at least 1 and detour_slack_m at least 0".into());
+        }
+        if self.laser_pose.iter().any(|v| !v.is_finite()) {
+            return Err("laser_pose must be finite".into());
+        }
+        Ok(())
+    }
+}
+
+/// Where the guide is in the walk.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Phase {
+    /// No pose yet.
+    Starting,
+    /// Walking to a decision point, arriving along `heading_rad`; `chosen` is the exit a tug
+    /// picked on the way.
+    ToPoint {
+        id: u32,
+        heading_rad: f64,
+        chosen: Option<Choice>,
+    },
+    /// At a decision point with no way straight on: holding until a tug picks one.
+    Waiting { id: u32, heading_rad: f64 },
+    /// Walking to where the walk ends.
+    ToGoal { x_m: f64, y_m: f64, name: String },
+    /// There (or nowhere to go): holding.
+    Holding { x_m: f64, y_m: f64, why: String },
+}
+
+/// What a tug became.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TugOutcome {
+    pub event: TugEvent,
+    /// Why it was refused, for the log and Health.
+    pub refusal: Option<String>,
+}
+
+pub struct Guide {
+    pub config: GuideConfig,
+    pub decisions: DecisionMap,
+    /// The map alone, for the route a way should take...
+    on_map: Costmap,
+    /// ... and with what the scans have shown, for the route it does take.
+    live: Costmap,
+    phase: Phase,
+    goal: Option<NavGoal>,
+    goal_id: u32,
+    pose: Option<Pose>,
+    /// Goals to publish, oldest first.
+    outbox: Vec<NavGoal>,
+    /// The tug that chose the exit of the point ahead.
+    accepted: Option<TugEvent>,
+    /// Tug outcomes the route produced by itself (a chosen way found blocked on arrival).
+    pub late_refusals: Vec<TugOutcome>,
+}
+
+fn side_choice(side: Side) -> Choice {
+    match side {
+        Side::Left => Choice::Left,
+        Side::Right => Choice::Right,
+    }
+}
+
+fn choice_name(c: Choice) -> &'static str {
+    match c {
+        Choice::Left => "left",
+        Choice::Right => "right",
+        Choice::Straight => "straight on",
+    }
+}
+
+impl Guide {
+    pub fn new(map: OccupancyMap, decisions: DecisionMap, config: GuideConfig) -> Self {
+        Self {
+            config,
+            decisions,
+            live: Costmap::new(map.clone()),
+            on_map: Costmap::new(map),
+            phase: Phase::Starting,
+            goal: None,
+            goal_id: 0,
+            pose: None,
+            outbox: Vec::new(),
+            late_refusals: Vec::new(),
+            accepted: None,
+        }
+    }
+
+    pub fn phase(&self) -> &Phase {
+        &self.phase
+    }
+
+    /// The goal last published.
+    pub fn goal(&self) -> Option<&NavGoal> {
+        self.goal.as_ref()
+    }
+
+    /// Goals produced since the last call, to publish in order.
+    pub fn take_goals(&mut self) -> Vec<NavGoal> {
+        std::mem::take(&mut self.outbox)
+    }
+
+    /// The live scan, taken at the current pose: what may block a way (remembered until a
+    /// later beam sees through it).
+    pub fn on_scan(&mut self, scan: &ipc_types::LidarScan) {
+        if let Some(p) = self.pose {
+            let rays: Vec<ipc_types::ScanRay> = scan
+                .world_rays(
+                    [p.x_m, p.y_m, p.yaw_rad],
+                    self.config.laser_pose,
+                    self.config.scan_range_m,
+                )
+                .collect();
+            let half = self.config.scan_range_m + 0.5;
+            self.live.update_scan(&rays, p.x_m, p.y_m, half);
+        }
+    }
+
+    fn publish(
+        &mut self,
+        x_m: f64,
+        y_m: f64,
+        yaw_rad: f64,
+        tolerance_m: f64,
+        point: Option<u32>,
+        stop: bool,
+    ) {
+        self.goal_id += 1;
+        let g = NavGoal {
+            x_m,
+            y_m,
+            yaw_rad: yaw_rad as f32,
+            tolerance_m: tolerance_m as f32,
+            goal_id: self.goal_id,
+            decision_point_id: point.unwrap_or(u32::MAX),
+            kind: u8::from(stop),
+            ..Default::default()
+        };
+        self.goal = Some(g);
+        self.outbox.push(g);
+    }
+
+    fn go_to(&mut self, from: (f64, f64), target: Target, name: &str) {
+        let (tx, ty) = self.decisions.position(target).expect("validated target");
+        let heading = (ty - from.1).atan2(tx - from.0);
+        match target {
+            Target::Point(id) => {
+                self.phase = Phase::ToPoint {
+                    id,
+                    heading_rad: heading,
+                    chosen: None,
+                };
+                let tol = self.config.point_tolerance_m;
+                self.publish(tx, ty, heading, tol, Some(id), false);
+            }
+            Target::Goal { x_m, y_m } => {
+                self.phase = Phase::ToGoal {
+                    x_m,
+                    y_m,
+                    name: name.to_string(),
+                };
+                let tol = self.config.goal_tolerance_m;
+                self.publish(x_m, y_m, heading, tol, None, false);
+            }
+        }
+    }
+
+    fn hold(&mut self, x_m: f64, y_m: f64, point: Option<u32>, why: String) {
+        self.phase = Phase::Holding { x_m, y_m, why };
+        let tol = self.config.point_tolerance_m;
+        self.publish(x_m, y_m, 0.0, tol, point, true);
+    }
+
+    /// The first point: the configured one, or the nearest point ahead (within 45 degrees of
+    /// the robot's heading) in plain sight on the map.
+    fn first_point(&self, p: Pose) -> Option<u32> {
+        if let Some(id) = self.config.start_point {
+            return self.decisions.point(id).map(|q| q.id);
+        }
+        self.decisions
+            .points
+            .iter()
+            .filter(|q| {
+                let bearing = (q.y_m - p.y_m).atan2(q.x_m - p.x_m);
+                let d = (q.x_m - p.x_m).hypot(q.y_m - p.y_m);
+                angle_diff(bearing, p.yaw_rad).abs() <= std::f64::consts::FRAC_PI_4
+                    && self.on_map.map.raycast(p.x_m, p.y_m, bearing, d).is_none()
+            })
+            .min_by(|a, b| {
+                let da = (a.x_m - p.x_m).hypot(a.y_m - p.y_m);
+                let db = (b.x_m - p.x_m).hypot(b.y_m - p.y_m);
+                da.total_cmp(&db)
+            })
+            .map(|q| q.id)
+    }
+
+    /// A new pose: advances the walk.
+    pub fn on_pose(&mut self, p: Pose) {
+        self.pose = Some(p);
+        match self.phase.clone() {
+            Phase::Starting => match self.first_point(p) {
+                Some(id) => self.go_to((p.x_m, p.y_m), Target::Point(id), ""),
+                None => self.hold(
+                    p.x_m,
+                    p.y_m,
+                    None,
+                    "no decision point ahead in sight: waiting".into(),
+                ),
+            },
+            Phase::ToPoint {
+                id,
+                heading_rad,
+                chosen,
+            } => {
+                let q = self.decisions.point(id).expect("validated").clone();
+                if (q.x_m - p.x_m).hypot(q.y_m - p.y_m) > self.config.reach_m {
+                    return;
+                }
+                let exit = q
+                    .arrival(heading_rad)
+                    .and_then(|a| a.exit(chosen.unwrap_or(Choice::Straight)).cloned());
+                match exit {
+                    Some(e) => {
+                        if let Some(why) = self.blocked(&q, e.target) {
+                            if let (Some(c), Some(mut ev)) = (chosen, self.accepted.take()) {
+                                ev.disposition = tug::REFUSED;
+                                self.late_refusals.push(TugOutcome {
+                                    event: ev,
+                                    refusal: Some(format!(
+                                        "{} at {}: {why} (seen on arrival)",
+                                        choice_name(c),
+                                        q.name
+                                    )),
+                                });
+                            }
+                            self.wait_at(&q, heading_rad);
+                        } else {
+                            self.accepted = None;
+                            self.go_to((q.x_m, q.y_m), e.target, &e.name);
+                        }
+                    }
+                    None => self.wait_at(&q, heading_rad),
+                }
+            }
+            Phase::ToGoal { x_m, y_m, .. } => {
+                if (x_m - p.x_m).hypot(y_m - p.y_m) <= self.config.goal_tolerance_m {
+                    self.hold(x_m, y_m, None, "arrived".into());
+                }
+            }
+            Phase::Waiting { .. } | Phase::Holding { .. } => {}
+        }
+    }
+
+    fn wait_at(&mut self, q: &occupancy_map::decisions::DecisionPoint, heading_rad: f64) {
+        self.phase = Phase::Waiting {
+            id: q.id,
+            heading_rad,
+        };
+        let tol = self.config.point_tolerance_m;
+        self.publish(q.x_m, q.y_m, heading_rad, tol, Some(q.id), true);
+    }
+
+    /// Why the way from decision point `q` to `target` is closed, if it is.
+    fn blocked(
+        &mut self,
+        q: &occupancy_map::decisions::DecisionPoint,
+        target: Target,
+    ) -> Option<String> {
+        let (tx, ty) = self.decisions.position(target)?;
+        let params = CostParams {
+            lethal_m: self.config.half_width_m,
+            inflation_m: 0.0,
+            inflation_cost: 0.0,
+        };
+        let on_map = |cm: &Costmap| {
+            CostToGo::compute(cm, (tx, ty), params)
+                .ok()
+                .map(|f| f.at(&cm.map, q.x_m, q.y_m))
+                .filter(|v| v.is_finite())
+        };
+        let Some(map_m) = on_map(&self.on_map) else {
+            return Some("no route on the map".into());
+        };
+        if self.live.marked() == 0 {
+            return None;
+        }
+        self.live.refresh();
+        let live = on_map(&self.live);
+        match live {
+            None => Some("blocked: the scan shows no way through".into()),
+            Some(m) if m > self.config.detour_factor * map_m + self.config.detour_slack_m => Some(
+                format!("blocked: the way round is {m:.0} m instead of {map_m:.0} m"),
+            ),
+            Some(_) => None,
+        }
+    }
+
+    /// A tug the detector found (`logged` carries its side, peak and stamps): acted on,
+    /// refused or logged, by where the robot is.
+    pub fn on_tug(&mut self, side: Side, logged: TugEvent) -> TugOutcome {
+        let mut event = logged;
+        event.side = side.code();
+        event.disposition = tug::LOGGED;
+        event.decision_point_id = u32::MAX;
+        let logged_only = |event: TugEvent| TugOutcome {
+            event,
+            refusal: None,
+        };
+        let Some(p) = self.pose else {
+            return logged_only(event);
+        };
+        let (id, heading_rad, waiting) = match self.phase {
+            Phase::ToPoint {
+                id, heading_rad, ..
+            } => (id, heading_rad, false),
+            Phase::Waiting { id, heading_rad } => (id, heading_rad, true),
+            _ => return logged_only(event),
+        };
+        let q = self.decisions.point(id).expect("validated").clone();
+        if !waiting && (q.x_m - p.x_m).hypot(q.y_m - p.y_m) > q.radius_m {
+            return logged_only(event);
+        }
+        event.decision_point_id = id;
+        let choice = side_choice(side);
+        let exit = q.arrival(heading_rad).and_then(|a| a.exit(choice).cloned());
+        let refuse = |mut event: TugEvent, why: String| {
+            event.disposition = tug::REFUSED;
+            TugOutcome {
+                event,
+                refusal: Some(format!("{} at {}: {why}", choice_name(choice), q.name)),
+            }
+        };
+        let Some(exit) = exit else {
+            return refuse(event, "no way there (a wall on the map)".into());
+        };
+        if let Some(why) = self.blocked(&q, exit.target) {
+            return refuse(event, why);
+        }
+        event.disposition = tug::ACTED;
+        if waiting {
+            self.go_to((q.x_m, q.y_m), exit.target, &exit.name);
+        } else {
+            self.accepted = Some(event);
+            self.phase = Phase::ToPoint {
+                id,
+                heading_rad,
+                chosen: Some(choice),
+            };
+        }
+        TugOutcome {
+            event,
+            refusal: None,
+        }
+    }
+}

@@ -1,0 +1,471 @@
+//! `eval navigation`: guided walks on the hallway, in-process and in lockstep. The simulated
+//! A1 walks under the model-based controller, the planner steers it from the simulation's
+//! ray-cast scans, and the guide (intent's route logic) picks each next goal; a scripted
+//! person tugs LEFT or RIGHT on the way into each decision point. Boxes the map does not
+//! show stand in the corridors. Localisation is the true pose (AMCL is evaluated on its own
+//! by `eval localisation`).
+//!
+//! A route succeeds when the robot reaches the last place of its script, along the script's
+//! decision points, without touching anything, without falling, within its time limit.
+
+use std::path::Path;
+use std::time::Instant;
+
+use intent::guide::{Guide, GuideConfig, Phase};
+use intent::Side;
+use ipc_types::{tug, TugEvent, VelocityCommand};
+use locomotion::mpc::{ModelBased, ModelBasedConfig};
+use locomotion::Controller;
+use nalgebra::Vector3;
+use occupancy_map::decisions::{Choice, DecisionMap, Target};
+use occupancy_map::{Cell, OccupancyMap};
+use planner::config::PlannerConfig;
+use planner::costmap::Costmap;
+use planner::{Planner, Pose, Status};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use robot_model::RobotModel;
+use sim::lidar::{Lidar, LidarConfig};
+use sim::sensors::{SensorNoise, Sensors};
+use sim::world::Obstacle;
+use sim::{PhysicsConfig, SimRobot};
+
+/// One route: where it starts, the choices at each decision point, the boxes in the way.
+#[derive(Debug, Clone)]
+pub struct RoutePlan {
+    pub seed: u64,
+    pub start: Pose,
+    /// The decision points in order, with the choice the person makes at each.
+    pub steps: Vec<(u32, Choice)>,
+    /// Where the walk ends: the last exit's target.
+    pub end: Target,
+    pub boxes: Vec<Obstacle>,
+    /// Length of the legs between the start, the points and the end (m, straight lines).
+    pub length_m: f64,
+}
+
+fn target_xy(d: &DecisionMap, t: Target) -> (f64, f64) {
+    d.position(t).expect("validated target")
+}
+
+/// Draws a route of up to `decisions` choices from the seed: a random point and arrival, a
+/// start 3 to 4 m back along the arrival, a random available exit at each point (never a
+/// U-turn: the file has none), a box beside the centre line of some legs.
+pub fn draw_route(d: &DecisionMap, map: &OccupancyMap, seed: u64, decisions: usize) -> RoutePlan {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    loop {
+        let p = &d.points[rng.random_range(0..d.points.len())];
+        let a = &p.arrivals[rng.random_range(0..p.arrivals.len())];
+        let back = rng.random_range(3.0..4.0);
+        let (sx, sy) = (
+            p.x_m - back * a.heading_rad.cos(),
+            p.y_m - back * a.heading_rad.sin(),
+        );
+        // Room to stand: free floor all round within 0.45 m.
+        let roomy = (0..16).all(|k| {
+            let a = k as f64 * std::f64::consts::TAU / 16.0;
+            (1..=9).all(|j| {
+                let r = j as f64 * 0.05;
+                map.at(sx + r * a.cos(), sy + r * a.sin()) == Cell::Free
+            })
+        });
+        if !roomy {
+            continue;
+        }
+        // A start in plain sight of its point and nearer to it than to any other.
+        if d.points.iter().any(|q| {
+            q.id != p.id && (q.x_m - sx).hypot(q.y_m - sy) < (p.x_m - sx).hypot(p.y_m - sy) + 0.5
+        }) {
+            continue;
+        }
+        let start = Pose {
+            x_m: sx,
+            y_m: sy,
+            yaw_rad: a.heading_rad,
+        };
+        let mut steps = Vec::new();
+        let (mut here, mut heading) = (p.clone(), a.heading_rad);
+        let mut legs = vec![((sx, sy), (p.x_m, p.y_m))];
+        let end = loop {
+            let arrival = here.arrival(heading).expect("the file's own heading");
+            let choices: Vec<Choice> = [Choice::Left, Choice::Right, Choice::Straight]
+                .into_iter()
+                .filter(|c| arrival.exit(*c).is_some())
+                .collect();
+            let choice = choices[rng.random_range(0..choices.len())];
+            let exit = arrival.exit(choice).expect("filtered");
+            steps.push((here.id, choice));
+            let (tx, ty) = target_xy(d, exit.target);
+            legs.push(((here.x_m, here.y_m), (tx, ty)));
+            match exit.target {
+                Target::Point(id) if steps.len() < decisions => {
+                    heading = (ty - here.y_m).atan2(tx - here.x_m);
+                    here = d.point(id).expect("validated").clone();
+                }
+                t => break t,
+            }
+        };
+        // Boxes: on about half the legs, 0.4 to 0.6 m, beside the centre line, at least
+        // 1.5 m from either end of the leg (so junctions stay open).
+        let mut boxes = Vec::new();
+        for &((x0, y0), (x1, y1)) in &legs {
+            let len = (x1 - x0).hypot(y1 - y0);
+            if len < 4.0 || !rng.random_bool(0.5) {
+                continue;
+            }
+            let s = rng.random_range(1.5..len - 1.5);
+            let (ux, uy) = ((x1 - x0) / len, (y1 - y0) / len);
+            let side = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+            let offset = side * rng.random_range(0.45..0.6);
+            let size = rng.random_range(0.4..0.6);
+            let (bx, by) = (x0 + ux * s - uy * offset, y0 + uy * s + ux * offset);
+            let clear_of = |(x, y): (f64, f64)| (x - bx).hypot(y - by) > 1.5;
+            let end_xy = legs.last().map_or((sx, sy), |l| l.1);
+            // The box stands on free floor and leaves at least 1 m open beside it (the
+            // pillar in the main corridor could otherwise close it off with a box).
+            let h = size / 2.0;
+            let on_floor = [(-h, -h), (-h, h), (h, -h), (h, h), (0.0, 0.0)]
+                .iter()
+                .all(|(dx, dy)| map.at(bx + dx, by + dy) == Cell::Free);
+            let (px, py) = (uy * side, -ux * side); // toward the open side
+            let open = [-h, 0.0, h].iter().all(|along| {
+                let (ex, ey) = (bx + px * h + ux * along, by + py * h + uy * along);
+                map.raycast(ex, ey, py.atan2(px), 1.0).is_none()
+            });
+            if on_floor && open && clear_of((sx, sy)) && clear_of(end_xy) {
+                boxes.push(Obstacle::Box {
+                    x: bx,
+                    y: by,
+                    size_x: size,
+                    size_y: size,
+                    yaw_rad: 0.0,
+                    height: 0.6,
+                });
+            }
+        }
+        let length_m = legs
+            .iter()
+            .map(|((a, b), (c, e))| (c - a).hypot(e - b))
+            .sum();
+        return RoutePlan {
+            seed,
+            start,
+            steps,
+            end,
+            boxes,
+            length_m,
+        };
+    }
+}
+
+/// What one route did.
+#[derive(Debug, Clone)]
+pub struct RouteResult {
+    pub plan: RoutePlan,
+    pub success: bool,
+    pub collided: bool,
+    pub fell: bool,
+    /// The guide's decision points in the order it went to them matched the script.
+    pub followed_script: bool,
+    /// Least clearance of the planner's footprint from the true world (walls and boxes).
+    pub min_clearance_m: f64,
+    pub time_s: f64,
+    pub refused_tugs: usize,
+    pub why: String,
+    /// Wall-clock time of each planner cycle (scan merge and step), seconds.
+    pub cycle_s: Vec<f64>,
+}
+
+/// The true world as the planner's clearance grid: the map with the boxes drawn in.
+fn truth_costmap(map: &OccupancyMap, boxes: &[Obstacle]) -> Costmap {
+    let mut m = map.clone();
+    for o in boxes {
+        if let Obstacle::Box {
+            x,
+            y,
+            size_x,
+            size_y,
+            ..
+        } = *o
+        {
+            for r in 0..m.height {
+                for c in 0..m.width {
+                    let (cx, cy) = m.cell_center(c as i64, r as i64);
+                    if (cx - x).abs() <= size_x / 2.0 && (cy - y).abs() <= size_y / 2.0 {
+                        m.cells[r * m.width + c] = Cell::Occupied;
+                    }
+                }
+            }
+        }
+    }
+    Costmap::new(m)
+}
+
+pub struct World<'a> {
+    pub model: &'a RobotModel,
+    pub map: &'a OccupancyMap,
+    pub decisions: &'a DecisionMap,
+    pub planner: &'a PlannerConfig,
+    /// Print the walk as it goes (pose, command, goals, tugs), for one route at a time.
+    pub trace: bool,
+}
+
+/// Runs one route to its end or its time limit.
+pub fn run_route(w: &World, plan: RoutePlan) -> RouteResult {
+    let mut robot = SimRobot::new(w.model, PhysicsConfig::default());
+    let z = robot.base().position_m.z;
+    robot.set_base_pose(
+        Vector3::new(plan.start.x_m, plan.start.y_m, z),
+        plan.start.yaw_rad,
+    );
+    sim::world::build(&mut robot, Some(w.map), &plan.boxes);
+    robot.settle_in_default_pose(0.5);
+    let mut sensors = Sensors::new(
+        SensorNoise::default(),
+        ChaCha8Rng::seed_from_u64(plan.seed ^ 0x5eed),
+    );
+    let mut lidar = Lidar::new(
+        LidarConfig::default(),
+        ChaCha8Rng::seed_from_u64(plan.seed ^ 0x1da7),
+    );
+    let mut ctrl = ModelBased::new(w.model, ModelBasedConfig::default());
+    let mut planner = Planner::new(w.map.clone(), w.planner.clone());
+    let mut guide = Guide::new(w.map.clone(), w.decisions.clone(), GuideConfig::default());
+    let truth = truth_costmap(w.map, &plan.boxes);
+    let footprint = w.planner.footprint.clone();
+    let dt = robot.config().dt_s;
+    let planner_every = (1.0 / (w.planner.rate_hz * dt)).round().max(1.0) as usize;
+    let scan_every = (1.0 / (lidar.config.rate_hz * dt)).round().max(1.0) as usize;
+    let limit_s = 2.5 * plan.length_m / w.planner.limits.vx_max_m_s + 30.0;
+    let mut command = VelocityCommand::default();
+    let mut result = RouteResult {
+        plan: plan.clone(),
+        success: false,
+        collided: false,
+        fell: false,
+        followed_script: true,
+        min_clearance_m: f64::INFINITY,
+        time_s: 0.0,
+        refused_tugs: 0,
+        why: String::new(),
+        cycle_s: Vec::new(),
+    };
+    let mut visited: Vec<u32> = Vec::new();
+    let mut tugged: Vec<u32> = Vec::new();
+    let end_xy = target_xy(w.decisions, plan.end);
+    let true_pose = |robot: &SimRobot| {
+        let b = robot.base();
+        let yaw = b.orientation.euler_angles().2;
+        Pose {
+            x_m: b.position_m.x,
+            y_m: b.position_m.y,
+            yaw_rad: yaw,
+        }
+    };
+    for i in 0..(limit_s / dt) as usize {
+        let t = i as f64 * dt;
+        if i % planner_every == 0 {
+            let pose = true_pose(&robot);
+            let started = Instant::now();
+            if i % scan_every == 0 {
+                let scan = lidar.scan(&robot);
+                planner.on_scan(&scan, pose, t);
+                guide.on_pose(pose);
+                guide.on_scan(&scan);
+            } else {
+                guide.on_pose(pose);
+            }
+            // The scripted person: a tug on the way into each point whose choice is a side.
+            if let Phase::ToPoint { id, .. } = *guide.phase() {
+                if visited.last() != Some(&id) {
+                    visited.push(id);
+                }
+                let q = w.decisions.point(id).expect("validated");
+                let near = (q.x_m - pose.x_m).hypot(q.y_m - pose.y_m) < 0.7 * q.radius_m;
+                let choice = plan.steps.iter().find(|(p, _)| *p == id).map(|(_, c)| *c);
+                if near && !tugged.contains(&id) {
+                    tugged.push(id);
+                    let side = match choice {
+                        Some(Choice::Left) => Some(Side::Left),
+                        Some(Choice::Right) => Some(Side::Right),
+                        _ => None,
+                    };
+                    if let Some(side) = side {
+                        let out = guide.on_tug(side, TugEvent::default());
+                        if w.trace {
+                            eprintln!(
+                                "t {t:5.2} tug {side:?} at point {id}: {:?} {:?}",
+                                out.event.disposition, out.refusal
+                            );
+                        }
+                        if out.event.disposition == tug::REFUSED {
+                            result.refused_tugs += 1;
+                        }
+                    }
+                }
+            }
+            result.refused_tugs += std::mem::take(&mut guide.late_refusals).len();
+            for g in guide.take_goals() {
+                if w.trace {
+                    eprintln!(
+                        "t {t:5.2} goal {} ({:.1}, {:.1}) point {} stop {} phase {:?}",
+                        g.goal_id,
+                        g.x_m,
+                        g.y_m,
+                        g.decision_point_id,
+                        g.kind,
+                        guide.phase()
+                    );
+                }
+                if let Some(goal) = planner::Goal::from_msg(&g) {
+                    planner.set_goal(goal);
+                }
+            }
+            let d = planner.step(pose, t);
+            result.cycle_s.push(started.elapsed().as_secs_f64());
+            if w.trace && i % (planner_every * 5) == 0 {
+                let b = robot.base();
+                let (r, p, _) = b.orientation.euler_angles();
+                eprintln!(
+                    "t {t:5.2} pose ({:.2}, {:.2}, {:.2}) cmd ({:.2}, {:.2}, {:.2}) {} v ({:.2}, {:.2}) roll {r:.2} pitch {p:.2} z {:.3}",
+                    pose.x_m, pose.y_m, pose.yaw_rad, d.command.vx_m_s, d.command.vy_m_s, d.command.wz_rad_s,
+                    d.status.name(), b.linear_velocity_world_m_s.x, b.linear_velocity_world_m_s.y, b.position_m.z
+                );
+            }
+            command = VelocityCommand {
+                vx_m_s: d.command.vx_m_s as f32,
+                vy_m_s: d.command.vy_m_s as f32,
+                wz_rad_s: d.command.wz_rad_s as f32,
+                ..Default::default()
+            };
+            let clear = planner::dwa::footprint_clearance(&truth, &footprint, pose);
+            result.min_clearance_m = result.min_clearance_m.min(clear);
+            let at_end = (end_xy.0 - pose.x_m).hypot(end_xy.1 - pose.y_m);
+            let done = match plan.end {
+                Target::Goal { .. } => {
+                    matches!(guide.phase(), Phase::Holding { .. }) && at_end < 0.6
+                }
+                Target::Point(_) => at_end < GuideConfig::default().reach_m,
+            };
+            if done {
+                result.success = true;
+                result.time_s = t;
+                break;
+            }
+            if matches!(d.status, Status::NoPath | Status::Blocked | Status::Stalled)
+                && result.why.is_empty()
+            {
+                result.why = format!("planner {} at t = {t:.1} s", d.status.name());
+            }
+        }
+        let state = sensors.low_state(&robot);
+        let low = ctrl.step(&state, &command, None, dt);
+        robot.step_low_cmd(&low);
+        if robot.non_foot_contact() {
+            result.fell = true;
+            result.why = format!("fell at t = {t:.1} s");
+            break;
+        }
+        if robot.touches_world() {
+            result.collided = true;
+            result.why = format!("touched a wall or a box at t = {t:.1} s");
+            break;
+        }
+        result.time_s = t;
+    }
+    let script: Vec<u32> = plan.steps.iter().map(|(p, _)| *p).collect();
+    result.followed_script = visited.len() >= script.len() && visited[..script.len()] == script[..];
+    if result.success && !result.followed_script {
+        result.success = false;
+        result.why = format!("went by points {visited:?}, not {script:?}");
+    }
+    if !result.success && result.why.is_empty() {
+        result.why = format!("not there after {:.0} s", result.time_s);
+    }
+    result
+}
+
+pub fn load_world(root: &Path) -> anyhow::Result<(OccupancyMap, DecisionMap)> {
+    let yaml = root.join("maps/hallway.yaml");
+    let map = OccupancyMap::load(&yaml)?;
+    let decisions = DecisionMap::load(&DecisionMap::path_beside(&yaml), &map)?;
+    Ok((map, decisions))
+}
+
+/// Runs routes `seed + k` for k in 0..n on `threads` threads, printing one line per route.
+pub fn evaluate(
+    w: &World,
+    n: usize,
+    decisions: usize,
+    seed: u64,
+    threads: usize,
+) -> Vec<RouteResult> {
+    let start = Instant::now();
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let mut out: Vec<RouteResult> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..threads)
+            .map(|t| {
+                let done = &done;
+                scope.spawn(move || {
+                    let mut out = Vec::new();
+                    for k in (t..n).step_by(threads) {
+                        let plan = draw_route(w.decisions, w.map, seed + k as u64, decisions);
+                        let r = run_route(w, plan);
+                        let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                        let el = start.elapsed().as_secs_f64();
+                        eprintln!(
+                            "  {d}/{n} seed {} {} {:.1} m in {:.1} s, {} boxes, clearance {:.3} m{} ({el:.0} s, eta {:.0} s)",
+                            r.plan.seed,
+                            if r.success { "ok  " } else { "FAIL" },
+                            r.plan.length_m,
+                            r.time_s,
+                            r.plan.boxes.len(),
+                            r.min_clearance_m,
+                            if r.success { String::new() } else { format!(": {}", r.why) },
+                            el / d as f64 * (n - d) as f64
+                        );
+                        out.push(r);
+                    }
+                    out
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().expect("route thread"))
+            .collect()
+    });
+    out.sort_by_key(|r| r.plan.seed);
+    out
+}
+
+/// The routes as CSV.
+pub fn csv(results: &[RouteResult]) -> String {
+    let mut s = String::from(
+        "seed,success,collided,fell,followed_script,length_m,time_s,boxes,min_clearance_m,refused_tugs,choices,why\n",
+    );
+    for r in results {
+        let choices: Vec<String> = r
+            .plan
+            .steps
+            .iter()
+            .map(|(p, c)| format!("{p}:{c:?}"))
+            .collect();
+        s.push_str(&format!(
+            "{},{},{},{},{},{:.2},{:.2},{},{:.4},{},{},\"{}\"\n",
+            r.plan.seed,
+            u8::from(r.success),
+            u8::from(r.collided),
+            u8::from(r.fell),
+            u8::from(r.followed_script),
+            r.plan.length_m,
+            r.time_s,
+            r.plan.boxes.len(),
+            r.min_clearance_m,
+            r.refused_tugs,
+            choices.join(" "),
+            r.why.replace('"', "'")
+        ));
+    }
+    s
+}
