@@ -11,13 +11,14 @@ use stack_tests::*;
 fn the_sim_stack_localises_the_robot() {
     let dir = TempDir::new("locstack");
     let prefix = unique_prefix("locstack");
-    // Without the recorder: it would write into the repository's recordings/.
+    // Without the recorder: it would write into the repository's recordings/. Without the
+    // planner the robot stands, so the pose is compared with the truth at rest.
     let mut stack = Stack::start_with(
         &workspace_root().join("config/sim.toml"),
         &prefix,
         &dir.0,
         &[],
-        &["--without", "record"],
+        &["--without", "record,planner"],
     );
     let config = ipc_config(Some(&prefix)).unwrap();
     let ipc = Ipc::with_config("test-observer", &config).unwrap();

@@ -16,7 +16,8 @@ fn the_sim_stack_walks_on_a_velocity_command() {
         &prefix,
         &dir.0,
         &[],
-        &["--without", "record,localisation"],
+        // The test is the planner: it publishes planner/cmd_vel itself.
+        &["--without", "record,localisation,planner,intent"],
     );
     let config = ipc_config(Some(&prefix)).unwrap();
     let ipc = Ipc::with_config("test-observer", &config).unwrap();

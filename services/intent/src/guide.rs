@@ -128,6 +128,9 @@ pub struct Guide {
     pose: Option<Pose>,
     /// Goals to publish, oldest first.
     outbox: Vec<NavGoal>,
+    /// What the guide decided on its own that a person should hear of (a way found closed
+    /// on arrival), for the log and Health.
+    pub notes: Vec<String>,
     /// The tug that chose the exit of the point ahead.
     accepted: Option<TugEvent>,
     /// Tug outcomes the route produced by itself (a chosen way found blocked on arrival).
@@ -163,6 +166,7 @@ impl Guide {
             outbox: Vec::new(),
             late_refusals: Vec::new(),
             accepted: None,
+            notes: Vec::new(),
         }
     }
 
@@ -302,6 +306,11 @@ impl Guide {
                 match exit {
                     Some(e) => {
                         if let Some(why) = self.blocked(&q, e.target) {
+                            self.notes.push(format!(
+                                "at {}: the way {} is closed ({why}): waiting for a tug",
+                                q.name,
+                                choice_name(chosen.unwrap_or(Choice::Straight))
+                            ));
                             if let (Some(c), Some(mut ev)) = (chosen, self.accepted.take()) {
                                 ev.disposition = tug::REFUSED;
                                 self.late_refusals.push(TugOutcome {

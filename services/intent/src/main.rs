@@ -153,6 +153,10 @@ fn run(cli: Cli) -> Result<()> {
             tugs.send(out.event)?;
         }
         if let Some(g) = guide.as_mut() {
+            for note in std::mem::take(&mut g.notes) {
+                warn!("{note}");
+                health.error(note);
+            }
             for out in std::mem::take(&mut g.late_refusals) {
                 let why = out.refusal.unwrap_or_default();
                 warn!("tug refused: {why}");

@@ -340,24 +340,30 @@ impl CostToGo {
     /// descent; empty where (x, y) cannot reach the goal.
     pub fn path_from(&self, map: &OccupancyMap, x: f64, y: f64) -> Vec<(f64, f64)> {
         let (mut c, mut r) = map.world_to_cell(x, y);
+        let mut out = vec![(x, y)];
         if !self.at_cell(c, r).is_finite() {
-            // Start from the best reachable neighbour within a cell or two (the robot's
-            // centre can sit in a cell the field calls too close).
-            let mut best = (f32::INFINITY, c, r);
-            for dr in -3..=3 {
-                for dc in -3..=3 {
-                    let v = self.at_cell(c + dc, r + dr);
-                    if v < best.0 {
-                        best = (v, c + dc, r + dr);
+            // The robot's centre sits where the field says it does not fit (a pose estimate
+            // that jumped, an obstacle that appeared beside it): route from the nearest cell
+            // within 0.6 m that can reach the goal, so the way out is part of the path.
+            let reach = (0.6 / map.resolution_m).ceil() as i64;
+            let mut best: Option<(i64, i64, i64)> = None;
+            for dr in -reach..=reach {
+                for dc in -reach..=reach {
+                    let d2 = dc * dc + dr * dr;
+                    if d2 <= reach * reach
+                        && self.at_cell(c + dc, r + dr).is_finite()
+                        && best.is_none_or(|b| d2 < b.0)
+                    {
+                        best = Some((d2, c + dc, r + dr));
                     }
                 }
             }
-            if !best.0.is_finite() {
+            let Some((_, bc, br)) = best else {
                 return Vec::new();
-            }
-            (c, r) = (best.1, best.2);
+            };
+            (c, r) = (bc, br);
         }
-        let mut out = vec![map.cell_center(c, r)];
+        out.push(map.cell_center(c, r));
         for _ in 0..(self.width + self.height) * 4 {
             if (c, r) == self.goal_cell {
                 break;

@@ -77,13 +77,16 @@ fn run(cli: Cli) -> Result<()> {
         while let Some(g) = goals.try_recv()? {
             match Goal::from_msg(&g) {
                 Some(goal) => {
-                    info!(
-                        id = goal.id,
-                        x = goal.x_m,
-                        y = goal.y_m,
-                        stop = goal.stop,
-                        "goal"
-                    );
+                    // Intent repeats its goal every 2 s: only a new one is news.
+                    if planner.goal() != Some(goal) {
+                        info!(
+                            id = goal.id,
+                            x = goal.x_m,
+                            y = goal.y_m,
+                            stop = goal.stop,
+                            "goal"
+                        );
+                    }
                     planner.set_goal(goal);
                 }
                 None => health.rejected("intent/goal with a non-finite value"),
