@@ -157,7 +157,9 @@ args = ["no/such/topic"]
     let mut stack = Stack::start(&cfg, &prefix, &dir.0);
     let log = wait_for(Duration::from_secs(20), || {
         let log = stack.log_text();
-        log.contains("CRASH LOOP").then_some(log)
+        // Both lines: the verdict and the summary after it are written one after the other,
+        // and a read between them saw only the first (a flaky failure).
+        (log.contains("CRASH LOOP") && log.contains("GAVE UP")).then_some(log)
     })
     .unwrap_or_else(|| panic!("no crash-loop verdict:\n{}", stack.log_text()));
     assert_eq!(

@@ -23,6 +23,8 @@ struct Run {
     mean_wz: f64,
     fell: bool,
     drift_m: f64,
+    /// Largest |roll| or |pitch| after the first 2 s.
+    max_tilt_rad: f64,
 }
 
 fn walk(cmd: [f32; 3], seconds: f64, seed: u64, verbose: bool) -> Run {
@@ -49,6 +51,7 @@ fn walk(cmd: [f32; 3], seconds: f64, seed: u64, verbose: bool) -> Run {
     let start = robot.base();
     let mut fell = false;
     let (mut sum_vx, mut sum_vy, mut sum_wz, mut n) = (0.0, 0.0, 0.0, 0);
+    let mut max_tilt_rad: f64 = 0.0;
     for i in 0..steps {
         let state = sensors.low_state(&robot);
         let low = ctrl.step(&state, &command, None, dt);
@@ -68,6 +71,8 @@ fn walk(cmd: [f32; 3], seconds: f64, seed: u64, verbose: bool) -> Run {
             sum_vy += v_body.y;
             sum_wz += b.angular_velocity_world_rad_s.z;
             n += 1;
+            let (roll, pitch, _) = b.orientation.euler_angles();
+            max_tilt_rad = max_tilt_rad.max(roll.abs()).max(pitch.abs());
         }
         if verbose && i % 250 == 0 {
             let (r, p, y) = b.orientation.euler_angles();
@@ -102,6 +107,7 @@ fn walk(cmd: [f32; 3], seconds: f64, seed: u64, verbose: bool) -> Run {
         mean_wz: sum_wz / n,
         fell,
         drift_m,
+        max_tilt_rad,
     }
 }
 
@@ -151,6 +157,19 @@ fn turns_in_place_and_while_walking() {
     assert_tracks([0.0, 0.0, 1.0], &[7]);
     assert_tracks([0.0, 0.0, -1.0], &[8]);
     assert_tracks([0.3, 0.0, -1.0], &[9]);
+}
+
+#[test]
+fn stays_level_while_turning_at_walking_speed() {
+    // Turning through every heading: the roll and pitch gains differ, and when they acted about
+    // the world's axes instead of the trunk's the robot rocked up to 0.44 rad facing north.
+    let r = walk([0.5, 0.0, 0.3], 12.0, 11, false);
+    eprintln!(
+        "0.5 m/s turning 0.3 rad/s: wz {:.3}, largest tilt {:.3} rad",
+        r.mean_wz, r.max_tilt_rad
+    );
+    assert!(!r.fell);
+    assert!(r.max_tilt_rad < 0.12, "rocked {:.3} rad", r.max_tilt_rad);
 }
 
 #[test]
