@@ -143,6 +143,10 @@ enum Command {
         /// every goal and tug (use with --routes 1 --seed S to look at one route).
         #[arg(long)]
         trace: bool,
+        /// Localise with AMCL (the settings of this file, as the stack runs it) instead of
+        /// driving on the true pose.
+        #[arg(long, value_name = "LOCALISATION_TOML", num_args = 0..=1, default_missing_value = "config/localisation.toml")]
+        amcl: Option<PathBuf>,
     },
     Localisation {
         /// Any map_server YAML.
@@ -214,6 +218,7 @@ fn run(cli: Cli) -> Result<()> {
             planner,
             output,
             trace,
+            amcl,
         } => {
             use eval::navigation as nav;
             anyhow::ensure!(
@@ -221,6 +226,10 @@ fn run(cli: Cli) -> Result<()> {
                 "--routes, --threads and --decisions must be at least 1"
             );
             let cfg: planner::config::PlannerConfig = ipc_runtime::config::load(&planner)?;
+            let amcl_cfg: Option<localisation::config::LocalisationConfig> = amcl
+                .as_ref()
+                .map(|p| ipc_runtime::config::load(p))
+                .transpose()?;
             let (map, points) = nav::load_world(std::path::Path::new("."))
                 .context("maps/hallway.yaml and its decision points")?;
             let model = eval::force_tolerance::model();
@@ -230,8 +239,12 @@ fn run(cli: Cli) -> Result<()> {
                 decisions: &points,
                 planner: &cfg,
                 trace,
+                amcl: amcl_cfg.as_ref().map(|c| &c.amcl),
             };
-            println!("eval navigation: {routes} routes of up to {decisions} decision points on maps/hallway.yaml, seed {seed}");
+            println!(
+                "eval navigation: {routes} routes of up to {decisions} decision points on maps/hallway.yaml, seed {seed}, {}",
+                if amcl_cfg.is_some() { "AMCL" } else { "true pose" }
+            );
             let t0 = std::time::Instant::now();
             let results = nav::evaluate(&world, routes, decisions, seed, threads);
             std::fs::create_dir_all(&output)
@@ -289,6 +302,16 @@ fn run(cli: Cli) -> Result<()> {
                 percentile(&cycles, 99.0),
                 cycles.last().copied().unwrap_or(0.0)
             );
+            if amcl_cfg.is_some() {
+                let mut errs: Vec<f64> = results.iter().map(|r| r.max_pose_error_m).collect();
+                errs.sort_by(f64::total_cmp);
+                println!(
+                    "AMCL: largest pose error per route median {:.2} m, p90 {:.2} m, max {:.2} m",
+                    percentile(&errs, 50.0),
+                    percentile(&errs, 90.0),
+                    errs.last().copied().unwrap_or(0.0)
+                );
+            }
             for r in results.iter().filter(|r| !r.success) {
                 println!("  failed: seed {}: {}", r.plan.seed, r.why);
             }

@@ -2,8 +2,8 @@
 //! A1 walks under the model-based controller, the planner steers it from the simulation's
 //! ray-cast scans, and the guide (intent's route logic) picks each next goal; a scripted
 //! person tugs LEFT or RIGHT on the way into each decision point. Boxes the map does not
-//! show stand in the corridors. Localisation is the true pose (AMCL is evaluated on its own
-//! by `eval localisation`).
+//! show stand in the corridors. Localisation is the true pose, or AMCL as the stack runs it
+//! (`World::amcl`: the scans, the controller's velocity estimate and the IMU's yaw rate).
 //!
 //! A route succeeds when the robot reaches the last place of its script, along the script's
 //! decision points, without touching anything, without falling, within its time limit.
@@ -174,6 +174,8 @@ pub struct RouteResult {
     pub why: String,
     /// Wall-clock time of each planner cycle (scan merge and step), seconds.
     pub cycle_s: Vec<f64>,
+    /// The largest distance between the pose driven on and the truth (m; 0 without AMCL).
+    pub max_pose_error_m: f64,
 }
 
 /// The true world as the planner's clearance grid: the map with the boxes drawn in.
@@ -208,6 +210,8 @@ pub struct World<'a> {
     pub planner: &'a PlannerConfig,
     /// Print the walk as it goes (pose, command, goals, tugs), for one route at a time.
     pub trace: bool,
+    /// Localise with AMCL (these settings) instead of taking the true pose.
+    pub amcl: Option<&'a localisation::AmclConfig>,
 }
 
 /// Runs one route to its end or its time limit.
@@ -249,7 +253,15 @@ pub fn run_route(w: &World, plan: RoutePlan) -> RouteResult {
         refused_tugs: 0,
         why: String::new(),
         cycle_s: Vec::new(),
+        max_pose_error_m: 0.0,
     };
+    let mut amcl = w.amcl.map(|cfg| {
+        let mut a = localisation::Amcl::new(w.map.clone(), cfg.clone());
+        a.init_pose(plan.start.x_m, plan.start.y_m, plan.start.yaw_rad);
+        a
+    });
+    let mut believed: Option<Pose> = None;
+    let mut yaw_rate = 0.0f64;
     let mut visited: Vec<u32> = Vec::new();
     let mut tugged: Vec<u32> = Vec::new();
     let end_xy = target_xy(w.decisions, plan.end);
@@ -265,10 +277,34 @@ pub fn run_route(w: &World, plan: RoutePlan) -> RouteResult {
     for i in 0..(limit_s / dt) as usize {
         let t = i as f64 * dt;
         if i % planner_every == 0 {
-            let pose = true_pose(&robot);
+            let truth_pose = true_pose(&robot);
             let started = Instant::now();
-            if i % scan_every == 0 {
-                let scan = lidar.scan(&robot);
+            let scan = (i % scan_every == 0).then(|| lidar.scan(&robot));
+            if let (Some(a), Some(scan)) = (amcl.as_mut(), scan.as_ref()) {
+                // As the process does: dead-reckon over the scan period, then the scan.
+                let v = ctrl.base_velocity();
+                let dt_scan = scan_every as f64 * dt;
+                a.predict(&localisation::OdometryDelta {
+                    dx_m: v[0] * dt_scan,
+                    dy_m: v[1] * dt_scan,
+                    dyaw_rad: yaw_rate * dt_scan,
+                });
+                a.update(scan);
+                believed = a.estimate().map(|e| Pose {
+                    x_m: e.x,
+                    y_m: e.y,
+                    yaw_rad: e.yaw,
+                });
+            }
+            let pose = if amcl.is_some() {
+                believed.unwrap_or(plan.start)
+            } else {
+                truth_pose
+            };
+            result.max_pose_error_m = result
+                .max_pose_error_m
+                .max((pose.x_m - truth_pose.x_m).hypot(pose.y_m - truth_pose.y_m));
+            if let Some(scan) = scan {
                 planner.on_scan(&scan, pose, t);
                 guide.on_pose(pose);
                 guide.on_scan(&scan);
@@ -338,9 +374,9 @@ pub fn run_route(w: &World, plan: RoutePlan) -> RouteResult {
                 wz_rad_s: d.command.wz_rad_s as f32,
                 ..Default::default()
             };
-            let clear = planner::dwa::footprint_clearance(&truth, &footprint, pose);
+            let clear = planner::dwa::footprint_clearance(&truth, &footprint, truth_pose);
             result.min_clearance_m = result.min_clearance_m.min(clear);
-            let at_end = (end_xy.0 - pose.x_m).hypot(end_xy.1 - pose.y_m);
+            let at_end = (end_xy.0 - truth_pose.x_m).hypot(end_xy.1 - truth_pose.y_m);
             let done = match plan.end {
                 Target::Goal { .. } => {
                     matches!(guide.phase(), Phase::Holding { .. }) && at_end < 0.6
@@ -359,6 +395,7 @@ pub fn run_route(w: &World, plan: RoutePlan) -> RouteResult {
             }
         }
         let state = sensors.low_state(&robot);
+        yaw_rate = state.imu_gyro_rad_s[2] as f64;
         let low = ctrl.step(&state, &command, None, dt);
         robot.step_low_cmd(&low);
         if robot.non_foot_contact() {
