@@ -256,7 +256,7 @@ pub fn run_route(w: &World, plan: RoutePlan) -> RouteResult {
         max_pose_error_m: 0.0,
     };
     let mut amcl = w.amcl.map(|cfg| {
-        let mut a = localisation::Amcl::new(w.map.clone(), cfg.clone());
+        let mut a = localisation::Amcl::new(w.map.clone(), *cfg);
         a.init_pose(plan.start.x_m, plan.start.y_m, plan.start.yaw_rad);
         a
     });
