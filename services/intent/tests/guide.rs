@@ -167,15 +167,15 @@ fn scan_of(world: &OccupancyMap, p: Pose) -> LidarScan {
     s
 }
 
-#[test]
-fn a_tug_toward_a_way_the_scan_shows_blocked_is_refused() {
+/// A guide walking east toward the west junction, 1 m short of it, that has scanned the
+/// hallway with something more in it: the cells where `extra(x, y)`.
+fn near_west_junction_seeing(extra: impl Fn(f64, f64) -> bool) -> Guide {
     let (map, decisions) = hallway();
-    // Something closes the west corridor 1.5 m north of the junction.
     let mut world = map.clone();
-    for c in 0..world.width {
-        for r in 0..world.height {
+    for r in 0..world.height {
+        for c in 0..world.width {
             let (x, y) = world.cell_center(c as i64, r as i64);
-            if (x - 5.0).abs() < 1.2 && (y - 11.6).abs() < 0.1 {
+            if extra(x, y) {
                 world.cells[r * world.width + c] = Cell::Occupied;
             }
         }
@@ -185,6 +185,13 @@ fn a_tug_toward_a_way_the_scan_shows_blocked_is_refused() {
     let here = pose(4.0, 10.0, 0.0);
     g.on_pose(here);
     g.on_scan(&scan_of(&world, here));
+    g
+}
+
+#[test]
+fn a_tug_toward_a_way_the_scan_shows_blocked_is_refused() {
+    // Something closes the west corridor 1.5 m north of the junction.
+    let mut g = near_west_junction_seeing(|x, y| (x - 5.0).abs() < 1.2 && (y - 11.6).abs() < 0.1);
     let out = g.on_tug(Side::Left, tug_event());
     assert_eq!(
         out.event.disposition,
@@ -205,22 +212,8 @@ fn a_tug_toward_a_way_the_scan_shows_blocked_is_refused() {
 
 #[test]
 fn a_box_that_leaves_room_to_pass_does_not_block_a_way() {
-    let (map, decisions) = hallway();
     // A 0.6 m box against the west wall of the west corridor, 2 m north of the junction.
-    let mut world = map.clone();
-    for c in 0..world.width {
-        for r in 0..world.height {
-            let (x, y) = world.cell_center(c as i64, r as i64);
-            if (x - 4.3).abs() < 0.3 && (y - 12.0).abs() < 0.3 {
-                world.cells[r * world.width + c] = Cell::Occupied;
-            }
-        }
-    }
-    let mut g = Guide::new(map, decisions, GuideConfig::default());
-    g.on_pose(pose(2.5, 10.0, 0.0));
-    let here = pose(4.0, 10.0, 0.0);
-    g.on_pose(here);
-    g.on_scan(&scan_of(&world, here));
+    let mut g = near_west_junction_seeing(|x, y| (x - 4.3).abs() < 0.3 && (y - 12.0).abs() < 0.3);
     let out = g.on_tug(Side::Left, tug_event());
     assert_eq!(out.event.disposition, tug::ACTED, "{:?}", out.refusal);
 }
