@@ -147,6 +147,14 @@ enum Command {
         /// driving on the true pose.
         #[arg(long, value_name = "LOCALISATION_TOML", num_args = 0..=1, default_missing_value = "config/localisation.toml")]
         amcl: Option<PathBuf>,
+        /// Tugs through the leash, as in the stack: a person follows on it and yanks it sideways
+        /// on entering each decision point where the route turns; the force estimator and the
+        /// tug detector (config/intent.toml's [tug]) must find the tug for the guide to turn.
+        #[arg(long)]
+        leash_tugs: bool,
+        /// With --leash-tugs: tug strength range, N.
+        #[arg(long, num_args = 2, value_names = ["MIN", "MAX"], default_values_t = [40.0, 50.0])]
+        tug_force_n: Vec<f64>,
     },
     Localisation {
         /// Any map_server YAML.
@@ -219,6 +227,8 @@ fn run(cli: Cli) -> Result<()> {
             output,
             trace,
             amcl,
+            leash_tugs,
+            tug_force_n,
         } => {
             use eval::navigation as nav;
             anyhow::ensure!(
@@ -233,6 +243,31 @@ fn run(cli: Cli) -> Result<()> {
             let (map, points) = nav::load_world(std::path::Path::new("."))
                 .context("maps/hallway.yaml and its decision points")?;
             let model = eval::force_tolerance::model();
+            let cnn = if leash_tugs {
+                let path = "config/models/force_estimator.safetensors";
+                let bytes = std::fs::read(path).with_context(|| format!("reading {path}"))?;
+                Some(
+                    force_estimator::ForceCnn::from_safetensors(&bytes)
+                        .with_context(|| path.to_string())?,
+                )
+            } else {
+                None
+            };
+            let intent_cfg: intent::node::IntentConfig =
+                ipc_runtime::config::load(std::path::Path::new("config/intent.toml"))?;
+            anyhow::ensure!(
+                tug_force_n[0] > 0.0 && tug_force_n[1] >= tug_force_n[0],
+                "--tug-force-n needs 0 < MIN <= MAX"
+            );
+            let tugs = match &cnn {
+                Some(cnn) => nav::TugMode::Leash {
+                    cnn,
+                    detector: intent_cfg.tug,
+                    force_n: (tug_force_n[0], tug_force_n[1]),
+                    duration_s: (0.3, 0.5),
+                },
+                None => nav::TugMode::Direct,
+            };
             let world = nav::World {
                 model: &model,
                 map: &map,
@@ -240,10 +275,16 @@ fn run(cli: Cli) -> Result<()> {
                 planner: &cfg,
                 trace,
                 amcl: amcl_cfg.as_ref().map(|c| &c.amcl),
+                tugs,
             };
             println!(
-                "eval navigation: {routes} routes of up to {decisions} decision points on maps/hallway.yaml, seed {seed}, {}",
-                if amcl_cfg.is_some() { "AMCL" } else { "true pose" }
+                "eval navigation: {routes} routes of up to {decisions} decision points on maps/hallway.yaml, seed {seed}, {}, {}",
+                if amcl_cfg.is_some() { "AMCL" } else { "true pose" },
+                if leash_tugs {
+                    format!("tugs of {}-{} N through the leash", tug_force_n[0], tug_force_n[1])
+                } else {
+                    "tugs handed to the guide".to_string()
+                }
             );
             let t0 = std::time::Instant::now();
             let results = nav::evaluate(&world, routes, decisions, seed, threads);
@@ -316,6 +357,15 @@ fn run(cli: Cli) -> Result<()> {
                 println!("  failed: seed {}: {}", r.plan.seed, r.why);
             }
             println!("routes in {}", csv.display());
+            if leash_tugs {
+                let given: usize = results.iter().map(|r| r.tugs_given).sum();
+                let detected: usize = results.iter().map(|r| r.tugs_detected).sum();
+                let acted: usize = results.iter().map(|r| r.tugs_acted).sum();
+                let wrong: usize = results.iter().map(|r| r.wrong_turns).sum();
+                println!(
+                    "tugs given={given} detected={detected} acted={acted} refused={refused} wrong_turns={wrong}"
+                );
+            }
             println!(
                 "navigation routes={n} success={success:.3} collisions={collisions} min_clearance_m={min_clear:.3} cycle_ms_p99={:.2}",
                 percentile(&cycles, 99.0)

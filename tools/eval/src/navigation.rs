@@ -176,6 +176,13 @@ pub struct RouteResult {
     pub cycle_s: Vec<f64>,
     /// The largest distance between the pose driven on and the truth (m; 0 without AMCL).
     pub max_pose_error_m: f64,
+    /// Tugs the person gave, and tug events the detector raised (any disposition).
+    pub tugs_given: usize,
+    pub tugs_detected: usize,
+    /// Detected tugs the guide acted on.
+    pub tugs_acted: usize,
+    /// 1 when the walk left the script's sequence of decision points (a wrong turn).
+    pub wrong_turns: usize,
 }
 
 /// The true world as the planner's clearance grid: the map with the boxes drawn in.
@@ -212,6 +219,25 @@ pub struct World<'a> {
     pub trace: bool,
     /// Localise with AMCL (these settings) instead of taking the true pose.
     pub amcl: Option<&'a localisation::AmclConfig>,
+    /// How the person says where to go.
+    pub tugs: TugMode<'a>,
+}
+
+/// How the scripted person's choices reach the guide.
+#[derive(Clone, Copy)]
+pub enum TugMode<'a> {
+    /// Straight into `Guide::on_tug`: the route logic alone.
+    Direct,
+    /// As in the stack: a person on the leash (following, pulling when it goes taut) yanks it
+    /// sideways; the force estimator reads the robot's own sensors, the tug detector finds
+    /// the peak, and its TugEvent goes to the guide.
+    Leash {
+        cnn: &'a force_estimator::ForceCnn,
+        detector: intent::TugDetectorConfig,
+        /// Tug strength (N) and length (s), drawn per tug from these ranges.
+        force_n: (f64, f64),
+        duration_s: (f64, f64),
+    },
 }
 
 /// Runs one route to its end or its time limit.
@@ -254,7 +280,26 @@ pub fn run_route(w: &World, plan: RoutePlan) -> RouteResult {
         why: String::new(),
         cycle_s: Vec::new(),
         max_pose_error_m: 0.0,
+        tugs_given: 0,
+        tugs_detected: 0,
+        tugs_acted: 0,
+        wrong_turns: 0,
     };
+    let mut person = match w.tugs {
+        TugMode::Direct => None,
+        TugMode::Leash { .. } => Some(sim::leash::Person::behind(
+            &robot,
+            sim::leash::PersonConfig::default(),
+        )),
+    };
+    let mut estimator = match w.tugs {
+        TugMode::Leash { cnn, detector, .. } => Some((
+            force_estimator::Estimator::new(cnn.clone(), w.model.default_pose),
+            intent::node::TugMonitor::new(detector),
+        )),
+        TugMode::Direct => None,
+    };
+    let mut tug_rng = ChaCha8Rng::seed_from_u64(plan.seed ^ 0x7a6);
     let mut amcl = w.amcl.map(|cfg| {
         let mut a = localisation::Amcl::new(w.map.clone(), *cfg);
         a.init_pose(plan.start.x_m, plan.start.y_m, plan.start.yaw_rad);
@@ -263,6 +308,14 @@ pub fn run_route(w: &World, plan: RoutePlan) -> RouteResult {
     let mut believed: Option<Pose> = None;
     let mut yaw_rate = 0.0f64;
     let mut visited: Vec<u32> = Vec::new();
+    // Where the guide sent the robot, in order, against where the script leads.
+    let mut went: Vec<(f64, f64)> = Vec::new();
+    let mut expected: Vec<(f64, f64)> = plan
+        .steps
+        .iter()
+        .map(|(p, _)| target_xy(w.decisions, Target::Point(*p)))
+        .collect();
+    expected.push(target_xy(w.decisions, plan.end));
     let mut tugged: Vec<u32> = Vec::new();
     let end_xy = target_xy(w.decisions, plan.end);
     let true_pose = |robot: &SimRobot| {
@@ -317,7 +370,13 @@ pub fn run_route(w: &World, plan: RoutePlan) -> RouteResult {
                     visited.push(id);
                 }
                 let q = w.decisions.point(id).expect("validated");
-                let near = (q.x_m - pose.x_m).hypot(q.y_m - pose.y_m) < 0.7 * q.radius_m;
+                // Handed straight to the guide, a tug can come late; through the leash it
+                // must come as the robot enters the radius, for the detector's second.
+                let at = match w.tugs {
+                    TugMode::Direct => 0.7 * q.radius_m,
+                    TugMode::Leash { .. } => q.radius_m - 0.1,
+                };
+                let near = (q.x_m - pose.x_m).hypot(q.y_m - pose.y_m) < at;
                 let choice = plan.steps.iter().find(|(p, _)| *p == id).map(|(_, c)| *c);
                 if near && !tugged.contains(&id) {
                     tugged.push(id);
@@ -326,7 +385,29 @@ pub fn run_route(w: &World, plan: RoutePlan) -> RouteResult {
                         Some(Choice::Right) => Some(Side::Right),
                         _ => None,
                     };
-                    if let Some(side) = side {
+                    if let (
+                        Some(side),
+                        TugMode::Leash {
+                            force_n,
+                            duration_s,
+                            ..
+                        },
+                    ) = (side, w.tugs)
+                    {
+                        result.tugs_given += 1;
+                        if let Some(p) = person.as_mut() {
+                            p.tug(sim::leash::Tug {
+                                at_s: robot.time_s(),
+                                side: match side {
+                                    Side::Left => sim::leash::Side::Left,
+                                    Side::Right => sim::leash::Side::Right,
+                                },
+                                force_n: tug_rng.random_range(force_n.0..=force_n.1),
+                                duration_s: tug_rng.random_range(duration_s.0..=duration_s.1),
+                            });
+                        }
+                    } else if let Some(side) = side {
+                        result.tugs_given += 1;
                         let out = guide.on_tug(side, TugEvent::default());
                         if w.trace {
                             eprintln!(
@@ -342,6 +423,9 @@ pub fn run_route(w: &World, plan: RoutePlan) -> RouteResult {
             }
             result.refused_tugs += std::mem::take(&mut guide.late_refusals).len();
             for g in guide.take_goals() {
+                if g.kind == 0 {
+                    went.push((g.x_m, g.y_m));
+                }
                 if w.trace {
                     eprintln!(
                         "t {t:5.2} goal {} ({:.1}, {:.1}) point {} stop {} phase {:?}",
@@ -396,7 +480,40 @@ pub fn run_route(w: &World, plan: RoutePlan) -> RouteResult {
         }
         let state = sensors.low_state(&robot);
         yaw_rate = state.imu_gyro_rad_s[2] as f64;
-        let low = ctrl.step(&state, &command, None, dt);
+        let mut force = None;
+        if let Some((est, monitor)) = estimator.as_mut() {
+            if let Some(fe) = est.on_low_state(&state, &command, dt) {
+                if let Some(ev) = monitor.on_force(&fe) {
+                    result.tugs_detected += 1;
+                    let side = if ev.side == tug::LEFT {
+                        Side::Left
+                    } else {
+                        Side::Right
+                    };
+                    let out = guide.on_tug(side, ev);
+                    match out.event.disposition {
+                        tug::ACTED => result.tugs_acted += 1,
+                        tug::REFUSED => result.refused_tugs += 1,
+                        _ => {}
+                    }
+                    if w.trace {
+                        eprintln!(
+                            "t {t:5.2} detected {side:?} (peak {:.2}): {} {:?}",
+                            ev.peak_value, out.event.disposition, out.refusal
+                        );
+                    }
+                }
+                force = Some(fe);
+            }
+        }
+        let low = ctrl.step(&state, &command, force.as_ref(), dt);
+        if let Some((est, _)) = estimator.as_mut() {
+            est.on_low_cmd(&low);
+        }
+        if let Some(p) = person.as_mut() {
+            let now = robot.time_s();
+            p.update(&mut robot, now, dt);
+        }
         robot.step_low_cmd(&low);
         if robot.non_foot_contact() {
             result.fell = true;
@@ -410,11 +527,18 @@ pub fn run_route(w: &World, plan: RoutePlan) -> RouteResult {
         }
         result.time_s = t;
     }
-    let script: Vec<u32> = plan.steps.iter().map(|(p, _)| *p).collect();
-    result.followed_script = visited.len() >= script.len() && visited[..script.len()] == script[..];
+    let same = |a: &(f64, f64), b: &(f64, f64)| (a.0 - b.0).hypot(a.1 - b.1) < 0.1;
+    // A route that ends at a point has, on reaching it, already been sent on to the next.
+    let beyond = usize::from(matches!(plan.end, Target::Point(_)));
+    let diverged = went.len() > expected.len() + beyond
+        || went.iter().zip(&expected).any(|(a, b)| !same(a, b));
+    result.wrong_turns = usize::from(diverged);
+    result.followed_script = !diverged && went.len() >= expected.len();
     if result.success && !result.followed_script {
         result.success = false;
-        result.why = format!("went by points {visited:?}, not {script:?}");
+        result.why = format!("went to {went:?}, not {expected:?} (points {visited:?})");
+    } else if diverged && !result.success && result.why.is_empty() {
+        result.why = format!("a wrong turn: went to {went:?}, not {expected:?}");
     }
     if !result.success && result.why.is_empty() {
         result.why = format!("not there after {:.0} s", result.time_s);
@@ -479,7 +603,7 @@ pub fn evaluate(
 /// The routes as CSV.
 pub fn csv(results: &[RouteResult]) -> String {
     let mut s = String::from(
-        "seed,success,collided,fell,followed_script,length_m,time_s,boxes,min_clearance_m,refused_tugs,choices,why\n",
+        "seed,success,collided,fell,followed_script,length_m,time_s,boxes,min_clearance_m,refused_tugs,tugs_given,tugs_detected,tugs_acted,max_pose_error_m,choices,why\n",
     );
     for r in results {
         let choices: Vec<String> = r
@@ -489,7 +613,7 @@ pub fn csv(results: &[RouteResult]) -> String {
             .map(|(p, c)| format!("{p}:{c:?}"))
             .collect();
         s.push_str(&format!(
-            "{},{},{},{},{},{:.2},{:.2},{},{:.4},{},{},\"{}\"\n",
+            "{},{},{},{},{},{:.2},{:.2},{},{:.4},{},{},{},{},{:.3},{},\"{}\"\n",
             r.plan.seed,
             u8::from(r.success),
             u8::from(r.collided),
@@ -500,6 +624,10 @@ pub fn csv(results: &[RouteResult]) -> String {
             r.plan.boxes.len(),
             r.min_clearance_m,
             r.refused_tugs,
+            r.tugs_given,
+            r.tugs_detected,
+            r.tugs_acted,
+            r.max_pose_error_m,
             choices.join(" "),
             r.why.replace('"', "'")
         ));
