@@ -49,6 +49,10 @@ pub struct TugDetectorConfig {
     /// detector). A tug is followed by the robot's own recovery, which swings the estimate
     /// the other way; a person does not tug left and right within a second.
     pub refractory: usize,
+    /// A peak smaller than this in magnitude is not a tug (0: the paper's detector, which
+    /// judges the swing alone). The leash's own pull as the robot turns swings the estimate
+    /// by a delta with peaks of 0.2 to 0.3, where the person's tugs peak at 0.5 and more.
+    pub min_peak: f32,
 }
 
 impl Default for TugDetectorConfig {
@@ -60,6 +64,7 @@ impl Default for TugDetectorConfig {
             recent: 50,
             every: 25,
             refractory: 0,
+            min_peak: 0.0,
         }
     }
 }
@@ -76,6 +81,9 @@ impl TugDetectorConfig {
     pub fn check(&self) -> Result<(), String> {
         if !(self.delta.is_finite() && self.delta > 0.0) {
             return Err(format!("delta must be positive, got {}", self.delta));
+        }
+        if !(self.min_peak.is_finite() && self.min_peak >= 0.0) {
+            return Err(format!("min_peak must be 0 or more, got {}", self.min_peak));
         }
         if self.lookahead == 0 || self.window == 0 || self.every == 0 {
             return Err("lookahead, window and every must be at least 1".into());
@@ -160,7 +168,7 @@ impl TugDetector {
                     .filter(|p| p.value < 0.0)
                     .map(|p| (Side::Right, p)),
             )
-            .filter(|(_, p)| p.index >= recent_from)
+            .filter(|(_, p)| p.index >= recent_from && p.value.abs() >= c.min_peak)
             .filter(|(_, p)| {
                 self.reported_up_to
                     .is_none_or(|r| first + p.index as u64 > r + c.refractory as u64)

@@ -153,3 +153,41 @@ fn the_refractory_period_drops_the_rebound_after_a_tug() {
     let got: Vec<(Side, u64)> = ours.iter().map(|t| (t.side, t.sample)).collect();
     assert_eq!(got, vec![(Side::Left, 150), (Side::Right, 330)], "{ours:?}");
 }
+
+#[test]
+fn a_swing_with_a_small_peak_is_not_a_tug_with_min_peak() {
+    // A swing from +0.3 down to -0.25 and back up to +0.2 (0.45: more than delta 0.4), as the
+    // leash's pull gives when the robot turns, then a tug peaking at 0.6 two seconds later.
+    let s = add(
+        &add(
+            &add(&bump(500, 50, 0.3), &bump(500, 100, -0.25)),
+            &bump(500, 125, 0.2),
+        ),
+        &bump(500, 250, 0.6),
+    );
+    let swing_only = TugDetectorConfig::with_delta(0.4);
+    let sides: Vec<(Side, f32)> = detect_all(&s, swing_only)
+        .iter()
+        .map(|t| (t.side, t.peak))
+        .collect();
+    assert!(
+        sides
+            .iter()
+            .any(|(side, p)| *side == Side::Right && p.abs() < 0.3),
+        "the swing is a tug by delta alone: {sides:?}"
+    );
+    let gated = TugDetectorConfig {
+        min_peak: 0.35,
+        ..swing_only
+    };
+    let tugs = detect_all(&s, gated);
+    assert_eq!(tugs.len(), 1, "{tugs:?}");
+    assert_eq!(tugs[0].side, Side::Left);
+    assert!(tugs[0].peak > 0.5);
+    assert!(TugDetectorConfig {
+        min_peak: -1.0,
+        ..TugDetectorConfig::default()
+    }
+    .check()
+    .is_err());
+}

@@ -65,6 +65,9 @@ enum Command {
         /// The tuned detector's refractory period after a tug, in samples (50: 1 s).
         #[arg(long, default_value_t = 50)]
         tuned_refractory: usize,
+        /// The tuned detector's least peak magnitude (0: any peak with a delta swing).
+        #[arg(long, default_value_t = 0.0)]
+        tuned_min_peak: f32,
         /// The detector's delta on the lateral accelerometer (m/s^2).
         #[arg(long, default_value_t = 2.0)]
         accel_delta: f32,
@@ -105,6 +108,9 @@ enum Command {
         /// Samples after a tug in which no other tug is reported (0: the paper's detector).
         #[arg(long, default_value_t = 0)]
         refractory: usize,
+        /// Peaks smaller than this in magnitude are not tugs (0: the paper's detector).
+        #[arg(long, default_value_t = 0.0)]
+        min_peak: f32,
     },
     /// Time of one AMCL update at 500, 2000 and 10000 particles with 60 and 360 beams, on a
     /// hallway scan (median, p99, and the ratio to 500 particles x 60 beams).
@@ -448,6 +454,7 @@ fn run(cli: Cli) -> Result<()> {
             delta,
             tuned_delta,
             tuned_refractory,
+            tuned_min_peak,
             accel_delta,
             levels,
             seed,
@@ -468,6 +475,7 @@ fn run(cli: Cli) -> Result<()> {
                 estimator: intent::TugDetectorConfig::with_delta(delta),
                 tuned: intent::TugDetectorConfig {
                     refractory: tuned_refractory,
+                    min_peak: tuned_min_peak,
                     ..intent::TugDetectorConfig::with_delta(tuned_delta)
                 },
                 accelerometer: intent::TugDetectorConfig::with_delta(accel_delta),
@@ -490,7 +498,7 @@ fn run(cli: Cli) -> Result<()> {
             // (protocol, (accuracy, fpr) per detector, share fallen)
             type Row = (String, [(f64, f64); 3], f64);
             let mut table: Vec<Row> = Vec::new();
-            println!("eval tug-detection: {trials} trials per level; force-estimator: delta {delta}; force-estimator-tuned: delta {tuned_delta}, refractory {tuned_refractory} samples; accelerometer: delta {accel_delta} m/s^2");
+            println!("eval tug-detection: {trials} trials per level; force-estimator: delta {delta}; force-estimator-tuned: delta {tuned_delta}, refractory {tuned_refractory} samples, min peak {tuned_min_peak}; accelerometer: delta {accel_delta} m/s^2");
             let mut run = |name: String, plans: Vec<td::TrialPlan>| {
                 let res = td::run_all(&model, &cnn, &plans, detectors, threads, &name);
                 let scores = Which::ALL.map(|w| td::score(&res, w));
@@ -572,6 +580,7 @@ fn run(cli: Cli) -> Result<()> {
             recent,
             every,
             refractory,
+            min_peak,
         } => {
             let config = intent::TugDetectorConfig {
                 delta,
@@ -580,6 +589,7 @@ fn run(cli: Cli) -> Result<()> {
                 recent,
                 every,
                 refractory,
+                min_peak,
             };
             config
                 .check()
