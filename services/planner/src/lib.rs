@@ -185,10 +185,13 @@ impl Planner {
         if !scan_fresh {
             return self.stop(Status::NoScan, None, counts);
         }
-        if goal.stop {
+        let within = (goal.x_m - pose.x_m).hypot(goal.y_m - pose.y_m) <= goal.tolerance_m;
+        if goal.stop && within {
             return self.stop(Status::Holding, None, counts);
         }
-        if (goal.x_m - pose.x_m).hypot(goal.y_m - pose.y_m) <= goal.tolerance_m {
+        // A robot told to hold that has crept or been pulled off its place (a standing trot
+        // creeps a centimetre a second, more with the leash pulling) walks back to it.
+        if within {
             return self.stop(Status::Arrived, Some(0.0), counts);
         }
         let fp = &self.config.footprint;

@@ -267,3 +267,39 @@ fn a_goal_inside_a_wall_has_no_path_and_a_stale_scan_stops() {
         "5 s without a scan"
     );
 }
+
+#[test]
+fn a_robot_told_to_hold_walks_back_when_it_has_drifted_off() {
+    let world = draw(6.0, 4.0, |_, _| false);
+    let mut p = Planner::new(world.clone(), PlannerConfig::with_map("(drawn)"));
+    let hold = Goal {
+        x_m: 2.0,
+        y_m: 2.0,
+        tolerance_m: 0.5,
+        stop: true,
+        id: 1,
+    };
+    p.set_goal(hold);
+    let near = Pose {
+        x_m: 2.3,
+        y_m: 2.0,
+        yaw_rad: 0.0,
+    };
+    p.on_scan(&scan(&world, near, [0.1, 0.0, 0.0]), near, 0.0);
+    let d = p.step(near, 0.0);
+    assert_eq!(d.status, Status::Holding);
+    assert_eq!(d.command, Velocity::default());
+    let off = Pose {
+        x_m: 3.0,
+        y_m: 2.0,
+        yaw_rad: std::f64::consts::PI,
+    };
+    p.on_scan(&scan(&world, off, [0.1, 0.0, 0.0]), off, 0.05);
+    let d = p.step(off, 0.05);
+    assert_eq!(d.status, Status::Moving, "1 m off its place");
+    assert!(
+        d.command.vx_m_s > 0.0,
+        "walks back (it faces its place): {:?}",
+        d.command
+    );
+}

@@ -465,7 +465,11 @@ pub fn run_route(w: &World, plan: RoutePlan) -> RouteResult {
                 Target::Goal { .. } => {
                     matches!(guide.phase(), Phase::Holding { .. }) && at_end < 0.6
                 }
-                Target::Point(_) => at_end < GuideConfig::default().reach_m,
+                // With AMCL the guide judges "reached" on its own pose: it has reached the
+                // last point once it sends the robot on from there.
+                Target::Point(_) => {
+                    at_end < GuideConfig::default().reach_m || went.len() > expected.len()
+                }
             };
             if done {
                 result.success = true;
