@@ -23,13 +23,5 @@ pub use filter::{Amcl, AmclConfig, Estimate, Particle};
 pub use motion::{OdometryDelta, OmniMotionModel};
 pub use sensor::LikelihoodField;
 
-/// Wraps an angle into (-pi, pi].
-pub fn wrap_angle(a: f64) -> f64 {
-    let mut a = a % (2.0 * std::f64::consts::PI);
-    if a > std::f64::consts::PI {
-        a -= 2.0 * std::f64::consts::PI;
-    } else if a <= -std::f64::consts::PI {
-        a += 2.0 * std::f64::consts::PI;
-    }
-    a
-}
+/// Wraps an angle into (-pi, pi] (the map crate's, shared with planning and intent).
+pub use occupancy_map::wrap_angle;

@@ -332,12 +332,7 @@ impl DecisionMap {
 
 /// a - b wrapped into (-pi, pi].
 pub fn angle_diff(a: f64, b: f64) -> f64 {
-    let d = (a - b).rem_euclid(std::f64::consts::TAU);
-    if d > std::f64::consts::PI {
-        d - std::f64::consts::TAU
-    } else {
-        d
-    }
+    crate::wrap_angle(a - b)
 }
 
 #[derive(Debug, Deserialize)]

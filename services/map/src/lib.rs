@@ -16,6 +16,17 @@ use std::path::{Path, PathBuf};
 pub use distance::DistanceField;
 use serde::Deserialize;
 
+/// Wraps an angle into (-pi, pi].
+pub fn wrap_angle(a: f64) -> f64 {
+    let mut a = a % (2.0 * std::f64::consts::PI);
+    if a > std::f64::consts::PI {
+        a -= 2.0 * std::f64::consts::PI;
+    } else if a <= -std::f64::consts::PI {
+        a += 2.0 * std::f64::consts::PI;
+    }
+    a
+}
+
 /// Why a map could not be loaded.
 #[derive(Debug, thiserror::Error)]
 pub enum MapError {

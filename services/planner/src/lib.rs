@@ -175,7 +175,7 @@ impl Planner {
     /// One planning cycle from `pose` at time `now_s`.
     pub fn step(&mut self, pose: Pose, now_s: f64) -> Decision {
         self.cycles += 1;
-        let counts = Counts::default();
+        let mut counts = Counts::default();
         let Some(goal) = self.goal else {
             return self.stop(Status::Idle, None, counts);
         };
@@ -243,7 +243,6 @@ impl Planner {
             dwa: &self.config.dwa,
             footprint: fp,
         };
-        let mut counts = counts;
         let choice = window.choose(
             &self.costmap,
             field,
