@@ -170,7 +170,7 @@ pub struct ScanRay {
 
 message! {
     /// Ground truth from the simulation, for evaluation and tests (never for control).
-    pub struct SimTruth as "seeing_eye::SimTruth.v1", size = 168 {
+    pub struct SimTruth as "seeing_eye::SimTruth.v2", size = 192 {
         pub header: Header => "",
         pub position_m: [f64; 3] => "m",
         pub orientation_wxyz: [f64; 4] => "",
@@ -182,7 +182,16 @@ message! {
         pub foot_contact: [u8; 4] => "",
         /// 1 once a non-foot part touched the ground.
         pub fallen: u8 => "",
-        pub reserved: [u8; 3] => "",
+        /// 1 while any part of the robot touches a wall or an obstacle.
+        pub touching_world: u8 => "",
+        /// 1 when a person holds the leash (then `person_position_m` is theirs).
+        pub person_present: u8 => "",
+        pub reserved: [u8; 1] => "",
+        /// Tugs the simulated person has given so far (scripted and chosen at decision points).
+        pub tugs_given: u32 => "",
+        pub reserved2: [u8; 4] => "",
+        /// Where the person on the leash stands (world frame).
+        pub person_position_m: [f64; 2] => "m",
     }
 }
 

@@ -32,7 +32,8 @@ fn schemas_match_struct_offsets() {
     check_offsets!(LidarScan: header, angle_min_rad, angle_increment_rad, range_min_m, range_max_m,
         scan_duration_s, count, ranges_m);
     check_offsets!(SimTruth: header, position_m, orientation_wxyz, linear_velocity_world_m_s,
-        angular_velocity_body_rad_s, external_force_world_n, foot_contact, fallen, reserved);
+        angular_velocity_body_rad_s, external_force_world_n, foot_contact, fallen, touching_world,
+        person_present, reserved, tugs_given, reserved2, person_position_m);
     check_offsets!(BaseVelocity: header, velocity_body_m_s, std_m_s, source, reserved);
     check_offsets!(ForceEstimate: header, value, valid, frame, reserved);
     check_offsets!(Pose2D: header, x_m, y_m, yaw_rad, covariance, particle_count, status, reserved);
@@ -109,7 +110,7 @@ fn layout_is_frozen() {
         ("seeing_eye::LowState.v1", 0x4e94e56e9955da93),
         ("seeing_eye::LowCmd.v1", 0x1f17ea8e6ccdb1f2),
         ("seeing_eye::LidarScan.v1", 0x4516b78f598c8d67),
-        ("seeing_eye::SimTruth.v1", 0x97257c6722624a0e),
+        ("seeing_eye::SimTruth.v2", 0xf7d3c1b21181c4c1),
         ("seeing_eye::BaseVelocity.v1", 0x216e667db4eae23a),
         ("seeing_eye::ForceEstimate.v1", 0xe8277ce7957def1),
         ("seeing_eye::Pose2D.v1", 0x32df2ec30f7c8733),

@@ -93,12 +93,77 @@ impl Tug {
     }
 }
 
+/// One choice of the person's route: at this decision point, tug this way.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Turn {
+    pub point: u32,
+    pub side: Side,
+}
+
+/// The person's intent: where they tug on the way, and how. They tug once per listed turn, in
+/// order, when the robot comes within that turn's distance of its decision point (the way a
+/// person who knows the building tugs as the junction opens up); at points not listed they
+/// follow on a taut leash and the robot goes straight on.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TurnScript {
+    pub turns: Vec<ScriptedTurn>,
+    pub force_n: f64,
+    pub duration_s: f64,
+    next: usize,
+}
+
+/// A turn placed on the map.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScriptedTurn {
+    pub turn: Turn,
+    /// The decision point's position (world frame).
+    pub at: Vector2<f64>,
+    /// The person tugs when the trunk comes this near the point.
+    pub distance_m: f64,
+}
+
+impl TurnScript {
+    pub fn new(turns: Vec<ScriptedTurn>, force_n: f64, duration_s: f64) -> Self {
+        Self {
+            turns,
+            force_n,
+            duration_s,
+            next: 0,
+        }
+    }
+
+    /// Turns still to come.
+    pub fn remaining(&self) -> usize {
+        self.turns.len() - self.next
+    }
+
+    /// The tug due now, if the robot (its trunk at `robot_xy`) has come near the next turn.
+    pub fn due(&mut self, robot_xy: Vector2<f64>, t: f64) -> Option<Tug> {
+        let s = *self.turns.get(self.next)?;
+        if (s.at - robot_xy).norm() > s.distance_m {
+            return None;
+        }
+        self.next += 1;
+        Some(Tug {
+            at_s: t,
+            side: s.turn.side,
+            force_n: self.force_n,
+            duration_s: self.duration_s,
+        })
+    }
+}
+
 /// The person and their leash.
 pub struct Person {
     pub config: PersonConfig,
     pub position: Vector2<f64>,
     tugs: Vec<Tug>,
     prev_stretch: f64,
+    /// Where the person means to go, if they choose at decision points.
+    pub route: Option<TurnScript>,
+    /// Tugs begun so far (scripted and chosen).
+    pub tugs_given: u32,
 }
 
 impl Person {
@@ -114,6 +179,8 @@ impl Person {
             config,
             tugs: Vec::new(),
             prev_stretch: 0.0,
+            route: None,
+            tugs_given: 0,
         }
     }
 
@@ -148,6 +215,14 @@ impl Person {
         }
         let c = self.config;
         let handle = Self::handle_world(robot, &c);
+        if let Some(tug) = self
+            .route
+            .as_mut()
+            .and_then(|r| r.due(robot.base().position_m.xy(), t))
+        {
+            self.tugs.push(tug);
+        }
+        self.tugs_given = self.tugs.iter().filter(|g| g.at_s <= t).count() as u32;
         let to_handle = handle.xy() - self.position;
         let dist = to_handle.norm();
         // Walk toward the handle until the leash is just slack.

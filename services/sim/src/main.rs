@@ -53,7 +53,25 @@ fn run(cli: Cli) -> Result<()> {
         .transpose()?;
     let dt = cfg.physics.dt_s;
     info!(scenario = %scenario.source.display(), map = ?scenario.map_path(), obstacles = scenario.obstacles.len(), "world");
+    let route = match (scenario.decisions_path(), map.as_ref()) {
+        (Some(path), Some(m)) => {
+            let d = occupancy_map::decisions::DecisionMap::load(&path, m)?;
+            scenario
+                .turn_script(&d)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", scenario.source.display()))?
+        }
+        (Some(path), None) => anyhow::bail!(
+            "{}: route: the decision points ({}) need the scenario's map",
+            scenario.source.display(),
+            path.display()
+        ),
+        _ => None,
+    };
     let mut node = SimNode::new(&model, cfg, scenario, map.as_ref());
+    if let (Some(person), Some(route)) = (node.person.as_mut(), route) {
+        info!(turns = route.turns.len(), "the person chooses at decision points");
+        person.route = Some(route);
+    }
     let ipc = Ipc::new(&ipc_runtime::node_name("sim"))?;
     let mut low_state = ipc
         .publisher(&topics::LOW_STATE)

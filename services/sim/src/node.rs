@@ -176,8 +176,14 @@ impl SimNode {
             external_force_world_n: f.into(),
             foot_contact: feet.map(|f| u8::from(f > 1.0)),
             fallen: u8::from(self.robot.non_foot_contact()),
+            touching_world: u8::from(self.robot.touches_world()),
             ..Default::default()
         };
+        if let Some(p) = &self.person {
+            t.person_present = 1;
+            t.person_position_m = p.position.into();
+            t.tugs_given = p.tugs_given;
+        }
         t.header.sim_time_ns = sim_time_ns;
         t
     }

@@ -33,7 +33,9 @@ use std::path::{Path, PathBuf};
 use ipc_runtime::config::{Invalid, Validate};
 use serde::Deserialize;
 
-use crate::leash::{PersonConfig, Tug};
+use occupancy_map::decisions::DecisionMap;
+
+use crate::leash::{PersonConfig, ScriptedTurn, Tug, Turn, TurnScript};
 use crate::world::Obstacle;
 
 #[derive(Debug, Clone, Deserialize)]
@@ -55,6 +57,10 @@ pub struct Scenario {
     pub tugs: Vec<Tug>,
     #[serde(default, rename = "push")]
     pub pushes: Vec<Push>,
+    /// The person's choices at the map's decision points (they tug at each turn).
+    pub route: Option<PersonRoute>,
+    /// Where the walk ends, for the demo's summary.
+    pub destination: Option<Destination>,
     /// Where the file was read from (set by [`Scenario::load`]).
     #[serde(skip)]
     pub source: PathBuf,
@@ -85,6 +91,47 @@ pub struct Push {
     pub duration_s: f64,
 }
 
+/// The simulated person's intent (see [`crate::leash::TurnScript`]).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PersonRoute {
+    /// The decision-point file, relative to the scenario; by default the one beside the map.
+    pub decisions: Option<PathBuf>,
+    /// In order: at this point, tug this way. Points not listed: straight on, no tug.
+    #[serde(default)]
+    pub turns: Vec<Turn>,
+    #[serde(default = "default_tug_force")]
+    pub tug_force_n: f64,
+    #[serde(default = "default_tug_duration")]
+    pub tug_duration_s: f64,
+    /// How near the decision point the person tugs; by default 0.1 m inside its radius, so
+    /// the robot, still walking, is inside it when the tug is felt.
+    pub tug_distance_m: Option<f64>,
+}
+
+fn default_tug_force() -> f64 {
+    45.0
+}
+fn default_tug_duration() -> f64 {
+    0.4
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Destination {
+    pub x: f64,
+    pub y: f64,
+    #[serde(default)]
+    pub name: String,
+    /// Within this of (x, y) and standing: arrived.
+    #[serde(default = "default_arrived")]
+    pub tolerance_m: f64,
+}
+
+fn default_arrived() -> f64 {
+    0.6
+}
+
 impl Validate for Scenario {
     fn validate(&self, p: &mut Vec<Invalid>) {
         if ![self.start.x, self.start.y, self.start.yaw_rad]
@@ -104,6 +151,31 @@ impl Validate for Scenario {
         for (i, t) in self.tugs.iter().enumerate() {
             if let Err(e) = t.validate() {
                 p.push(Invalid::new(format!("tug[{i}]"), e));
+            }
+        }
+        if let Some(r) = &self.route {
+            if !(r.tug_force_n > 0.0 && r.tug_force_n <= 500.0) {
+                p.push(Invalid::new("route.tug_force_n", "must be in (0, 500] N"));
+            }
+            if !(r.tug_duration_s > 0.0 && r.tug_duration_s <= 10.0) {
+                p.push(Invalid::new("route.tug_duration_s", "must be in (0, 10] s"));
+            }
+            if r.tug_distance_m.is_some_and(|d| !(d > 0.0 && d.is_finite())) {
+                p.push(Invalid::new("route.tug_distance_m", "must be positive"));
+            }
+            if !self.person.enabled {
+                p.push(Invalid::new("route", "needs a person on the leash ([person])"));
+            }
+            if self.map.is_none() && r.decisions.is_none() {
+                p.push(Invalid::new("route", "needs a map (or route.decisions)"));
+            }
+        }
+        if let Some(d) = &self.destination {
+            if !(d.x.is_finite() && d.y.is_finite() && d.tolerance_m > 0.0) {
+                p.push(Invalid::new(
+                    "destination",
+                    "x, y must be finite and tolerance_m positive",
+                ));
             }
         }
         for (i, push) in self.pushes.iter().enumerate() {
@@ -133,13 +205,47 @@ impl Scenario {
 
     /// The map's path, resolved against the scenario file's folder.
     pub fn map_path(&self) -> Option<PathBuf> {
-        self.map.as_ref().map(|m| {
-            if m.is_absolute() {
-                m.clone()
-            } else {
-                self.source.parent().unwrap_or(Path::new(".")).join(m)
-            }
-        })
+        self.map.as_ref().map(|m| self.resolve(m))
+    }
+
+    fn resolve(&self, p: &Path) -> PathBuf {
+        if p.is_absolute() {
+            p.to_path_buf()
+        } else {
+            self.source.parent().unwrap_or(Path::new(".")).join(p)
+        }
+    }
+
+    /// The decision-point file of the person's route, if the scenario has one.
+    pub fn decisions_path(&self) -> Option<PathBuf> {
+        let r = self.route.as_ref()?;
+        match &r.decisions {
+            Some(d) => Some(self.resolve(d)),
+            None => self.map_path().map(|m| DecisionMap::path_beside(&m)),
+        }
+    }
+
+    /// The person's route placed on the decision points; the error names the turn.
+    pub fn turn_script(&self, decisions: &DecisionMap) -> Result<Option<TurnScript>, String> {
+        let Some(r) = &self.route else {
+            return Ok(None);
+        };
+        let mut turns = Vec::new();
+        for (i, t) in r.turns.iter().enumerate() {
+            let q = decisions.point(t.point).ok_or_else(|| {
+                format!(
+                    "route.turns[{i}]: no decision point {} in {}",
+                    t.point,
+                    decisions.source.display()
+                )
+            })?;
+            turns.push(ScriptedTurn {
+                turn: *t,
+                at: nalgebra::Vector2::new(q.x_m, q.y_m),
+                distance_m: r.tug_distance_m.unwrap_or(q.radius_m - 0.1),
+            });
+        }
+        Ok(Some(TurnScript::new(turns, r.tug_force_n, r.tug_duration_s)))
     }
 
     /// The open floor with nobody around: what tests and benchmarks start from.
@@ -153,6 +259,8 @@ impl Scenario {
             person: no_person(),
             tugs: Vec::new(),
             pushes: Vec::new(),
+            route: None,
+            destination: None,
             source: PathBuf::from("(built in)"),
         }
     }

@@ -200,6 +200,14 @@ fn broken_scenarios_name_the_file_and_the_key() {
             "tug[0]",
         ),
         ("[person]\nleash_length_m = -2.0\n", "person"),
+        (
+            "[route]\ntug_force_n = 0.0\n",
+            "route.tug_force_n",
+        ),
+        (
+            "[route]\nturns = [{ point = 4, side = \"back\" }]\n",
+            "back",
+        ),
     ] {
         let p = dir.join("s.toml");
         std::fs::write(&p, text).unwrap();
@@ -230,4 +238,55 @@ fn friction_is_drawn_from_the_range_with_the_seed() {
         draws.iter().any(|f| (f - draws[0]).abs() > 0.01),
         "never varies: {draws:?}"
     );
+}
+
+fn demo() -> (Scenario, OccupancyMap, occupancy_map::decisions::DecisionMap) {
+    let s = Scenario::load(&root().join("config/scenarios/hallway-demo.toml")).unwrap();
+    let m = OccupancyMap::load(&s.map_path().unwrap()).unwrap();
+    let d = occupancy_map::decisions::DecisionMap::load(&s.decisions_path().unwrap(), &m).unwrap();
+    (s, m, d)
+}
+
+/// The demo's person tugs at the turns of their route, in order, as the robot comes near
+/// each point; nowhere else.
+#[test]
+fn the_demo_person_tugs_at_the_turns_of_their_route() {
+    let (s, m, d) = demo();
+    let script = s.turn_script(&d).unwrap().unwrap();
+    assert_eq!(script.turns.len(), 3);
+    let run = |x: f64, y: f64, yaw: f64| {
+        let mut node = SimNode::new(&a1(), sim_config(), s.clone(), Some(&m));
+        let z = node.robot.base().position_m.z;
+        node.robot.set_base_pose(Vector3::new(x, y, z), yaw);
+        node.person = Some(sim::leash::Person::behind(&node.robot, s.person));
+        let person = node.person.as_mut().unwrap();
+        person.route = Some(script.clone());
+        let q = node.robot.model().default_pose;
+        let cmd = sim::motor::low_cmd_holding(&q, 20.0, 0.5);
+        let mut peak_y: f64 = 0.0;
+        let mut given = 0;
+        for _ in 0..250 {
+            node.handle_command(&cmd);
+            if let Some(t) = node.step().truth {
+                given = t.tugs_given;
+                if t.external_force_world_n[1].abs() > peak_y.abs() {
+                    peak_y = t.external_force_world_n[1];
+                }
+            }
+        }
+        (given, peak_y)
+    };
+    // Facing east 1.5 m before the centre junction (the first turn, LEFT): a tug north.
+    let (given, peak_y) = run(13.5, 10.0, 0.0);
+    assert_eq!(given, 1);
+    assert!(peak_y > 30.0, "LEFT tug facing east pulls north: {peak_y:.1} N");
+    // At the meeting-room door (not a turn) and near the north-east junction (a turn, but
+    // not the next one): no tug.
+    assert_eq!(run(10.0, 10.0, 0.0).0, 0);
+    assert_eq!(run(24.0, 17.0, 0.0).0, 0);
+    // A turn at a point the map does not have is an error naming the turn.
+    let mut bad = s.clone();
+    bad.route.as_mut().unwrap().turns[1].point = 99;
+    let e = bad.turn_script(&d).unwrap_err();
+    assert!(e.contains("route.turns[1]") && e.contains("99"), "{e}");
 }
