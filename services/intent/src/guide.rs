@@ -11,7 +11,7 @@
 //! The chosen way is checked again on reaching the point, where the robot sees into it.
 
 use ipc_types::{tug, NavGoal, TugEvent};
-use occupancy_map::decisions::{angle_diff, Choice, DecisionMap, Target};
+use occupancy_map::decisions::{Choice, DecisionMap, Target};
 use occupancy_map::OccupancyMap;
 use planner::costmap::{CostParams, CostToGo, Costmap};
 use planner::Pose;
@@ -262,20 +262,7 @@ impl Guide {
             return self.decisions.point(id).map(|q| q.id);
         }
         self.decisions
-            .points
-            .iter()
-            .filter(|q| {
-                let bearing = (q.y_m - p.y_m).atan2(q.x_m - p.x_m);
-                let d = (q.x_m - p.x_m).hypot(q.y_m - p.y_m);
-                angle_diff(bearing, p.yaw_rad).abs() <= std::f64::consts::FRAC_PI_4
-                    && self.on_map.map.raycast(p.x_m, p.y_m, bearing, d).is_none()
-            })
-            .min_by(|a, b| {
-                let da = (a.x_m - p.x_m).hypot(a.y_m - p.y_m);
-                let db = (b.x_m - p.x_m).hypot(b.y_m - p.y_m);
-                da.total_cmp(&db)
-            })
-            .map(|q| q.id)
+            .first_ahead(&self.on_map.map, p.x_m, p.y_m, p.yaw_rad)
     }
 
     /// A new pose: advances the walk.

@@ -136,6 +136,68 @@ impl DecisionMap {
         self.points.iter().find(|p| p.id == id)
     }
 
+    /// The nearest point ahead of a robot at (x, y) facing `yaw_rad` (within 45 degrees of its
+    /// heading) in plain sight on the map: where a walk starts.
+    pub fn first_ahead(&self, map: &OccupancyMap, x: f64, y: f64, yaw_rad: f64) -> Option<u32> {
+        self.points
+            .iter()
+            .filter(|q| {
+                let bearing = (q.y_m - y).atan2(q.x_m - x);
+                let d = (q.x_m - x).hypot(q.y_m - y);
+                angle_diff(bearing, yaw_rad).abs() <= std::f64::consts::FRAC_PI_4
+                    && map.raycast(x, y, bearing, d).is_none()
+            })
+            .min_by(|a, b| {
+                let da = (a.x_m - x).hypot(a.y_m - y);
+                let db = (b.x_m - x).hypot(b.y_m - y);
+                da.total_cmp(&db)
+            })
+            .map(|q| q.id)
+    }
+
+    /// The places a walk goes through from (x, y) to `first` and on, taking `choose(point)` at
+    /// each point, until it reaches a goal: the route a person's choices make. Errs where a
+    /// choice has no exit (a wall, or a T-junction with no turn chosen) or after 50 points.
+    pub fn walk(
+        &self,
+        from: (f64, f64),
+        first: u32,
+        mut choose: impl FnMut(u32) -> Choice,
+    ) -> Result<Vec<Target>, String> {
+        let mut out = vec![Target::Point(first)];
+        let (mut prev, mut here) = (from, first);
+        for _ in 0..50 {
+            let q = self
+                .point(here)
+                .ok_or_else(|| format!("no decision point {here}"))?;
+            let heading = (q.y_m - prev.1).atan2(q.x_m - prev.0);
+            let arrival = q.arrival(heading).ok_or_else(|| {
+                format!(
+                    "point {here} ({}): no way in from heading {:.0} deg",
+                    q.name,
+                    heading.to_degrees()
+                )
+            })?;
+            let choice = choose(here);
+            let exit = arrival.exit(choice).ok_or_else(|| {
+                format!(
+                    "point {here} ({}): no {choice:?} exit arriving at {:.0} deg",
+                    q.name,
+                    arrival.heading_rad.to_degrees()
+                )
+            })?;
+            out.push(exit.target);
+            match exit.target {
+                Target::Point(id) => {
+                    prev = (q.x_m, q.y_m);
+                    here = id;
+                }
+                Target::Goal { .. } => return Ok(out),
+            }
+        }
+        Err("the walk does not end within 50 decision points".into())
+    }
+
     /// Where a target lies.
     pub fn position(&self, target: Target) -> Option<(f64, f64)> {
         match target {

@@ -69,7 +69,10 @@ fn run(cli: Cli) -> Result<()> {
     };
     let mut node = SimNode::new(&model, cfg, scenario, map.as_ref());
     if let (Some(person), Some(route)) = (node.person.as_mut(), route) {
-        info!(turns = route.turns.len(), "the person chooses at decision points");
+        info!(
+            turns = route.turns.len(),
+            "the person chooses at decision points"
+        );
         person.route = Some(route);
     }
     let ipc = Ipc::new(&ipc_runtime::node_name("sim"))?;

@@ -104,9 +104,14 @@ pub struct PersonRoute {
     pub tug_force_n: f64,
     #[serde(default = "default_tug_duration")]
     pub tug_duration_s: f64,
-    /// How near the decision point the person tugs; by default 0.1 m inside its radius, so
-    /// the robot, still walking, is inside it when the tug is felt.
-    pub tug_distance_m: Option<f64>,
+    /// How far inside the decision point's radius the person tugs: 0.1 m by default, so the
+    /// robot, still walking, is inside the radius when the tug is felt.
+    #[serde(default = "default_inside")]
+    pub tug_inside_radius_m: f64,
+}
+
+fn default_inside() -> f64 {
+    0.1
 }
 
 fn default_tug_force() -> f64 {
@@ -160,11 +165,14 @@ impl Validate for Scenario {
             if !(r.tug_duration_s > 0.0 && r.tug_duration_s <= 10.0) {
                 p.push(Invalid::new("route.tug_duration_s", "must be in (0, 10] s"));
             }
-            if r.tug_distance_m.is_some_and(|d| !(d > 0.0 && d.is_finite())) {
-                p.push(Invalid::new("route.tug_distance_m", "must be positive"));
+            if !(r.tug_inside_radius_m >= 0.0 && r.tug_inside_radius_m.is_finite()) {
+                p.push(Invalid::new("route.tug_inside_radius_m", "must be >= 0"));
             }
             if !self.person.enabled {
-                p.push(Invalid::new("route", "needs a person on the leash ([person])"));
+                p.push(Invalid::new(
+                    "route",
+                    "needs a person on the leash ([person])",
+                ));
             }
             if self.map.is_none() && r.decisions.is_none() {
                 p.push(Invalid::new("route", "needs a map (or route.decisions)"));
@@ -242,10 +250,14 @@ impl Scenario {
             turns.push(ScriptedTurn {
                 turn: *t,
                 at: nalgebra::Vector2::new(q.x_m, q.y_m),
-                distance_m: r.tug_distance_m.unwrap_or(q.radius_m - 0.1),
+                distance_m: (q.radius_m - r.tug_inside_radius_m).max(0.0),
             });
         }
-        Ok(Some(TurnScript::new(turns, r.tug_force_n, r.tug_duration_s)))
+        Ok(Some(TurnScript::new(
+            turns,
+            r.tug_force_n,
+            r.tug_duration_s,
+        )))
     }
 
     /// The open floor with nobody around: what tests and benchmarks start from.

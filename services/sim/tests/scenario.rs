@@ -200,10 +200,7 @@ fn broken_scenarios_name_the_file_and_the_key() {
             "tug[0]",
         ),
         ("[person]\nleash_length_m = -2.0\n", "person"),
-        (
-            "[route]\ntug_force_n = 0.0\n",
-            "route.tug_force_n",
-        ),
+        ("[route]\ntug_force_n = 0.0\n", "route.tug_force_n"),
         (
             "[route]\nturns = [{ point = 4, side = \"back\" }]\n",
             "back",
@@ -240,7 +237,11 @@ fn friction_is_drawn_from_the_range_with_the_seed() {
     );
 }
 
-fn demo() -> (Scenario, OccupancyMap, occupancy_map::decisions::DecisionMap) {
+fn demo() -> (
+    Scenario,
+    OccupancyMap,
+    occupancy_map::decisions::DecisionMap,
+) {
     let s = Scenario::load(&root().join("config/scenarios/hallway-demo.toml")).unwrap();
     let m = OccupancyMap::load(&s.map_path().unwrap()).unwrap();
     let d = occupancy_map::decisions::DecisionMap::load(&s.decisions_path().unwrap(), &m).unwrap();
@@ -279,7 +280,10 @@ fn the_demo_person_tugs_at_the_turns_of_their_route() {
     // Facing east 1.5 m before the centre junction (the first turn, LEFT): a tug north.
     let (given, peak_y) = run(13.5, 10.0, 0.0);
     assert_eq!(given, 1);
-    assert!(peak_y > 30.0, "LEFT tug facing east pulls north: {peak_y:.1} N");
+    assert!(
+        peak_y > 30.0,
+        "LEFT tug facing east pulls north: {peak_y:.1} N"
+    );
     // At the meeting-room door (not a turn) and near the north-east junction (a turn, but
     // not the next one): no tug.
     assert_eq!(run(10.0, 10.0, 0.0).0, 0);

@@ -18,6 +18,7 @@
 //! args = ["--config", "config/sim/world.toml"]
 //! env = { RUST_LOG = "info" }
 //! restart = { policy = "on-failure" }   # overrides the defaults key by key
+//! ends_stack = false        # true: its exit stops the stack, with its exit code
 //! ```
 
 use std::collections::BTreeMap;
@@ -118,6 +119,10 @@ pub struct ServiceConfig {
     /// Set false to keep an entry in the file without starting it.
     #[serde(default = "yes")]
     pub enabled: bool,
+    /// When this service exits, the whole stack stops and the supervisor exits with its exit
+    /// code (a walk's referee, a test driver). It is never restarted.
+    #[serde(default)]
+    pub ends_stack: bool,
 }
 
 fn yes() -> bool {

@@ -57,6 +57,8 @@ pub struct Service {
     exits: VecDeque<Instant>,
     consecutive_failures: u32,
     pub last_exit: Option<String>,
+    /// The exit code of a service whose exit ends the stack, once it has exited.
+    pub ended_stack: Option<i32>,
 }
 
 impl Service {
@@ -121,6 +123,7 @@ impl Supervisor {
                 child: None,
                 started: None,
                 restarts: 0,
+                ended_stack: None,
                 exits: VecDeque::new(),
                 consecutive_failures: 0,
                 last_exit: None,
@@ -216,6 +219,11 @@ impl Supervisor {
                     while s.exits.front().is_some_and(|t| now - *t > window) {
                         s.exits.pop_front();
                     }
+                    if s.config.ends_stack {
+                        s.state = ServiceState::Exited;
+                        s.ended_stack = Some(status.code().unwrap_or(1));
+                        continue;
+                    }
                     let restart = match s.policy.policy {
                         Policy::Always => true,
                         Policy::OnFailure => !status.success(),
@@ -243,6 +251,13 @@ impl Supervisor {
             }
         }
         events
+    }
+
+    /// The service whose exit ended the stack, and its exit code.
+    pub fn ended_by(&self) -> Option<(&str, i32)> {
+        self.services
+            .iter()
+            .find_map(|s| s.ended_stack.map(|c| (s.config.name.as_str(), c)))
     }
 
     /// Stops every running service in reverse start order: SIGTERM, then SIGKILL after the

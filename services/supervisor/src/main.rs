@@ -42,7 +42,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     logging::init(cli.log_format);
     match run(cli) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(code) => ExitCode::from(u8::try_from(code).unwrap_or(1)),
         Err(e) => {
             eprintln!("supervisor: {e:#}");
             ExitCode::FAILURE
@@ -86,7 +86,8 @@ fn build_services_under_cargo(cli: &Cli) -> Result<()> {
     Ok(())
 }
 
-fn run(cli: Cli) -> Result<()> {
+/// The supervisor's exit code: 0, or that of the service whose exit ended the stack.
+fn run(cli: Cli) -> Result<i32> {
     build_services_under_cargo(&cli)?;
     let stack: StackConfig = config::load(&cli.config)?;
     for name in cli.only.iter().chain(&cli.without) {
@@ -112,7 +113,7 @@ fn run(cli: Cli) -> Result<()> {
             cli.config.display(),
             sup.services.len()
         );
-        return Ok(());
+        return Ok(0);
     }
 
     let ipc_config = ipc_runtime::ipc_config(Some(&prefix))?;
@@ -136,6 +137,7 @@ fn run(cli: Cli) -> Result<()> {
     info!("status\n{}", sup.status_table());
 
     let mut rate = RateLoop::new(stack.stack.rate_hz);
+    let mut exit_code = 0;
     let mut last_sweep = Instant::now();
     health.set_state(HealthState::Running);
     while rate.tick(&ipc) {
@@ -167,6 +169,11 @@ fn run(cli: Cli) -> Result<()> {
         if let Err(e) = health.maybe_report(&mut rate) {
             warn!("health: {e}");
         }
+        if let Some((name, code)) = sup.ended_by() {
+            info!(service = name, code, "its exit ends the stack");
+            exit_code = code;
+            break;
+        }
     }
 
     info!(
@@ -187,5 +194,5 @@ fn run(cli: Cli) -> Result<()> {
     } else {
         warn!(nodes = ?cleanup.alive_nodes, "stopped, but nodes not started by this supervisor still use prefix {prefix}");
     }
-    Ok(())
+    Ok(exit_code)
 }

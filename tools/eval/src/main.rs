@@ -123,6 +123,47 @@ enum Command {
     },
     /// AMCL on a map: routes through its free space with the simulation's lidar and noisy
     /// odometry; tracking error from a known start, convergence from an unknown one.
+    /// The blindfolded walk, headless and faster than real time: every process of the stack
+    /// in lockstep through its library (the simulation with the person on the leash, who tugs
+    /// at the turns of their route; locomotion; the force estimator; intent; AMCL; the
+    /// planner), judged by the `demo` process's referee. Runs variants of the scenario (start,
+    /// obstacle positions, tug strength and timing, and in half of them which decision points
+    /// turn) and ends with `demo runs=N reached=R falls=F collisions=C tugs_given=G
+    /// tugs_detected=D wrong_turns=W`.
+    Demo {
+        #[arg(long, default_value_t = 20)]
+        runs: usize,
+        /// The simulation's config; its scenario is walked (or --scenario's).
+        #[arg(long, default_value = "config/sim/sim.toml")]
+        sim_config: PathBuf,
+        /// Walk this scenario instead of the sim config's.
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Walk the scenario as written (only the sensor noise differs between runs).
+        #[arg(long)]
+        as_written: bool,
+        #[arg(long, default_value = "config/planner.toml")]
+        planner: PathBuf,
+        #[arg(long, default_value = "config/intent.toml")]
+        intent: PathBuf,
+        #[arg(long, default_value = "config/localisation.toml")]
+        localisation: PathBuf,
+        #[arg(long, default_value = "config/models/force_estimator.safetensors")]
+        weights: PathBuf,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// Simulated seconds before a walk counts as not arrived.
+        #[arg(long, default_value_t = 300.0)]
+        limit_s: f64,
+        /// Print every walk's events (use with --runs 1 or --threads 1).
+        #[arg(long)]
+        trace: bool,
+        /// Folder for the CSV.
+        #[arg(long, default_value = "eval-results")]
+        output: PathBuf,
+    },
     /// Guided walks on the hallway: the simulated A1 under the model-based controller, the
     /// planner on the simulation's scans, the guide choosing goals from a scripted person's
     /// tugs at the decision points, boxes the map does not show in the corridors (true pose,
@@ -222,6 +263,105 @@ fn run(cli: Cli) -> Result<()> {
                 "ratio policy/physics: median {:.2}, p99 {:.2}",
                 m50 / p50,
                 m99 / p99
+            );
+        }
+        Command::Demo {
+            runs,
+            sim_config,
+            scenario,
+            as_written,
+            planner,
+            intent,
+            localisation,
+            weights,
+            seed,
+            threads,
+            limit_s,
+            trace,
+            output,
+        } => {
+            anyhow::ensure!(
+                runs > 0 && threads > 0,
+                "--runs and --threads must be at least 1"
+            );
+            let sim: sim::config::SimConfig = ipc_runtime::config::load(&sim_config)?;
+            let scenario_path = scenario
+                .or_else(|| sim.scenario.clone())
+                .with_context(|| format!("{}: no scenario", sim_config.display()))?;
+            let base = sim::scenario::Scenario::load(&scenario_path)?;
+            let map_path = base
+                .map_path()
+                .with_context(|| format!("{}: the walk needs a map", scenario_path.display()))?;
+            let map = OccupancyMap::load(&map_path)?;
+            let decisions = occupancy_map::decisions::DecisionMap::load(
+                &base.decisions_path().unwrap_or_else(|| {
+                    occupancy_map::decisions::DecisionMap::path_beside(&map_path)
+                }),
+                &map,
+            )?;
+            let planner_cfg: planner::config::PlannerConfig = ipc_runtime::config::load(&planner)?;
+            let intent_cfg: intent::node::IntentConfig = ipc_runtime::config::load(&intent)?;
+            let loc: localisation::config::LocalisationConfig =
+                ipc_runtime::config::load(&localisation)?;
+            let bytes = std::fs::read(&weights)
+                .with_context(|| format!("reading {}", weights.display()))?;
+            let cnn = force_estimator::ForceCnn::from_safetensors(&bytes)
+                .with_context(|| weights.display().to_string())?;
+            let model = eval::force_tolerance::model();
+            let world = eval::demo::DemoWorld {
+                model: &model,
+                map: &map,
+                decisions: &decisions,
+                sim: &sim,
+                planner: &planner_cfg,
+                intent: &intent_cfg,
+                amcl: &loc.amcl,
+                cnn: &cnn,
+                trace,
+            };
+            println!(
+                "eval demo: {runs} walks of {} ({}), seed {seed}, {threads} threads",
+                scenario_path.display(),
+                if as_written {
+                    "as written"
+                } else {
+                    "randomised variants"
+                }
+            );
+            let t0 = std::time::Instant::now();
+            let results =
+                eval::demo::evaluate(&world, &base, runs, seed, threads, as_written, limit_s)?;
+            std::fs::create_dir_all(&output)?;
+            let csv_path = output.join("demo.csv");
+            std::fs::write(&csv_path, eval::demo::csv(&results))
+                .with_context(|| csv_path.display().to_string())?;
+            let sum = |f: &dyn Fn(&demo::Summary) -> u32| {
+                results.iter().map(|r| f(&r.summary)).sum::<u32>()
+            };
+            let reached = results.iter().filter(|r| r.summary.reached).count();
+            let min_clear = results
+                .iter()
+                .map(|r| r.summary.min_clearance_obstacles_m)
+                .fold(f64::INFINITY, f64::min);
+            let min_person = results
+                .iter()
+                .map(|r| r.summary.min_clearance_person_m)
+                .filter(|v| v.is_finite())
+                .fold(f64::INFINITY, f64::min);
+            println!(
+                "wrote {}; {:.0} s wall; least clearance {min_clear:.3} m from obstacles, {min_person:.3} m from the standing person; tugs acted on {}, refused {}",
+                csv_path.display(),
+                t0.elapsed().as_secs_f64(),
+                sum(&|s| s.tugs_acted),
+                sum(&|s| s.tugs_refused)
+            );
+            println!(
+                "demo runs={runs} reached={reached} falls={} collisions={} tugs_given={} tugs_detected={} wrong_turns={}",
+                sum(&|s| s.falls),
+                sum(&|s| s.collisions),
+                sum(&|s| s.tugs_given),
+                sum(&|s| s.tugs_detected),
+                sum(&|s| s.wrong_turns)
             );
         }
         Command::Navigation {

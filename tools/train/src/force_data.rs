@@ -81,6 +81,11 @@ pub struct EpisodeConfig {
     pub friction: (f64, f64),
     /// Commands from [`sample_command`], or always this one.
     pub command: Option<VelocityCommand>,
+    /// The share of episodes whose pushes (with [`PushKind::Force`]) act at the leash's
+    /// handle (`sim::leash::PersonConfig`'s `handle_m`, behind and above the centre of mass)
+    /// rather than at the centre of mass: a tug on the handle also yaws the trunk, and an
+    /// estimator that never saw that misreads the side (measured on the demo's walks).
+    pub handle_fraction: f64,
 }
 
 impl Default for EpisodeConfig {
@@ -93,6 +98,7 @@ impl Default for EpisodeConfig {
             },
             friction: (0.5, 1.25),
             command: None,
+            handle_fraction: 0.0,
         }
     }
 }
@@ -111,6 +117,11 @@ pub fn run_episode(model: &RobotModel, seed: u64, config: &EpisodeConfig) -> Epi
         ChaCha8Rng::seed_from_u64(seed ^ 0x5EED),
     );
     let mut ctrl = ModelBased::new(model, ModelBasedConfig::default());
+    // Drawn only when asked for, so episodes without handle pushes keep their old draws.
+    let at_handle =
+        config.handle_fraction > 0.0 && rng.random_bool(config.handle_fraction.min(1.0));
+    let handle = nalgebra::Vector3::from(sim::leash::PersonConfig::default().handle_m);
+    let mut push_force = nalgebra::Vector3::zeros();
     let mut pushes = config
         .pushes
         .map(|c| PushSchedule::new(c, seed.wrapping_add(17)));
@@ -148,15 +159,22 @@ pub fn run_episode(model: &RobotModel, seed: u64, config: &EpisodeConfig) -> Epi
                 (PushKind::VelocityOverwrite, Some(p)) => {
                     robot.set_base_linear_velocity(p.velocity_world_m_s)
                 }
-                (PushKind::Force { newtons_per_m_s }, p) => robot.set_external_force(
-                    p.map(|p| p.velocity_world_m_s * newtons_per_m_s)
-                        .unwrap_or_default(),
-                ),
+                (PushKind::Force { newtons_per_m_s }, p) => {
+                    push_force = p
+                        .map(|p| p.velocity_world_m_s * newtons_per_m_s)
+                        .unwrap_or_default();
+                    if !at_handle {
+                        robot.set_external_force(push_force);
+                    }
+                }
                 (PushKind::VelocityOverwrite, None) => {}
             }
         }
         let low = ctrl.step(&s, &command, None, dt);
         sampler.on_low_cmd(&low);
+        if at_handle && push_force != nalgebra::Vector3::zeros() {
+            robot.add_force_at_trunk_point(push_force, handle);
+        }
         robot.step_low_cmd(&low);
         if robot.non_foot_contact() {
             ep.fell = true;

@@ -54,6 +54,10 @@ enum Command {
         /// With --push-kind force: newtons per m/s of the drawn push (one label unit).
         #[arg(long, default_value_t = 100.0)]
         newtons_per_m_s: f64,
+        /// Share of the episodes whose pushes act at the leash's handle instead of the centre
+        /// of mass (with --push-kind force): a tug on the handle also yaws the trunk.
+        #[arg(long, default_value_t = 0.5)]
+        handle_fraction: f64,
         /// Gradients are scaled down to this global norm.
         #[arg(long, default_value_t = 1.0)]
         max_grad_norm: f64,
@@ -146,6 +150,7 @@ fn run(cli: Cli) -> Result<()> {
             learning_rate,
             push_kind,
             newtons_per_m_s,
+            handle_fraction,
             max_grad_norm,
             max_zero_fraction,
             validation_fraction,
@@ -157,6 +162,10 @@ fn run(cli: Cli) -> Result<()> {
             anyhow::ensure!(
                 sim_seconds > 0.0 && episode_s >= 1.0 && threads > 0 && batch_size > 0,
                 "--sim-seconds, --episode-s (>= 1), --threads and --batch-size must be positive"
+            );
+            anyhow::ensure!(
+                (0.0..=1.0).contains(&handle_fraction),
+                "--handle-fraction must be in [0, 1]"
             );
             anyhow::ensure!(
                 (0.0..1.0).contains(&validation_fraction),
@@ -191,6 +200,7 @@ fn run(cli: Cli) -> Result<()> {
                                         &EpisodeConfig {
                                             duration_s: episode_s,
                                             push_kind,
+                                            handle_fraction,
                                             ..EpisodeConfig::default()
                                         },
                                     );

@@ -1,0 +1,499 @@
+//! The blindfolded walk's referee. It watches a scenario walk from outside the stack, the way
+//! a person beside the robot would: the simulation's truth (where the robot and the person
+//! on the leash are, falls, contact with anything), the tug events the stack raises and the
+//! goals the guide sends. It reports progress as it happens (decision points reached, tugs
+//! detected and what became of them, distance to the destination) and ends with a summary.
+//!
+//! The same referee runs in the `demo` process beside the real-time stack and in
+//! `eval demo`'s faster-than-real-time walks, so both report the same figures the same way.
+//!
+//! Wrong turns are judged against the scenario: the person's turns, walked through the map's
+//! decision points from the start ([`DecisionMap::walk`]), give the places the guide should
+//! send the robot to, in order; a goal elsewhere is a wrong turn.
+
+use std::fmt;
+
+use ipc_types::{tug, NavGoal, SimTruth, TugEvent};
+use occupancy_map::decisions::{Choice, DecisionMap, Target};
+use occupancy_map::{Cell, OccupancyMap};
+use planner::config::Footprint;
+use planner::costmap::Costmap;
+use planner::dwa::footprint_clearance;
+use planner::Pose;
+use sim::leash::Side;
+use sim::scenario::Scenario;
+use sim::world::Obstacle;
+
+/// The robot counts as standing at the destination below this speed (m/s) ...
+const ARRIVED_SPEED_M_S: f64 = 0.15;
+/// ... for this long.
+const ARRIVED_HOLD_S: f64 = 1.0;
+
+/// What the referee noticed.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Event {
+    PointReached {
+        id: u32,
+        name: String,
+    },
+    /// A tug event from the stack: its side, what the guide did with it, near which point.
+    Tug {
+        left: bool,
+        disposition: u8,
+        point: Option<u32>,
+        peak: f32,
+    },
+    /// The guide sent the robot on: to a point, or to where the walk ends.
+    Goal {
+        place: String,
+    },
+    WrongTurn {
+        went: String,
+        expected: String,
+    },
+    Fell,
+    Collided,
+    /// Periodic: how far is left (straight line) and how far walked.
+    Distance {
+        to_destination_m: f64,
+        walked_m: f64,
+    },
+    Arrived,
+}
+
+impl fmt::Display for Event {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Event::PointReached { id, name } => write!(f, "reached decision point {id} ({name})"),
+            Event::Tug {
+                left,
+                disposition,
+                point,
+                peak,
+            } => {
+                let side = if *left { "LEFT" } else { "RIGHT" };
+                let what = match *disposition {
+                    tug::ACTED => "acted on",
+                    tug::REFUSED => "REFUSED",
+                    _ => "logged (no decision point near)",
+                };
+                match point {
+                    Some(p) => write!(
+                        f,
+                        "tug {side} detected (peak {peak:+.2}) at point {p}: {what}"
+                    ),
+                    None => write!(f, "tug {side} detected (peak {peak:+.2}): {what}"),
+                }
+            }
+            Event::Goal { place } => write!(f, "the guide heads for {place}"),
+            Event::WrongTurn { went, expected } => {
+                write!(
+                    f,
+                    "WRONG TURN: sent to {went}, the person's route goes to {expected}"
+                )
+            }
+            Event::Fell => write!(f, "THE ROBOT FELL"),
+            Event::Collided => write!(f, "THE ROBOT TOUCHED A WALL OR AN OBSTACLE"),
+            Event::Distance {
+                to_destination_m,
+                walked_m,
+            } => write!(
+                f,
+                "{to_destination_m:.1} m to the destination, {walked_m:.1} m walked"
+            ),
+            Event::Arrived => write!(f, "arrived at the destination"),
+        }
+    }
+}
+
+/// The walk's end figures.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Summary {
+    pub reached: bool,
+    /// From the first truth sample to arrival (or to the last sample).
+    pub time_s: f64,
+    pub distance_m: f64,
+    /// Least clearance of the robot's footprint from walls and boxes (m; < 0: overlap).
+    pub min_clearance_obstacles_m: f64,
+    /// ... from the people standing in the way (the scenario's cylinders).
+    pub min_clearance_person_m: f64,
+    pub falls: u32,
+    pub collisions: u32,
+    pub tugs_given: u32,
+    pub tugs_detected: u32,
+    pub tugs_acted: u32,
+    pub tugs_refused: u32,
+    pub wrong_turns: u32,
+    pub points_reached: Vec<u32>,
+}
+
+impl fmt::Display for Summary {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(
+            f,
+            "{} in {:.1} s, {:.1} m walked",
+            if self.reached {
+                "REACHED the destination"
+            } else {
+                "did NOT reach the destination"
+            },
+            self.time_s,
+            self.distance_m
+        )?;
+        writeln!(
+            f,
+            "least clearance: {:.2} m from walls and obstacles, {:.2} m from the standing person",
+            self.min_clearance_obstacles_m, self.min_clearance_person_m
+        )?;
+        writeln!(
+            f,
+            "falls {}, collisions {}, wrong turns {}",
+            self.falls, self.collisions, self.wrong_turns
+        )?;
+        write!(
+            f,
+            "tugs given {}, detected {} (acted on {}, refused {}); decision points passed {:?}",
+            self.tugs_given,
+            self.tugs_detected,
+            self.tugs_acted,
+            self.tugs_refused,
+            self.points_reached
+        )
+    }
+}
+
+/// Errors setting a walk up: the scenario's route does not fit the map's decision points.
+#[derive(Debug)]
+pub struct SetupError(pub String);
+
+impl fmt::Display for SetupError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+impl std::error::Error for SetupError {}
+
+/// The places the person's turns lead through, from the scenario's start.
+pub fn expected_route(
+    scenario: &Scenario,
+    map: &OccupancyMap,
+    decisions: &DecisionMap,
+) -> Result<Vec<Target>, SetupError> {
+    let s = scenario.start;
+    let first = decisions
+        .first_ahead(map, s.x, s.y, s.yaw_rad)
+        .ok_or_else(|| {
+            SetupError(format!(
+                "{}: no decision point ahead of the start",
+                scenario.source.display()
+            ))
+        })?;
+    let turns: Vec<_> = scenario
+        .route
+        .as_ref()
+        .map(|r| r.turns.clone())
+        .unwrap_or_default();
+    let mut next = 0;
+    decisions
+        .walk((s.x, s.y), first, |id| match turns.get(next) {
+            Some(t) if t.point == id => {
+                next += 1;
+                match t.side {
+                    Side::Left => Choice::Left,
+                    Side::Right => Choice::Right,
+                }
+            }
+            _ => Choice::Straight,
+        })
+        .map_err(|e| SetupError(format!("{}: the route: {e}", scenario.source.display())))
+}
+
+pub struct Referee {
+    decisions: DecisionMap,
+    walls_and_boxes: Costmap,
+    people: Vec<(f64, f64, f64)>,
+    footprint: Footprint,
+    expected: Vec<Target>,
+    destination: (f64, f64, f64),
+    destination_name: String,
+    start_t: Option<f64>,
+    last: Option<(f64, f64, f64)>,
+    still_since: Option<f64>,
+    last_report_t: f64,
+    /// Report the distance left this often (s; 0: never).
+    pub report_every_s: f64,
+    goal_ids: Vec<u32>,
+    went: Vec<Target>,
+    /// Tug events seen: the peak's stamp and the latest disposition.
+    tugs: Vec<(u64, u8)>,
+    was_fallen: bool,
+    was_touching: bool,
+    summary: Summary,
+    ended: bool,
+}
+
+impl Referee {
+    /// `footprint`: the planner's (the clearance it keeps is the one measured).
+    pub fn new(
+        scenario: &Scenario,
+        map: &OccupancyMap,
+        decisions: &DecisionMap,
+        footprint: Footprint,
+    ) -> Result<Self, SetupError> {
+        let expected = expected_route(scenario, map, decisions)?;
+        let (destination, destination_name) = match &scenario.destination {
+            Some(d) => ((d.x, d.y, d.tolerance_m), d.name.clone()),
+            None => {
+                let (x, y) = decisions
+                    .position(*expected.last().expect("a walk has places"))
+                    .expect("validated");
+                ((x, y, 0.6), "the route's end".into())
+            }
+        };
+        let mut cells = map.clone();
+        let mut people = Vec::new();
+        for o in &scenario.obstacles {
+            match *o {
+                Obstacle::Box {
+                    x,
+                    y,
+                    size_x,
+                    size_y,
+                    yaw_rad,
+                    ..
+                } => {
+                    let (s, c) = yaw_rad.sin_cos();
+                    for r in 0..cells.height {
+                        for col in 0..cells.width {
+                            let (cx, cy) = cells.cell_center(col as i64, r as i64);
+                            let (dx, dy) = (cx - x, cy - y);
+                            let (u, v) = (c * dx + s * dy, -s * dx + c * dy);
+                            if u.abs() <= size_x / 2.0 && v.abs() <= size_y / 2.0 {
+                                cells.cells[r * cells.width + col] = Cell::Occupied;
+                            }
+                        }
+                    }
+                }
+                Obstacle::Cylinder { x, y, radius, .. } => people.push((x, y, radius)),
+            }
+        }
+        Ok(Self {
+            decisions: decisions.clone(),
+            walls_and_boxes: Costmap::new(cells),
+            people,
+            footprint,
+            expected,
+            destination,
+            destination_name,
+            start_t: None,
+            last: None,
+            still_since: None,
+            last_report_t: 0.0,
+            report_every_s: 10.0,
+            goal_ids: Vec::new(),
+            went: Vec::new(),
+            tugs: Vec::new(),
+            was_fallen: false,
+            was_touching: false,
+            summary: Summary {
+                min_clearance_obstacles_m: f64::INFINITY,
+                min_clearance_person_m: f64::INFINITY,
+                ..Default::default()
+            },
+            ended: false,
+        })
+    }
+
+    /// The places the person's route goes through.
+    pub fn expected(&self) -> &[Target] {
+        &self.expected
+    }
+
+    fn place(&self, t: Target) -> String {
+        match t {
+            Target::Point(id) => match self.decisions.point(id) {
+                Some(p) => format!("point {id} ({})", p.name),
+                None => format!("point {id}"),
+            },
+            Target::Goal { x_m, y_m } => format!("({x_m:.1}, {y_m:.1})"),
+        }
+    }
+
+    /// A truth sample (50 Hz in the stack).
+    pub fn on_truth(&mut self, truth: &SimTruth) -> Vec<Event> {
+        let mut out = Vec::new();
+        let t = truth.header.sim_time_ns as f64 / 1e9;
+        let [x, y, _] = truth.position_m;
+        let [w, i, j, k] = truth.orientation_wxyz;
+        let yaw = (2.0 * (w * k + i * j)).atan2(1.0 - 2.0 * (j * j + k * k));
+        let start = *self.start_t.get_or_insert(t);
+        if let Some((_, lx, ly)) = self.last {
+            self.summary.distance_m += (x - lx).hypot(y - ly);
+        }
+        self.last = Some((t, x, y));
+        self.summary.tugs_given = truth.tugs_given;
+        if self.ended {
+            return out;
+        }
+        self.summary.time_s = t - start;
+        let pose = Pose {
+            x_m: x,
+            y_m: y,
+            yaw_rad: yaw,
+        };
+        let clear = footprint_clearance(&self.walls_and_boxes, &self.footprint, pose);
+        self.summary.min_clearance_obstacles_m = self.summary.min_clearance_obstacles_m.min(clear);
+        let (s, c) = yaw.sin_cos();
+        for &(px, py, pr) in &self.people {
+            for k in &self.footprint.circles {
+                let (fx, fy) = (x + c * k[0] - s * k[1], y + s * k[0] + c * k[1]);
+                let d = (fx - px).hypot(fy - py) - pr - k[2];
+                self.summary.min_clearance_person_m = self.summary.min_clearance_person_m.min(d);
+            }
+        }
+        let fallen = truth.fallen != 0;
+        if fallen && !self.was_fallen {
+            self.summary.falls += 1;
+            out.push(Event::Fell);
+        }
+        self.was_fallen = fallen;
+        let touching = truth.touching_world != 0;
+        if touching && !self.was_touching {
+            self.summary.collisions += 1;
+            out.push(Event::Collided);
+        }
+        self.was_touching = touching;
+        for q in &self.decisions.points {
+            if (q.x_m - x).hypot(q.y_m - y) < 0.8
+                && self.summary.points_reached.last() != Some(&q.id)
+            {
+                self.summary.points_reached.push(q.id);
+                out.push(Event::PointReached {
+                    id: q.id,
+                    name: q.name.clone(),
+                });
+            }
+        }
+        let [vx, vy, _] = truth.linear_velocity_world_m_s;
+        let (dx, dy, tol) = self.destination;
+        let to_dest = (dx - x).hypot(dy - y);
+        if to_dest < tol && vx.hypot(vy) < ARRIVED_SPEED_M_S {
+            let since = *self.still_since.get_or_insert(t);
+            if t - since >= ARRIVED_HOLD_S {
+                self.summary.reached = true;
+                self.ended = true;
+                out.push(Event::Arrived);
+            }
+        } else {
+            self.still_since = None;
+        }
+        if self.report_every_s > 0.0 && t - self.last_report_t >= self.report_every_s {
+            self.last_report_t = t;
+            out.push(Event::Distance {
+                to_destination_m: to_dest,
+                walked_m: self.summary.distance_m,
+            });
+        }
+        out
+    }
+
+    /// A tug event from `intent/tug`.
+    /// A tug the guide acted on and refused later (the way, seen from the point, is blocked)
+    /// comes again with the same peak: it counts once, as refused.
+    pub fn on_tug(&mut self, e: &TugEvent) -> Vec<Event> {
+        let count = |s: &mut Summary, d: u8, k: i32| match d {
+            tug::ACTED => s.tugs_acted = s.tugs_acted.saturating_add_signed(k),
+            tug::REFUSED => s.tugs_refused = s.tugs_refused.saturating_add_signed(k),
+            _ => {}
+        };
+        match self
+            .tugs
+            .iter_mut()
+            .find(|(stamp, _)| *stamp == e.peak_stamp_ns)
+        {
+            Some((_, old)) => {
+                count(&mut self.summary, *old, -1);
+                *old = e.disposition;
+            }
+            None => {
+                self.summary.tugs_detected += 1;
+                self.tugs.push((e.peak_stamp_ns, e.disposition));
+            }
+        }
+        count(&mut self.summary, e.disposition, 1);
+        vec![Event::Tug {
+            left: e.side == tug::LEFT,
+            disposition: e.disposition,
+            point: (e.decision_point_id != u32::MAX && e.disposition != tug::LOGGED)
+                .then_some(e.decision_point_id),
+            peak: e.peak_value,
+        }]
+    }
+
+    /// A goal from `intent/goal` (repeats of a goal already seen are ignored).
+    pub fn on_goal(&mut self, g: &NavGoal) -> Vec<Event> {
+        if g.kind != 0 || self.goal_ids.contains(&g.goal_id) {
+            return Vec::new();
+        }
+        self.goal_ids.push(g.goal_id);
+        let target = if g.decision_point_id != u32::MAX {
+            Target::Point(g.decision_point_id)
+        } else {
+            Target::Goal {
+                x_m: g.x_m,
+                y_m: g.y_m,
+            }
+        };
+        let same =
+            |a: Target, b: Target| match (self.decisions.position(a), self.decisions.position(b)) {
+                (Some(p), Some(q)) => (p.0 - q.0).hypot(p.1 - q.1) < 0.1,
+                _ => false,
+            };
+        // The same place sent again under a new id (a replan) is not a new step.
+        if self.went.last().is_some_and(|l| same(*l, target)) {
+            return Vec::new();
+        }
+        let n = self.went.len();
+        self.went.push(target);
+        let mut out = vec![Event::Goal {
+            place: match target {
+                Target::Goal { .. } => format!(
+                    "{} {}",
+                    self.destination_name_if(target),
+                    self.place(target)
+                ),
+                _ => self.place(target),
+            },
+        }];
+        let expected = self.expected.get(n).copied();
+        if self.summary.wrong_turns == 0 && !expected.is_some_and(|e| same(e, target)) {
+            self.summary.wrong_turns = 1;
+            out.push(Event::WrongTurn {
+                went: self.place(target),
+                expected: expected.map_or("nowhere further".into(), |e| self.place(e)),
+            });
+        }
+        out
+    }
+
+    fn destination_name_if(&self, t: Target) -> &str {
+        let (dx, dy, _) = self.destination;
+        match self.decisions.position(t) {
+            Some((x, y)) if (x - dx).hypot(y - dy) < 0.5 => &self.destination_name,
+            _ => "",
+        }
+    }
+
+    /// Whether the walk is over (arrived).
+    pub fn arrived(&self) -> bool {
+        self.summary.reached
+    }
+
+    pub fn summary(&self) -> Summary {
+        let mut s = self.summary.clone();
+        if !s.min_clearance_person_m.is_finite() {
+            s.min_clearance_person_m = f64::NAN;
+        }
+        s
+    }
+}

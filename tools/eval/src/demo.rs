@@ -1,0 +1,407 @@
+//! `eval demo`: the blindfolded walk of a scenario, headless and faster than real time. Every
+//! process of the stack runs in lockstep in one thread through its library, wired as the
+//! topics wire them: the simulation node (with the person on the leash, who tugs at the
+//! turns of their route), the locomotion node (stand-up ramp, then the model-based
+//! controller), the force estimator, the tug monitor and the guide (intent), AMCL on the
+//! scans, the controller's velocity estimate and the IMU's yaw rate (localisation), and the
+//! planner. The referee of the `demo` process judges each walk.
+//!
+//! Variants of a scenario (`draw_variant`) move the start, the obstacles, the person's tug
+//! (strength, length, how near the point), and, in half of them, which decision points turn.
+
+use std::time::Instant;
+
+use demo::{Referee, Summary};
+use intent::guide::Guide;
+use intent::node::{IntentConfig, TugMonitor};
+use intent::Side;
+use ipc_types::{tug, VelocityCommand};
+use locomotion::node::LocomotionNode;
+use occupancy_map::decisions::{Choice, DecisionMap, Target};
+use occupancy_map::{Cell, OccupancyMap};
+use planner::config::PlannerConfig;
+use planner::{Planner, Pose};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use robot_model::RobotModel;
+use sim::config::SimConfig;
+use sim::leash::Turn;
+use sim::node::SimNode;
+use sim::scenario::{Destination, Scenario};
+use sim::world::Obstacle;
+
+/// Everything a walk needs besides its scenario.
+pub struct DemoWorld<'a> {
+    pub model: &'a RobotModel,
+    pub map: &'a OccupancyMap,
+    pub decisions: &'a DecisionMap,
+    pub sim: &'a SimConfig,
+    pub planner: &'a PlannerConfig,
+    pub intent: &'a IntentConfig,
+    pub amcl: &'a localisation::AmclConfig,
+    pub cnn: &'a force_estimator::ForceCnn,
+    /// Print the referee's events as they happen.
+    pub trace: bool,
+}
+
+/// One walk's outcome.
+#[derive(Debug, Clone)]
+pub struct DemoRun {
+    pub seed: u64,
+    pub summary: Summary,
+    /// The person's turns (point:side) and where the walk ends.
+    pub route: String,
+    pub tug_force_n: f64,
+    pub wall_s: f64,
+    pub why: String,
+}
+
+fn free_around(map: &OccupancyMap, x: f64, y: f64, r: f64) -> bool {
+    (0..16).all(|k| {
+        let a = k as f64 * std::f64::consts::TAU / 16.0;
+        (0..=4).all(|j| {
+            let d = r * j as f64 / 4.0;
+            map.at(x + d * a.cos(), y + d * a.sin()) == Cell::Free
+        })
+    })
+}
+
+/// A variant of `base` drawn from `seed`: the start moved up to 0.3 m along its heading and
+/// 0.15 m across, its yaw by up to 0.1 rad; each obstacle moved up to 0.3 m in x and 0.1 m
+/// in y; the tug 35 to 55 N for 0.3 to 0.5 s, given 0.1 to 0.6 m inside the point's radius;
+/// and in half of the variants a new route: a random exit at each decision point from the
+/// first on (at most three turns), ending where the walk reaches a goal.
+pub fn draw_variant(
+    base: &Scenario,
+    map: &OccupancyMap,
+    decisions: &DecisionMap,
+    seed: u64,
+) -> Scenario {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut s = base.clone();
+    s.seed = seed;
+    let (sin, cos) = base.start.yaw_rad.sin_cos();
+    loop {
+        let along = rng.random_range(-0.3..=0.3);
+        let across = rng.random_range(-0.15..=0.15);
+        s.start.x = base.start.x + along * cos - across * sin;
+        s.start.y = base.start.y + along * sin + across * cos;
+        s.start.yaw_rad = base.start.yaw_rad + rng.random_range(-0.1..=0.1);
+        if free_around(map, s.start.x, s.start.y, 0.4) {
+            break;
+        }
+    }
+    for (o, b) in s.obstacles.iter_mut().zip(&base.obstacles) {
+        let (dx, dy) = (rng.random_range(-0.3..=0.3), rng.random_range(-0.1..=0.1));
+        match (o, b) {
+            (Obstacle::Box { x, y, .. }, Obstacle::Box { x: bx, y: by, .. })
+            | (Obstacle::Cylinder { x, y, .. }, Obstacle::Cylinder { x: bx, y: by, .. }) => {
+                *x = bx + dx;
+                *y = by + dy;
+            }
+            _ => {}
+        }
+    }
+    if let Some(r) = s.route.as_mut() {
+        r.tug_force_n = rng.random_range(35.0..=55.0);
+        r.tug_duration_s = rng.random_range(0.3..=0.5);
+        r.tug_inside_radius_m = rng.random_range(0.1..=0.6);
+    }
+    if rng.random_bool(0.5) {
+        if let Some(first) = decisions.first_ahead(map, s.start.x, s.start.y, s.start.yaw_rad) {
+            for _ in 0..20 {
+                let mut turns = Vec::new();
+                let mut rng2 = ChaCha8Rng::seed_from_u64(rng.random());
+                // A choice with no exit makes `walk` fail, and the route is drawn again.
+                let walk = decisions.walk((s.start.x, s.start.y), first, |id| {
+                    let c = match rng2.random_range(0..3) {
+                        0 => Choice::Left,
+                        1 => Choice::Right,
+                        _ => Choice::Straight,
+                    };
+                    if c != Choice::Straight {
+                        turns.push(Turn {
+                            point: id,
+                            side: if c == Choice::Left {
+                                sim::leash::Side::Left
+                            } else {
+                                sim::leash::Side::Right
+                            },
+                        });
+                    }
+                    c
+                });
+                let Ok(places) = walk else { continue };
+                if turns.is_empty() || turns.len() > 3 || places.len() > 6 {
+                    continue;
+                }
+                let Some(&Target::Goal { x_m, y_m }) = places.last() else {
+                    continue;
+                };
+                if let Some(r) = s.route.as_mut() {
+                    r.turns = turns;
+                }
+                s.destination = Some(Destination {
+                    x: x_m,
+                    y: y_m,
+                    name: format!("({x_m:.1}, {y_m:.1})"),
+                    tolerance_m: base.destination.as_ref().map_or(0.6, |d| d.tolerance_m),
+                });
+                break;
+            }
+        }
+    }
+    s
+}
+
+fn route_text(s: &Scenario) -> String {
+    let turns: Vec<String> = s
+        .route
+        .as_ref()
+        .map(|r| {
+            r.turns
+                .iter()
+                .map(|t| format!("{}:{:?}", t.point, t.side))
+                .collect()
+        })
+        .unwrap_or_default();
+    let end = s
+        .destination
+        .as_ref()
+        .map_or(String::new(), |d| format!(" -> ({:.1}, {:.1})", d.x, d.y));
+    format!("{}{end}", turns.join(" "))
+}
+
+/// Walks one scenario to its destination, a fall, or `limit_s` of simulated time.
+pub fn run_demo(w: &DemoWorld, scenario: &Scenario, limit_s: f64) -> anyhow::Result<DemoRun> {
+    let started = Instant::now();
+    let mut referee = Referee::new(scenario, w.map, w.decisions, w.planner.footprint.clone())?;
+    referee.report_every_s = 10.0;
+    let script = scenario
+        .turn_script(w.decisions)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", scenario.source.display()))?;
+    let mut sim_cfg = w.sim.clone();
+    sim_cfg.seed = scenario.seed;
+    let mut node = SimNode::new(w.model, sim_cfg, scenario.clone(), Some(w.map));
+    if let (Some(p), Some(script)) = (node.person.as_mut(), script) {
+        p.route = Some(script);
+    }
+    let dt = w.sim.physics.dt_s;
+    let mut loco = LocomotionNode::new(w.model);
+    let mut estimator = force_estimator::Estimator::new(w.cnn.clone(), w.model.default_pose);
+    let mut monitor = TugMonitor::new(w.intent.tug);
+    let mut guide = Guide::new(w.map.clone(), w.decisions.clone(), w.intent.guide);
+    let mut planner = Planner::new(w.map.clone(), w.planner.clone());
+    let mut amcl = localisation::Amcl::new(w.map.clone(), *w.amcl);
+    amcl.init_pose(scenario.start.x, scenario.start.y, scenario.start.yaw_rad);
+    let planner_every = (1.0 / (w.planner.rate_hz * dt)).round().max(1.0) as u64;
+    let mut cmd = VelocityCommand::default();
+    let mut pose: Option<Pose> = None;
+    let mut last_scan_t: Option<f64> = None;
+    let mut yaw_rate = 0.0f64;
+    let mut why = String::new();
+    let say = |t: f64, e: &dyn std::fmt::Display| {
+        if w.trace {
+            eprintln!("[{t:6.1} s] {e}");
+        }
+    };
+    let steps = (limit_s / dt) as u64;
+    for i in 0..steps {
+        let t = node.robot.time_s();
+        let out = node.step();
+        if let Some(truth) = out.truth {
+            for e in referee.on_truth(&truth) {
+                say(t, &e);
+            }
+            if referee.arrived() {
+                break;
+            }
+            if truth.fallen != 0 {
+                why = format!("fell at {t:.1} s");
+                break;
+            }
+        }
+        if let Some(scan) = out.lidar {
+            // As the localisation process does: dead-reckon since the last scan, then the scan.
+            if let Some(prev) = last_scan_t {
+                let v = loco.base_velocity();
+                let h = (t - prev).min(0.5);
+                amcl.predict(&localisation::OdometryDelta {
+                    dx_m: v[0] * h,
+                    dy_m: v[1] * h,
+                    dyaw_rad: yaw_rate * h,
+                });
+            }
+            last_scan_t = Some(t);
+            amcl.update(&scan);
+            if let Some(e) = amcl.estimate().filter(|e| e.converged()) {
+                let p = Pose {
+                    x_m: e.x,
+                    y_m: e.y,
+                    yaw_rad: e.yaw,
+                };
+                pose = Some(p);
+                guide.on_pose(p);
+                planner.on_scan(&scan, p, t);
+            }
+            guide.on_scan(&scan);
+        }
+        if let Some(state) = out.low_state {
+            yaw_rate = state.imu_gyro_rad_s[2] as f64;
+            if let Some(mut f) = estimator.on_low_state(&state, &cmd, dt) {
+                f.header.stamp_ns = node.sim_time_ns() as u64;
+                loco.on_force(&f);
+                if let Some(ev) = monitor.on_force(&f) {
+                    let side = if ev.side == tug::LEFT {
+                        Side::Left
+                    } else {
+                        Side::Right
+                    };
+                    let o = guide.on_tug(side, ev);
+                    for e in referee.on_tug(&o.event) {
+                        say(t, &e);
+                    }
+                }
+            }
+            for o in std::mem::take(&mut guide.late_refusals) {
+                for e in referee.on_tug(&o.event) {
+                    say(t, &e);
+                }
+            }
+            if i % planner_every == 0 {
+                for g in guide.take_goals() {
+                    for e in referee.on_goal(&g) {
+                        say(t, &e);
+                    }
+                    if let Some(goal) = planner::Goal::from_msg(&g) {
+                        planner.set_goal(goal);
+                    }
+                }
+                if let Some(p) = pose {
+                    let d = planner.step(p, t);
+                    cmd = VelocityCommand {
+                        vx_m_s: d.command.vx_m_s as f32,
+                        vy_m_s: d.command.vy_m_s as f32,
+                        wz_rad_s: d.command.wz_rad_s as f32,
+                        ..Default::default()
+                    };
+                    loco.on_command(&cmd);
+                }
+            }
+            let low = loco.step(&state, dt);
+            estimator.on_low_cmd(&low);
+            node.handle_command(&low);
+        }
+    }
+    let summary = referee.summary();
+    if !summary.reached && why.is_empty() {
+        why = if summary.wrong_turns > 0 {
+            "a wrong turn".into()
+        } else {
+            format!("not there after {limit_s:.0} s")
+        };
+    }
+    Ok(DemoRun {
+        seed: scenario.seed,
+        route: route_text(scenario),
+        tug_force_n: scenario.route.as_ref().map_or(0.0, |r| r.tug_force_n),
+        summary,
+        wall_s: started.elapsed().as_secs_f64(),
+        why,
+    })
+}
+
+/// Runs variants `seed + k` for k in 0..n of `base` on `threads` threads (or `base` itself,
+/// once per run, when `as_written`), printing a line per walk.
+pub fn evaluate(
+    w: &DemoWorld,
+    base: &Scenario,
+    n: usize,
+    seed: u64,
+    threads: usize,
+    as_written: bool,
+    limit_s: f64,
+) -> anyhow::Result<Vec<DemoRun>> {
+    let start = Instant::now();
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let results: Vec<anyhow::Result<DemoRun>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..threads.max(1))
+            .map(|t| {
+                let done = &done;
+                scope.spawn(move || {
+                    let mut out = Vec::new();
+                    for k in (t..n).step_by(threads.max(1)) {
+                        let s = if as_written {
+                            let mut s = base.clone();
+                            s.seed = base.seed.wrapping_add(seed + k as u64);
+                            s
+                        } else {
+                            draw_variant(base, w.map, w.decisions, seed + k as u64)
+                        };
+                        let r = run_demo(w, &s, limit_s);
+                        let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                        let el = start.elapsed().as_secs_f64();
+                        if let Ok(r) = &r {
+                            let m = &r.summary;
+                            eprintln!(
+                                "  {d}/{n} seed {} {} {:.1} s, {:.1} m, route {}, tugs {:.0} N given {} detected {}, clearance {:.2} / person {:.2} m{} ({el:.0} s, eta {:.0} s)",
+                                r.seed,
+                                if m.reached { "ok  " } else { "FAIL" },
+                                m.time_s,
+                                m.distance_m,
+                                r.route,
+                                r.tug_force_n,
+                                m.tugs_given,
+                                m.tugs_detected,
+                                m.min_clearance_obstacles_m,
+                                m.min_clearance_person_m,
+                                if m.reached { String::new() } else { format!(": {}", r.why) },
+                                el / d as f64 * (n - d) as f64
+                            );
+                        }
+                        out.push(r);
+                    }
+                    out
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().expect("demo thread"))
+            .collect()
+    });
+    let mut out = results.into_iter().collect::<anyhow::Result<Vec<_>>>()?;
+    out.sort_by_key(|r| r.seed);
+    Ok(out)
+}
+
+/// The walks as CSV.
+pub fn csv(runs: &[DemoRun]) -> String {
+    let mut s = String::from(
+        "seed,reached,time_s,distance_m,min_clearance_m,min_clearance_person_m,falls,collisions,tugs_given,tugs_detected,tugs_acted,tugs_refused,wrong_turns,tug_force_n,route,wall_s,why\n",
+    );
+    for r in runs {
+        let m = &r.summary;
+        s.push_str(&format!(
+            "{},{},{:.2},{:.2},{:.4},{:.4},{},{},{},{},{},{},{},{:.1},\"{}\",{:.1},\"{}\"\n",
+            r.seed,
+            u8::from(m.reached),
+            m.time_s,
+            m.distance_m,
+            m.min_clearance_obstacles_m,
+            m.min_clearance_person_m,
+            m.falls,
+            m.collisions,
+            m.tugs_given,
+            m.tugs_detected,
+            m.tugs_acted,
+            m.tugs_refused,
+            m.wrong_turns,
+            r.tug_force_n,
+            r.route,
+            r.wall_s,
+            r.why.replace('"', "'")
+        ));
+    }
+    s
+}
