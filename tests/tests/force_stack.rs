@@ -45,7 +45,7 @@ duration_s = {TUG_S}
     let sim = std::fs::read_to_string(root.join("config/sim/sim.toml"))
         .unwrap()
         .replace(
-            "scenario = \"config/scenarios/hallway.toml\"",
+            "scenario = \"config/scenarios/hallway-demo.toml\"",
             &format!("scenario = \"{}\"", scenario.display()),
         );
     assert!(

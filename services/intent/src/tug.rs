@@ -53,6 +53,11 @@ pub struct TugDetectorConfig {
     /// judges the swing alone). The leash's own pull as the robot turns swings the estimate
     /// by a delta with peaks of 0.2 to 0.3, where the person's tugs peak at 0.5 and more.
     pub min_peak: f32,
+    /// Of the new peaks a query finds, report the earliest rather than the strongest (false:
+    /// the strongest). A tug on the leash's handle is followed, within the same second, by
+    /// the robot's recovery and the leash pulling it straight, which swing the estimate the
+    /// other way, sometimes further than the tug did; the tug's own peak comes first.
+    pub first_peak: bool,
 }
 
 impl Default for TugDetectorConfig {
@@ -65,6 +70,7 @@ impl Default for TugDetectorConfig {
             every: 25,
             refractory: 0,
             min_peak: 0.0,
+            first_peak: false,
         }
     }
 }
@@ -173,7 +179,11 @@ impl TugDetector {
                 self.reported_up_to
                     .is_none_or(|r| first + p.index as u64 > r + c.refractory as u64)
             });
-        let best = candidates.max_by(|a, b| a.1.value.abs().total_cmp(&b.1.value.abs()))?;
+        let best = if c.first_peak {
+            candidates.min_by_key(|(_, p)| p.index)?
+        } else {
+            candidates.max_by(|a, b| a.1.value.abs().total_cmp(&b.1.value.abs()))?
+        };
         let sample = first + best.1.index as u64;
         self.reported_up_to = Some(sample);
         Some(Tug {

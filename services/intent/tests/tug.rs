@@ -191,3 +191,28 @@ fn a_swing_with_a_small_peak_is_not_a_tug_with_min_peak() {
     .check()
     .is_err());
 }
+
+#[test]
+fn with_first_peak_a_rebound_larger_than_the_tug_does_not_name_the_side() {
+    // Measured on the demo's walks: a RIGHT tug at the handle peaks at -0.56 and the
+    // recovery swings to +0.75 half a second later, both new at the same query.
+    let s = add(&bump(400, 201, -0.56), &bump(400, 216, 0.75));
+    let base = TugDetectorConfig {
+        delta: 0.4,
+        refractory: 50,
+        min_peak: 0.3,
+        ..TugDetectorConfig::default()
+    };
+    let strongest: Vec<Side> = detect_all(&s, base).iter().map(|t| t.side).collect();
+    assert_eq!(strongest.first(), Some(&Side::Left), "the strongest peak is the rebound: {strongest:?}");
+    let first = detect_all(
+        &s,
+        TugDetectorConfig {
+            first_peak: true,
+            ..base
+        },
+    );
+    let got: Vec<(Side, u64)> = first.iter().map(|t| (t.side, t.sample)).collect();
+    assert_eq!(got.first().map(|g| g.0), Some(Side::Right), "{first:?}");
+    assert!(got.iter().skip(1).all(|g| g.1 > 260), "the rebound is not a tug: {first:?}");
+}

@@ -16,6 +16,15 @@ pub struct LocalisationConfig {
     pub initial_pose: Option<[f64; 3]>,
     #[serde(default)]
     pub amcl: AmclConfig,
+    /// A process that restarts within this long of its last pose (a crash, a `kill -9`)
+    /// starts from that pose, not from `initial_pose` (0: never). The pose is kept in a file
+    /// per IPC prefix in the temp folder, removed on a clean exit.
+    #[serde(default = "default_resume")]
+    pub resume_within_s: f64,
+}
+
+fn default_resume() -> f64 {
+    5.0
 }
 
 impl Validate for LocalisationConfig {
@@ -25,8 +34,75 @@ impl Validate for LocalisationConfig {
                 p.push(Invalid::new("initial_pose", "values must be finite"));
             }
         }
+        if !(self.resume_within_s >= 0.0 && self.resume_within_s.is_finite()) {
+            p.push(Invalid::new("resume_within_s", "must be >= 0 (s)"));
+        }
         for (k, why) in self.amcl.validate() {
             p.push(Invalid::new(format!("amcl.{k}"), why));
         }
+    }
+}
+
+/// The last pose, kept on disk so that a restarted process picks up where the killed one was.
+pub struct PoseFile {
+    pub path: PathBuf,
+}
+
+impl PoseFile {
+    /// The file of the stack under this IPC prefix.
+    pub fn for_prefix(prefix: &str) -> Self {
+        Self {
+            path: std::env::temp_dir().join(format!("{prefix}localisation.pose")),
+        }
+    }
+
+    /// Writes the pose (to a temporary file renamed over the old one: never half a pose).
+    pub fn save(&self, pose: [f64; 3]) -> std::io::Result<()> {
+        let tmp = self.path.with_extension("pose.tmp");
+        std::fs::write(&tmp, format!("{} {} {}\n", pose[0], pose[1], pose[2]))?;
+        std::fs::rename(&tmp, &self.path)
+    }
+
+    /// The saved pose if the file was written within `max_age_s` and holds three finite
+    /// numbers.
+    pub fn load_fresh(&self, max_age_s: f64) -> Option<[f64; 3]> {
+        let age = std::fs::metadata(&self.path).ok()?.modified().ok()?.elapsed().ok()?;
+        if age.as_secs_f64() > max_age_s {
+            return None;
+        }
+        let text = std::fs::read_to_string(&self.path).ok()?;
+        let v: Vec<f64> = text
+            .split_whitespace()
+            .map(str::parse)
+            .collect::<Result<_, _>>()
+            .ok()?;
+        match v[..] {
+            [x, y, yaw] if v.iter().all(|a| a.is_finite()) => Some([x, y, yaw]),
+            _ => None,
+        }
+    }
+
+    pub fn remove(&self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_saved_pose_is_read_back_while_fresh_and_garbage_is_not() {
+        let f = PoseFile::for_prefix(&format!("test_{}_", std::process::id()));
+        f.save([1.5, -2.0, 0.25]).unwrap();
+        assert_eq!(f.load_fresh(5.0), Some([1.5, -2.0, 0.25]));
+        std::thread::sleep(std::time::Duration::from_millis(30));
+        assert_eq!(f.load_fresh(0.01), None, "too old");
+        std::fs::write(&f.path, "1.0 NaN 2.0").unwrap();
+        assert_eq!(f.load_fresh(5.0), None);
+        std::fs::write(&f.path, "1.0 2.0").unwrap();
+        assert_eq!(f.load_fresh(5.0), None);
+        f.remove();
+        assert_eq!(f.load_fresh(5.0), None);
     }
 }

@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use ipc_runtime::{config, logging, HealthReporter, Ipc};
 use ipc_types::{pose_status, topics, HealthState, Pose2D};
-use localisation::config::LocalisationConfig;
+use localisation::config::{LocalisationConfig, PoseFile};
 use localisation::{Amcl, OdometryDelta};
 use occupancy_map::OccupancyMap;
 use tracing::info;
@@ -40,9 +40,19 @@ fn run(cli: Cli) -> Result<()> {
     let map = OccupancyMap::load(&cfg.map)?;
     info!(map = %cfg.map.display(), width = map.width, height = map.height, "map loaded");
     let mut amcl = Amcl::new(map, cfg.amcl);
-    match cfg.initial_pose {
-        Some([x, y, yaw]) => amcl.init_pose(x, y, yaw),
-        None => amcl.init_global(),
+    let prefix =
+        std::env::var(ipc_runtime::IPC_PREFIX_ENV).unwrap_or_else(|_| ipc_runtime::DEFAULT_PREFIX.into());
+    let last_pose = PoseFile::for_prefix(&prefix);
+    let resumed = (cfg.resume_within_s > 0.0)
+        .then(|| last_pose.load_fresh(cfg.resume_within_s))
+        .flatten();
+    match (resumed, cfg.initial_pose) {
+        (Some([x, y, yaw]), _) => {
+            info!(x, y, yaw, file = %last_pose.path.display(), "restarted: resuming from the last pose");
+            amcl.init_pose(x, y, yaw)
+        }
+        (None, Some([x, y, yaw])) => amcl.init_pose(x, y, yaw),
+        (None, None) => amcl.init_global(),
     }
     let ipc = Ipc::new(&ipc_runtime::node_name("localisation"))?;
     let mut scans = ipc
@@ -130,6 +140,11 @@ fn run(cli: Cli) -> Result<()> {
                 };
                 m.header.sim_time_ns = scan.header.sim_time_ns;
                 poses.send(m)?;
+                if e.converged() && cfg.resume_within_s > 0.0 {
+                    if let Err(err) = last_pose.save([e.x, e.y, e.yaw]) {
+                        health.error(format!("{}: {err}", last_pose.path.display()));
+                    }
+                }
                 health.set_state(if e.converged() {
                     HealthState::Running
                 } else {
@@ -144,5 +159,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         health.maybe_report_stats(stats)?;
     }
+    // A clean stop: the next start is a new walk, not a restart.
+    last_pose.remove();
     Ok(())
 }

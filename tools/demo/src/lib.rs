@@ -140,10 +140,15 @@ impl fmt::Display for Summary {
             self.time_s,
             self.distance_m
         )?;
+        let person = if self.min_clearance_person_m.is_finite() {
+            format!("{:.2} m from the standing person", self.min_clearance_person_m)
+        } else {
+            "nobody standing in the way".into()
+        };
         writeln!(
             f,
-            "least clearance: {:.2} m from walls and obstacles, {:.2} m from the standing person",
-            self.min_clearance_obstacles_m, self.min_clearance_person_m
+            "least clearance: {:.2} m from walls and obstacles, {person}",
+            self.min_clearance_obstacles_m
         )?;
         writeln!(
             f,
@@ -456,12 +461,10 @@ impl Referee {
         let n = self.went.len();
         self.went.push(target);
         let mut out = vec![Event::Goal {
-            place: match target {
-                Target::Goal { .. } => format!(
-                    "{} {}",
-                    self.destination_name_if(target),
-                    self.place(target)
-                ),
+            place: match (target, self.destination_name_if(target)) {
+                (Target::Goal { .. }, name) if !name.is_empty() => {
+                    format!("{name} {}", self.place(target))
+                }
                 _ => self.place(target),
             },
         }];

@@ -66,7 +66,7 @@ enum Command {
         #[arg(long, default_value_t = 50)]
         tuned_refractory: usize,
         /// The tuned detector's least peak magnitude (0: any peak with a delta swing).
-        #[arg(long, default_value_t = 0.0)]
+        #[arg(long, default_value_t = 0.3)]
         tuned_min_peak: f32,
         /// The detector's delta on the lateral accelerometer (m/s^2).
         #[arg(long, default_value_t = 2.0)]
@@ -111,6 +111,9 @@ enum Command {
         /// Peaks smaller than this in magnitude are not tugs (0: the paper's detector).
         #[arg(long, default_value_t = 0.0)]
         min_peak: f32,
+        /// Report the earliest new peak of a query, not the strongest.
+        #[arg(long)]
+        first_peak: bool,
     },
     /// Time of one AMCL update at 500, 2000 and 10000 particles with 60 and 360 beams, on a
     /// hallway scan (median, p99, and the ratio to 500 particles x 60 beams).
@@ -616,6 +619,7 @@ fn run(cli: Cli) -> Result<()> {
                 tuned: intent::TugDetectorConfig {
                     refractory: tuned_refractory,
                     min_peak: tuned_min_peak,
+                    first_peak: true,
                     ..intent::TugDetectorConfig::with_delta(tuned_delta)
                 },
                 accelerometer: intent::TugDetectorConfig::with_delta(accel_delta),
@@ -638,7 +642,7 @@ fn run(cli: Cli) -> Result<()> {
             // (protocol, (accuracy, fpr) per detector, share fallen)
             type Row = (String, [(f64, f64); 3], f64);
             let mut table: Vec<Row> = Vec::new();
-            println!("eval tug-detection: {trials} trials per level; force-estimator: delta {delta}; force-estimator-tuned: delta {tuned_delta}, refractory {tuned_refractory} samples, min peak {tuned_min_peak}; accelerometer: delta {accel_delta} m/s^2");
+            println!("eval tug-detection: {trials} trials per level; force-estimator: delta {delta}; force-estimator-tuned: delta {tuned_delta}, refractory {tuned_refractory} samples, min peak {tuned_min_peak}, earliest peak first; accelerometer: delta {accel_delta} m/s^2");
             let mut run = |name: String, plans: Vec<td::TrialPlan>| {
                 let res = td::run_all(&model, &cnn, &plans, detectors, threads, &name);
                 let scores = Which::ALL.map(|w| td::score(&res, w));
@@ -721,6 +725,7 @@ fn run(cli: Cli) -> Result<()> {
             every,
             refractory,
             min_peak,
+            first_peak,
         } => {
             let config = intent::TugDetectorConfig {
                 delta,
@@ -730,6 +735,7 @@ fn run(cli: Cli) -> Result<()> {
                 every,
                 refractory,
                 min_peak,
+                first_peak,
             };
             config
                 .check()
