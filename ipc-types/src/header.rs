@@ -19,6 +19,17 @@ message! {
 }
 
 impl Header {
+    /// The robot's clock: the simulation's time where there is one, else the publish stamp.
+    /// Controllers and estimators take their time steps from this: a simulation that fell
+    /// behind catches up in a burst of steps whose wall-clock gaps are not the time the robot
+    /// moved (the velocity estimate read 25% low on those gaps in the real-time demo).
+    pub fn robot_time_ns(&self) -> u64 {
+        match u64::try_from(self.sim_time_ns) {
+            Ok(t) if t > 0 => t,
+            _ => self.stamp_ns,
+        }
+    }
+
     /// The process id encoded in `publisher_id`.
     pub fn publisher_pid(&self) -> u32 {
         self.publisher_id >> 8

@@ -274,3 +274,17 @@ fn fixed_str_truncates_on_char_boundaries() {
     assert!(s.as_str().len() <= 7);
     assert!("héllo wörld".starts_with(s.as_str()));
 }
+
+#[test]
+fn the_robot_clock_is_the_simulations_where_there_is_one() {
+    let mut h = ipc_types::Header {
+        stamp_ns: 5_000,
+        sim_time_ns: 2_000_000,
+        ..Default::default()
+    };
+    assert_eq!(h.robot_time_ns(), 2_000_000);
+    h.sim_time_ns = -1;
+    assert_eq!(h.robot_time_ns(), 5_000);
+    h.sim_time_ns = 0;
+    assert_eq!(h.robot_time_ns(), 5_000);
+}

@@ -92,12 +92,12 @@ fn run(cli: Cli) -> Result<()> {
                 .iter()
                 .all(|v| v.is_finite())
             {
-                command = Some((c, s.header.stamp_ns));
+                command = Some((c, s.header.robot_time_ns()));
             } else {
                 health.rejected("planner/cmd_vel: a non-finite command");
             }
         }
-        let now = s.header.stamp_ns;
+        let now = s.header.robot_time_ns();
         let cmd = command
             .filter(|(_, t)| now.saturating_sub(*t) <= timeout_ns)
             .map(|(c, _)| c)

@@ -110,7 +110,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         while let Some(scan) = scans.try_recv()? {
             // Dead-reckon from the last scan to this one with the newest velocity and yaw rate.
-            let now = scan.header.stamp_ns;
+            let now = scan.header.robot_time_ns();
             if let Some(prev) = last_odom_ns {
                 let dt = (now.saturating_sub(prev) as f64 / 1e9).min(0.5);
                 amcl.predict(&OdometryDelta {

@@ -131,10 +131,11 @@ fn run(cli: Cli) -> Result<()> {
             node.on_force(&f);
         }
         let Some(s) = state.latest()? else { continue };
+        let now_ns = s.header.robot_time_ns();
         let dt = last_stamp
-            .map(|t| (s.header.stamp_ns.saturating_sub(t) as f64 / 1e9).clamp(1e-4, 0.02))
+            .map(|t| (now_ns.saturating_sub(t) as f64 / 1e9).clamp(1e-4, 0.02))
             .unwrap_or(0.002);
-        last_stamp = Some(s.header.stamp_ns);
+        last_stamp = Some(now_ns);
         let out = node.step(&s, dt);
         low_cmd.send(out)?;
         let v = node.base_velocity();

@@ -45,6 +45,14 @@ enum Command {
     /// What a recording holds: topics, types, counts, rates, drops, duration. Reads files whose
     /// writer was killed too, up to their last complete chunk.
     Info { file: PathBuf },
+    /// One topic of a recording as JSON lines: `{"log_time_ns": ..., "message": {...}}`,
+    /// decoded through the message's schema (for plots and for comparing, say,
+    /// localisation/pose with sim/truth after a walk).
+    Export {
+        file: PathBuf,
+        #[arg(long)]
+        topic: String,
+    },
 }
 
 fn main() -> ExitCode {
@@ -52,6 +60,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Some(Command::Info { file }) => info_cmd(file),
+        Some(Command::Export { file, topic }) => export_cmd(file, topic),
         None => run(&cli),
     };
     match result {
@@ -61,6 +70,32 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+fn export_cmd(file: &Path, topic: &str) -> Result<()> {
+    use std::io::Write;
+    let info = ipc_types::topics::by_name(topic)
+        .with_context(|| format!("no topic `{topic}` in the stack (see `tail --list`)"))?;
+    let bytes = std::fs::read(file).with_context(|| format!("cannot read {}", file.display()))?;
+    let stream = mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
+        .with_context(|| file.display().to_string())?;
+    let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+    let mut n = 0u64;
+    for m in stream {
+        let Ok(m) = m else { break };
+        if m.channel.topic != topic {
+            continue;
+        }
+        let value = info
+            .schema
+            .decode(&m.data)
+            .with_context(|| format!("{}: a {topic} message", file.display()))?;
+        writeln!(out, "{}", serde_json::json!({"log_time_ns": m.log_time, "message": value}))?;
+        n += 1;
+    }
+    out.flush()?;
+    eprintln!("{n} messages on {topic}");
+    Ok(())
 }
 
 fn info_cmd(file: &Path) -> Result<()> {
