@@ -36,10 +36,22 @@ fn killed_processes_come_back_and_the_walk_goes_on() {
     // The route (config/scenarios/hallway-demo.toml): east along the main corridor, north
     // at the centre junction, east along the north corridor, south down the east corridor.
     let kills = [
-        Kill { service: "locomotion", when: |x, y| x > 10.5 && y < 11.5 },
-        Kill { service: "force-estimator", when: |x, y| x < 16.5 && y > 12.5 },
-        Kill { service: "localisation", when: |x, y| x > 17.0 && y > 15.5 },
-        Kill { service: "planner", when: |x, y| x > 23.5 && y < 15.0 },
+        Kill {
+            service: "locomotion",
+            when: |x, y| x > 10.5 && y < 11.5,
+        },
+        Kill {
+            service: "force-estimator",
+            when: |x, y| x < 16.5 && y > 12.5,
+        },
+        Kill {
+            service: "localisation",
+            when: |x, y| x > 17.0 && y > 15.5,
+        },
+        Kill {
+            service: "planner",
+            when: |x, y| x > 23.5 && y < 15.0,
+        },
     ];
     let mut pids: BTreeMap<String, u32> = BTreeMap::new();
     let mut next = 0;
@@ -70,7 +82,11 @@ fn killed_processes_come_back_and_the_walk_goes_on() {
                 killed = None;
                 next += 1;
             } else if when.elapsed() > Duration::from_secs(20) {
-                panic!("{} did not come back in 20 s:\n{}", k.service, stack.log_text());
+                panic!(
+                    "{} did not come back in 20 s:\n{}",
+                    k.service,
+                    stack.log_text()
+                );
             }
         } else if let (Some(k), Some((x, y))) = (kills.get(next), at) {
             if let (true, Some(&pid)) = ((k.when)(x, y), pids.get(k.service)) {
@@ -91,8 +107,18 @@ fn killed_processes_come_back_and_the_walk_goes_on() {
     );
     let figures = demo_figures(&log).unwrap_or_else(|| panic!("no summary line:\n{log}"));
     eprintln!("{figures:?}");
-    let get = |k: &str| figures.iter().find(|(n, _)| n == k).map(|(_, v)| *v).unwrap();
-    assert_eq!(get("reached"), 1.0, "did not arrive after the drill:\n{log}");
+    let get = |k: &str| {
+        figures
+            .iter()
+            .find(|(n, _)| n == k)
+            .map(|(_, v)| *v)
+            .unwrap()
+    };
+    assert_eq!(
+        get("reached"),
+        1.0,
+        "did not arrive after the drill:\n{log}"
+    );
     assert!(status.success());
     assert_eq!(get("falls"), 0.0);
     assert_eq!(get("collisions"), 0.0);

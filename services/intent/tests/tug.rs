@@ -204,7 +204,11 @@ fn with_first_peak_a_rebound_larger_than_the_tug_does_not_name_the_side() {
         ..TugDetectorConfig::default()
     };
     let strongest: Vec<Side> = detect_all(&s, base).iter().map(|t| t.side).collect();
-    assert_eq!(strongest.first(), Some(&Side::Left), "the strongest peak is the rebound: {strongest:?}");
+    assert_eq!(
+        strongest.first(),
+        Some(&Side::Left),
+        "the strongest peak is the rebound: {strongest:?}"
+    );
     let first = detect_all(
         &s,
         TugDetectorConfig {
@@ -214,5 +218,8 @@ fn with_first_peak_a_rebound_larger_than_the_tug_does_not_name_the_side() {
     );
     let got: Vec<(Side, u64)> = first.iter().map(|t| (t.side, t.sample)).collect();
     assert_eq!(got.first().map(|g| g.0), Some(Side::Right), "{first:?}");
-    assert!(got.iter().skip(1).all(|g| g.1 > 260), "the rebound is not a tug: {first:?}");
+    assert!(
+        got.iter().skip(1).all(|g| g.1 > 260),
+        "the rebound is not a tug: {first:?}"
+    );
 }

@@ -66,7 +66,12 @@ impl PoseFile {
     /// The saved pose if the file was written within `max_age_s` and holds three finite
     /// numbers.
     pub fn load_fresh(&self, max_age_s: f64) -> Option<[f64; 3]> {
-        let age = std::fs::metadata(&self.path).ok()?.modified().ok()?.elapsed().ok()?;
+        let age = std::fs::metadata(&self.path)
+            .ok()?
+            .modified()
+            .ok()?
+            .elapsed()
+            .ok()?;
         if age.as_secs_f64() > max_age_s {
             return None;
         }

@@ -40,8 +40,8 @@ fn run(cli: Cli) -> Result<()> {
     let map = OccupancyMap::load(&cfg.map)?;
     info!(map = %cfg.map.display(), width = map.width, height = map.height, "map loaded");
     let mut amcl = Amcl::new(map, cfg.amcl);
-    let prefix =
-        std::env::var(ipc_runtime::IPC_PREFIX_ENV).unwrap_or_else(|_| ipc_runtime::DEFAULT_PREFIX.into());
+    let prefix = std::env::var(ipc_runtime::IPC_PREFIX_ENV)
+        .unwrap_or_else(|_| ipc_runtime::DEFAULT_PREFIX.into());
     let last_pose = PoseFile::for_prefix(&prefix);
     let resumed = (cfg.resume_within_s > 0.0)
         .then(|| last_pose.load_fresh(cfg.resume_within_s))

@@ -8,6 +8,11 @@ use robot_model::RobotModel;
 use crate::mpc::{ModelBased, ModelBasedConfig};
 use crate::Controller;
 
+/// Gains of the stand-up ramp, from its start (the robot may be lying down) to the standing
+/// pose.
+const START_KP: f64 = 20.0;
+const STAND_KP: f64 = 60.0;
+
 /// What the node is doing.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Phase {
@@ -61,6 +66,16 @@ impl LocomotionNode {
         }
     }
 
+    /// Whether the motors hold the robot because an earlier controller's commands stopped
+    /// (the state's COMMAND_TIMEOUT_HOLD flag, from the simulation's watchdog or the hardware
+    /// bridge's gate) with the trunk within 0.3 rad of level: a node restarted mid-walk.
+    /// Then the controller takes over at once; a stand-up ramp from the held walking pose let
+    /// the robot sink onto its knees (tests/restart.rs).
+    fn taking_over(&self, s: &LowState) -> bool {
+        let held = s.fault_flags & ipc_types::low_state_fault::COMMAND_TIMEOUT_HOLD != 0;
+        held && s.imu_rpy_rad[0].abs() < 0.3 && s.imu_rpy_rad[1].abs() < 0.3
+    }
+
     pub fn phase(&self) -> Phase {
         self.phase
     }
@@ -103,6 +118,9 @@ impl LocomotionNode {
     /// The command for the newest state.
     pub fn step(&mut self, s: &LowState, dt_s: f64) -> LowCmd {
         self.t += dt_s;
+        if self.ramp_from.is_none() && self.phase == Phase::StandingUp && self.taking_over(s) {
+            self.phase = Phase::Walking;
+        }
         let out = match self.phase {
             Phase::StandingUp => {
                 let from = *self.ramp_from.get_or_insert(s.q_rad.map(f64::from));
@@ -115,7 +133,7 @@ impl LocomotionNode {
                 };
                 for (i, (start, goal)) in from.iter().zip(&self.stand_pose).enumerate() {
                     c.q_rad[i] = (start + (goal - start) * b) as f32;
-                    c.kp_nm_per_rad[i] = (20.0 + 40.0 * b) as f32;
+                    c.kp_nm_per_rad[i] = (START_KP + (STAND_KP - START_KP) * b) as f32;
                     c.kd_nm_s_per_rad[i] = 1.0;
                 }
                 if k >= 1.0 {

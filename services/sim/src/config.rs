@@ -84,8 +84,11 @@ pub struct MotorsSection {
     /// Gains that hold the start pose until the first command.
     pub startup_kp: f64,
     pub startup_kd: f64,
-    /// Without commands for this long, hold the last targets.
+    /// Without commands for this long, hold the pose of that moment with `hold_kp`/`hold_kd`
+    /// (as the hardware bridge does: config/hardware/a1.toml's gains).
     pub hold_after_ms: f64,
+    pub hold_kp: f64,
+    pub hold_kd: f64,
     /// Without commands for this long, switch to damping.
     pub damping_after_ms: f64,
     /// Viscous coefficient in damping mode.
@@ -98,6 +101,8 @@ impl Default for MotorsSection {
             startup_kp: 20.0,
             startup_kd: 0.5,
             hold_after_ms: 20.0,
+            hold_kp: 30.0,
+            hold_kd: 1.0,
             damping_after_ms: 1000.0,
             damping_kd: 2.0,
         }
@@ -141,6 +146,8 @@ impl Validate for SimConfig {
             600_000.0,
         );
         check_range(p, "motors.damping_kd", self.motors.damping_kd, 0.0, 50.0);
+        check_range(p, "motors.hold_kp", self.motors.hold_kp, 0.0, 500.0);
+        check_range(p, "motors.hold_kd", self.motors.hold_kd, 0.0, 50.0);
         if let Err(e) = self.lidar.validate() {
             p.push(Invalid::new("lidar", e));
         }

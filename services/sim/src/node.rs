@@ -65,11 +65,13 @@ impl SimNode {
         let startup = core::array::from_fn(|i| {
             MotorCommand::hold(q[i], config.motors.startup_kp, config.motors.startup_kd)
         });
-        let watchdog = CommandWatchdog::new(
+        let mut watchdog = CommandWatchdog::new(
             startup,
             config.motors.hold_after_ms / 1e3,
             config.motors.damping_after_ms / 1e3,
         );
+        watchdog.hold_kp = config.motors.hold_kp;
+        watchdog.hold_kd = config.motors.hold_kd;
         let dt = config.physics.dt_s;
         let truth_every_steps = ((1.0 / config.rates.truth_hz) / dt).round().max(1.0) as u64;
         let lidar_every_steps = ((1.0 / config.lidar.rate_hz) / dt).round().max(1.0) as u64;
@@ -118,12 +120,12 @@ impl SimNode {
     }
 
     pub fn command_state(&self) -> CommandState {
-        self.watchdog.current(self.robot.time_s()).1
+        self.watchdog.state(self.robot.time_s())
     }
 
     pub fn step(&mut self) -> StepOutput {
         let t = self.robot.time_s();
-        let (cmds, state) = self.watchdog.current(t);
+        let (cmds, state) = self.watchdog.current(t, self.robot.joint_positions());
         self.robot.set_external_force(self.scenario.push_force(t));
         if let Some(p) = self.person.as_mut() {
             p.update(&mut self.robot, t, self.config.physics.dt_s);

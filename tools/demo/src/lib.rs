@@ -141,7 +141,10 @@ impl fmt::Display for Summary {
             self.distance_m
         )?;
         let person = if self.min_clearance_person_m.is_finite() {
-            format!("{:.2} m from the standing person", self.min_clearance_person_m)
+            format!(
+                "{:.2} m from the standing person",
+                self.min_clearance_person_m
+            )
         } else {
             "nobody standing in the way".into()
         };

@@ -77,8 +77,9 @@ fn export_cmd(file: &Path, topic: &str) -> Result<()> {
     let info = ipc_types::topics::by_name(topic)
         .with_context(|| format!("no topic `{topic}` in the stack (see `tail --list`)"))?;
     let bytes = std::fs::read(file).with_context(|| format!("cannot read {}", file.display()))?;
-    let stream = mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
-        .with_context(|| file.display().to_string())?;
+    let stream =
+        mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
+            .with_context(|| file.display().to_string())?;
     let mut out = std::io::BufWriter::new(std::io::stdout().lock());
     let mut n = 0u64;
     for m in stream {
@@ -90,7 +91,11 @@ fn export_cmd(file: &Path, topic: &str) -> Result<()> {
             .schema
             .decode(&m.data)
             .with_context(|| format!("{}: a {topic} message", file.display()))?;
-        writeln!(out, "{}", serde_json::json!({"log_time_ns": m.log_time, "message": value}))?;
+        writeln!(
+            out,
+            "{}",
+            serde_json::json!({"log_time_ns": m.log_time, "message": value})
+        )?;
         n += 1;
     }
     out.flush()?;

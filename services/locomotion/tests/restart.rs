@@ -1,0 +1,73 @@
+//! A locomotion process killed mid-trot and started again: the motors hold (the simulation's
+//! watchdog, like the hardware bridge's gate) until the new process stands the robot up and
+//! walks on. The robot must not fall.
+
+use std::path::Path;
+
+use ipc_types::VelocityCommand;
+use locomotion::node::LocomotionNode;
+use robot_model::RobotModel;
+use sim::node::SimNode;
+use sim::scenario::Scenario;
+
+fn a1() -> RobotModel {
+    RobotModel::from_urdf_file(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/robots/a1.urdf"),
+    )
+    .unwrap()
+}
+
+/// Walks at 0.4 m/s, goes silent for `gap_s` (the process dead, the supervisor restarting
+/// it), then a fresh node takes over and walks again. Returns (fell, x walked after).
+fn restart_after(gap_s: f64, kill_at_s: f64) -> (bool, f64) {
+    let model = a1();
+    let cfg: sim::config::SimConfig = ipc_runtime::config::load(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/sim/sim.toml"),
+    )
+    .unwrap();
+    let dt = cfg.physics.dt_s;
+    let mut sim = SimNode::new(&model, cfg, Scenario::empty(), None);
+    let walk = VelocityCommand {
+        vx_m_s: 0.4,
+        ..Default::default()
+    };
+    let mut node = LocomotionNode::new(&model);
+    let mut fell = false;
+    let steps = |s: f64| (s / dt) as usize;
+    let mut x_at_restart = 0.0;
+    for i in 0..steps(kill_at_s + gap_s + 8.0) {
+        let t = i as f64 * dt;
+        let out = sim.step();
+        if sim.robot.non_foot_contact() && !fell {
+            let b = sim.robot.base();
+            let (r, p, _) = b.orientation.euler_angles();
+            eprintln!("  fell at {t:.2} s (silent from {kill_at_s:.2} to {:.2}): z {:.3} roll {r:.2} pitch {p:.2}", kill_at_s + gap_s, b.position_m.z);
+            fell = true;
+        }
+        let dead = t >= kill_at_s && t < kill_at_s + gap_s;
+        if t >= kill_at_s + gap_s && i == steps(kill_at_s + gap_s) {
+            node = LocomotionNode::new(&model);
+            x_at_restart = sim.robot.base().position_m.x;
+        }
+        if dead {
+            continue;
+        }
+        if let Some(s) = out.low_state {
+            node.on_command(&walk);
+            let cmd = node.step(&s, dt);
+            sim.handle_command(&cmd);
+        }
+    }
+    (fell, sim.robot.base().position_m.x - x_at_restart)
+}
+
+#[test]
+fn a_controller_killed_mid_trot_and_restarted_leaves_the_robot_walking() {
+    // A restart under the supervisor takes 0.5 to 0.9 s (poll, 250 ms backoff, start).
+    for (gap, kill_at) in [(0.8, 4.0), (0.8, 4.13), (0.5, 5.07)] {
+        let (fell, walked) = restart_after(gap, kill_at);
+        eprintln!("silent {gap} s from {kill_at} s: fell {fell}, walked {walked:.2} m after");
+        assert!(!fell, "fell after a {gap} s silence at {kill_at} s");
+        assert!(walked > 1.0, "walked on only {walked:.2} m");
+    }
+}
