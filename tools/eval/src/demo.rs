@@ -323,56 +323,40 @@ pub fn evaluate(
     limit_s: f64,
 ) -> anyhow::Result<Vec<DemoRun>> {
     let start = Instant::now();
-    let done = std::sync::atomic::AtomicUsize::new(0);
-    let results: Vec<anyhow::Result<DemoRun>> = std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..threads.max(1))
-            .map(|t| {
-                let done = &done;
-                scope.spawn(move || {
-                    let mut out = Vec::new();
-                    for k in (t..n).step_by(threads.max(1)) {
-                        let s = if as_written {
-                            let mut s = base.clone();
-                            s.seed = base.seed.wrapping_add(seed + k as u64);
-                            s
-                        } else {
-                            draw_variant(base, w.map, w.decisions, seed + k as u64)
-                        };
-                        let r = run_demo(w, &s, limit_s);
-                        let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-                        let el = start.elapsed().as_secs_f64();
-                        if let Ok(r) = &r {
-                            let m = &r.summary;
-                            eprintln!(
-                                "  {d}/{n} seed {} {} {:.1} s, {:.1} m, route {}, tugs {:.0} N given {} detected {}, clearance {:.2} / person {:.2} m{} ({el:.0} s, eta {:.0} s)",
-                                r.seed,
-                                if m.reached { "ok  " } else { "FAIL" },
-                                m.time_s,
-                                m.distance_m,
-                                r.route,
-                                r.tug_force_n,
-                                m.tugs_given,
-                                m.tugs_detected,
-                                m.min_clearance_obstacles_m,
-                                m.min_clearance_person_m,
-                                if m.reached { String::new() } else { format!(": {}", r.why) },
-                                el / d as f64 * (n - d) as f64
-                            );
-                        }
-                        out.push(r);
-                    }
-                    out
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().expect("demo thread"))
-            .collect()
-    });
-    let mut out = results.into_iter().collect::<anyhow::Result<Vec<_>>>()?;
-    out.sort_by_key(|r| r.seed);
-    Ok(out)
+    let results = crate::run_parallel(
+        n,
+        threads,
+        |k| {
+            let s = if as_written {
+                let mut s = base.clone();
+                s.seed = base.seed.wrapping_add(seed + k as u64);
+                s
+            } else {
+                draw_variant(base, w.map, w.decisions, seed + k as u64)
+            };
+            run_demo(w, &s, limit_s)
+        },
+        |d, n, eta, r: &anyhow::Result<DemoRun>| {
+            let Ok(r) = r else { return };
+            let m = &r.summary;
+            eprintln!(
+                "  {d}/{n} seed {} {} {:.1} s, {:.1} m, route {}, tugs {:.0} N given {} detected {}, clearance {:.2} / person {:.2} m{} ({:.0} s, eta {eta:.0} s)",
+                r.seed,
+                if m.reached { "ok  " } else { "FAIL" },
+                m.time_s,
+                m.distance_m,
+                r.route,
+                r.tug_force_n,
+                m.tugs_given,
+                m.tugs_detected,
+                m.min_clearance_obstacles_m,
+                m.min_clearance_person_m,
+                if m.reached { String::new() } else { format!(": {}", r.why) },
+                start.elapsed().as_secs_f64()
+            );
+        },
+    );
+    results.into_iter().collect()
 }
 
 /// The walks as CSV.

@@ -566,42 +566,29 @@ pub fn evaluate(
     threads: usize,
 ) -> Vec<RouteResult> {
     let start = Instant::now();
-    let done = std::sync::atomic::AtomicUsize::new(0);
-    let mut out: Vec<RouteResult> = std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..threads)
-            .map(|t| {
-                let done = &done;
-                scope.spawn(move || {
-                    let mut out = Vec::new();
-                    for k in (t..n).step_by(threads) {
-                        let plan = draw_route(w.decisions, w.map, seed + k as u64, decisions);
-                        let r = run_route(w, plan);
-                        let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-                        let el = start.elapsed().as_secs_f64();
-                        eprintln!(
-                            "  {d}/{n} seed {} {} {:.1} m in {:.1} s, {} boxes, clearance {:.3} m{} ({el:.0} s, eta {:.0} s)",
-                            r.plan.seed,
-                            if r.success { "ok  " } else { "FAIL" },
-                            r.plan.length_m,
-                            r.time_s,
-                            r.plan.boxes.len(),
-                            r.min_clearance_m,
-                            if r.success { String::new() } else { format!(": {}", r.why) },
-                            el / d as f64 * (n - d) as f64
-                        );
-                        out.push(r);
-                    }
-                    out
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().expect("route thread"))
-            .collect()
-    });
-    out.sort_by_key(|r| r.plan.seed);
-    out
+    crate::run_parallel(
+        n,
+        threads,
+        |k| {
+            run_route(
+                w,
+                draw_route(w.decisions, w.map, seed + k as u64, decisions),
+            )
+        },
+        |d, n, eta, r: &RouteResult| {
+            eprintln!(
+                "  {d}/{n} seed {} {} {:.1} m in {:.1} s, {} boxes, clearance {:.3} m{} ({:.0} s, eta {eta:.0} s)",
+                r.plan.seed,
+                if r.success { "ok  " } else { "FAIL" },
+                r.plan.length_m,
+                r.time_s,
+                r.plan.boxes.len(),
+                r.min_clearance_m,
+                if r.success { String::new() } else { format!(": {}", r.why) },
+                start.elapsed().as_secs_f64()
+            )
+        },
+    )
 }
 
 /// The routes as CSV.

@@ -1,0 +1,70 @@
+//! The blindfolded walk headless: the shortened demo scenario through every process's library
+//! in lockstep (the person tugs RIGHT and then LEFT through the leash; the estimator, the
+//! detector and the guide must turn the robot), and the variants `eval demo` draws.
+
+use std::path::{Path, PathBuf};
+
+use eval::demo::{draw_variant, run_demo, DemoWorld};
+use occupancy_map::decisions::DecisionMap;
+use occupancy_map::OccupancyMap;
+use sim::scenario::Scenario;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn load<T: serde::de::DeserializeOwned + ipc_runtime::config::Validate>(p: &str) -> T {
+    ipc_runtime::config::load(&root().join(p)).unwrap_or_else(|e| panic!("{e}"))
+}
+
+#[test]
+fn the_shortened_demo_walks_to_its_destination_headless() {
+    let scenario = Scenario::load(&root().join("config/scenarios/hallway-short.toml")).unwrap();
+    let map = OccupancyMap::load(&scenario.map_path().unwrap()).unwrap();
+    let decisions = DecisionMap::load(&scenario.decisions_path().unwrap(), &map).unwrap();
+    let sim: sim::config::SimConfig = load("config/sim/sim.toml");
+    let planner: planner::config::PlannerConfig = load("config/planner.toml");
+    let intent: intent::node::IntentConfig = load("config/intent.toml");
+    let loc: localisation::config::LocalisationConfig = load("config/localisation.toml");
+    let bytes = std::fs::read(root().join("config/models/force_estimator.safetensors")).unwrap();
+    let cnn = force_estimator::ForceCnn::from_safetensors(&bytes).unwrap();
+    let model = eval::force_tolerance::model();
+    let world = DemoWorld {
+        model: &model,
+        map: &map,
+        decisions: &decisions,
+        sim: &sim,
+        planner: &planner,
+        intent: &intent,
+        amcl: &loc.amcl,
+        cnn: &cnn,
+        trace: false,
+    };
+    let r = run_demo(&world, &scenario, 90.0).unwrap();
+    let s = &r.summary;
+    eprintln!("{s}\n{r:?}");
+    assert!(s.reached, "{}", r.why);
+    assert_eq!((s.falls, s.collisions, s.wrong_turns), (0, 0, 0));
+    assert_eq!(s.tugs_given, 2);
+    assert!(s.tugs_acted >= 2, "both tugs acted on: {s:?}");
+    assert_eq!(s.points_reached.first(), Some(&7));
+    assert!(s.min_clearance_obstacles_m > 0.0);
+
+    // Variants move the start and the tugs and sometimes change the route, always to a
+    // route the map's decision points can walk.
+    let demo = Scenario::load(&root().join("config/scenarios/hallway-demo.toml")).unwrap();
+    let variants: Vec<Scenario> = (1..9)
+        .map(|k| draw_variant(&demo, &map, &decisions, k))
+        .collect();
+    assert!(variants
+        .iter()
+        .any(|v| v.route.as_ref().unwrap().turns != demo.route.as_ref().unwrap().turns));
+    for v in &variants {
+        assert!(
+            (v.start.x - demo.start.x).abs() <= 0.31 && (v.start.y - demo.start.y).abs() <= 0.31
+        );
+        let f = v.route.as_ref().unwrap().tug_force_n;
+        assert!((35.0..=55.0).contains(&f), "{f}");
+        demo::expected_route(v, &map, &decisions).expect("a walkable route");
+    }
+}
