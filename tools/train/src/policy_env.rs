@@ -1,0 +1,541 @@
+//! The learned controller's training environment (issue 8's first part): one simulated A1
+//! stepped at the policy's 50 Hz, with the paper's command sampling, reward terms and scales,
+//! terminations, push schedules, friction randomisation and observation noise
+//! (REFERENCE.md, "Locomotion"). Every number sits in [`PolicyEnvConfig`], a TOML table whose
+//! defaults are the paper's (`config/train/policy.toml` spells them out).
+//!
+//! The observation is `locomotion::policy::observation`, the one the `learned` controller
+//! builds at run time; its last six values are the estimators' outputs, which the trainer
+//! supplies ([`PolicyEnv::observation`]), so that what the policy learns on is what it gets.
+//! The labels for the estimators come with each step: the true base velocity (body frame) and
+//! the tug push (the force estimator's label, as in `force_data`).
+
+use ipc_types::{LowState, VelocityCommand};
+use locomotion::policy::{action_to_low_cmd, observation};
+use nalgebra::UnitQuaternion;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use robot_model::RobotModel;
+use serde::Deserialize;
+use sim::pushes::{PushSchedule, PushScheduleConfig};
+use sim::sensors::{SensorNoise, Sensors};
+use sim::{PhysicsConfig, SimRobot};
+
+/// Commands: uniform in the ranges, resampled every `resample_s`; planar commands under
+/// `zero_below_m_s` are zeroed.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CommandConfig {
+    pub vx_m_s: [f64; 2],
+    pub vy_m_s: [f64; 2],
+    pub wz_rad_s: [f64; 2],
+    pub resample_s: f64,
+    pub zero_below_m_s: f64,
+}
+
+impl Default for CommandConfig {
+    fn default() -> Self {
+        Self {
+            vx_m_s: [-1.0, 1.0],
+            vy_m_s: [-1.0, 1.0],
+            wz_rad_s: [-1.0, 1.0],
+            resample_s: 10.0,
+            zero_below_m_s: 0.1,
+        }
+    }
+}
+
+/// Reward scales (each term is multiplied by its scale and the policy step).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RewardConfig {
+    /// exp(-|c_xy - v_xy|^2 / sigma)
+    pub tracking_lin_vel: f64,
+    /// exp(-(c_w - w_z)^2 / sigma)
+    pub tracking_ang_vel: f64,
+    pub tracking_sigma: f64,
+    /// v_z^2
+    pub lin_vel_z: f64,
+    /// |w_xy|^2
+    pub ang_vel_xy: f64,
+    /// |tau|^2
+    pub torques: f64,
+    /// joint acceleration^2
+    pub dof_acc: f64,
+    /// (t_air - air_time_target_s) at each touchdown, while commanded to move
+    pub feet_air_time: f64,
+    pub air_time_target_s: f64,
+    /// |a - a_prev|^2
+    pub action_rate: f64,
+    /// how far the joints are beyond `soft_limit` of their range
+    pub dof_pos_limits: f64,
+    pub soft_limit: f64,
+    /// Negative totals become zero (the paper's `only_positive_rewards`).
+    pub only_positive: bool,
+}
+
+impl Default for RewardConfig {
+    fn default() -> Self {
+        Self {
+            tracking_lin_vel: 1.0,
+            tracking_ang_vel: 0.5,
+            tracking_sigma: 0.25,
+            lin_vel_z: -2.0,
+            ang_vel_xy: -0.05,
+            torques: -2e-4,
+            dof_acc: -2.5e-7,
+            feet_air_time: 1.0,
+            air_time_target_s: 0.5,
+            action_rate: -0.01,
+            dof_pos_limits: -10.0,
+            soft_limit: 0.9,
+            only_positive: true,
+        }
+    }
+}
+
+/// Uniform observation noise, in the quantities' own units (before the observation's scales).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NoiseConfig {
+    pub accel_m_s2: f64,
+    pub joint_position_rad: f64,
+    pub joint_velocity_rad_s: f64,
+}
+
+impl Default for NoiseConfig {
+    fn default() -> Self {
+        Self {
+            accel_m_s2: 0.25,
+            joint_position_rad: 0.01,
+            joint_velocity_rad_s: 0.075,
+        }
+    }
+}
+
+/// The push schedules (see `sim::pushes`), as base-velocity overwrites like the paper's.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PushConfig {
+    pub enabled: bool,
+    pub tug_interval_s: f64,
+    pub tug_max_xy_m_s: f64,
+    pub tug_max_z_m_s: f64,
+    pub tug_hold_steps: [u32; 2],
+    pub leash_interval_s: f64,
+    pub leash_duration_s: f64,
+    pub leash_speed_m_s: f64,
+}
+
+impl Default for PushConfig {
+    fn default() -> Self {
+        let p = PushScheduleConfig::default();
+        Self {
+            enabled: true,
+            tug_interval_s: p.tug_interval_s,
+            tug_max_xy_m_s: p.tug_max_xy_m_s,
+            tug_max_z_m_s: p.tug_max_z_m_s,
+            tug_hold_steps: [p.tug_hold_steps.0, p.tug_hold_steps.1],
+            leash_interval_s: p.leash_interval_s,
+            leash_duration_s: p.leash_duration_s,
+            leash_speed_m_s: p.leash_speed_m_s,
+        }
+    }
+}
+
+/// One environment's settings; the defaults are the paper's.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PolicyEnvConfig {
+    pub episode_s: f64,
+    /// The policy's step (the physics runs at the simulation's own rate within it).
+    pub policy_dt_s: f64,
+    /// Ground friction uniform in this range, drawn per episode.
+    pub friction: [f64; 2],
+    /// Terminate below this trunk height ...
+    pub min_base_height_m: f64,
+    /// ... or when anything but a foot touches the ground (base, hips, thighs, calves).
+    pub terminate_on_body_contact: bool,
+    pub command: CommandConfig,
+    pub rewards: RewardConfig,
+    pub noise: NoiseConfig,
+    pub pushes: PushConfig,
+}
+
+impl Default for PolicyEnvConfig {
+    fn default() -> Self {
+        Self {
+            episode_s: 20.0,
+            policy_dt_s: 0.02,
+            friction: [0.5, 1.25],
+            min_base_height_m: 0.25,
+            terminate_on_body_contact: true,
+            command: CommandConfig::default(),
+            rewards: RewardConfig::default(),
+            noise: NoiseConfig::default(),
+            pushes: PushConfig::default(),
+        }
+    }
+}
+
+impl ipc_runtime::config::Validate for PolicyEnvConfig {
+    fn validate(&self, p: &mut Vec<ipc_runtime::config::Invalid>) {
+        use ipc_runtime::config::Invalid;
+        let pos = |v: f64| v > 0.0 && v.is_finite();
+        for (k, v) in [
+            ("episode_s", self.episode_s),
+            ("policy_dt_s", self.policy_dt_s),
+            ("command.resample_s", self.command.resample_s),
+            ("rewards.tracking_sigma", self.rewards.tracking_sigma),
+        ] {
+            if !pos(v) {
+                p.push(Invalid::new(k, "must be positive"));
+            }
+        }
+        let range = |r: [f64; 2]| r[0] <= r[1] && r.iter().all(|v| v.is_finite());
+        for (k, r) in [
+            ("friction", self.friction),
+            ("command.vx_m_s", self.command.vx_m_s),
+            ("command.vy_m_s", self.command.vy_m_s),
+            ("command.wz_rad_s", self.command.wz_rad_s),
+        ] {
+            if !range(r) {
+                p.push(Invalid::new(k, "needs [low, high] with low <= high"));
+            }
+        }
+        if self.friction[0] < 0.0 {
+            p.push(Invalid::new("friction", "must not be negative"));
+        }
+        if !(self.rewards.soft_limit > 0.0 && self.rewards.soft_limit <= 1.0) {
+            p.push(Invalid::new("rewards.soft_limit", "must be in (0, 1]"));
+        }
+        if self.pushes.tug_hold_steps[0] > self.pushes.tug_hold_steps[1] {
+            p.push(Invalid::new("pushes.tug_hold_steps", "needs [low, high]"));
+        }
+    }
+}
+
+/// Each reward term of one step, already scaled and multiplied by the policy step.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RewardTerms {
+    pub tracking_lin_vel: f64,
+    pub tracking_ang_vel: f64,
+    pub lin_vel_z: f64,
+    pub ang_vel_xy: f64,
+    pub torques: f64,
+    pub dof_acc: f64,
+    pub feet_air_time: f64,
+    pub action_rate: f64,
+    pub dof_pos_limits: f64,
+}
+
+impl RewardTerms {
+    pub const NAMES: [&'static str; 9] = [
+        "tracking_lin_vel",
+        "tracking_ang_vel",
+        "lin_vel_z",
+        "ang_vel_xy",
+        "torques",
+        "dof_acc",
+        "feet_air_time",
+        "action_rate",
+        "dof_pos_limits",
+    ];
+
+    pub fn values(&self) -> [f64; 9] {
+        [
+            self.tracking_lin_vel,
+            self.tracking_ang_vel,
+            self.lin_vel_z,
+            self.ang_vel_xy,
+            self.torques,
+            self.dof_acc,
+            self.feet_air_time,
+            self.action_rate,
+            self.dof_pos_limits,
+        ]
+    }
+
+    pub fn sum(&self) -> f64 {
+        self.values().iter().sum()
+    }
+}
+
+/// What one policy step gave.
+#[derive(Debug, Clone)]
+pub struct Step {
+    pub reward: f64,
+    pub terms: RewardTerms,
+    /// The episode ended by a fall (a body contact or a low trunk).
+    pub terminated: bool,
+    /// The episode reached its length.
+    pub truncated: bool,
+    /// Labels for the estimators: the true base velocity (body frame) and the tug push in
+    /// the yaw frame (zero outside tugs), as the force estimator's training labels it.
+    pub velocity_label: [f32; 3],
+    pub force_label: [f32; 3],
+}
+
+pub struct PolicyEnv {
+    pub config: PolicyEnvConfig,
+    model: RobotModel,
+    robot: SimRobot,
+    sensors: Sensors,
+    rng: ChaCha8Rng,
+    pushes: Option<PushSchedule>,
+    state: LowState,
+    pub command: VelocityCommand,
+    last_action: [f32; 12],
+    last_dq: [f64; 12],
+    air_time_s: [f64; 4],
+    in_contact: [bool; 4],
+    step_in_episode: u64,
+    physics_per_step: usize,
+    push_label: [f32; 3],
+}
+
+impl PolicyEnv {
+    /// An environment standing at the start of an episode.
+    pub fn new(model: &RobotModel, config: PolicyEnvConfig, seed: u64) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let physics = PhysicsConfig {
+            ground_friction: rng.random_range(config.friction[0]..=config.friction[1]),
+            ..PhysicsConfig::default()
+        };
+        let physics_per_step = (config.policy_dt_s / physics.dt_s).round().max(1.0) as usize;
+        let mut robot = SimRobot::new(model, physics);
+        robot.settle_in_default_pose(0.2);
+        let mut sensors = Sensors::new(
+            SensorNoise::default(),
+            ChaCha8Rng::seed_from_u64(seed ^ 0x5eed),
+        );
+        let state = sensors.low_state(&robot);
+        let pushes = config.pushes.enabled.then(|| {
+            let p = config.pushes;
+            PushSchedule::new(
+                PushScheduleConfig {
+                    policy_dt_s: config.policy_dt_s,
+                    tug_interval_s: p.tug_interval_s,
+                    tug_max_xy_m_s: p.tug_max_xy_m_s,
+                    tug_max_z_m_s: p.tug_max_z_m_s,
+                    tug_hold_steps: (p.tug_hold_steps[0], p.tug_hold_steps[1]),
+                    leash_interval_s: p.leash_interval_s,
+                    leash_duration_s: p.leash_duration_s,
+                    leash_speed_m_s: p.leash_speed_m_s,
+                },
+                seed.wrapping_add(17),
+            )
+        });
+        let mut env = Self {
+            config,
+            model: model.clone(),
+            last_dq: robot.joint_velocities(),
+            robot,
+            sensors,
+            rng,
+            pushes,
+            state,
+            command: VelocityCommand::default(),
+            last_action: [0.0; 12],
+            air_time_s: [0.0; 4],
+            in_contact: [true; 4],
+            step_in_episode: 0,
+            physics_per_step,
+            push_label: [0.0; 3],
+        };
+        env.command = env.sample_command();
+        env
+    }
+
+    /// A command drawn from the config's ranges (planar commands under the threshold zeroed).
+    pub fn sample_command(&mut self) -> VelocityCommand {
+        let c = self.config.command;
+        let mut draw = |r: [f64; 2]| {
+            if r[0] == r[1] {
+                r[0]
+            } else {
+                self.rng.random_range(r[0]..=r[1])
+            }
+        };
+        let (vx, vy, wz) = (draw(c.vx_m_s), draw(c.vy_m_s), draw(c.wz_rad_s));
+        let planar = vx.hypot(vy) >= c.zero_below_m_s;
+        VelocityCommand {
+            vx_m_s: if planar { vx as f32 } else { 0.0 },
+            vy_m_s: if planar { vy as f32 } else { 0.0 },
+            wz_rad_s: wz as f32,
+            ..Default::default()
+        }
+    }
+
+    /// The policy's observation now, with the estimators' outputs (and the config's noise).
+    pub fn observation(
+        &mut self,
+        velocity_estimate: [f32; 3],
+        force_estimate: [f32; 3],
+    ) -> [f32; 48] {
+        let mut s = self.state;
+        let n = self.config.noise;
+        let mut u = |a: f64| {
+            if a > 0.0 {
+                self.rng.random_range(-a..=a) as f32
+            } else {
+                0.0
+            }
+        };
+        for v in &mut s.imu_accel_m_s2 {
+            *v += u(n.accel_m_s2);
+        }
+        for v in &mut s.q_rad {
+            *v += u(n.joint_position_rad);
+        }
+        for v in &mut s.dq_rad_s {
+            *v += u(n.joint_velocity_rad_s);
+        }
+        observation(
+            &s,
+            &self.command,
+            &self.model.default_pose,
+            &self.last_action,
+            velocity_estimate,
+            force_estimate,
+        )
+    }
+
+    pub fn robot(&self) -> &SimRobot {
+        &self.robot
+    }
+
+    /// Applies an action (policy joint order) for one policy step.
+    pub fn step(&mut self, action: &[f32; 12]) -> Step {
+        let dt = self.config.policy_dt_s;
+        let yaw = self.robot.base().orientation.euler_angles().2;
+        let push = self
+            .pushes
+            .as_mut()
+            .and_then(|p| p.at(self.step_in_episode, yaw));
+        self.push_label = match push {
+            Some(p) => {
+                let b = UnitQuaternion::from_euler_angles(0.0, 0.0, -yaw) * p.label_world_m_s;
+                [b.x as f32, b.y as f32, b.z as f32]
+            }
+            None => [0.0; 3],
+        };
+        if let Some(p) = push {
+            self.robot.set_base_linear_velocity(p.velocity_world_m_s);
+        }
+        let cmd = action_to_low_cmd(action, &self.model.default_pose);
+        let mut torque_sq = 0.0;
+        for _ in 0..self.physics_per_step {
+            self.robot.step_low_cmd(&cmd);
+            torque_sq += self
+                .robot
+                .joint_torques()
+                .iter()
+                .map(|t| t * t)
+                .sum::<f64>();
+            self.state = self.sensors.low_state(&self.robot);
+        }
+        torque_sq /= self.physics_per_step as f64;
+        self.step_in_episode += 1;
+        let terms = self.reward_terms(action, torque_sq, dt);
+        let mut reward = terms.sum();
+        if self.config.rewards.only_positive {
+            reward = reward.max(0.0);
+        }
+        let b = self.robot.base();
+        let terminated = b.position_m.z < self.config.min_base_height_m
+            || (self.config.terminate_on_body_contact && self.robot.non_foot_contact());
+        let truncated = self.step_in_episode as f64 * dt >= self.config.episode_s;
+        let v_body = b.orientation.inverse() * b.linear_velocity_world_m_s;
+        let resample_every = (self.config.command.resample_s / dt).round().max(1.0) as u64;
+        if self.step_in_episode.is_multiple_of(resample_every) {
+            self.command = self.sample_command();
+        }
+        self.last_action = *action;
+        Step {
+            reward,
+            terms,
+            terminated,
+            truncated,
+            velocity_label: [v_body.x as f32, v_body.y as f32, v_body.z as f32],
+            force_label: self.push_label,
+        }
+    }
+
+    fn reward_terms(&mut self, action: &[f32; 12], torque_sq: f64, dt: f64) -> RewardTerms {
+        let r = self.config.rewards;
+        let b = self.robot.base();
+        let inv = b.orientation.inverse();
+        let v = inv * b.linear_velocity_world_m_s;
+        let w = inv * b.angular_velocity_world_rad_s;
+        let c = &self.command;
+        let lin_err = (c.vx_m_s as f64 - v.x).powi(2) + (c.vy_m_s as f64 - v.y).powi(2);
+        let ang_err = (c.wz_rad_s as f64 - w.z).powi(2);
+        let dq = self.robot.joint_velocities();
+        let acc_sq: f64 = dq
+            .iter()
+            .zip(&self.last_dq)
+            .map(|(a, b)| ((a - b) / dt).powi(2))
+            .sum();
+        self.last_dq = dq;
+        let rate_sq: f64 = action
+            .iter()
+            .zip(&self.last_action)
+            .map(|(a, b)| f64::from(a - b).powi(2))
+            .sum();
+        // Joint limits: the part of each joint's angle beyond `soft_limit` of its range.
+        let q = self.robot.joint_positions();
+        let beyond: f64 = self
+            .model
+            .joints
+            .iter()
+            .zip(q)
+            .map(|(j, q)| {
+                let mid = (j.lower_rad + j.upper_rad) / 2.0;
+                let half = (j.upper_rad - j.lower_rad) / 2.0 * r.soft_limit;
+                ((mid - half) - q).max(0.0) + (q - (mid + half)).max(0.0)
+            })
+            .sum();
+        // Air time: rewarded at each touchdown, by how much longer than the target the foot
+        // was in the air; only while commanded to move.
+        let feet = self.robot.foot_forces_n();
+        let moving = (c.vx_m_s as f64).hypot(c.vy_m_s as f64) > 0.1;
+        let mut air = 0.0;
+        for (k, f) in feet.iter().enumerate() {
+            let contact = *f > 1.0;
+            self.air_time_s[k] += dt;
+            if contact && !self.in_contact[k] {
+                air += self.air_time_s[k] - r.air_time_target_s;
+            }
+            if contact {
+                self.air_time_s[k] = 0.0;
+            }
+            self.in_contact[k] = contact;
+        }
+        if !moving {
+            air = 0.0;
+        }
+        RewardTerms {
+            tracking_lin_vel: r.tracking_lin_vel * (-lin_err / r.tracking_sigma).exp() * dt,
+            tracking_ang_vel: r.tracking_ang_vel * (-ang_err / r.tracking_sigma).exp() * dt,
+            lin_vel_z: r.lin_vel_z * v.z * v.z * dt,
+            ang_vel_xy: r.ang_vel_xy * (w.x * w.x + w.y * w.y) * dt,
+            torques: r.torques * torque_sq * dt,
+            dof_acc: r.dof_acc * acc_sq * dt,
+            feet_air_time: r.feet_air_time * air * dt,
+            action_rate: r.action_rate * rate_sq * dt,
+            dof_pos_limits: r.dof_pos_limits * beyond * dt,
+        }
+    }
+
+    /// The 42-value state the velocity and force estimators read (the observation's first
+    /// 42 values, without noise).
+    pub fn estimator_state(&self) -> [f32; 42] {
+        locomotion::policy::state(
+            &self.state,
+            &self.command,
+            &self.model.default_pose,
+            &self.last_action,
+        )
+    }
+}

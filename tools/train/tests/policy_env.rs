@@ -1,0 +1,137 @@
+//! The learned controller's environment: its config is the paper's, its observation is the
+//! run-time controller's, and its rewards and terminations do what their names say on states
+//! whose answer is known (standing still under a zero command; a robot dropped on its back).
+
+use std::path::Path;
+
+use ipc_types::VelocityCommand;
+use robot_model::RobotModel;
+use train::policy_env::{PolicyEnv, PolicyEnvConfig, RewardTerms};
+
+fn a1() -> RobotModel {
+    RobotModel::from_urdf_file(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/robots/a1.urdf"),
+    )
+    .unwrap()
+}
+
+fn still() -> PolicyEnvConfig {
+    let mut c = PolicyEnvConfig::default();
+    c.pushes.enabled = false;
+    c.noise.accel_m_s2 = 0.0;
+    c.noise.joint_position_rad = 0.0;
+    c.noise.joint_velocity_rad_s = 0.0;
+    c.command.vx_m_s = [0.0, 0.0];
+    c.command.vy_m_s = [0.0, 0.0];
+    c.command.wz_rad_s = [0.0, 0.0];
+    c
+}
+
+#[test]
+fn the_config_file_is_the_paper_and_typos_are_named() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let file: PolicyEnvConfig =
+        ipc_runtime::config::load(&root.join("config/train/policy.toml")).unwrap();
+    assert_eq!(
+        file,
+        PolicyEnvConfig::default(),
+        "config/train/policy.toml spells out the defaults"
+    );
+    let d = PolicyEnvConfig::default();
+    assert_eq!(
+        (
+            d.rewards.tracking_lin_vel,
+            d.rewards.torques,
+            d.rewards.dof_pos_limits
+        ),
+        (1.0, -2e-4, -10.0)
+    );
+    assert_eq!(
+        (d.episode_s, d.min_base_height_m, d.friction),
+        (20.0, 0.25, [0.5, 1.25])
+    );
+    let dir = std::env::temp_dir().join(format!("se-policy-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("p.toml");
+    std::fs::write(&bad, "[rewards]\ntorque = -1.0\n").unwrap();
+    let e = ipc_runtime::config::load::<PolicyEnvConfig>(&bad)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("p.toml") && e.contains("torque"), "{e}");
+    std::fs::write(&bad, "friction = [1.0, 0.5]\n").unwrap();
+    let e = ipc_runtime::config::load::<PolicyEnvConfig>(&bad)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("friction"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn standing_still_on_a_zero_command_earns_the_tracking_rewards_and_nothing_ends() {
+    let model = a1();
+    let mut env = PolicyEnv::new(&model, still(), 3);
+    let zero = [0.0f32; 12];
+    let dt = env.config.policy_dt_s;
+    let mut last = None;
+    for _ in 0..100 {
+        let s = env.step(&zero);
+        assert!(!s.terminated, "standing in the default pose is not a fall");
+        last = Some(s);
+    }
+    let s = last.unwrap();
+    // Still: both tracking terms near their full value, the action-rate term zero.
+    assert!(s.terms.tracking_lin_vel > 0.95 * dt, "{:?}", s.terms);
+    assert!(s.terms.tracking_ang_vel > 0.95 * 0.5 * dt, "{:?}", s.terms);
+    assert_eq!(s.terms.action_rate, 0.0);
+    assert!(s.terms.torques < 0.0, "holding the weight costs torque");
+    assert!(s.reward > 0.0);
+    assert!(
+        s.velocity_label.iter().all(|v| v.abs() < 0.05),
+        "{:?}",
+        s.velocity_label
+    );
+    // The observation is the run-time controller's: the command's slots, the joints' offsets
+    // from the default pose, the estimates passed in at their scales.
+    let o = env.observation([0.5, 0.0, 0.0], [0.0, 0.3, 0.0]);
+    assert_eq!(o.len(), 48);
+    assert_eq!(&o[0..3], &[0.0, 0.0, 0.0]);
+    // Kp 20 holds the weight with the calves about 0.22 rad bent from the default pose.
+    assert!(o[6..18].iter().all(|q| q.abs() < 0.3), "{:?}", &o[6..18]);
+    assert_eq!(o[42], 1.0);
+    assert_eq!(o[46], 0.3);
+    // A jerky action costs its rate.
+    let s = env.step(&[0.5; 12]);
+    let expected = -0.01 * 12.0 * 0.25 * dt;
+    assert!(
+        (s.terms.action_rate - expected).abs() < 1e-9,
+        "{:?}",
+        s.terms
+    );
+    assert_eq!(RewardTerms::NAMES.len(), s.terms.values().len());
+}
+
+#[test]
+fn a_robot_that_falls_ends_its_episode_and_commands_follow_the_ranges() {
+    let model = a1();
+    let mut env = PolicyEnv::new(&model, still(), 5);
+    // Limp joints (all actions far back): the trunk goes down.
+    let limp = [-20.0f32; 12];
+    let ended = (0..200).map(|_| env.step(&limp)).position(|s| s.terminated);
+    assert!(ended.is_some(), "a collapsed robot must end its episode");
+
+    let mut cfg = PolicyEnvConfig::default();
+    cfg.command.vx_m_s = [-1.0, 1.0];
+    let mut env = PolicyEnv::new(&model, cfg, 7);
+    let cmds: Vec<VelocityCommand> = (0..2000).map(|_| env.sample_command()).collect();
+    assert!(cmds
+        .iter()
+        .all(|c| c.vx_m_s.abs() <= 1.0 && c.wz_rad_s.abs() <= 1.0));
+    assert!(cmds
+        .iter()
+        .all(|c| (c.vx_m_s == 0.0 && c.vy_m_s == 0.0) || c.vx_m_s.hypot(c.vy_m_s) >= 0.1));
+    assert!(
+        cmds.iter().any(|c| c.vx_m_s == 0.0 && c.vy_m_s == 0.0),
+        "small planar commands are zeroed"
+    );
+    assert!(cmds.iter().any(|c| c.vx_m_s < -0.5) && cmds.iter().any(|c| c.vx_m_s > 0.5));
+}
