@@ -117,36 +117,22 @@ pub fn evaluate(n: usize, seed: u64, threads: usize, make: &MakeController) -> S
     let model = model();
     let start = Instant::now();
     let reference = run_trial(&model, seed, None, make);
-    let done = std::sync::atomic::AtomicUsize::new(0);
-    let mut trials: Vec<Trial> = std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..threads)
-            .map(|t| {
-                let (model, done) = (&model, &done);
-                scope.spawn(move || {
-                    let mut out = Vec::new();
-                    for k in (t..n).step_by(threads) {
-                        let s = seed + 1 + k as u64;
-                        let mut rng = ChaCha8Rng::seed_from_u64(s);
-                        out.push(run_trial(model, s, Some(Push::draw(&mut rng)), make));
-                        let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-                        if d % 50 == 0 || d == n {
-                            let el = start.elapsed().as_secs_f64();
-                            eprintln!(
-                                "  {d}/{n} trials, {el:.0} s, eta {:.0} s",
-                                el / d as f64 * (n - d) as f64
-                            );
-                        }
-                    }
-                    out
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().expect("trial thread"))
-            .collect()
-    });
-    trials.sort_by_key(|t| t.seed);
+    let model = &model;
+    let trials: Vec<Trial> = crate::run_parallel(
+        n,
+        threads,
+        |k| {
+            let s = seed + 1 + k as u64;
+            let mut rng = ChaCha8Rng::seed_from_u64(s);
+            run_trial(model, s, Some(Push::draw(&mut rng)), make)
+        },
+        |d, n, eta, _| {
+            if d % 50 == 0 || d == n {
+                let el = start.elapsed().as_secs_f64();
+                eprintln!("  {d}/{n} trials, {el:.0} s, eta {eta:.0} s");
+            }
+        },
+    );
     let fell = trials.iter().filter(|t| t.fell).count() as f64 / trials.len().max(1) as f64;
     let drifts: Vec<f64> = trials
         .iter()

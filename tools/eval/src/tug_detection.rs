@@ -315,37 +315,19 @@ pub fn run_all(
     what: &str,
 ) -> Vec<TrialResult> {
     let start = Instant::now();
-    let done = std::sync::atomic::AtomicUsize::new(0);
     let n = plans.len();
     let step = (n / 10).max(1);
-    let mut out: Vec<(usize, TrialResult)> = std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..threads)
-            .map(|t| {
-                let done = &done;
-                scope.spawn(move || {
-                    let mut v = Vec::new();
-                    for k in (t..n).step_by(threads) {
-                        v.push((k, run_trial(model, cnn, &plans[k], detectors)));
-                        let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-                        if d.is_multiple_of(step) || d == n {
-                            let el = start.elapsed().as_secs_f64();
-                            eprintln!(
-                                "  {what}: {d}/{n} trials, {el:.0} s, eta {:.0} s",
-                                el / d as f64 * (n - d) as f64
-                            );
-                        }
-                    }
-                    v
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().expect("trial thread"))
-            .collect()
-    });
-    out.sort_by_key(|(k, _)| *k);
-    out.into_iter().map(|(_, r)| r).collect()
+    crate::run_parallel(
+        n,
+        threads,
+        |k| run_trial(model, cnn, &plans[k], detectors),
+        |d, n, eta, _| {
+            if d.is_multiple_of(step) || d == n {
+                let el = start.elapsed().as_secs_f64();
+                eprintln!("  {what}: {d}/{n} trials, {el:.0} s, eta {eta:.0} s");
+            }
+        },
+    )
 }
 
 /// Accuracy (share of tugs detected on their side) and false-positive rate (share of trials
