@@ -76,6 +76,38 @@ impl Obstacle {
     }
 }
 
+/// The map with the scenario's boxes drawn in as occupied cells (a cell is occupied when its
+/// centre lies inside a box, rotations included); cylinders are left out, for callers that
+/// treat them apart (people). The true world as a grid, for judging clearance.
+pub fn with_boxes(map: &OccupancyMap, obstacles: &[Obstacle]) -> OccupancyMap {
+    let mut m = map.clone();
+    for o in obstacles {
+        let Obstacle::Box {
+            x,
+            y,
+            size_x,
+            size_y,
+            yaw_rad,
+            ..
+        } = *o
+        else {
+            continue;
+        };
+        let (s, c) = yaw_rad.sin_cos();
+        for r in 0..m.height {
+            for col in 0..m.width {
+                let (cx, cy) = m.cell_center(col as i64, r as i64);
+                let (dx, dy) = (cx - x, cy - y);
+                let (u, v) = (c * dx + s * dy, -s * dx + c * dy);
+                if u.abs() <= size_x / 2.0 && v.abs() <= size_y / 2.0 {
+                    m.cells[r * m.width + col] = Cell::Occupied;
+                }
+            }
+        }
+    }
+    m
+}
+
 /// Occupied cells merged into rectangles (col0, row0, cols, rows): runs along each row,
 /// stacked with identical runs of the rows above, so a wall is one box, not hundreds.
 pub fn wall_rectangles(map: &OccupancyMap) -> Vec<(usize, usize, usize, usize)> {

@@ -15,7 +15,7 @@ use std::fmt;
 
 use ipc_types::{tug, NavGoal, SimTruth, TugEvent};
 use occupancy_map::decisions::{Choice, DecisionMap, Target};
-use occupancy_map::{Cell, OccupancyMap};
+use occupancy_map::OccupancyMap;
 use planner::config::Footprint;
 use planner::costmap::Costmap;
 use planner::dwa::footprint_clearance;
@@ -258,36 +258,17 @@ impl Referee {
                 ((x, y, 0.6), "the route's end".into())
             }
         };
-        let mut cells = map.clone();
-        let mut people = Vec::new();
-        for o in &scenario.obstacles {
-            match *o {
-                Obstacle::Box {
-                    x,
-                    y,
-                    size_x,
-                    size_y,
-                    yaw_rad,
-                    ..
-                } => {
-                    let (s, c) = yaw_rad.sin_cos();
-                    for r in 0..cells.height {
-                        for col in 0..cells.width {
-                            let (cx, cy) = cells.cell_center(col as i64, r as i64);
-                            let (dx, dy) = (cx - x, cy - y);
-                            let (u, v) = (c * dx + s * dy, -s * dx + c * dy);
-                            if u.abs() <= size_x / 2.0 && v.abs() <= size_y / 2.0 {
-                                cells.cells[r * cells.width + col] = Cell::Occupied;
-                            }
-                        }
-                    }
-                }
-                Obstacle::Cylinder { x, y, radius, .. } => people.push((x, y, radius)),
-            }
-        }
+        let people = scenario
+            .obstacles
+            .iter()
+            .filter_map(|o| match *o {
+                Obstacle::Cylinder { x, y, radius, .. } => Some((x, y, radius)),
+                Obstacle::Box { .. } => None,
+            })
+            .collect();
         Ok(Self {
             decisions: decisions.clone(),
-            walls_and_boxes: Costmap::new(cells),
+            walls_and_boxes: Costmap::new(sim::world::with_boxes(map, &scenario.obstacles)),
             people,
             footprint,
             expected,

@@ -187,27 +187,7 @@ pub struct RouteResult {
 
 /// The true world as the planner's clearance grid: the map with the boxes drawn in.
 fn truth_costmap(map: &OccupancyMap, boxes: &[Obstacle]) -> Costmap {
-    let mut m = map.clone();
-    for o in boxes {
-        if let Obstacle::Box {
-            x,
-            y,
-            size_x,
-            size_y,
-            ..
-        } = *o
-        {
-            for r in 0..m.height {
-                for c in 0..m.width {
-                    let (cx, cy) = m.cell_center(c as i64, r as i64);
-                    if (cx - x).abs() <= size_x / 2.0 && (cy - y).abs() <= size_y / 2.0 {
-                        m.cells[r * m.width + c] = Cell::Occupied;
-                    }
-                }
-            }
-        }
-    }
-    Costmap::new(m)
+    Costmap::new(sim::world::with_boxes(map, boxes))
 }
 
 pub struct World<'a> {
