@@ -1,6 +1,7 @@
 //! The trunk's state from the robot's own sensors: orientation and angular velocity from
 //! the IMU, linear velocity from the stance legs' kinematics fused with the accelerometer
-//! (a complementary filter), height from the stance feet.
+//! (a complementary filter), height from the stance feet. A leg counts as standing when
+//! the gait schedules it so and its foot sensor feels the ground.
 
 use ipc_types::LowState;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
@@ -23,6 +24,12 @@ pub struct StateEstimator {
     height_m: f64,
     /// Weight of the accelerometer prediction against the leg measurement per step.
     pub trust_prediction: f64,
+    /// A leg the gait schedules in stance measures the trunk's velocity only while its foot
+    /// sensor reads more than this. The trot has a flight phase (about a quarter of each
+    /// half cycle at 0.4 m/s, all four feet off the ground); counting the scheduled feet
+    /// in the air read the speed 20% low (0.31 against 0.38 m/s, lockstep, and after a
+    /// locomotion restart in the real-time stack as low as 0.1 against 0.4).
+    pub contact_threshold_n: f64,
 }
 
 /// Foot position (body frame) and velocity relative to the trunk (body frame) of a leg.
@@ -50,6 +57,7 @@ impl StateEstimator {
             velocity_world: Vector3::zeros(),
             height_m: 0.27,
             trust_prediction: 0.5,
+            contact_threshold_n: 10.0,
         }
     }
 
@@ -72,7 +80,7 @@ impl StateEstimator {
         let mut heights = 0.0;
         let mut n = 0;
         for (leg, on) in stance.iter().enumerate() {
-            if !on {
+            if !on || (s.foot_force_n[leg] as f64) <= self.contact_threshold_n {
                 continue;
             }
             let (p, v) = foot_state(&self.model, s, leg);

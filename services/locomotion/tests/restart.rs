@@ -18,8 +18,9 @@ fn a1() -> RobotModel {
 }
 
 /// Walks at 0.4 m/s, goes silent for `gap_s` (the process dead, the supervisor restarting
-/// it), then a fresh node takes over and walks again. Returns (fell, x walked after).
-fn restart_after(gap_s: f64, kill_at_s: f64) -> (bool, f64) {
+/// it), then a fresh node takes over and walks again. Returns (fell, x walked after, the new
+/// node's mean forward-velocity estimate and the true mean, from 2 s after the take-over).
+fn restart_after(gap_s: f64, kill_at_s: f64) -> (bool, f64, f64, f64) {
     let model = a1();
     let cfg: sim::config::SimConfig = ipc_runtime::config::load(
         &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/sim/sim.toml"),
@@ -35,6 +36,7 @@ fn restart_after(gap_s: f64, kill_at_s: f64) -> (bool, f64) {
     let mut fell = false;
     let steps = |s: f64| (s / dt) as usize;
     let mut x_at_restart = 0.0;
+    let (mut est, mut truth, mut n) = (0.0, 0.0, 0);
     for i in 0..steps(kill_at_s + gap_s + 8.0) {
         let t = i as f64 * dt;
         let out = sim.step();
@@ -56,18 +58,39 @@ fn restart_after(gap_s: f64, kill_at_s: f64) -> (bool, f64) {
             node.on_command(&walk);
             let cmd = node.step(&s, dt);
             sim.handle_command(&cmd);
+            if t > kill_at_s + gap_s + 2.0 {
+                let b = sim.robot.base();
+                est += node.base_velocity()[0];
+                truth += (b.orientation.inverse() * b.linear_velocity_world_m_s).x;
+                n += 1;
+            }
         }
     }
-    (fell, sim.robot.base().position_m.x - x_at_restart)
+    let n = n.max(1) as f64;
+    (
+        fell,
+        sim.robot.base().position_m.x - x_at_restart,
+        est / n,
+        truth / n,
+    )
 }
 
 #[test]
 fn a_controller_killed_mid_trot_and_restarted_leaves_the_robot_walking() {
     // A restart under the supervisor takes 0.5 to 0.9 s (poll, 250 ms backoff, start).
     for (gap, kill_at) in [(0.8, 4.0), (0.8, 4.13), (0.5, 5.07)] {
-        let (fell, walked) = restart_after(gap, kill_at);
-        eprintln!("silent {gap} s from {kill_at} s: fell {fell}, walked {walked:.2} m after");
+        let (fell, walked, est, truth) = restart_after(gap, kill_at);
+        eprintln!(
+            "silent {gap} s from {kill_at} s: fell {fell}, walked {walked:.2} m after, \
+             estimated {est:.3} m/s against {truth:.3}"
+        );
         assert!(!fell, "fell after a {gap} s silence at {kill_at} s");
         assert!(walked > 1.0, "walked on only {walked:.2} m");
+        // Localisation dead-reckons on the new node's estimate: in a real-time drill it read
+        // 0.1 of the true 0.4 m/s after a take-over and AMCL fell 12 m behind.
+        assert!(
+            (est - truth).abs() < 0.1 * truth,
+            "after the take-over the estimate reads {est:.3} m/s, the robot walks {truth:.3}"
+        );
     }
 }

@@ -21,6 +21,9 @@ struct Run {
     mean_vx: f64,
     mean_vy: f64,
     mean_wz: f64,
+    /// The controller's own body-velocity estimate, averaged like the truth.
+    mean_est_vx: f64,
+    mean_est_vy: f64,
     fell: bool,
     drift_m: f64,
     /// Largest |roll| or |pitch| after the first 2 s.
@@ -51,6 +54,7 @@ fn walk(cmd: [f32; 3], seconds: f64, seed: u64, verbose: bool) -> Run {
     let start = robot.base();
     let mut fell = false;
     let (mut sum_vx, mut sum_vy, mut sum_wz, mut n) = (0.0, 0.0, 0.0, 0);
+    let (mut est_vx, mut est_vy) = (0.0, 0.0);
     let mut max_tilt_rad: f64 = 0.0;
     for i in 0..steps {
         let state = sensors.low_state(&robot);
@@ -70,6 +74,9 @@ fn walk(cmd: [f32; 3], seconds: f64, seed: u64, verbose: bool) -> Run {
             sum_vx += v_body.x;
             sum_vy += v_body.y;
             sum_wz += b.angular_velocity_world_rad_s.z;
+            let est = ctrl.base_velocity();
+            est_vx += est[0];
+            est_vy += est[1];
             n += 1;
             let (roll, pitch, _) = b.orientation.euler_angles();
             max_tilt_rad = max_tilt_rad.max(roll.abs()).max(pitch.abs());
@@ -105,6 +112,8 @@ fn walk(cmd: [f32; 3], seconds: f64, seed: u64, verbose: bool) -> Run {
         mean_vx: sum_vx / n,
         mean_vy: sum_vy / n,
         mean_wz: sum_wz / n,
+        mean_est_vx: est_vx / n,
+        mean_est_vy: est_vy / n,
         fell,
         drift_m,
         max_tilt_rad,
@@ -115,8 +124,8 @@ fn assert_tracks(cmd: [f32; 3], seeds: &[u64]) {
     for &seed in seeds {
         let r = walk(cmd, 10.0, seed, false);
         eprintln!(
-            "cmd {cmd:?} seed {seed}: vx {:.3} vy {:.3} wz {:.3} drift {:.2} m",
-            r.mean_vx, r.mean_vy, r.mean_wz, r.drift_m
+            "cmd {cmd:?} seed {seed}: vx {:.3} vy {:.3} wz {:.3} drift {:.2} m, estimated vx {:.3} vy {:.3}",
+            r.mean_vx, r.mean_vy, r.mean_wz, r.drift_m, r.mean_est_vx, r.mean_est_vy
         );
         assert!(!r.fell, "cmd {cmd:?} seed {seed}: fell");
         for (got, want, what) in [
@@ -130,6 +139,20 @@ fn assert_tracks(cmd: [f32; 3], seeds: &[u64]) {
                     err < 0.10,
                     "cmd {cmd:?} seed {seed}: mean {what} {got:.3}, {:.0}% off",
                     err * 100.0
+                );
+            }
+        }
+        // Localisation dead-reckons on the estimate between scans: a speed read 20% low
+        // (feet in the trot's flight phase counted as standing) left AMCL metres behind.
+        for (est, truth, want, what) in [
+            (r.mean_est_vx, r.mean_vx, cmd[0], "vx"),
+            (r.mean_est_vy, r.mean_vy, cmd[1], "vy"),
+        ] {
+            if want != 0.0 {
+                let err = (est - truth).abs() / truth.abs();
+                assert!(
+                    err < 0.10,
+                    "cmd {cmd:?} seed {seed}: estimated {what} {est:.3} against {truth:.3}"
                 );
             }
         }

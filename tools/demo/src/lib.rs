@@ -366,7 +366,15 @@ impl Referee {
         let [vx, vy, _] = truth.linear_velocity_world_m_s;
         let (dx, dy, tol) = self.destination;
         let to_dest = (dx - x).hypot(dy - y);
-        if to_dest < tol && vx.hypot(vy) < ARRIVED_SPEED_M_S {
+        // Only a guided arrival counts: a robot that stands at the destination because a lost
+        // pose walked it there past the person's turns (a failure drill run once did) has not
+        // been brought there by the guide.
+        let sent_there = self
+            .went
+            .last()
+            .and_then(|g| self.decisions.position(*g))
+            .is_some_and(|(gx, gy)| (gx - dx).hypot(gy - dy) < tol);
+        if to_dest < tol && sent_there && vx.hypot(vy) < ARRIVED_SPEED_M_S {
             let since = *self.still_since.get_or_insert(t);
             if t - since >= ARRIVED_HOLD_S {
                 self.summary.reached = true;

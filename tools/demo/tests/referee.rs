@@ -1,0 +1,67 @@
+//! The referee counts a guided arrival only: standing at the destination is not enough.
+
+use std::path::{Path, PathBuf};
+
+use demo::Referee;
+use ipc_types::{NavGoal, SimTruth};
+use occupancy_map::decisions::{DecisionMap, Target};
+use occupancy_map::OccupancyMap;
+use planner::config::PlannerConfig;
+use sim::scenario::Scenario;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn referee() -> (Referee, (f64, f64)) {
+    let scenario = Scenario::load(&root().join("config/scenarios/hallway-short.toml")).unwrap();
+    let map_path = scenario.map_path().unwrap();
+    let map = OccupancyMap::load(&map_path).unwrap();
+    let decisions = DecisionMap::load(&DecisionMap::path_beside(&map_path), &map).unwrap();
+    let planner: PlannerConfig =
+        ipc_runtime::config::load(&root().join("config/planner.toml")).unwrap();
+    let d = scenario.destination.as_ref().expect("a destination");
+    let at = (d.x, d.y);
+    (
+        Referee::new(&scenario, &map, &decisions, planner.footprint).unwrap(),
+        at,
+    )
+}
+
+/// The robot standing still at (x, y) from t0 for `seconds`, at 50 Hz.
+fn stand(r: &mut Referee, (x, y): (f64, f64), t0_s: f64, seconds: f64) {
+    for i in 0..(seconds * 50.0) as u64 {
+        let mut m = SimTruth {
+            position_m: [x, y, 0.28],
+            orientation_wxyz: [1.0, 0.0, 0.0, 0.0],
+            ..Default::default()
+        };
+        m.header.sim_time_ns = ((t0_s + i as f64 / 50.0) * 1e9) as i64;
+        r.on_truth(&m);
+    }
+}
+
+#[test]
+fn standing_at_the_destination_without_being_sent_there_is_not_arriving() {
+    let (mut r, at) = referee();
+    stand(&mut r, at, 0.0, 5.0);
+    assert!(!r.arrived(), "counted as arrived with no goal sent");
+
+    // The guide sends the person's route, the destination last: now standing there counts.
+    let route: Vec<Target> = r.expected().to_vec();
+    for (id, t) in route.iter().enumerate() {
+        let mut g = NavGoal {
+            goal_id: id as u32 + 1,
+            decision_point_id: u32::MAX,
+            ..Default::default()
+        };
+        match *t {
+            Target::Point(p) => g.decision_point_id = p,
+            Target::Goal { x_m, y_m } => (g.x_m, g.y_m) = (x_m, y_m),
+        }
+        r.on_goal(&g);
+    }
+    stand(&mut r, at, 5.0, 2.0);
+    assert!(r.arrived(), "the guide sent it there and it stood there");
+    assert_eq!(r.summary().wrong_turns, 0);
+}
