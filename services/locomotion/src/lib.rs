@@ -29,6 +29,7 @@ pub trait Controller {
         force: Option<&ForceEstimate>,
         dt_s: f64,
     ) -> LowCmd;
-    /// The controller's estimate of the trunk's linear velocity, body frame.
+    /// The trunk's linear velocity, body frame, as the robot's own sensors measure it (what
+    /// the process publishes on estimate/base_velocity and localisation dead-reckons on).
     fn base_velocity(&self) -> [f64; 3];
 }

@@ -129,7 +129,7 @@ impl ModelBased {
 impl Controller for ModelBased {
     fn base_velocity(&self) -> [f64; 3] {
         self.last
-            .map(|e| (e.orientation.inverse() * e.velocity_world).into())
+            .map(|e| (e.orientation.inverse() * e.odometry_world).into())
             .unwrap_or([0.0; 3])
     }
 
