@@ -6,8 +6,13 @@
 //!   commands, terminations, pushes, friction and noise (the first part of `train policy`).
 //! - [`ppo`]: PPO's parts: GAE, the clipped losses, the adaptive learning rate, the networks
 //!   with the run-time controller's tensor names.
+//! - [`plot`]: `train plot`, a run's CSV as SVG panels.
+//! - [`policy_train`]: `train policy`'s loop: rollouts on threads, PPO, both estimators,
+//!   checkpoints that resume exactly.
 
 pub mod force_data;
 pub mod force_train;
+pub mod plot;
 pub mod policy_env;
+pub mod policy_train;
 pub mod ppo;

@@ -16,6 +16,9 @@ use train::force_train::{
     adam, evaluate, init_varmap, restore, set_normalisation, snapshot, train_epoch, ForceNet,
     TrainConfig,
 };
+use train::policy_env::PolicyEnvConfig;
+use train::policy_train::{ForceInput, RunSettings, Trainer};
+use train::ppo::PpoConfig;
 
 /// Trains the stack's models in-process on its own simulation; weights and a manifest (the
 /// command, the seed, the data, the losses) go into config/models/.
@@ -79,6 +82,61 @@ enum Command {
         #[arg(long, default_value = "force_estimator")]
         name: String,
     },
+
+    /// The learned controller: PPO over the paper's environment (config/train/policy.toml:
+    /// observation, rewards, commands, terminations, pushes, friction, noise) with the
+    /// paper's PPO settings (config/train/ppo.toml), the velocity estimator trained on every
+    /// minibatch and the force estimator CNN on windows with tug labels. Writes RUN_DIR/
+    /// progress.csv (one row per iteration: returns, episode length, each reward term,
+    /// losses, KL, learning rate, steps/s), checkpoints every --checkpoint-every
+    /// iterations (continue with --resume), and at the end policy.safetensors (what
+    /// `locomotion --controller learned --policy` loads), force_estimator.safetensors and
+    /// manifest.json. The paper's scale (2048 envs x 48 steps x 1500 iterations) is days
+    /// on two cores: --envs, --steps-per-env and --iterations scale it down.
+    Policy {
+        /// The environment's table.
+        #[arg(long, default_value = "config/train/policy.toml")]
+        env_config: PathBuf,
+        /// PPO's table.
+        #[arg(long, default_value = "config/train/ppo.toml")]
+        ppo_config: PathBuf,
+        /// Environments (overrides the PPO table's `envs`).
+        #[arg(long)]
+        envs: Option<usize>,
+        /// Steps per environment per iteration (overrides `steps_per_env`).
+        #[arg(long)]
+        steps_per_env: Option<usize>,
+        /// Iterations in all, counting those of a resumed checkpoint (overrides `iterations`).
+        #[arg(long)]
+        iterations: Option<usize>,
+        /// What the policy reads as the force estimate: `estimate` (the co-trained CNN, the
+        /// paper's `learned`) or `zero` (`learned-no-est`).
+        #[arg(long, value_enum, default_value_t = ForceInput::Estimate)]
+        force_input: ForceInput,
+        #[arg(long, default_value_t = 50)]
+        checkpoint_every: usize,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Threads stepping the environments.
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// Where the CSV, the checkpoints and the trained files go.
+        #[arg(long, default_value = "runs/policy")]
+        run_dir: PathBuf,
+        /// Continue from this checkpoint (RUN_DIR/checkpoints/iter_NNNNNN.safetensors).
+        #[arg(long)]
+        resume: Option<PathBuf>,
+    },
+    /// Draws a `train policy` run's curves (RUN_DIR/progress.csv) as an SVG: returns,
+    /// episode length, falls, tracking error, losses, KL, learning rate, steps/s and each
+    /// reward term against iterations.
+    Plot {
+        /// The run's CSV.
+        csv: PathBuf,
+        /// The SVG to write (default: beside the CSV, `progress.svg`).
+        #[arg(long)]
+        output: Option<PathBuf>,
+    },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -135,6 +193,15 @@ fn bar(len: u64, what: &str) -> ProgressBar {
     pb
 }
 
+/// A line above the bar on a terminal, on stdout in a log.
+fn say(pb: &ProgressBar, line: String) {
+    if pb.is_hidden() {
+        println!("{line}");
+    } else {
+        pb.println(line);
+    }
+}
+
 fn model() -> Result<robot_model::RobotModel> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/robots/a1.urdf");
     robot_model::RobotModel::from_urdf_file(&path).with_context(|| format!("{}", path.display()))
@@ -142,6 +209,57 @@ fn model() -> Result<robot_model::RobotModel> {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
+        Command::Policy {
+            env_config,
+            ppo_config,
+            envs,
+            steps_per_env,
+            iterations,
+            force_input,
+            checkpoint_every,
+            seed,
+            threads,
+            run_dir,
+            resume,
+        } => {
+            let env: PolicyEnvConfig = ipc_runtime::config::load(&env_config)?;
+            let mut ppo: PpoConfig = ipc_runtime::config::load(&ppo_config)?;
+            ppo.envs = envs.unwrap_or(ppo.envs);
+            ppo.steps_per_env = steps_per_env.unwrap_or(ppo.steps_per_env);
+            ppo.iterations = iterations.unwrap_or(ppo.iterations);
+            anyhow::ensure!(
+                ppo.envs > 0 && ppo.steps_per_env > 0 && threads > 0 && checkpoint_every > 0,
+                "--envs, --steps-per-env, --threads and --checkpoint-every must be positive"
+            );
+            let settings = RunSettings {
+                seed,
+                threads,
+                force_input,
+                checkpoint_every,
+                ..RunSettings::default()
+            };
+            let command_line = std::iter::once("train".to_string())
+                .chain(std::env::args().skip(1))
+                .collect::<Vec<_>>()
+                .join(" ");
+            train_policy(
+                &model()?,
+                env,
+                ppo,
+                settings,
+                &run_dir,
+                resume.as_deref(),
+                &command_line,
+            )?;
+        }
+        Command::Plot { csv, output } => {
+            let text = std::fs::read_to_string(&csv)
+                .with_context(|| format!("reading {}", csv.display()))?;
+            let svg = train::plot::svg(&text).with_context(|| format!("{}", csv.display()))?;
+            let out = output.unwrap_or_else(|| csv.with_file_name("progress.svg"));
+            std::fs::write(&out, svg).with_context(|| format!("writing {}", out.display()))?;
+            println!("wrote {}", out.display());
+        }
         Command::ForceEstimator {
             sim_seconds,
             episode_s,
@@ -347,5 +465,140 @@ fn run(cli: Cli) -> Result<()> {
             );
         }
     }
+    Ok(())
+}
+
+/// What `train policy` writes beside the trained files.
+#[derive(Debug, serde::Serialize)]
+struct PolicyManifest<'a> {
+    command: &'a str,
+    seed: u64,
+    force_input: ForceInput,
+    envs: usize,
+    steps_per_env: usize,
+    iterations: usize,
+    env_steps: u64,
+    wall_s: f64,
+    /// Of this invocation (a resumed run counts only its own part).
+    steps_per_s: f64,
+    resumed_from: Option<String>,
+    final_metrics: &'a train::policy_train::IterationStats,
+    policy: &'static str,
+    force_estimator: &'static str,
+    env_config: PolicyEnvConfig,
+    ppo_config: PpoConfig,
+}
+
+fn train_policy(
+    model: &robot_model::RobotModel,
+    env: PolicyEnvConfig,
+    ppo: PpoConfig,
+    settings: RunSettings,
+    run_dir: &Path,
+    resume: Option<&Path>,
+    command_line: &str,
+) -> Result<()> {
+    use std::io::Write;
+    let start = Instant::now();
+    std::fs::create_dir_all(run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
+    let mut trainer = Trainer::new(model, env, ppo, settings)?;
+    if let Some(path) = resume {
+        trainer
+            .load_checkpoint(path)
+            .with_context(|| format!("resuming from {}", path.display()))?;
+    }
+    let first = trainer.iteration;
+    anyhow::ensure!(
+        first < ppo.iterations,
+        "the checkpoint is at iteration {first}, --iterations is {}: nothing to do",
+        ppo.iterations
+    );
+    println!(
+        "train policy: {} envs x {} steps, iterations {first}..{}, force input {:?}, seed {}, {} threads -> {}",
+        ppo.envs,
+        ppo.steps_per_env,
+        ppo.iterations,
+        settings.force_input,
+        settings.seed,
+        settings.threads,
+        run_dir.display()
+    );
+    let csv_path = run_dir.join("progress.csv");
+    let fresh = resume.is_none() || !csv_path.exists();
+    let mut csv = std::fs::OpenOptions::new()
+        .create(true)
+        .append(!fresh)
+        .write(true)
+        .truncate(fresh)
+        .open(&csv_path)
+        .with_context(|| format!("opening {}", csv_path.display()))?;
+    if fresh {
+        writeln!(csv, "{}", train::policy_train::IterationStats::csv_header())?;
+    }
+    let per_iteration = (ppo.envs * ppo.steps_per_env) as u64;
+    let pb = bar(per_iteration * (ppo.iterations - first) as u64, "env steps");
+    let mut last = None;
+    let mut steps_done = 0u64;
+    for _ in first..ppo.iterations {
+        let s = trainer.iteration()?;
+        writeln!(csv, "{}", s.csv_row())?;
+        csv.flush()?;
+        pb.inc(per_iteration);
+        steps_done += per_iteration;
+        say(&pb, format!(
+            "iteration {:5}: return {:8.3} episode {:5.1} s falls {:3} tracking {:.3} m/s | value {:.4} velocity {:.4} force {:.4} kl {:.4} lr {:.1e} std {:.3} | {:.0} steps/s",
+            s.iteration, s.mean_return, s.mean_episode_s, s.falls, s.tracking_error_m_s,
+            s.value_loss, s.velocity_loss, s.force_loss, s.kl, s.learning_rate, s.action_std, s.steps_per_s
+        ));
+        if trainer.iteration.is_multiple_of(settings.checkpoint_every) {
+            let p = trainer.save_checkpoint(&run_dir.join("checkpoints"))?;
+            say(&pb, format!("checkpoint {}", p.display()));
+        }
+        last = Some(s);
+    }
+    pb.finish_and_clear();
+    let last = last.expect("at least one iteration");
+    let policy = run_dir.join("policy.safetensors");
+    trainer.save_policy(&policy)?;
+    // What the locomotion process will run: the file through its own loader.
+    locomotion::policy::LearnedPolicy::from_safetensors(
+        &std::fs::read(&policy)?,
+        model.default_pose,
+    )
+    .with_context(|| format!("reloading {}", policy.display()))?;
+    let force = run_dir.join("force_estimator.safetensors");
+    trainer.save_force_estimator(&force)?;
+    force_estimator::ForceCnn::from_safetensors(&std::fs::read(&force)?)
+        .with_context(|| format!("reloading {}", force.display()))?;
+    let wall_s = start.elapsed().as_secs_f64();
+    let manifest = PolicyManifest {
+        command: command_line,
+        seed: settings.seed,
+        force_input: settings.force_input,
+        envs: ppo.envs,
+        steps_per_env: ppo.steps_per_env,
+        iterations: ppo.iterations,
+        env_steps: trainer.env_steps,
+        wall_s,
+        steps_per_s: steps_done as f64 / wall_s,
+        resumed_from: resume.map(|p| p.display().to_string()),
+        final_metrics: &last,
+        policy: "policy.safetensors",
+        force_estimator: "force_estimator.safetensors",
+        env_config: env,
+        ppo_config: ppo,
+    };
+    let mpath = run_dir.join("manifest.json");
+    std::fs::write(&mpath, serde_json::to_string_pretty(&manifest)?)
+        .with_context(|| format!("writing {}", mpath.display()))?;
+    println!(
+        "train policy iterations={} env_steps={} return={:.3} falls={} wall_s={wall_s:.0} steps_per_s={:.0} -> {}",
+        ppo.iterations,
+        trainer.env_steps,
+        last.mean_return,
+        last.falls,
+        manifest.steps_per_s,
+        run_dir.display()
+    );
     Ok(())
 }

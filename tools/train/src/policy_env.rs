@@ -16,14 +16,14 @@ use nalgebra::UnitQuaternion;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use robot_model::RobotModel;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use sim::pushes::{PushSchedule, PushScheduleConfig};
 use sim::sensors::{SensorNoise, Sensors};
 use sim::{PhysicsConfig, SimRobot};
 
 /// Commands: uniform in the ranges, resampled every `resample_s`; planar commands under
 /// `zero_below_m_s` are zeroed.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CommandConfig {
     pub vx_m_s: [f64; 2],
@@ -46,7 +46,7 @@ impl Default for CommandConfig {
 }
 
 /// Reward scales (each term is multiplied by its scale and the policy step).
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RewardConfig {
     /// exp(-|c_xy - v_xy|^2 / sigma)
@@ -95,7 +95,7 @@ impl Default for RewardConfig {
 }
 
 /// Uniform observation noise, in the quantities' own units (before the observation's scales).
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NoiseConfig {
     pub accel_m_s2: f64,
@@ -114,7 +114,7 @@ impl Default for NoiseConfig {
 }
 
 /// The push schedules (see `sim::pushes`), as base-velocity overwrites like the paper's.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PushConfig {
     pub enabled: bool,
@@ -144,7 +144,7 @@ impl Default for PushConfig {
 }
 
 /// One environment's settings; the defaults are the paper's.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PolicyEnvConfig {
     pub episode_s: f64,

@@ -10,10 +10,10 @@ use candle_nn::VarMap;
 use locomotion::policy::LearnedPolicy;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 /// The paper's PPO settings (REFERENCE.md).
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PpoConfig {
     pub envs: usize,
@@ -52,6 +52,47 @@ impl Default for PpoConfig {
             lambda: 0.95,
             max_grad_norm: 1.0,
             init_action_std: 1.0,
+        }
+    }
+}
+
+impl ipc_runtime::config::Validate for PpoConfig {
+    fn validate(&self, p: &mut Vec<ipc_runtime::config::Invalid>) {
+        use ipc_runtime::config::Invalid;
+        for (k, v) in [
+            ("envs", self.envs),
+            ("steps_per_env", self.steps_per_env),
+            ("iterations", self.iterations),
+            ("epochs", self.epochs),
+            ("minibatches", self.minibatches),
+        ] {
+            if v == 0 {
+                p.push(Invalid::new(k, "must be at least 1"));
+            }
+        }
+        for (k, v) in [
+            ("clip", self.clip),
+            ("learning_rate", self.learning_rate),
+            ("max_grad_norm", self.max_grad_norm),
+            ("init_action_std", self.init_action_std),
+        ] {
+            if !(v > 0.0 && v.is_finite()) {
+                p.push(Invalid::new(k, "must be positive"));
+            }
+        }
+        for (k, v) in [("gamma", self.gamma), ("lambda", self.lambda)] {
+            if !(0.0..=1.0).contains(&v) {
+                p.push(Invalid::new(k, "must be in [0, 1]"));
+            }
+        }
+        for (k, v) in [
+            ("value_coef", self.value_coef),
+            ("entropy_coef", self.entropy_coef),
+            ("desired_kl", self.desired_kl),
+        ] {
+            if !(v >= 0.0 && v.is_finite()) {
+                p.push(Invalid::new(k, "must not be negative"));
+            }
         }
     }
 }

@@ -118,3 +118,28 @@ fn the_saved_networks_run_the_same_in_the_controller() {
     assert_eq!(v.dims(), &[1, 1]);
     assert_eq!(ac.log_std.to_vec1::<f32>().unwrap(), vec![0.0; 12]);
 }
+
+#[test]
+fn the_ppo_table_holds_the_papers_defaults_and_names_bad_values() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let file: PpoConfig = ipc_runtime::config::load(&root.join("config/train/ppo.toml")).unwrap();
+    assert_eq!(file, PpoConfig::default());
+    let dir = std::env::temp_dir().join(format!("seeing-eye-ppo-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (text, key) in [
+        ("gamma = 1.5", "gamma"),
+        ("minibatches = 0", "minibatches"),
+        ("learning_rat = 1e-3", "learning_rat"),
+    ] {
+        let p = dir.join("ppo.toml");
+        std::fs::write(&p, text).unwrap();
+        let err = ipc_runtime::config::load::<PpoConfig>(&p)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains(key) && err.contains("ppo.toml"),
+            "{text}: {err}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

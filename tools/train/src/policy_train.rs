@@ -1,0 +1,902 @@
+//! `train policy`'s loop: PPO over `PolicyEnv`s stepped on threads, the velocity estimator
+//! trained on every minibatch and the force estimator (the paper's CNN) on windows with
+//! tug labels, and checkpoints that resume exactly.
+//!
+//! Exact resume without saving physics worlds: every environment starts a new episode at
+//! each checkpoint iteration (seeded from the run's seed, the iteration and the env index),
+//! and every random draw of an iteration comes from a generator seeded the same way. A
+//! checkpoint then holds all the run's state: the networks, both optimisers' moments and
+//! step counts, the learning rate and the iteration.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use candle_core::{DType, Device, Tensor, Var};
+use candle_nn::VarMap;
+use force_estimator::cnn::{HISTORY, OUTPUTS};
+use force_estimator::History;
+use locomotion::policy::STATE_LEN;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use robot_model::RobotModel;
+use serde::{Deserialize, Serialize};
+
+use crate::force_train::{self, clip_grad_norm, ForceNet};
+use crate::policy_env::{PolicyEnv, PolicyEnvConfig, RewardTerms};
+use crate::ppo::{
+    adapt_learning_rate, gae, gaussian_entropy, gaussian_log_prob, surrogate_loss, value_loss,
+    ActorCritic, PpoConfig,
+};
+
+/// What the policy reads as the force estimate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum ForceInput {
+    /// The co-trained CNN's estimate (the paper's `learned`).
+    Estimate,
+    /// Zero always (the paper's `learned-no-est`); the CNN is not trained.
+    Zero,
+}
+
+/// Settings of one training run beside the environment and PPO tables.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RunSettings {
+    pub seed: u64,
+    /// Threads stepping the environments.
+    pub threads: usize,
+    pub force_input: ForceInput,
+    /// A checkpoint (and new episodes everywhere) every this many iterations.
+    pub checkpoint_every: usize,
+    /// The force estimator's minibatch and learning rate (the paper's: 64, 1e-3).
+    pub force_batch: usize,
+    pub force_learning_rate: f64,
+    /// Share of the force estimator's training windows that may carry a zero label.
+    pub force_max_zero_fraction: f64,
+}
+
+impl Default for RunSettings {
+    fn default() -> Self {
+        Self {
+            seed: 1,
+            threads: 2,
+            force_input: ForceInput::Estimate,
+            checkpoint_every: 50,
+            force_batch: 64,
+            force_learning_rate: 1e-3,
+            force_max_zero_fraction: 0.2,
+        }
+    }
+}
+
+/// Adam whose state is tensors with names, so a checkpoint can hold it.
+pub struct Adam {
+    pub learning_rate: f64,
+    beta1: f64,
+    beta2: f64,
+    eps: f64,
+    pub steps: u64,
+    params: Vec<(String, Var)>,
+    m: Vec<Tensor>,
+    v: Vec<Tensor>,
+}
+
+/// The trainable tensors of a VarMap, sorted by name (all but `norm.*`).
+pub fn named_trainable(varmap: &VarMap) -> Vec<(String, Var)> {
+    let data = varmap.data().lock().expect("varmap lock");
+    let mut named: Vec<(String, Var)> = data
+        .iter()
+        .filter(|(n, _)| !n.starts_with("norm."))
+        .map(|(n, v)| (n.clone(), v.clone()))
+        .collect();
+    named.sort_by(|a, b| a.0.cmp(&b.0));
+    named
+}
+
+impl Adam {
+    pub fn new(params: Vec<(String, Var)>, learning_rate: f64) -> candle_core::Result<Self> {
+        let zeros = |p: &Var| p.as_tensor().zeros_like();
+        let m = params
+            .iter()
+            .map(|(_, p)| zeros(p))
+            .collect::<candle_core::Result<Vec<_>>>()?;
+        let v = params
+            .iter()
+            .map(|(_, p)| zeros(p))
+            .collect::<candle_core::Result<Vec<_>>>()?;
+        Ok(Self {
+            learning_rate,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+            steps: 0,
+            params,
+            m,
+            v,
+        })
+    }
+
+    pub fn vars(&self) -> Vec<Var> {
+        self.params.iter().map(|(_, v)| v.clone()).collect()
+    }
+
+    pub fn step(&mut self, grads: &candle_core::backprop::GradStore) -> candle_core::Result<()> {
+        self.steps += 1;
+        let t = self.steps as i32;
+        let c1 = 1.0 - self.beta1.powi(t);
+        let c2 = 1.0 - self.beta2.powi(t);
+        for (k, (_, p)) in self.params.iter().enumerate() {
+            let Some(g) = grads.get(p.as_tensor()) else {
+                continue;
+            };
+            let m = ((&self.m[k] * self.beta1)? + (g * (1.0 - self.beta1))?)?;
+            let v = ((&self.v[k] * self.beta2)? + (g.sqr()? * (1.0 - self.beta2))?)?;
+            let update = ((&m / c1)? / ((&v / c2)?.sqrt()? + self.eps)?)?;
+            p.set(&(p.as_tensor() - (update * self.learning_rate)?)?)?;
+            self.m[k] = m;
+            self.v[k] = v;
+        }
+        Ok(())
+    }
+
+    /// The moments as named tensors (`PREFIX.m.NAME`, `PREFIX.v.NAME`).
+    fn save_into(&self, prefix: &str, out: &mut HashMap<String, Tensor>) {
+        for (k, (name, _)) in self.params.iter().enumerate() {
+            out.insert(format!("{prefix}.m.{name}"), self.m[k].clone());
+            out.insert(format!("{prefix}.v.{name}"), self.v[k].clone());
+        }
+    }
+
+    fn load_from(&mut self, prefix: &str, map: &HashMap<String, Tensor>) -> Result<(), TrainError> {
+        for (k, (name, _)) in self.params.iter().enumerate() {
+            for (which, slot) in [("m", &mut self.m[k]), ("v", &mut self.v[k])] {
+                let key = format!("{prefix}.{which}.{name}");
+                let t = map
+                    .get(&key)
+                    .ok_or_else(|| TrainError::Checkpoint(format!("no tensor {key}")))?;
+                if t.dims() != slot.dims() {
+                    return Err(TrainError::Checkpoint(format!(
+                        "{key}: shape {:?}, expected {:?}",
+                        t.dims(),
+                        slot.dims()
+                    )));
+                }
+                *slot = t.clone();
+            }
+        }
+        Ok(())
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    #[error("candle: {0}")]
+    Candle(#[from] candle_core::Error),
+    #[error("checkpoint: {0}")]
+    Checkpoint(String),
+    #[error("{0}")]
+    Io(#[from] std::io::Error),
+}
+
+/// One iteration's figures (a CSV row).
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct IterationStats {
+    pub iteration: usize,
+    pub env_steps: u64,
+    pub steps_per_s: f64,
+    /// Over the episodes that ended in this iteration (NaN when none did).
+    pub episodes: usize,
+    pub mean_return: f64,
+    pub mean_episode_s: f64,
+    pub falls: usize,
+    /// Each reward term summed over an episode, averaged over the episodes that ended.
+    pub terms: [f64; 9],
+    pub surrogate_loss: f64,
+    pub value_loss: f64,
+    pub entropy: f64,
+    pub velocity_loss: f64,
+    pub force_loss: f64,
+    pub kl: f64,
+    pub learning_rate: f64,
+    pub action_std: f64,
+    /// Mean |command - true velocity| over the rollout's steps (x, y planar and yaw rate).
+    pub tracking_error_m_s: f64,
+}
+
+impl IterationStats {
+    pub fn csv_header() -> String {
+        let mut h = vec![
+            "iteration",
+            "env_steps",
+            "steps_per_s",
+            "episodes",
+            "mean_return",
+            "mean_episode_s",
+            "falls",
+        ]
+        .into_iter()
+        .map(String::from)
+        .collect::<Vec<_>>();
+        h.extend(RewardTerms::NAMES.iter().map(|n| format!("term_{n}")));
+        h.extend(
+            [
+                "surrogate_loss",
+                "value_loss",
+                "entropy",
+                "velocity_loss",
+                "force_loss",
+                "kl",
+                "learning_rate",
+                "action_std",
+                "tracking_error_m_s",
+            ]
+            .map(String::from),
+        );
+        h.join(",")
+    }
+
+    pub fn csv_row(&self) -> String {
+        let mut v = vec![
+            self.iteration.to_string(),
+            self.env_steps.to_string(),
+            format!("{:.1}", self.steps_per_s),
+            self.episodes.to_string(),
+            format!("{:.5}", self.mean_return),
+            format!("{:.3}", self.mean_episode_s),
+            self.falls.to_string(),
+        ];
+        v.extend(self.terms.iter().map(|t| format!("{t:.6}")));
+        v.extend(
+            [
+                self.surrogate_loss,
+                self.value_loss,
+                self.entropy,
+                self.velocity_loss,
+                self.force_loss,
+                self.kl,
+                self.learning_rate,
+                self.action_std,
+                self.tracking_error_m_s,
+            ]
+            .map(|x| format!("{x:.6e}")),
+        );
+        v.join(",")
+    }
+}
+
+/// What a checkpoint's JSON beside its tensors says.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct CheckpointInfo {
+    pub iteration: usize,
+    pub env_steps: u64,
+    pub learning_rate: f64,
+    pub adam_steps: u64,
+    pub force_adam_steps: u64,
+    pub force_normalisation_set: bool,
+    pub settings: RunSettings,
+}
+
+/// An environment slot: the env, its episode's running sums and its force history.
+struct Slot {
+    env: PolicyEnv,
+    episode_return: f64,
+    episode_terms: [f64; 9],
+    episode_steps: u64,
+    history: History,
+    /// Episodes begun in this slot since the last checkpoint (their seeds).
+    episodes_begun: u64,
+}
+
+/// One rollout's samples, flat: index `t * envs + e`.
+#[derive(Default)]
+struct Rollout {
+    obs: Vec<f32>,
+    est_state: Vec<f32>,
+    actions: Vec<f32>,
+    mean: Vec<f32>,
+    log_prob: Vec<f64>,
+    values: Vec<f64>,
+    rewards: Vec<f64>,
+    dones: Vec<bool>,
+    velocity_labels: Vec<f32>,
+    /// Force windows (HISTORY x STATE_LEN each) and their labels.
+    force_windows: Vec<f32>,
+    force_labels: Vec<[f32; OUTPUTS]>,
+}
+
+pub struct Trainer {
+    model: RobotModel,
+    pub env_config: PolicyEnvConfig,
+    pub ppo: PpoConfig,
+    pub settings: RunSettings,
+    pub net: ActorCritic,
+    pub adam: Adam,
+    pub force_varmap: VarMap,
+    pub force_adam: Adam,
+    force_norm_set: bool,
+    slots: Vec<Slot>,
+    pub iteration: usize,
+    pub env_steps: u64,
+    device: Device,
+}
+
+fn seed_for(seed: u64, iteration: usize, env: usize, episode: u64) -> u64 {
+    // SplitMix-style mixing: nearby (iteration, env, episode) triples give unrelated seeds.
+    let mut z = seed
+        ^ (iteration as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ (env as u64).wrapping_mul(0xBF58_476D_1CE4_E5B9)
+        ^ episode.wrapping_mul(0x94D0_49BB_1331_11EB);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// A standard normal draw (Box-Muller).
+fn normal(rng: &mut ChaCha8Rng) -> f64 {
+    let u1: f64 = rng.random_range(f64::EPSILON..1.0);
+    let u2: f64 = rng.random();
+    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+}
+
+impl Trainer {
+    pub fn new(
+        model: &RobotModel,
+        env_config: PolicyEnvConfig,
+        ppo: PpoConfig,
+        settings: RunSettings,
+    ) -> Result<Self, TrainError> {
+        let device = Device::Cpu;
+        let net = ActorCritic::new(settings.seed, ppo.init_action_std, &device)?;
+        let adam = Adam::new(named_trainable(&net.varmap), ppo.learning_rate)?;
+        let force_varmap = force_train::init_varmap(settings.seed.wrapping_add(7), &device)?;
+        let force_adam = Adam::new(named_trainable(&force_varmap), settings.force_learning_rate)?;
+        let mut t = Self {
+            model: model.clone(),
+            env_config,
+            ppo,
+            settings,
+            net,
+            adam,
+            force_varmap,
+            force_adam,
+            force_norm_set: false,
+            slots: Vec::new(),
+            iteration: 0,
+            env_steps: 0,
+            device,
+        };
+        t.new_episodes();
+        Ok(t)
+    }
+
+    fn new_env(&self, env: usize, episode: u64) -> PolicyEnv {
+        PolicyEnv::new(
+            &self.model,
+            self.env_config,
+            seed_for(self.settings.seed, self.iteration, env, episode),
+        )
+    }
+
+    /// Every environment starts a new episode (at checkpoints; see the module's comment).
+    fn new_episodes(&mut self) {
+        self.slots = (0..self.ppo.envs)
+            .map(|e| {
+                let env = self.new_env(e, 0);
+                let mut history = History::default();
+                history.push(env.estimator_state());
+                Slot {
+                    env,
+                    episode_return: 0.0,
+                    episode_terms: [0.0; 9],
+                    episode_steps: 0,
+                    history,
+                    episodes_begun: 1,
+                }
+            })
+            .collect();
+    }
+
+    /// Every env's observation now (the estimators' outputs in it) and estimator state.
+    fn observe(&mut self, force_net: &ForceNet) -> Result<(Vec<f32>, Vec<f32>), TrainError> {
+        let n = self.slots.len();
+        let est_flat: Vec<f32> = self
+            .slots
+            .iter()
+            .flat_map(|s| s.env.estimator_state())
+            .collect();
+        let v_est = Self::rows(&self.net.velocity_estimator.forward(&self.tensor(
+            est_flat.clone(),
+            n,
+            STATE_LEN,
+        )?)?)?;
+        let mut f_est = vec![[0.0f32; OUTPUTS]; n];
+        if self.settings.force_input == ForceInput::Estimate && self.force_norm_set {
+            let full: Vec<usize> = (0..n)
+                .filter(|e| self.slots[*e].history.is_full())
+                .collect();
+            if !full.is_empty() {
+                let mut x = Vec::with_capacity(full.len() * HISTORY * STATE_LEN);
+                for &e in &full {
+                    for s in self.slots[e].history.window().expect("full") {
+                        x.extend_from_slice(&s);
+                    }
+                }
+                let xt = Tensor::from_vec(x, (full.len(), HISTORY, STATE_LEN), &self.device)?;
+                let out = Self::rows(&force_net.forward(&xt)?)?;
+                for (k, &e) in full.iter().enumerate() {
+                    f_est[e] = [out[k][0], out[k][1], out[k][2]];
+                }
+            }
+        }
+        let mut obs = Vec::with_capacity(n * 48);
+        for (e, s) in self.slots.iter_mut().enumerate() {
+            let v = [v_est[e][0], v_est[e][1], v_est[e][2]];
+            obs.extend_from_slice(&s.env.observation(v, f_est[e]));
+        }
+        Ok((obs, est_flat))
+    }
+
+    fn tensor(&self, data: Vec<f32>, rows: usize, cols: usize) -> candle_core::Result<Tensor> {
+        Tensor::from_vec(data, (rows, cols), &self.device)
+    }
+
+    fn rows(t: &Tensor) -> candle_core::Result<Vec<Vec<f32>>> {
+        t.to_dtype(DType::F32)?.to_vec2::<f32>()
+    }
+
+    /// One iteration: a rollout of `steps_per_env` steps in every env, then PPO's epochs.
+    pub fn iteration(&mut self) -> Result<IterationStats, TrainError> {
+        let started = std::time::Instant::now();
+        if self.iteration > 0
+            && self
+                .iteration
+                .is_multiple_of(self.settings.checkpoint_every)
+        {
+            self.new_episodes();
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(seed_for(
+            self.settings.seed ^ 0xA5A5,
+            self.iteration,
+            usize::MAX,
+            0,
+        ));
+        let n = self.ppo.envs;
+        let steps = self.ppo.steps_per_env;
+        let mut ro = Rollout::default();
+        let mut stats = IterationStats {
+            iteration: self.iteration,
+            ..Default::default()
+        };
+        let (mut ended_return, mut ended_len, mut ended_terms) = (0.0, 0.0, [0.0; 9]);
+        let mut tracking_sum = 0.0;
+        let std: Vec<f32> = self.net.log_std.exp()?.to_vec1::<f32>()?;
+        let log_std = self.net.log_std.clone();
+        let dt = self.env_config.policy_dt_s;
+        let use_force = self.settings.force_input == ForceInput::Estimate;
+        let force_net = ForceNet::new(&self.force_varmap)?;
+        for _t in 0..steps {
+            let (obs, est_flat) = self.observe(&force_net)?;
+            let obs_t = self.tensor(obs.clone(), n, 48)?;
+            let mean_t = self.net.actor.forward(&obs_t)?;
+            let value: Vec<f32> = self.net.critic.forward(&obs_t)?.squeeze(1)?.to_vec1()?;
+            let mean = Self::rows(&mean_t)?;
+            let mut actions = Vec::with_capacity(n * 12);
+            for m in &mean {
+                for (k, mu) in m.iter().enumerate() {
+                    actions.push(mu + std[k] * normal(&mut rng) as f32);
+                }
+            }
+            let act_t = self.tensor(actions.clone(), n, 12)?;
+            let logp: Vec<f32> = gaussian_log_prob(&act_t, &mean_t, &log_std)?.to_vec1()?;
+            // Step every env on the threads, each thread a contiguous block.
+            let per = n.div_ceil(self.settings.threads.max(1));
+            let results: Vec<crate::policy_env::Step> = std::thread::scope(|sc| {
+                let handles: Vec<_> = self
+                    .slots
+                    .chunks_mut(per)
+                    .zip(actions.chunks(per * 12))
+                    .map(|(slots, acts)| {
+                        sc.spawn(move || {
+                            slots
+                                .iter_mut()
+                                .zip(acts.chunks(12))
+                                .map(|(s, a)| {
+                                    let a: [f32; 12] = a.try_into().expect("12 actions");
+                                    s.env.step(&a)
+                                })
+                                .collect::<Vec<_>>()
+                        })
+                    })
+                    .collect();
+                handles
+                    .into_iter()
+                    .flat_map(|h| h.join().expect("env thread"))
+                    .collect()
+            });
+            for (e, r) in results.iter().enumerate() {
+                let slot = &mut self.slots[e];
+                let mut reward = r.reward;
+                // A time-out is not a failure: bootstrap it with the state's value.
+                if r.truncated && !r.terminated {
+                    reward += self.ppo.gamma * value[e] as f64;
+                }
+                let c = slot.env.command;
+                let vb = r.velocity_label;
+                tracking_sum +=
+                    ((c.vx_m_s - vb[0]).powi(2) + (c.vy_m_s - vb[1]).powi(2)).sqrt() as f64;
+                slot.episode_return += r.reward;
+                for (a, b) in slot.episode_terms.iter_mut().zip(r.terms.values()) {
+                    *a += b;
+                }
+                slot.episode_steps += 1;
+                // The window ending at the state after the step, labelled with that step's
+                // push: the force estimator's data (`force_data`) is laid out the same way.
+                slot.history.push(slot.env.estimator_state());
+                if use_force {
+                    if let Some(w) = slot.history.window() {
+                        for s in w {
+                            ro.force_windows.extend_from_slice(&s);
+                        }
+                        ro.force_labels.push(r.force_label);
+                    }
+                }
+                let done = r.terminated || r.truncated;
+                ro.rewards.push(reward);
+                ro.dones.push(done);
+                ro.values.push(value[e] as f64);
+                ro.log_prob.push(logp[e] as f64);
+                ro.velocity_labels.extend_from_slice(&r.velocity_label);
+                if done {
+                    stats.episodes += 1;
+                    stats.falls += usize::from(r.terminated);
+                    ended_return += slot.episode_return;
+                    ended_len += slot.episode_steps as f64 * dt;
+                    for (a, b) in ended_terms.iter_mut().zip(slot.episode_terms) {
+                        *a += b;
+                    }
+                    let k = slot.episodes_begun;
+                    slot.episodes_begun += 1;
+                    slot.env = PolicyEnv::new(
+                        &self.model,
+                        self.env_config,
+                        seed_for(self.settings.seed, self.iteration, e, k),
+                    );
+                    slot.episode_return = 0.0;
+                    slot.episode_terms = [0.0; 9];
+                    slot.episode_steps = 0;
+                    slot.history.clear();
+                    slot.history.push(slot.env.estimator_state());
+                }
+            }
+            ro.obs.extend_from_slice(&obs);
+            ro.est_state.extend_from_slice(&est_flat);
+            ro.actions.extend_from_slice(&actions);
+            for m in &mean {
+                ro.mean.extend_from_slice(m);
+            }
+        }
+        // The value of the state after the last step, for GAE's bootstrap.
+        let (last_obs, _) = self.observe(&force_net)?;
+        let last_value: Vec<f32> = self
+            .net
+            .critic
+            .forward(&self.tensor(last_obs, n, 48)?)?
+            .squeeze(1)?
+            .to_vec1()?;
+        let rollout_s = started.elapsed().as_secs_f64();
+        let batch = n * steps;
+        self.env_steps += batch as u64;
+        stats.env_steps = self.env_steps;
+        stats.steps_per_s = batch as f64 / rollout_s.max(1e-9);
+        stats.tracking_error_m_s = tracking_sum / batch as f64;
+        if stats.episodes > 0 {
+            let k = stats.episodes as f64;
+            stats.mean_return = ended_return / k;
+            stats.mean_episode_s = ended_len / k;
+            stats.terms = ended_terms.map(|x| x / k);
+        } else {
+            stats.mean_return = f64::NAN;
+            stats.mean_episode_s = f64::NAN;
+            stats.terms = [f64::NAN; 9];
+        }
+
+        // GAE per env (the rollout is time-major).
+        let mut advantages = vec![0.0; batch];
+        let mut returns = vec![0.0; batch];
+        for (e, last) in last_value.iter().enumerate() {
+            let idx: Vec<usize> = (0..steps).map(|t| t * n + e).collect();
+            let r: Vec<f64> = idx.iter().map(|&i| ro.rewards[i]).collect();
+            let v: Vec<f64> = idx.iter().map(|&i| ro.values[i]).collect();
+            let d: Vec<bool> = idx.iter().map(|&i| ro.dones[i]).collect();
+            let (a, ret) = gae(&r, &v, &d, *last as f64, self.ppo.gamma, self.ppo.lambda);
+            for (k, &i) in idx.iter().enumerate() {
+                advantages[i] = a[k];
+                returns[i] = ret[k];
+            }
+        }
+        let mean_adv = advantages.iter().sum::<f64>() / batch as f64;
+        let std_adv = (advantages
+            .iter()
+            .map(|a| (a - mean_adv).powi(2))
+            .sum::<f64>()
+            / batch as f64)
+            .sqrt()
+            + 1e-8;
+        for a in &mut advantages {
+            *a = (*a - mean_adv) / std_adv;
+        }
+
+        let updates = self.ppo_update(&mut rng, &ro, &advantages, &returns)?;
+        stats.surrogate_loss = updates.0;
+        stats.value_loss = updates.1;
+        stats.entropy = updates.2;
+        stats.velocity_loss = updates.3;
+        stats.kl = updates.4;
+        if use_force {
+            stats.force_loss = self.force_update(&mut rng, &ro)?;
+        }
+        stats.learning_rate = self.adam.learning_rate;
+        stats.action_std = {
+            let s: Vec<f32> = self.net.log_std.exp()?.to_vec1()?;
+            s.iter().map(|x| *x as f64).sum::<f64>() / s.len() as f64
+        };
+        self.iteration += 1;
+        Ok(stats)
+    }
+
+    /// PPO's epochs over the rollout; the mean (surrogate, value, entropy, velocity, kl).
+    fn ppo_update(
+        &mut self,
+        rng: &mut ChaCha8Rng,
+        ro: &Rollout,
+        advantages: &[f64],
+        returns: &[f64],
+    ) -> Result<(f64, f64, f64, f64, f64), TrainError> {
+        let batch = advantages.len();
+        let mb = (batch / self.ppo.minibatches.max(1)).max(1);
+        let old_log_std: Vec<f32> = self.net.log_std.to_vec1()?;
+        let mut sums = [0.0f64; 5];
+        let mut count = 0usize;
+        let mut order: Vec<usize> = (0..batch).collect();
+        let vars = self.adam.vars();
+        for _ in 0..self.ppo.epochs {
+            for k in (1..order.len()).rev() {
+                let j = rng.random_range(0..=k);
+                order.swap(k, j);
+            }
+            for chunk in order.chunks(mb) {
+                let m = chunk.len();
+                let gather = |src: &[f32], w: usize| -> Vec<f32> {
+                    chunk
+                        .iter()
+                        .flat_map(|&i| src[i * w..(i + 1) * w].iter().copied())
+                        .collect()
+                };
+                let gather64 =
+                    |src: &[f64]| -> Vec<f32> { chunk.iter().map(|&i| src[i] as f32).collect() };
+                let obs = self.tensor(gather(&ro.obs, 48), m, 48)?;
+                let act = self.tensor(gather(&ro.actions, 12), m, 12)?;
+                let old_mean = self.tensor(gather(&ro.mean, 12), m, 12)?;
+                let est = self.tensor(gather(&ro.est_state, STATE_LEN), m, STATE_LEN)?;
+                let vel = self.tensor(gather(&ro.velocity_labels, 3), m, 3)?;
+                let dev = &self.device;
+                let adv = Tensor::from_vec(gather64(advantages), m, dev)?;
+                let ret = Tensor::from_vec(gather64(returns), m, dev)?;
+                let old_v = Tensor::from_vec(gather64(&ro.values), m, dev)?;
+                let old_lp = Tensor::from_vec(gather64(&ro.log_prob), m, dev)?;
+
+                let mean = self.net.actor.forward(&obs)?;
+                let lp = gaussian_log_prob(&act, &mean, &self.net.log_std)?;
+                let ratio = (lp - old_lp)?.exp()?;
+                let surr = surrogate_loss(&ratio, &adv, self.ppo.clip)?;
+                let v = self.net.critic.forward(&obs)?.squeeze(1)?;
+                let vl = value_loss(&v, &old_v, &ret, self.ppo.clip, self.ppo.clip_value)?;
+                let ent = gaussian_entropy(&self.net.log_std)?;
+                let vel_loss =
+                    candle_nn::loss::mse(&self.net.velocity_estimator.forward(&est)?, &vel)?;
+                let loss =
+                    ((&surr + (&vl * self.ppo.value_coef)?)? - (&ent * self.ppo.entropy_coef)?)?;
+                let loss = (loss + &vel_loss)?;
+
+                // KL(old || new) of the diagonal Gaussians, mean over the minibatch.
+                let kl = {
+                    let new_ls = self.net.log_std.detach();
+                    let old_ls = Tensor::from_vec(old_log_std.clone(), 12, dev)?;
+                    let new_var = new_ls.affine(2.0, 0.0)?.exp()?;
+                    let old_var = old_ls.affine(2.0, 0.0)?.exp()?;
+                    let d2 = old_mean.sub(&mean.detach())?.sqr()?;
+                    let term = d2
+                        .broadcast_add(&old_var)?
+                        .broadcast_div(&new_var.affine(2.0, 0.0)?)?
+                        .broadcast_add(&new_ls.sub(&old_ls)?)?
+                        .affine(1.0, -0.5)?;
+                    crate::ppo::scalar(&term.sum(1)?.mean_all()?)?
+                };
+                if self.ppo.desired_kl > 0.0 {
+                    self.adam.learning_rate =
+                        adapt_learning_rate(self.adam.learning_rate, kl, self.ppo.desired_kl);
+                }
+                let mut grads = loss.backward()?;
+                clip_grad_norm(&mut grads, &vars, self.ppo.max_grad_norm)?;
+                self.adam.step(&grads)?;
+                for (s, x) in sums.iter_mut().zip([
+                    crate::ppo::scalar(&surr)?,
+                    crate::ppo::scalar(&vl)?,
+                    crate::ppo::scalar(&ent)?,
+                    crate::ppo::scalar(&vel_loss)?,
+                    kl,
+                ]) {
+                    *s += x;
+                }
+                count += 1;
+            }
+        }
+        let c = count.max(1) as f64;
+        Ok((
+            sums[0] / c,
+            sums[1] / c,
+            sums[2] / c,
+            sums[3] / c,
+            sums[4] / c,
+        ))
+    }
+
+    /// One pass of the force CNN over the rollout's windows: every window with a tug label,
+    /// and zero-labelled ones up to the allowed share. The mean MSE (NaN without tugs).
+    fn force_update(&mut self, rng: &mut ChaCha8Rng, ro: &Rollout) -> Result<f64, TrainError> {
+        let labels = &ro.force_labels;
+        if labels.is_empty() {
+            return Ok(f64::NAN);
+        }
+        let w = HISTORY * STATE_LEN;
+        if !self.force_norm_set {
+            // The input standardisation from the first rollout's windows (their newest state).
+            let (mut sum, mut sq) = ([0.0f64; STATE_LEN], [0.0f64; STATE_LEN]);
+            for i in 0..labels.len() {
+                let s = &ro.force_windows[i * w + (HISTORY - 1) * STATE_LEN..(i + 1) * w];
+                for (j, v) in s.iter().enumerate() {
+                    sum[j] += *v as f64;
+                    sq[j] += (*v as f64).powi(2);
+                }
+            }
+            let k = labels.len() as f64;
+            let mean: Vec<f32> = sum.iter().map(|s| (s / k) as f32).collect();
+            let std: Vec<f32> = sum
+                .iter()
+                .zip(&sq)
+                .map(|(s, q)| ((q / k - (s / k).powi(2)).max(0.0).sqrt().max(1e-3)) as f32)
+                .collect();
+            let data = self.force_varmap.data().lock().expect("varmap lock");
+            data["norm.mean"].set(&Tensor::from_vec(mean, STATE_LEN, &self.device)?)?;
+            data["norm.std"].set(&Tensor::from_vec(std, STATE_LEN, &self.device)?)?;
+            drop(data);
+            self.force_norm_set = true;
+        }
+        let (mut tug, mut zero): (Vec<usize>, Vec<usize>) =
+            (0..labels.len()).partition(|&i| labels[i].iter().any(|v| v.abs() > 1e-6));
+        if tug.is_empty() {
+            return Ok(f64::NAN);
+        }
+        let f = self.settings.force_max_zero_fraction;
+        let allowed = ((tug.len() as f64) * f / (1.0 - f).max(1e-6)).floor() as usize;
+        for k in (1..zero.len()).rev() {
+            let j = rng.random_range(0..=k);
+            zero.swap(k, j);
+        }
+        zero.truncate(allowed);
+        tug.extend(zero);
+        for k in (1..tug.len()).rev() {
+            let j = rng.random_range(0..=k);
+            tug.swap(k, j);
+        }
+        let net = ForceNet::new(&self.force_varmap)?;
+        let vars = self.force_adam.vars();
+        let (mut sum, mut count) = (0.0, 0);
+        for chunk in tug.chunks(self.settings.force_batch.max(1)) {
+            let mut x = Vec::with_capacity(chunk.len() * w);
+            let mut y = Vec::with_capacity(chunk.len() * OUTPUTS);
+            for &i in chunk {
+                x.extend_from_slice(&ro.force_windows[i * w..(i + 1) * w]);
+                y.extend_from_slice(&labels[i]);
+            }
+            let xt = Tensor::from_vec(x, (chunk.len(), HISTORY, STATE_LEN), &self.device)?;
+            let yt = Tensor::from_vec(y, (chunk.len(), OUTPUTS), &self.device)?;
+            let loss = candle_nn::loss::mse(&net.forward(&xt)?, &yt)?;
+            let mut grads = loss.backward()?;
+            clip_grad_norm(&mut grads, &vars, 1.0)?;
+            self.force_adam.step(&grads)?;
+            sum += crate::ppo::scalar(&loss)?;
+            count += 1;
+        }
+        Ok(sum / count.max(1) as f64)
+    }
+
+    /// Writes `DIR/iter_NNNNNN.safetensors` and `.json`; returns the tensors' path.
+    pub fn save_checkpoint(&self, dir: &Path) -> Result<std::path::PathBuf, TrainError> {
+        std::fs::create_dir_all(dir)?;
+        let mut map = HashMap::new();
+        for (name, v) in self.net.varmap.data().lock().expect("varmap lock").iter() {
+            map.insert(format!("policy.{name}"), v.as_tensor().clone());
+        }
+        for (name, v) in self.force_varmap.data().lock().expect("varmap lock").iter() {
+            map.insert(format!("force.{name}"), v.as_tensor().clone());
+        }
+        self.adam.save_into("adam", &mut map);
+        self.force_adam.save_into("force_adam", &mut map);
+        let stem = dir.join(format!("iter_{:06}", self.iteration));
+        let path = stem.with_extension("safetensors");
+        candle_core::safetensors::save(&map, &path)?;
+        let info = CheckpointInfo {
+            iteration: self.iteration,
+            env_steps: self.env_steps,
+            learning_rate: self.adam.learning_rate,
+            adam_steps: self.adam.steps,
+            force_adam_steps: self.force_adam.steps,
+            force_normalisation_set: self.force_norm_set,
+            settings: self.settings,
+        };
+        let json = serde_json::to_string_pretty(&info).map_err(std::io::Error::other)?;
+        std::fs::write(stem.with_extension("json"), json)?;
+        Ok(path)
+    }
+
+    /// Continues from a checkpoint written by [`save_checkpoint`] (its settings must be this
+    /// trainer's; the environment and PPO tables are the caller's to keep the same).
+    pub fn load_checkpoint(&mut self, path: &Path) -> Result<(), TrainError> {
+        let info: CheckpointInfo = {
+            let json = std::fs::read_to_string(path.with_extension("json"))?;
+            serde_json::from_str(&json)
+                .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", path.display())))?
+        };
+        if info.settings != self.settings {
+            return Err(TrainError::Checkpoint(format!(
+                "{}: written with {:?}, resumed with {:?}",
+                path.display(),
+                info.settings,
+                self.settings
+            )));
+        }
+        if !info
+            .iteration
+            .is_multiple_of(self.settings.checkpoint_every)
+        {
+            return Err(TrainError::Checkpoint(format!(
+                "{}: iteration {} is not a checkpoint iteration",
+                path.display(),
+                info.iteration
+            )));
+        }
+        let map = candle_core::safetensors::load(path, &self.device)?;
+        for (prefix, varmap) in [("policy", &self.net.varmap), ("force", &self.force_varmap)] {
+            let data = varmap.data().lock().expect("varmap lock");
+            for (name, v) in data.iter() {
+                let key = format!("{prefix}.{name}");
+                let t = map
+                    .get(&key)
+                    .ok_or_else(|| TrainError::Checkpoint(format!("no tensor {key}")))?;
+                v.set(t)
+                    .map_err(|e| TrainError::Checkpoint(format!("{key}: {e}")))?;
+            }
+        }
+        self.adam.load_from("adam", &map)?;
+        self.force_adam.load_from("force_adam", &map)?;
+        self.adam.learning_rate = info.learning_rate;
+        self.adam.steps = info.adam_steps;
+        self.force_adam.steps = info.force_adam_steps;
+        self.force_norm_set = info.force_normalisation_set;
+        self.iteration = info.iteration;
+        self.env_steps = info.env_steps;
+        self.new_episodes();
+        Ok(())
+    }
+
+    /// The policy's file (`actor.*`, `velocity_estimator.*`, `critic.*`, `log_std`): what
+    /// `locomotion --controller learned --policy FILE` loads.
+    pub fn save_policy(&self, path: &Path) -> Result<(), TrainError> {
+        Ok(self.net.varmap.save(path)?)
+    }
+
+    /// The co-trained force estimator, in the file format the force-estimator process loads.
+    pub fn save_force_estimator(&self, path: &Path) -> Result<(), TrainError> {
+        Ok(self.force_varmap.save(path)?)
+    }
+}

@@ -1,0 +1,138 @@
+//! `train policy`'s loop on a tiny budget: it learns something (the estimators' losses fall),
+//! its CSV row is whole, and a checkpoint resumes to exactly the next iteration a run that
+//! never stopped computes.
+
+use std::path::Path;
+
+use robot_model::RobotModel;
+use train::policy_env::PolicyEnvConfig;
+use train::policy_train::{ForceInput, IterationStats, RunSettings, Trainer};
+use train::ppo::PpoConfig;
+
+fn a1() -> RobotModel {
+    RobotModel::from_urdf_file(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/robots/a1.urdf"),
+    )
+    .unwrap()
+}
+
+fn tiny() -> (PpoConfig, RunSettings) {
+    (
+        PpoConfig {
+            envs: 4,
+            steps_per_env: 10,
+            iterations: 4,
+            epochs: 2,
+            minibatches: 2,
+            ..PpoConfig::default()
+        },
+        RunSettings {
+            checkpoint_every: 2,
+            ..RunSettings::default()
+        },
+    )
+}
+
+/// Everything of an iteration's figures but the time it took.
+fn figures(s: &IterationStats) -> Vec<u64> {
+    let mut v = vec![
+        s.mean_return,
+        s.surrogate_loss,
+        s.value_loss,
+        s.entropy,
+        s.velocity_loss,
+        s.force_loss,
+        s.kl,
+        s.learning_rate,
+        s.action_std,
+        s.tracking_error_m_s,
+    ];
+    v.extend(s.terms);
+    let mut bits: Vec<u64> = v.iter().map(|x| x.to_bits()).collect();
+    bits.push(s.episodes as u64);
+    bits.push(s.falls as u64);
+    bits
+}
+
+#[test]
+fn a_checkpoint_resumes_to_the_same_next_iteration() {
+    let model = a1();
+    let (ppo, settings) = tiny();
+    let env = PolicyEnvConfig::default();
+    let dir = std::env::temp_dir().join(format!("seeing-eye-resume-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+
+    let mut straight = Trainer::new(&model, env, ppo, settings).unwrap();
+    let mut rows = Vec::new();
+    let mut checkpoint = None;
+    for _ in 0..3 {
+        rows.push(straight.iteration().unwrap());
+        if straight.iteration == 2 {
+            checkpoint = Some(straight.save_checkpoint(&dir).unwrap());
+        }
+    }
+    let checkpoint = checkpoint.unwrap();
+
+    // A new process: fresh networks from another seed's draw would differ, so the resumed
+    // trainer must take everything from the file.
+    let mut resumed = Trainer::new(&model, env, ppo, settings).unwrap();
+    resumed.load_checkpoint(&checkpoint).unwrap();
+    assert_eq!(resumed.iteration, 2);
+    let again = resumed.iteration().unwrap();
+    assert_eq!(again.iteration, 2);
+    assert_eq!(
+        figures(&again),
+        figures(&rows[2]),
+        "resumed {again:?}\nstraight {:?}",
+        rows[2]
+    );
+    // And the weights after it: the policy files are the same bytes.
+    let (a, b) = (dir.join("a.safetensors"), dir.join("b.safetensors"));
+    straight.save_policy(&a).unwrap();
+    resumed.save_policy(&b).unwrap();
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+
+    // A checkpoint with other settings is refused, naming what differs.
+    let mut other = Trainer::new(
+        &model,
+        env,
+        ppo,
+        RunSettings {
+            force_input: ForceInput::Zero,
+            ..settings
+        },
+    )
+    .unwrap();
+    let err = other.load_checkpoint(&checkpoint).unwrap_err().to_string();
+    assert!(err.contains("Zero"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_estimators_learn_and_the_csv_row_is_whole() {
+    let model = a1();
+    let (mut ppo, settings) = tiny();
+    ppo.envs = 6;
+    ppo.steps_per_env = 25;
+    let mut t = Trainer::new(&model, PolicyEnvConfig::default(), ppo, settings).unwrap();
+    let first = t.iteration().unwrap();
+    let mut last = first.clone();
+    for _ in 0..5 {
+        last = t.iteration().unwrap();
+    }
+    eprintln!(
+        "velocity loss {:.4} -> {:.4}, value loss {:.4} -> {:.4}",
+        first.velocity_loss, last.velocity_loss, first.value_loss, last.value_loss
+    );
+    assert!(
+        last.velocity_loss < first.velocity_loss,
+        "the velocity estimator did not learn: {} -> {}",
+        first.velocity_loss,
+        last.velocity_loss
+    );
+    assert!(last.value_loss.is_finite() && last.kl.is_finite() && last.kl >= 0.0);
+    let header = IterationStats::csv_header();
+    let row = last.csv_row();
+    assert_eq!(header.split(',').count(), row.split(',').count());
+    assert!(header.contains("term_feet_air_time") && header.contains("kl"));
+}
