@@ -18,13 +18,12 @@ struct Kill {
     when: fn(f64, f64) -> bool,
 }
 
-// Out of the default run until its one known failure is fixed (run it with `cargo test -p
-// stack-tests --test failure_drill -- --ignored`): after locomotion is killed and taken over,
-// the new node's velocity estimate sometimes reads 0.05 to 0.15 m/s while the robot walks at
-// 0.4 for 15 s and more (measured from a recording, 1 of 2 manual runs; 1 of 4 test runs);
-// AMCL, dead-reckoning on it, falls metres behind and the walk ends at the wrong place.
+// Once intermittent (1 of 4 runs): after the locomotion take-over the published velocity
+// estimate read 0.05 to 0.15 m/s against a true 0.4 for 15 s and more, and AMCL fell metres
+// behind. The estimate counted the scheduled stance legs, in the air during the trot's flight
+// phase; it now counts only those whose foot sensor feels the ground (locomotion's
+// estimator; services/locomotion/tests/restart.rs checks it after a take-over).
 #[test]
-#[ignore = "intermittent: the velocity estimate after a locomotion take-over (see above)"]
 fn killed_processes_come_back_and_the_walk_goes_on() {
     let dir = TempDir::new("drill");
     let prefix = unique_prefix("drill");

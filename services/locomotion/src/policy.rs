@@ -169,6 +169,28 @@ pub fn action_of_low_cmd(cmd: &LowCmd, default_pose: &[f64; 12]) -> [f32; 12] {
     hardware_to_policy(&hw)
 }
 
+/// The action (policy order) whose PD law (Kp 20, Kd 0.5, target velocity 0) gives, in state
+/// `s`, the torque `cmd` gives through the motors' own law: what another controller's
+/// command means in the policy's action space (DAgger's labels from the model-based
+/// controller). Unlike [`action_of_low_cmd`] it counts the command's gains and the joint
+/// velocities, so it is exact for the state it is given.
+pub fn equivalent_action(cmd: &LowCmd, s: &LowState, default_pose: &[f64; 12]) -> [f32; 12] {
+    let hw: [f32; 12] = core::array::from_fn(|i| {
+        let (q, dq) = (s.q_rad[i], s.dq_rad_s[i]);
+        let tau = cmd.kp_nm_per_rad[i] * (cmd.q_rad[i] - q)
+            + cmd.kd_nm_s_per_rad[i] * (cmd.dq_rad_s[i] - dq)
+            + cmd.tau_ff_nm[i];
+        let target = q + (tau + 0.5 * dq) / 20.0;
+        let a = (target - default_pose[i] as f32) / 0.25;
+        if a.is_finite() {
+            a.clamp(-100.0, 100.0)
+        } else {
+            0.0
+        }
+    });
+    hardware_to_policy(&hw)
+}
+
 /// The policy's and the estimators' rate: 50 Hz.
 pub const SAMPLE_DT_S: f64 = 0.02;
 

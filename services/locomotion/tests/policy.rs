@@ -125,3 +125,33 @@ fn actions_become_targets_around_the_default_pose() {
     assert!((c.q_rad[0] - (-0.1)).abs() < 1e-6);
     assert_eq!((c.kp_nm_per_rad[5], c.kd_nm_s_per_rad[5]), (20.0, 0.5));
 }
+
+#[test]
+fn equivalent_action_inverts_the_policys_own_pd_law_and_converts_torques() {
+    use locomotion::policy::{action_to_low_cmd, equivalent_action};
+    let q0 = [
+        0.0, 0.8, -1.5, 0.0, 0.8, -1.5, 0.0, 1.0, -1.5, 0.0, 1.0, -1.5,
+    ];
+    let mut s = ipc_types::LowState::default();
+    for i in 0..12 {
+        s.q_rad[i] = q0[i] as f32 + 0.05 * i as f32;
+        s.dq_rad_s[i] = 3.0 - 0.5 * i as f32;
+    }
+    // The policy's own command means its own action, whatever the state.
+    let a: [f32; 12] = core::array::from_fn(|i| 0.3 * i as f32 - 1.5);
+    let back = equivalent_action(&action_to_low_cmd(&a, &q0), &s, &q0);
+    for (x, y) in a.iter().zip(back) {
+        assert!((x - y).abs() < 1e-4, "{a:?} -> {back:?}");
+    }
+    // A pure torque at rest in the default pose: tau / Kp 20 / 0.25 rad per unit.
+    let mut rest = ipc_types::LowState::default();
+    for i in 0..12 {
+        rest.q_rad[i] = q0[i] as f32;
+    }
+    let mut c = ipc_types::LowCmd::default();
+    c.tau_ff_nm[0] = 2.0; // hardware FR hip
+    let e = equivalent_action(&c, &rest, &q0);
+    let hw = ipc_types::joints::policy_to_hardware(&e);
+    assert!((hw[0] - 0.4).abs() < 1e-5, "{hw:?}");
+    assert!(hw[1..].iter().all(|v| v.abs() < 1e-5));
+}

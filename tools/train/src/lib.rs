@@ -1,5 +1,7 @@
 //! Training from the project's own simulation, in-process, so what is trained is what runs.
 //!
+//! - [`dagger`]: the warm start by imitation of the model-based controller, and the rollout
+//!   that measures a policy.
 //! - [`force_data`]: the force estimator's data (model-based walking under the paper's pushes).
 //! - [`force_train`]: the paper's 1-D CNN in candle, MSE and Adam.
 //! - [`policy_env`]: the learned controller's environment: the paper's observation, rewards,
@@ -10,6 +12,7 @@
 //! - [`policy_train`]: `train policy`'s loop: rollouts on threads, PPO, both estimators,
 //!   checkpoints that resume exactly.
 
+pub mod dagger;
 pub mod force_data;
 pub mod force_train;
 pub mod plot;

@@ -11,6 +11,7 @@ use force_estimator::manifest::Manifest;
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use train::dagger::{expert_env, rollout, warm_start, DaggerConfig, RolloutStats};
 use train::force_data::{rebalance, run_episode, Episode, EpisodeConfig, PushKind};
 use train::force_train::{
     adam, evaluate, init_varmap, restore, set_normalisation, snapshot, train_epoch, ForceNet,
@@ -126,6 +127,24 @@ enum Command {
         /// Continue from this checkpoint (RUN_DIR/checkpoints/iter_NNNNNN.safetensors).
         #[arg(long)]
         resume: Option<PathBuf>,
+        /// Warm start first: this many DAgger iterations from the model-based controller
+        /// (0: PPO from scratch; ignored with --resume). Each gathers --dagger-envs x
+        /// --dagger-steps labelled steps (commands within the expert's limits, no pushes).
+        #[arg(long, default_value_t = 0)]
+        dagger_iterations: usize,
+        #[arg(long, default_value_t = 16)]
+        dagger_envs: usize,
+        #[arg(long, default_value_t = 100)]
+        dagger_steps: usize,
+        /// PPO's action noise after a warm start (std of the actions, 0.25 rad per unit).
+        #[arg(long, default_value_t = 0.3)]
+        fine_tune_action_std: f64,
+        /// Each stage is measured over this many environments x policy steps (the student
+        /// alone, its mean action), with and without the paper's pushes.
+        #[arg(long, default_value_t = 16)]
+        eval_envs: usize,
+        #[arg(long, default_value_t = 500)]
+        eval_steps: usize,
     },
     /// Draws a `train policy` run's curves (RUN_DIR/progress.csv) as an SVG: returns,
     /// episode length, falls, tracking error, losses, KL, learning rate, steps/s and each
@@ -221,6 +240,12 @@ fn run(cli: Cli) -> Result<()> {
             threads,
             run_dir,
             resume,
+            dagger_iterations,
+            dagger_envs,
+            dagger_steps,
+            fine_tune_action_std,
+            eval_envs,
+            eval_steps,
         } => {
             let env: PolicyEnvConfig = ipc_runtime::config::load(&env_config)?;
             let mut ppo: PpoConfig = ipc_runtime::config::load(&ppo_config)?;
@@ -242,11 +267,26 @@ fn run(cli: Cli) -> Result<()> {
                 .chain(std::env::args().skip(1))
                 .collect::<Vec<_>>()
                 .join(" ");
+            let dagger = DaggerConfig {
+                iterations: dagger_iterations,
+                envs: dagger_envs,
+                steps_per_env: dagger_steps,
+                seed,
+                threads,
+                ..DaggerConfig::default()
+            };
+            let stages = StageOptions {
+                dagger,
+                fine_tune_action_std,
+                eval_envs,
+                eval_steps,
+            };
             train_policy(
                 &model()?,
                 env,
                 ppo,
                 settings,
+                &stages,
                 &run_dir,
                 resume.as_deref(),
                 &command_line,
@@ -483,17 +523,83 @@ struct PolicyManifest<'a> {
     steps_per_s: f64,
     resumed_from: Option<String>,
     final_metrics: &'a train::policy_train::IterationStats,
+    /// What each stage buys: the student alone after each, and the model-based expert.
+    stages: &'a [StageResult],
     policy: &'static str,
     force_estimator: &'static str,
     env_config: PolicyEnvConfig,
     ppo_config: PpoConfig,
 }
 
+struct StageOptions {
+    dagger: DaggerConfig,
+    fine_tune_action_std: f64,
+    eval_envs: usize,
+    eval_steps: usize,
+}
+
+/// One stage's measurement: in the expert's environment (no pushes, its command limits) and
+/// in the paper's (pushes on).
+#[derive(Debug, Clone, serde::Serialize)]
+struct StageResult {
+    stage: String,
+    without_pushes: RolloutStats,
+    with_pushes: RolloutStats,
+}
+
+fn measure(
+    model: &robot_model::RobotModel,
+    net: &train::ppo::ActorCritic,
+    env: PolicyEnvConfig,
+    o: &StageOptions,
+    stage: &str,
+    beta: f64,
+) -> Result<StageResult> {
+    let seed = 0xE7A1;
+    let (_, without) = rollout(
+        model,
+        net,
+        expert_env(env),
+        o.eval_envs,
+        o.eval_steps,
+        beta,
+        seed,
+        o.dagger.threads,
+    )?;
+    let mut pushed = env;
+    // The expert's command range, so that only the pushes differ.
+    pushed.command = expert_env(env).command;
+    let (_, with) = rollout(
+        model,
+        net,
+        pushed,
+        o.eval_envs,
+        o.eval_steps,
+        beta,
+        seed,
+        o.dagger.threads,
+    )?;
+    let r = StageResult {
+        stage: stage.into(),
+        without_pushes: without,
+        with_pushes: with,
+    };
+    for (what, x) in [("no pushes", &r.without_pushes), ("pushes", &r.with_pushes)] {
+        println!(
+            "stage {stage:<12} {what:<9}: reward/step {:.4}, falls {} ({:.2}/min), tracking {:.3} m/s, yaw {:.3} rad/s over {} steps",
+            x.mean_reward_per_step, x.falls, x.falls_per_min, x.tracking_error_m_s, x.yaw_error_rad_s, x.steps
+        );
+    }
+    Ok(r)
+}
+
+#[allow(clippy::too_many_arguments)]
 fn train_policy(
     model: &robot_model::RobotModel,
     env: PolicyEnvConfig,
     ppo: PpoConfig,
     settings: RunSettings,
+    stage_opts: &StageOptions,
     run_dir: &Path,
     resume: Option<&Path>,
     command_line: &str,
@@ -506,6 +612,66 @@ fn train_policy(
         trainer
             .load_checkpoint(path)
             .with_context(|| format!("resuming from {}", path.display()))?;
+    }
+    let mut stages = Vec::new();
+    if resume.is_none() && stage_opts.dagger.iterations > 0 {
+        stages.push(measure(
+            model,
+            &trainer.net,
+            env,
+            stage_opts,
+            "expert",
+            1.0,
+        )?);
+        stages.push(measure(
+            model,
+            &trainer.net,
+            env,
+            stage_opts,
+            "untrained",
+            0.0,
+        )?);
+        let d = &stage_opts.dagger;
+        println!(
+            "dagger: {} iterations of {} envs x {} steps from the model-based controller",
+            d.iterations, d.envs, d.steps_per_env
+        );
+        let dagger_csv = run_dir.join("dagger.csv");
+        let mut f = std::fs::File::create(&dagger_csv)
+            .with_context(|| format!("creating {}", dagger_csv.display()))?;
+        writeln!(f, "iteration,beta,samples,actor_loss,velocity_loss,expert_share,reward_per_step,falls,tracking_error_m_s,yaw_error_rad_s")?;
+        let t0 = Instant::now();
+        warm_start(model, &trainer.net, env, d, |s| {
+            let r = s.rollout;
+            println!(
+                "dagger {:3}: beta {:.3} samples {} actor loss {:.4} velocity loss {:.4} | reward/step {:.4} falls {} tracking {:.3} m/s ({:.0} s)",
+                s.iteration, s.beta, s.samples, s.actor_loss, s.velocity_loss, r.mean_reward_per_step, r.falls, r.tracking_error_m_s, t0.elapsed().as_secs_f64()
+            );
+            let _ = writeln!(
+                f,
+                "{},{},{},{},{},{},{},{},{},{}",
+                s.iteration,
+                s.beta,
+                s.samples,
+                s.actor_loss,
+                s.velocity_loss,
+                r.expert_share,
+                r.mean_reward_per_step,
+                r.falls,
+                r.tracking_error_m_s,
+                r.yaw_error_rad_s
+            );
+        })?;
+        trainer.after_warm_start(stage_opts.fine_tune_action_std)?;
+        trainer.save_policy(&run_dir.join("dagger_policy.safetensors"))?;
+        stages.push(measure(
+            model,
+            &trainer.net,
+            env,
+            stage_opts,
+            "dagger",
+            0.0,
+        )?);
     }
     let first = trainer.iteration;
     anyhow::ensure!(
@@ -570,6 +736,7 @@ fn train_policy(
     trainer.save_force_estimator(&force)?;
     force_estimator::ForceCnn::from_safetensors(&std::fs::read(&force)?)
         .with_context(|| format!("reloading {}", force.display()))?;
+    stages.push(measure(model, &trainer.net, env, stage_opts, "ppo", 0.0)?);
     let wall_s = start.elapsed().as_secs_f64();
     let manifest = PolicyManifest {
         command: command_line,
@@ -583,6 +750,7 @@ fn train_policy(
         steps_per_s: steps_done as f64 / wall_s,
         resumed_from: resume.map(|p| p.display().to_string()),
         final_metrics: &last,
+        stages: &stages,
         policy: "policy.safetensors",
         force_estimator: "force_estimator.safetensors",
         env_config: env,

@@ -10,7 +10,7 @@
 //! The labels for the estimators come with each step: the true base velocity (body frame) and
 //! the tug push (the force estimator's label, as in `force_data`).
 
-use ipc_types::{LowState, VelocityCommand};
+use ipc_types::{LowCmd, LowState, VelocityCommand};
 use locomotion::policy::{action_to_low_cmd, observation};
 use nalgebra::UnitQuaternion;
 use rand::{Rng, SeedableRng};
@@ -401,12 +401,36 @@ impl PolicyEnv {
         )
     }
 
+    /// The physics step inside each policy step.
+    pub fn physics_dt_s(&self) -> f64 {
+        self.robot.config().dt_s
+    }
+
+    /// The newest sensor state (with the sensors' noise).
+    pub fn low_state(&self) -> &LowState {
+        &self.state
+    }
+
     pub fn robot(&self) -> &SimRobot {
         &self.robot
     }
 
     /// Applies an action (policy joint order) for one policy step.
     pub fn step(&mut self, action: &[f32; 12]) -> Step {
+        let cmd = action_to_low_cmd(action, &self.model.default_pose);
+        self.step_with(&mut |_| cmd, |_| *action)
+    }
+
+    /// One policy step whose motors take, at every physics step, the command `control` gives
+    /// for the newest sensor state (another controller driving the robot: DAgger's expert);
+    /// `action` then names the policy action that step stands for (the observation's
+    /// previous action and the action-rate term), given the environment's count of physics
+    /// steps.
+    pub fn step_with(
+        &mut self,
+        control: &mut dyn FnMut(&LowState) -> LowCmd,
+        action: impl FnOnce(usize) -> [f32; 12],
+    ) -> Step {
         let dt = self.config.policy_dt_s;
         let yaw = self.robot.base().orientation.euler_angles().2;
         let push = self
@@ -423,9 +447,9 @@ impl PolicyEnv {
         if let Some(p) = push {
             self.robot.set_base_linear_velocity(p.velocity_world_m_s);
         }
-        let cmd = action_to_low_cmd(action, &self.model.default_pose);
         let mut torque_sq = 0.0;
         for _ in 0..self.physics_per_step {
+            let cmd = control(&self.state);
             self.robot.step_low_cmd(&cmd);
             torque_sq += self
                 .robot
@@ -436,6 +460,7 @@ impl PolicyEnv {
             self.state = self.sensors.low_state(&self.robot);
         }
         torque_sq /= self.physics_per_step as f64;
+        let action = &action(self.physics_per_step);
         self.step_in_episode += 1;
         let terms = self.reward_terms(action, torque_sq, dt);
         let mut reward = terms.sum();

@@ -368,6 +368,31 @@ impl Trainer {
         Ok(t)
     }
 
+    pub fn model(&self) -> &RobotModel {
+        &self.model
+    }
+
+    /// After a warm start: the PPO optimiser starts afresh over the warm-started weights, with
+    /// the action noise at `action_std` (the paper's 1.0 would bury a walking policy's
+    /// actions, 0.25 rad of noise on every joint).
+    pub fn after_warm_start(&mut self, action_std: f64) -> Result<(), TrainError> {
+        let ls = Tensor::full(action_std.ln() as f32, 12, &self.device)?;
+        self.varmap_var("log_std")?.set(&ls)?;
+        self.adam = Adam::new(named_trainable(&self.net.varmap), self.ppo.learning_rate)?;
+        Ok(())
+    }
+
+    fn varmap_var(&self, name: &str) -> Result<Var, TrainError> {
+        self.net
+            .varmap
+            .data()
+            .lock()
+            .expect("varmap lock")
+            .get(name)
+            .cloned()
+            .ok_or_else(|| TrainError::Checkpoint(format!("no tensor {name}")))
+    }
+
     fn new_env(&self, env: usize, episode: u64) -> PolicyEnv {
         PolicyEnv::new(
             &self.model,

@@ -1,0 +1,382 @@
+//! The warm start: DAgger from the model-based controller into the learned controller's own
+//! network and observation, and the rollout that measures a policy (student only) in any
+//! environment table.
+//!
+//! The expert runs in every environment at the physics rate on the sensor states, whether it
+//! drives the robot or not; its label for a policy step is the mean over the step's physics
+//! steps of [`locomotion::policy::equivalent_action`] (the PD target that gives its torque).
+//! In iteration k the expert drives each policy step with probability beta_k (1 at first:
+//! behaviour cloning), the student (the actor's mean) otherwise; every visited state is
+//! labelled and kept, and the actor and the velocity estimator are fitted to everything
+//! gathered so far.
+
+use candle_core::{Device, Tensor};
+use ipc_types::{LowCmd, LowState};
+use locomotion::mpc::{ModelBased, ModelBasedConfig};
+use locomotion::policy::{action_to_low_cmd, equivalent_action, STATE_LEN};
+use locomotion::Controller;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use robot_model::RobotModel;
+use serde::Serialize;
+
+use crate::force_train::clip_grad_norm;
+use crate::policy_env::{PolicyEnv, PolicyEnvConfig};
+use crate::policy_train::{named_trainable, Adam, TrainError};
+use crate::ppo::{scalar, ActorCritic};
+
+/// DAgger's settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct DaggerConfig {
+    pub iterations: usize,
+    pub envs: usize,
+    pub steps_per_env: usize,
+    /// Passes over everything gathered, per iteration.
+    pub epochs: usize,
+    pub batch: usize,
+    pub learning_rate: f64,
+    /// The expert's share of the first iteration, and its factor per iteration.
+    pub beta_start: f64,
+    pub beta_decay: f64,
+    /// The oldest samples are dropped beyond this many.
+    pub max_samples: usize,
+    pub seed: u64,
+    pub threads: usize,
+}
+
+impl Default for DaggerConfig {
+    fn default() -> Self {
+        Self {
+            iterations: 20,
+            envs: 16,
+            steps_per_env: 100,
+            epochs: 4,
+            batch: 512,
+            learning_rate: 1e-3,
+            beta_start: 1.0,
+            beta_decay: 0.7,
+            max_samples: 400_000,
+            seed: 1,
+            threads: 2,
+        }
+    }
+}
+
+/// The environment the expert can be asked to walk: commands within its limits, no
+/// velocity-overwrite pushes (which it does not survive).
+pub fn expert_env(mut env: PolicyEnvConfig) -> PolicyEnvConfig {
+    let m = ModelBasedConfig::default().max_command;
+    let clip = |r: [f64; 2], lo: f64, hi: f64| [r[0].max(lo), r[1].min(hi)];
+    env.command.vx_m_s = clip(env.command.vx_m_s, -0.5, m[0]);
+    env.command.vy_m_s = clip(env.command.vy_m_s, -m[1], m[1]);
+    env.command.wz_rad_s = clip(env.command.wz_rad_s, -m[2], m[2]);
+    env.pushes.enabled = false;
+    env
+}
+
+/// What a rollout measured.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct RolloutStats {
+    pub steps: u64,
+    /// Share of the policy steps the expert drove.
+    pub expert_share: f64,
+    pub mean_reward_per_step: f64,
+    pub episodes_ended: usize,
+    pub falls: usize,
+    /// Falls per simulated minute (comparable across budgets).
+    pub falls_per_min: f64,
+    /// Mean |command - true velocity| (planar, m/s) and |command - yaw rate| (rad/s).
+    pub tracking_error_m_s: f64,
+    pub yaw_error_rad_s: f64,
+}
+
+/// One iteration of DAgger, as the CSV and the log show it.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct DaggerStats {
+    pub iteration: usize,
+    pub beta: f64,
+    pub samples: usize,
+    pub actor_loss: f64,
+    pub velocity_loss: f64,
+    pub rollout: RolloutStats,
+}
+
+struct Slot {
+    env: PolicyEnv,
+    expert: ModelBased,
+    episodes: u64,
+}
+
+/// Samples gathered: observations, labels (the expert's actions), estimator states, velocity
+/// labels.
+#[derive(Default)]
+pub struct Samples {
+    obs: Vec<f32>,
+    labels: Vec<f32>,
+    est: Vec<f32>,
+    vel: Vec<f32>,
+}
+
+impl Samples {
+    pub fn len(&self) -> usize {
+        self.labels.len() / 12
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.labels.is_empty()
+    }
+
+    fn append(&mut self, other: Samples, max: usize) {
+        self.obs.extend(other.obs);
+        self.labels.extend(other.labels);
+        self.est.extend(other.est);
+        self.vel.extend(other.vel);
+        let n = self.len();
+        if n > max {
+            let drop = n - max;
+            self.obs.drain(..drop * 48);
+            self.labels.drain(..drop * 12);
+            self.est.drain(..drop * STATE_LEN);
+            self.vel.drain(..drop * 3);
+        }
+    }
+}
+
+fn seed_for(seed: u64, iteration: usize, env: usize, episode: u64) -> u64 {
+    seed.wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ (iteration as u64).wrapping_mul(0xBF58_476D_1CE4_E5B9)
+        ^ (env as u64).wrapping_mul(0x94D0_49BB_1331_11EB)
+        ^ episode.wrapping_add(0xDA66)
+}
+
+fn rows(t: &Tensor) -> candle_core::Result<Vec<Vec<f32>>> {
+    t.to_vec2::<f32>()
+}
+
+/// Runs `envs` environments of `env_config` for `steps` policy steps, the expert driving each
+/// step with probability `beta` and the network's actor (its mean, the velocity estimator's
+/// output in the observation, a zero force estimate) otherwise; every state labelled.
+#[allow(clippy::too_many_arguments)]
+pub fn rollout(
+    model: &RobotModel,
+    net: &ActorCritic,
+    env_config: PolicyEnvConfig,
+    envs: usize,
+    steps: usize,
+    beta: f64,
+    seed: u64,
+    threads: usize,
+) -> Result<(Samples, RolloutStats), TrainError> {
+    let device = Device::Cpu;
+    let mut slots: Vec<Slot> = (0..envs)
+        .map(|e| Slot {
+            env: PolicyEnv::new(model, env_config, seed_for(seed, 0, e, 0)),
+            expert: ModelBased::new(model, ModelBasedConfig::default()),
+            episodes: 1,
+        })
+        .collect();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xBE7A);
+    let mut out = Samples::default();
+    let mut stats = RolloutStats::default();
+    let (mut reward, mut track, mut yaw, mut expert_steps) = (0.0, 0.0, 0.0, 0u64);
+    let default_pose = model.default_pose;
+    for _ in 0..steps {
+        let est: Vec<f32> = slots.iter().flat_map(|s| s.env.estimator_state()).collect();
+        let v = rows(&net.velocity_estimator.forward(&Tensor::from_vec(
+            est.clone(),
+            (envs, STATE_LEN),
+            &device,
+        )?)?)?;
+        let mut obs = Vec::with_capacity(envs * 48);
+        for (e, s) in slots.iter_mut().enumerate() {
+            obs.extend_from_slice(&s.env.observation([v[e][0], v[e][1], v[e][2]], [0.0; 3]));
+        }
+        let mean = rows(&net.actor.forward(&Tensor::from_vec(
+            obs.clone(),
+            (envs, 48),
+            &device,
+        )?)?)?;
+        let expert_drives: Vec<bool> = (0..envs).map(|_| rng.random::<f64>() < beta).collect();
+        let per = envs.div_ceil(threads.max(1));
+        let results: Vec<(crate::policy_env::Step, [f32; 12], f32)> = std::thread::scope(|sc| {
+            let handles: Vec<_> = slots
+                .chunks_mut(per)
+                .zip(mean.chunks(per))
+                .zip(expert_drives.chunks(per))
+                .map(|((slots, mean), drives)| {
+                    sc.spawn(move || {
+                        slots
+                            .iter_mut()
+                            .zip(mean)
+                            .zip(drives)
+                            .map(|((s, m), &drive)| {
+                                let student: [f32; 12] =
+                                    m.as_slice().try_into().expect("12 actions");
+                                let student_cmd = action_to_low_cmd(&student, &default_pose);
+                                let command = s.env.command;
+                                let dt = s.env.physics_dt_s();
+                                // Both closures below see the sum: a Cell, not two borrows.
+                                let sum = std::cell::Cell::new([0.0f32; 12]);
+                                let expert = &mut s.expert;
+                                let mut control = |st: &LowState| -> LowCmd {
+                                    let c = expert.step(st, &command, None, dt);
+                                    let mut acc = sum.get();
+                                    for (a, b) in
+                                        acc.iter_mut().zip(equivalent_action(&c, st, &default_pose))
+                                    {
+                                        *a += b;
+                                    }
+                                    sum.set(acc);
+                                    if drive {
+                                        c
+                                    } else {
+                                        student_cmd
+                                    }
+                                };
+                                let mut label = [0.0f32; 12];
+                                let step = s.env.step_with(&mut control, |n| {
+                                    label = sum.get().map(|x| x / n as f32);
+                                    if drive {
+                                        label
+                                    } else {
+                                        student
+                                    }
+                                });
+                                let yaw_rate = s.env.robot().base().angular_velocity_world_rad_s.z;
+                                (
+                                    step,
+                                    label,
+                                    (command.wz_rad_s as f64 - yaw_rate).abs() as f32,
+                                )
+                            })
+                            .collect::<Vec<_>>()
+                    })
+                })
+                .collect();
+            handles
+                .into_iter()
+                .flat_map(|h| h.join().expect("rollout thread"))
+                .collect()
+        });
+        for (e, (step, label, yaw_err)) in results.into_iter().enumerate() {
+            let c = slots[e].env.command;
+            let vb = step.velocity_label;
+            track += ((c.vx_m_s - vb[0]).powi(2) + (c.vy_m_s - vb[1]).powi(2)).sqrt() as f64;
+            yaw += yaw_err as f64;
+            reward += step.reward;
+            expert_steps += u64::from(expert_drives[e]);
+            out.obs.extend_from_slice(&obs[e * 48..(e + 1) * 48]);
+            out.labels.extend_from_slice(&label);
+            out.est
+                .extend_from_slice(&est[e * STATE_LEN..(e + 1) * STATE_LEN]);
+            out.vel.extend_from_slice(&step.velocity_label);
+            if step.terminated || step.truncated {
+                stats.episodes_ended += 1;
+                stats.falls += usize::from(step.terminated);
+                let k = slots[e].episodes;
+                slots[e] = Slot {
+                    env: PolicyEnv::new(model, env_config, seed_for(seed, 0, e, k)),
+                    expert: ModelBased::new(model, ModelBasedConfig::default()),
+                    episodes: k + 1,
+                };
+            }
+        }
+    }
+    let n = (envs * steps) as f64;
+    stats.steps = (envs * steps) as u64;
+    stats.expert_share = expert_steps as f64 / n;
+    stats.mean_reward_per_step = reward / n;
+    stats.tracking_error_m_s = track / n;
+    stats.yaw_error_rad_s = yaw / n;
+    stats.falls_per_min = stats.falls as f64 / (n * env_config.policy_dt_s / 60.0);
+    Ok((out, stats))
+}
+
+/// The actor's mean squared error against the expert's labels in `samples`.
+pub fn imitation_loss(net: &ActorCritic, samples: &Samples) -> Result<f64, TrainError> {
+    let n = samples.len();
+    let device = Device::Cpu;
+    let obs = Tensor::from_vec(samples.obs.clone(), (n, 48), &device)?;
+    let lab = Tensor::from_vec(samples.labels.clone(), (n, 12), &device)?;
+    Ok(scalar(&candle_nn::loss::mse(
+        &net.actor.forward(&obs)?,
+        &lab,
+    )?)?)
+}
+
+/// DAgger into `net`'s actor and velocity estimator; `report` sees each iteration.
+pub fn warm_start(
+    model: &RobotModel,
+    net: &ActorCritic,
+    env_config: PolicyEnvConfig,
+    cfg: &DaggerConfig,
+    mut report: impl FnMut(&DaggerStats),
+) -> Result<Vec<DaggerStats>, TrainError> {
+    let device = Device::Cpu;
+    let env = expert_env(env_config);
+    let params: Vec<_> = named_trainable(&net.varmap)
+        .into_iter()
+        .filter(|(n, _)| n.starts_with("actor.") || n.starts_with("velocity_estimator."))
+        .collect();
+    let mut adam = Adam::new(params, cfg.learning_rate)?;
+    let vars = adam.vars();
+    let mut data = Samples::default();
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0xDA66E4);
+    let mut all = Vec::new();
+    for it in 0..cfg.iterations {
+        let beta = cfg.beta_start * cfg.beta_decay.powi(it as i32);
+        let (samples, rollout_stats) = rollout(
+            model,
+            net,
+            env,
+            cfg.envs,
+            cfg.steps_per_env,
+            beta,
+            cfg.seed.wrapping_add(it as u64 * 7919),
+            cfg.threads,
+        )?;
+        data.append(samples, cfg.max_samples);
+        let n = data.len();
+        let mut order: Vec<usize> = (0..n).collect();
+        let (mut actor_sum, mut vel_sum, mut batches) = (0.0, 0.0, 0usize);
+        for _ in 0..cfg.epochs {
+            for k in (1..n).rev() {
+                let j = rng.random_range(0..=k);
+                order.swap(k, j);
+            }
+            for chunk in order.chunks(cfg.batch.max(1)) {
+                let m = chunk.len();
+                let gather = |src: &[f32], w: usize| -> Vec<f32> {
+                    chunk
+                        .iter()
+                        .flat_map(|&i| src[i * w..(i + 1) * w].iter().copied())
+                        .collect()
+                };
+                let obs = Tensor::from_vec(gather(&data.obs, 48), (m, 48), &device)?;
+                let lab = Tensor::from_vec(gather(&data.labels, 12), (m, 12), &device)?;
+                let est = Tensor::from_vec(gather(&data.est, STATE_LEN), (m, STATE_LEN), &device)?;
+                let vel = Tensor::from_vec(gather(&data.vel, 3), (m, 3), &device)?;
+                let actor_loss = candle_nn::loss::mse(&net.actor.forward(&obs)?, &lab)?;
+                let vel_loss = candle_nn::loss::mse(&net.velocity_estimator.forward(&est)?, &vel)?;
+                let loss = (&actor_loss + &vel_loss)?;
+                let mut grads = loss.backward()?;
+                clip_grad_norm(&mut grads, &vars, 1.0)?;
+                adam.step(&grads)?;
+                actor_sum += scalar(&actor_loss)?;
+                vel_sum += scalar(&vel_loss)?;
+                batches += 1;
+            }
+        }
+        let s = DaggerStats {
+            iteration: it,
+            beta,
+            samples: n,
+            actor_loss: actor_sum / batches.max(1) as f64,
+            velocity_loss: vel_sum / batches.max(1) as f64,
+            rollout: rollout_stats,
+        };
+        report(&s);
+        all.push(s);
+    }
+    Ok(all)
+}

@@ -1,0 +1,58 @@
+//! The warm start's parts: the expert drives the training environment through `step_with`
+//! and walks, its labels are what the student learns, and DAgger lowers the student's
+//! imitation error on states it has not trained on.
+
+use std::path::Path;
+
+use candle_core::Device;
+use robot_model::RobotModel;
+use train::dagger::{expert_env, imitation_loss, rollout, warm_start, DaggerConfig};
+use train::policy_env::PolicyEnvConfig;
+use train::ppo::ActorCritic;
+
+fn a1() -> RobotModel {
+    RobotModel::from_urdf_file(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/robots/a1.urdf"),
+    )
+    .unwrap()
+}
+
+#[test]
+fn the_expert_walks_the_training_environment_and_labels_every_step() {
+    let model = a1();
+    let net = ActorCritic::new(1, 1.0, &Device::Cpu).unwrap();
+    let env = expert_env(PolicyEnvConfig::default());
+    assert!(!env.pushes.enabled && env.command.vy_m_s == [-0.3, 0.3]);
+    let (samples, stats) = rollout(&model, &net, env, 4, 250, 1.0, 3, 2).unwrap();
+    eprintln!("{stats:?}");
+    assert_eq!(samples.len(), 1000);
+    assert_eq!(stats.expert_share, 1.0);
+    assert_eq!(stats.falls, 0, "the model-based controller fell: {stats:?}");
+    assert!(stats.tracking_error_m_s < 0.2, "{stats:?}");
+    // The untrained student alone does not walk.
+    let (_, student) = rollout(&model, &net, env, 4, 250, 0.0, 3, 2).unwrap();
+    assert!(student.falls > 0 || student.tracking_error_m_s > 2.0 * stats.tracking_error_m_s);
+}
+
+#[test]
+fn dagger_lowers_the_imitation_error_on_held_out_states() {
+    let model = a1();
+    let net = ActorCritic::new(2, 1.0, &Device::Cpu).unwrap();
+    let env = expert_env(PolicyEnvConfig::default());
+    let (held_out, _) = rollout(&model, &net, env, 4, 100, 1.0, 99, 2).unwrap();
+    let before = imitation_loss(&net, &held_out).unwrap();
+    let cfg = DaggerConfig {
+        iterations: 2,
+        envs: 4,
+        steps_per_env: 100,
+        epochs: 4,
+        batch: 128,
+        ..DaggerConfig::default()
+    };
+    let stats = warm_start(&model, &net, PolicyEnvConfig::default(), &cfg, |_| {}).unwrap();
+    let after = imitation_loss(&net, &held_out).unwrap();
+    eprintln!("imitation MSE on held-out expert states: {before:.3} -> {after:.3}");
+    assert_eq!(stats.len(), 2);
+    assert!((stats[1].beta - 0.7).abs() < 1e-12);
+    assert!(after < 0.7 * before, "{before} -> {after}");
+}
