@@ -304,6 +304,18 @@ pub fn imitation_loss(net: &ActorCritic, samples: &Samples) -> Result<f64, Train
     )?)?)
 }
 
+/// The velocity estimator's mean squared error against the true velocities in `samples`.
+pub fn velocity_loss(net: &ActorCritic, samples: &Samples) -> Result<f64, TrainError> {
+    let n = samples.len();
+    let device = Device::Cpu;
+    let est = Tensor::from_vec(samples.est.clone(), (n, STATE_LEN), &device)?;
+    let vel = Tensor::from_vec(samples.vel.clone(), (n, 3), &device)?;
+    Ok(scalar(&candle_nn::loss::mse(
+        &net.velocity_estimator.forward(&est)?,
+        &vel,
+    )?)?)
+}
+
 /// DAgger into `net`'s actor and velocity estimator; `report` sees each iteration.
 pub fn warm_start(
     model: &RobotModel,

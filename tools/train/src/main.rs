@@ -139,6 +139,15 @@ enum Command {
         /// PPO's action noise after a warm start (std of the actions, 0.25 rad per unit).
         #[arg(long, default_value_t = 0.3)]
         fine_tune_action_std: f64,
+        /// PPO's starting learning rate after a warm start (it then adapts to the KL).
+        #[arg(long, default_value_t = 1e-4)]
+        fine_tune_learning_rate: f64,
+        /// DAgger: the expert's share falls by this factor per iteration (from 1).
+        #[arg(long, default_value_t = 0.7)]
+        dagger_beta_decay: f64,
+        /// DAgger: passes over everything gathered, per iteration.
+        #[arg(long, default_value_t = 4)]
+        dagger_epochs: usize,
         /// Each stage is measured over this many environments x policy steps (the student
         /// alone, its mean action), with and without the paper's pushes.
         #[arg(long, default_value_t = 16)]
@@ -244,6 +253,9 @@ fn run(cli: Cli) -> Result<()> {
             dagger_envs,
             dagger_steps,
             fine_tune_action_std,
+            fine_tune_learning_rate,
+            dagger_beta_decay,
+            dagger_epochs,
             eval_envs,
             eval_steps,
         } => {
@@ -271,6 +283,8 @@ fn run(cli: Cli) -> Result<()> {
                 iterations: dagger_iterations,
                 envs: dagger_envs,
                 steps_per_env: dagger_steps,
+                beta_decay: dagger_beta_decay,
+                epochs: dagger_epochs,
                 seed,
                 threads,
                 ..DaggerConfig::default()
@@ -278,6 +292,7 @@ fn run(cli: Cli) -> Result<()> {
             let stages = StageOptions {
                 dagger,
                 fine_tune_action_std,
+                fine_tune_learning_rate,
                 eval_envs,
                 eval_steps,
             };
@@ -534,6 +549,7 @@ struct PolicyManifest<'a> {
 struct StageOptions {
     dagger: DaggerConfig,
     fine_tune_action_std: f64,
+    fine_tune_learning_rate: f64,
     eval_envs: usize,
     eval_steps: usize,
 }
@@ -662,7 +678,15 @@ fn train_policy(
                 r.yaw_error_rad_s
             );
         })?;
-        trainer.after_warm_start(stage_opts.fine_tune_action_std)?;
+        // Fine-tuning keeps the warm start's command ranges (the student never walked
+        // sideways faster than the expert's 0.3 m/s) and turns the paper's pushes on.
+        let mut fine_tune = env;
+        fine_tune.command = expert_env(env).command;
+        trainer.after_warm_start(
+            stage_opts.fine_tune_action_std,
+            stage_opts.fine_tune_learning_rate,
+            fine_tune,
+        )?;
         trainer.save_policy(&run_dir.join("dagger_policy.safetensors"))?;
         stages.push(measure(
             model,
@@ -753,7 +777,7 @@ fn train_policy(
         stages: &stages,
         policy: "policy.safetensors",
         force_estimator: "force_estimator.safetensors",
-        env_config: env,
+        env_config: trainer.env_config,
         ppo_config: ppo,
     };
     let mpath = run_dir.join("manifest.json");

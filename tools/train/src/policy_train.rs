@@ -270,9 +270,13 @@ pub struct CheckpointInfo {
     pub env_steps: u64,
     pub learning_rate: f64,
     pub adam_steps: u64,
+    pub velocity_adam_steps: u64,
     pub force_adam_steps: u64,
     pub force_normalisation_set: bool,
     pub settings: RunSettings,
+    /// The environment the run was in (a warm-started run fine-tunes in the warm start's
+    /// command ranges).
+    pub env_config: PolicyEnvConfig,
 }
 
 /// An environment slot: the env, its episode's running sums and its force history.
@@ -309,7 +313,11 @@ pub struct Trainer {
     pub ppo: PpoConfig,
     pub settings: RunSettings,
     pub net: ActorCritic,
+    /// Actor, critic and action noise (KL-adaptive learning rate).
     pub adam: Adam,
+    /// The velocity estimator, at a fixed learning rate: sharing the KL-adapted one, it
+    /// learned nothing once the KL had pushed the rate to its floor.
+    pub velocity_adam: Adam,
     pub force_varmap: VarMap,
     pub force_adam: Adam,
     force_norm_set: bool,
@@ -330,6 +338,21 @@ fn seed_for(seed: u64, iteration: usize, env: usize, episode: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// PPO's optimiser (everything but the velocity estimator) and the velocity estimator's.
+fn policy_optimisers(
+    net: &ActorCritic,
+    policy_lr: f64,
+    velocity_lr: f64,
+) -> candle_core::Result<(Adam, Adam)> {
+    let (velocity, policy): (Vec<_>, Vec<_>) = named_trainable(&net.varmap)
+        .into_iter()
+        .partition(|(n, _)| n.starts_with("velocity_estimator."));
+    Ok((
+        Adam::new(policy, policy_lr)?,
+        Adam::new(velocity, velocity_lr)?,
+    ))
+}
+
 /// A standard normal draw (Box-Muller).
 fn normal(rng: &mut ChaCha8Rng) -> f64 {
     let u1: f64 = rng.random_range(f64::EPSILON..1.0);
@@ -346,8 +369,18 @@ impl Trainer {
     ) -> Result<Self, TrainError> {
         let device = Device::Cpu;
         let net = ActorCritic::new(settings.seed, ppo.init_action_std, &device)?;
-        let adam = Adam::new(named_trainable(&net.varmap), ppo.learning_rate)?;
+        let (adam, velocity_adam) = policy_optimisers(&net, ppo.learning_rate, ppo.learning_rate)?;
         let force_varmap = force_train::init_varmap(settings.seed.wrapping_add(7), &device)?;
+        {
+            // The estimate starts at exactly zero (a zero output layer): the policy is not fed
+            // an untrained network's noise, and a warm-started policy, which never saw a
+            // force input, sees what it was trained on until the estimator learns.
+            let data = force_varmap.data().lock().expect("varmap lock");
+            for name in ["head.weight", "head.bias"] {
+                let v = &data[name];
+                v.set(&v.as_tensor().zeros_like()?)?;
+            }
+        }
         let force_adam = Adam::new(named_trainable(&force_varmap), settings.force_learning_rate)?;
         let mut t = Self {
             model: model.clone(),
@@ -356,6 +389,7 @@ impl Trainer {
             settings,
             net,
             adam,
+            velocity_adam,
             force_varmap,
             force_adam,
             force_norm_set: false,
@@ -372,13 +406,23 @@ impl Trainer {
         &self.model
     }
 
-    /// After a warm start: the PPO optimiser starts afresh over the warm-started weights, with
-    /// the action noise at `action_std` (the paper's 1.0 would bury a walking policy's
-    /// actions, 0.25 rad of noise on every joint).
-    pub fn after_warm_start(&mut self, action_std: f64) -> Result<(), TrainError> {
+    /// After a warm start: the PPO optimiser starts afresh over the warm-started weights at
+    /// `learning_rate` (the paper's 1e-3 moved a warm-started actor by a KL of 16 in its
+    /// first minibatches), with the action noise at `action_std` (the paper's 1.0 would bury
+    /// a walking policy's actions, 0.25 rad of noise on every joint), in `env_config` (the
+    /// warm start's command ranges, with the pushes).
+    pub fn after_warm_start(
+        &mut self,
+        action_std: f64,
+        learning_rate: f64,
+        env_config: PolicyEnvConfig,
+    ) -> Result<(), TrainError> {
         let ls = Tensor::full(action_std.ln() as f32, 12, &self.device)?;
         self.varmap_var("log_std")?.set(&ls)?;
-        self.adam = Adam::new(named_trainable(&self.net.varmap), self.ppo.learning_rate)?;
+        (self.adam, self.velocity_adam) =
+            policy_optimisers(&self.net, learning_rate, self.ppo.learning_rate)?;
+        self.env_config = env_config;
+        self.new_episodes();
         Ok(())
     }
 
@@ -683,6 +727,7 @@ impl Trainer {
         let mut count = 0usize;
         let mut order: Vec<usize> = (0..batch).collect();
         let vars = self.adam.vars();
+        let velocity_vars = self.velocity_adam.vars();
         for _ in 0..self.ppo.epochs {
             for k in (1..order.len()).rev() {
                 let j = rng.random_range(0..=k);
@@ -741,8 +786,11 @@ impl Trainer {
                         adapt_learning_rate(self.adam.learning_rate, kl, self.ppo.desired_kl);
                 }
                 let mut grads = loss.backward()?;
+                // The two parameter sets are disjoint: one backward pass serves both.
                 clip_grad_norm(&mut grads, &vars, self.ppo.max_grad_norm)?;
+                clip_grad_norm(&mut grads, &velocity_vars, self.ppo.max_grad_norm)?;
                 self.adam.step(&grads)?;
+                self.velocity_adam.step(&grads)?;
                 for (s, x) in sums.iter_mut().zip([
                     crate::ppo::scalar(&surr)?,
                     crate::ppo::scalar(&vl)?,
@@ -846,6 +894,7 @@ impl Trainer {
             map.insert(format!("force.{name}"), v.as_tensor().clone());
         }
         self.adam.save_into("adam", &mut map);
+        self.velocity_adam.save_into("velocity_adam", &mut map);
         self.force_adam.save_into("force_adam", &mut map);
         let stem = dir.join(format!("iter_{:06}", self.iteration));
         let path = stem.with_extension("safetensors");
@@ -855,9 +904,11 @@ impl Trainer {
             env_steps: self.env_steps,
             learning_rate: self.adam.learning_rate,
             adam_steps: self.adam.steps,
+            velocity_adam_steps: self.velocity_adam.steps,
             force_adam_steps: self.force_adam.steps,
             force_normalisation_set: self.force_norm_set,
             settings: self.settings,
+            env_config: self.env_config,
         };
         let json = serde_json::to_string_pretty(&info).map_err(std::io::Error::other)?;
         std::fs::write(stem.with_extension("json"), json)?;
@@ -865,7 +916,8 @@ impl Trainer {
     }
 
     /// Continues from a checkpoint written by [`save_checkpoint`] (its settings must be this
-    /// trainer's; the environment and PPO tables are the caller's to keep the same).
+    /// trainer's; the environment comes from the checkpoint, PPO's table is the caller's to
+    /// keep the same).
     pub fn load_checkpoint(&mut self, path: &Path) -> Result<(), TrainError> {
         let info: CheckpointInfo = {
             let json = std::fs::read_to_string(path.with_extension("json"))?;
@@ -903,11 +955,14 @@ impl Trainer {
             }
         }
         self.adam.load_from("adam", &map)?;
+        self.velocity_adam.load_from("velocity_adam", &map)?;
+        self.velocity_adam.steps = info.velocity_adam_steps;
         self.force_adam.load_from("force_adam", &map)?;
         self.adam.learning_rate = info.learning_rate;
         self.adam.steps = info.adam_steps;
         self.force_adam.steps = info.force_adam_steps;
         self.force_norm_set = info.force_normalisation_set;
+        self.env_config = info.env_config;
         self.iteration = info.iteration;
         self.env_steps = info.env_steps;
         self.new_episodes();

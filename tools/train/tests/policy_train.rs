@@ -1,4 +1,5 @@
-//! `train policy`'s loop on a tiny budget: it learns something (the estimators' losses fall),
+//! `train policy`'s loop on a tiny budget: it learns something (the velocity estimator's error
+//! on held-out states falls),
 //! its CSV row is whole, and a checkpoint resumes to exactly the next iteration a run that
 //! never stopped computes.
 
@@ -109,27 +110,27 @@ fn a_checkpoint_resumes_to_the_same_next_iteration() {
 }
 
 #[test]
-fn the_estimators_learn_and_the_csv_row_is_whole() {
+fn the_velocity_estimator_learns_and_the_csv_row_is_whole() {
     let model = a1();
     let (mut ppo, settings) = tiny();
     ppo.envs = 6;
     ppo.steps_per_env = 25;
-    let mut t = Trainer::new(&model, PolicyEnvConfig::default(), ppo, settings).unwrap();
-    let first = t.iteration().unwrap();
-    let mut last = first.clone();
-    for _ in 0..5 {
-        last = t.iteration().unwrap();
+    // Little action noise and no pushes: the untrained policy's robot stays up long enough
+    // for its velocities to be worth learning (with the paper's noise it falls in 0.2 s).
+    ppo.init_action_std = 0.05;
+    let env = train::dagger::expert_env(PolicyEnvConfig::default());
+    let mut t = Trainer::new(&model, env, ppo, settings).unwrap();
+    // Held-out states like the ones PPO gathers: this untrained policy's, other seeds.
+    let (held_out, _) = train::dagger::rollout(&model, &t.net, env, 6, 50, 0.0, 77, 2).unwrap();
+    let before = train::dagger::velocity_loss(&t.net, &held_out).unwrap();
+    let mut last = None;
+    for _ in 0..6 {
+        last = Some(t.iteration().unwrap());
     }
-    eprintln!(
-        "velocity loss {:.4} -> {:.4}, value loss {:.4} -> {:.4}",
-        first.velocity_loss, last.velocity_loss, first.value_loss, last.value_loss
-    );
-    assert!(
-        last.velocity_loss < first.velocity_loss,
-        "the velocity estimator did not learn: {} -> {}",
-        first.velocity_loss,
-        last.velocity_loss
-    );
+    let last = last.unwrap();
+    let after = train::dagger::velocity_loss(&t.net, &held_out).unwrap();
+    eprintln!("velocity estimator MSE on held-out states: {before:.4} -> {after:.4}");
+    assert!(after < 0.8 * before, "did not learn: {before} -> {after}");
     assert!(last.value_loss.is_finite() && last.kl.is_finite() && last.kl >= 0.0);
     let header = IterationStats::csv_header();
     let row = last.csv_row();
