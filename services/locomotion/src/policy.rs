@@ -314,6 +314,8 @@ pub struct LearnedPolicy {
     velocity: [f32; 3],
     since_policy_s: f64,
     last: Option<LowCmd>,
+    accel_sum: [f32; 3],
+    accel_n: u32,
 }
 
 impl LearnedPolicy {
@@ -329,6 +331,8 @@ impl LearnedPolicy {
             velocity: [0.0; 3],
             since_policy_s: f64::INFINITY,
             last: None,
+            accel_sum: [0.0; 3],
+            accel_n: 0,
         }
     }
 
@@ -356,10 +360,25 @@ impl crate::Controller for LearnedPolicy {
         dt_s: f64,
     ) -> LowCmd {
         self.since_policy_s += dt_s;
+        if s.imu_accel_m_s2.iter().all(|v| v.is_finite()) {
+            for k in 0..3 {
+                self.accel_sum[k] += s.imu_accel_m_s2[k];
+            }
+            self.accel_n += 1;
+        }
         if let (Some(last), true) = (self.last, self.since_policy_s < Self::POLICY_DT_S - 1e-9) {
             return last;
         }
         self.since_policy_s = 0.0;
+        // The acceleration of the observation is the mean since the last policy step, as
+        // `StateSampler` gives it to the estimators and the training environment to both.
+        let mut averaged = *s;
+        if self.accel_n > 0 {
+            averaged.imu_accel_m_s2 = self.accel_sum.map(|v| v / self.accel_n as f32);
+        }
+        self.accel_sum = [0.0; 3];
+        self.accel_n = 0;
+        let s = &averaged;
         let f = force.map(|f| f.value).unwrap_or([0.0; 3]);
         let obs = observation(
             s,

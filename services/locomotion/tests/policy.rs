@@ -155,3 +155,40 @@ fn equivalent_action_inverts_the_policys_own_pd_law_and_converts_torques() {
     assert!((hw[0] - 0.4).abs() < 1e-5, "{hw:?}");
     assert!(hw[1..].iter().all(|v| v.abs() < 1e-5));
 }
+
+#[test]
+fn the_policy_observes_the_mean_acceleration_since_its_last_step() {
+    use locomotion::policy::{action_of_low_cmd, LearnedPolicy};
+    use locomotion::Controller;
+    use nalgebra::{DMatrix, DVector};
+    // An "actor" whose first action is the observation's forward acceleration (obs[3]).
+    let mut w = DMatrix::<f32>::zeros(12, 48);
+    w[(0, 3)] = 1.0;
+    let actor = Mlp {
+        layers: vec![(w, DVector::zeros(12))],
+    };
+    let estimator = Mlp {
+        layers: vec![(DMatrix::zeros(3, 42), DVector::zeros(3))],
+    };
+    let q0 = [
+        0.0, 0.8, -1.5, 0.0, 0.8, -1.5, 0.0, 1.0, -1.5, 0.0, 1.0, -1.5,
+    ];
+    let mut p = LearnedPolicy::from_networks(actor, estimator, q0);
+    let cmd = VelocityCommand::default();
+    let mut s = LowState::default();
+    s.imu_accel_m_s2 = [4.0, 0.0, 9.81];
+    p.step(&s, &cmd, None, 0.002); // the first state is a policy step at once
+                                   // Ten 2 ms states, the accelerometer spiking on one of them (a footfall).
+    let mut out = None;
+    for k in 0..10 {
+        s.imu_accel_m_s2[0] = if k == 4 { 20.0 } else { 0.0 };
+        out = Some(p.step(&s, &cmd, None, 0.002));
+    }
+    let a = action_of_low_cmd(&out.unwrap(), &q0);
+    // The mean of the ten is 2.0 m/s^2; the observation scales it by 0.25.
+    assert!(
+        (a[0] - 0.5).abs() < 1e-4,
+        "observed {} (last sample alone: 0)",
+        a[0] / 0.25
+    );
+}

@@ -292,6 +292,10 @@ pub struct PolicyEnv {
     step_in_episode: u64,
     physics_per_step: usize,
     push_label: [f32; 3],
+    /// The accelerometer's mean over the last policy step: the observation's and the
+    /// estimators' acceleration, as `locomotion::policy::StateSampler` and the run-time
+    /// policy give it.
+    mean_accel: [f32; 3],
 }
 
 impl PolicyEnv {
@@ -342,6 +346,7 @@ impl PolicyEnv {
             step_in_episode: 0,
             physics_per_step,
             push_label: [0.0; 3],
+            mean_accel: state.imu_accel_m_s2,
         };
         env.command = env.sample_command();
         env
@@ -374,6 +379,7 @@ impl PolicyEnv {
         force_estimate: [f32; 3],
     ) -> [f32; 48] {
         let mut s = self.state;
+        s.imu_accel_m_s2 = self.mean_accel;
         let n = self.config.noise;
         let mut u = |a: f64| {
             if a > 0.0 {
@@ -448,6 +454,7 @@ impl PolicyEnv {
             self.robot.set_base_linear_velocity(p.velocity_world_m_s);
         }
         let mut torque_sq = 0.0;
+        let mut accel = [0.0f32; 3];
         for _ in 0..self.physics_per_step {
             let cmd = control(&self.state);
             self.robot.step_low_cmd(&cmd);
@@ -458,7 +465,11 @@ impl PolicyEnv {
                 .map(|t| t * t)
                 .sum::<f64>();
             self.state = self.sensors.low_state(&self.robot);
+            for k in 0..3 {
+                accel[k] += self.state.imu_accel_m_s2[k];
+            }
         }
+        self.mean_accel = accel.map(|a| a / self.physics_per_step as f32);
         torque_sq /= self.physics_per_step as f64;
         let action = &action(self.physics_per_step);
         self.step_in_episode += 1;
@@ -556,8 +567,10 @@ impl PolicyEnv {
     /// The 42-value state the velocity and force estimators read (the observation's first
     /// 42 values, without noise).
     pub fn estimator_state(&self) -> [f32; 42] {
+        let mut s = self.state;
+        s.imu_accel_m_s2 = self.mean_accel;
         locomotion::policy::state(
-            &self.state,
+            &s,
             &self.command,
             &self.model.default_pose,
             &self.last_action,
