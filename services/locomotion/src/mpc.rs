@@ -124,6 +124,35 @@ impl ModelBased {
     pub fn estimate(&self) -> Option<BaseEstimate> {
         self.last
     }
+
+    /// Which legs the gait has standing now (hardware order FR, FL, RR, RL).
+    pub fn scheduled_stance(&self) -> [bool; 4] {
+        self.phase_stance()
+    }
+
+    /// Brings the trot's clock in step with the feet another controller puts down (DAgger's
+    /// expert labelling a student's steps): when exactly one diagonal pair is on the ground,
+    /// mid-way through a half cycle, and the schedule has the other pair standing, the
+    /// schedule moves on half a period. Without it the expert's labels depended on a phase
+    /// that nothing in the student's observation carries.
+    pub fn follow_contacts(&mut self, contacts: [bool; 4]) {
+        if self.standing {
+            return;
+        }
+        let c = self.config;
+        let frac = (self.t / c.gait_period_s).rem_euclid(1.0);
+        let into_half = (frac % 0.5) / 0.5;
+        if !(0.2..=0.8).contains(&into_half) {
+            return;
+        }
+        // Legs 0 and 3 (FR, RL) trot together, as do 1 and 2 (FL, RR): see phase_stance.
+        let first_down = contacts[0] && contacts[3] && !contacts[1] && !contacts[2];
+        let second_down = contacts[1] && contacts[2] && !contacts[0] && !contacts[3];
+        let first_scheduled = frac < c.duty;
+        if (first_down && !first_scheduled) || (second_down && first_scheduled) {
+            self.t += c.gait_period_s / 2.0;
+        }
+    }
 }
 
 impl Controller for ModelBased {

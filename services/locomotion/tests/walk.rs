@@ -206,3 +206,61 @@ fn stands_still_on_a_zero_command() {
     assert!(r.mean_vx.abs() < 0.02 && r.mean_vy.abs() < 0.02 && r.mean_wz.abs() < 0.02);
     assert!(r.drift_m < 0.15, "moved {} m standing", r.drift_m);
 }
+
+#[test]
+fn the_trot_clock_follows_the_feet_another_controller_puts_down() {
+    let model = a1();
+    let mut robot = SimRobot::new(&model, PhysicsConfig::default());
+    robot.settle_in_default_pose(0.5);
+    let mut sensors = Sensors::new(
+        SensorNoise::default(),
+        rand_chacha::ChaCha8Rng::seed_from_u64(3),
+    );
+    let mut ctrl = ModelBased::new(&model, ModelBasedConfig::default());
+    let dt = robot.config().dt_s;
+    let walk = VelocityCommand {
+        vx_m_s: 0.4,
+        ..Default::default()
+    };
+    // Walk until the gait runs, then stop at the middle of a half cycle (period 0.2 s).
+    let mut steps = 0;
+    while ctrl.scheduled_stance() == [true; 4] || steps < 1000 {
+        let s = sensors.low_state(&robot);
+        let low = ctrl.step(&s, &walk, None, dt);
+        robot.step_low_cmd(&low);
+        steps += 1;
+        assert!(steps < 5000, "the trot never started");
+    }
+    let mut mid = 0;
+    while mid < 200 {
+        let st = ctrl.scheduled_stance();
+        let s = sensors.low_state(&robot);
+        let low = ctrl.step(&s, &walk, None, dt);
+        robot.step_low_cmd(&low);
+        mid += 1;
+        // 25 steps (50 ms) into a half cycle of 50 steps: the stance set just changed 25 ago.
+        if st != ctrl.scheduled_stance() {
+            for _ in 0..25 {
+                let s = sensors.low_state(&robot);
+                let low = ctrl.step(&s, &walk, None, dt);
+                robot.step_low_cmd(&low);
+            }
+            break;
+        }
+    }
+    let now = ctrl.scheduled_stance();
+    assert!(
+        now[0] == now[3] && now[1] == now[2] && now[0] != now[1],
+        "{now:?}"
+    );
+    // The feet say the same pair: nothing changes.
+    ctrl.follow_contacts(now);
+    assert_eq!(ctrl.scheduled_stance(), now);
+    // The feet say the other pair is down: the schedule moves on half a period.
+    let other = now.map(|b| !b);
+    ctrl.follow_contacts(other);
+    assert_eq!(ctrl.scheduled_stance(), other);
+    // All four down (no trot to follow): nothing changes.
+    ctrl.follow_contacts([true; 4]);
+    assert_eq!(ctrl.scheduled_stance(), other);
+}

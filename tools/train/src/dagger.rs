@@ -42,6 +42,9 @@ pub struct DaggerConfig {
     pub max_samples: usize,
     pub seed: u64,
     pub threads: usize,
+    /// When the student drives, the expert's gait clock follows the feet it puts down
+    /// (`ModelBased::follow_contacts`).
+    pub follow_contacts: bool,
 }
 
 impl Default for DaggerConfig {
@@ -58,6 +61,7 @@ impl Default for DaggerConfig {
             max_samples: 400_000,
             seed: 1,
             threads: 2,
+            follow_contacts: true,
         }
     }
 }
@@ -155,7 +159,8 @@ fn rows(t: &Tensor) -> candle_core::Result<Vec<Vec<f32>>> {
 
 /// Runs `envs` environments of `env_config` for `steps` policy steps, the expert driving each
 /// step with probability `beta` and the network's actor (its mean, the velocity estimator's
-/// output in the observation, a zero force estimate) otherwise; every state labelled.
+/// output in the observation, a zero force estimate) otherwise; every state labelled (with
+/// `follow`, by an expert whose gait clock follows the student's footfalls).
 #[allow(clippy::too_many_arguments)]
 pub fn rollout(
     model: &RobotModel,
@@ -166,6 +171,7 @@ pub fn rollout(
     beta: f64,
     seed: u64,
     threads: usize,
+    follow: bool,
 ) -> Result<(Samples, RolloutStats), TrainError> {
     let device = Device::Cpu;
     let mut slots: Vec<Slot> = (0..envs)
@@ -219,6 +225,9 @@ pub fn rollout(
                                 let sum = std::cell::Cell::new([0.0f32; 12]);
                                 let expert = &mut s.expert;
                                 let mut control = |st: &LowState| -> LowCmd {
+                                    if !drive && follow {
+                                        expert.follow_contacts(st.foot_force_n.map(|f| f > 10.0));
+                                    }
                                     let c = expert.step(st, &command, None, dt);
                                     let mut acc = sum.get();
                                     for (a, b) in
@@ -346,6 +355,7 @@ pub fn warm_start(
             beta,
             cfg.seed.wrapping_add(it as u64 * 7919),
             cfg.threads,
+            cfg.follow_contacts,
         )?;
         data.append(samples, cfg.max_samples);
         let n = data.len();

@@ -145,6 +145,9 @@ enum Command {
         /// DAgger: the expert's share falls by this factor per iteration (from 1).
         #[arg(long, default_value_t = 0.7)]
         dagger_beta_decay: f64,
+        /// DAgger: the expert's gait clock does not follow the student's footfalls.
+        #[arg(long)]
+        dagger_no_follow: bool,
         /// DAgger: passes over everything gathered, per iteration.
         #[arg(long, default_value_t = 4)]
         dagger_epochs: usize,
@@ -255,6 +258,7 @@ fn run(cli: Cli) -> Result<()> {
             fine_tune_action_std,
             fine_tune_learning_rate,
             dagger_beta_decay,
+            dagger_no_follow,
             dagger_epochs,
             eval_envs,
             eval_steps,
@@ -285,6 +289,7 @@ fn run(cli: Cli) -> Result<()> {
                 steps_per_env: dagger_steps,
                 beta_decay: dagger_beta_decay,
                 epochs: dagger_epochs,
+                follow_contacts: !dagger_no_follow,
                 seed,
                 threads,
                 ..DaggerConfig::default()
@@ -581,6 +586,7 @@ fn measure(
         beta,
         seed,
         o.dagger.threads,
+        o.dagger.follow_contacts,
     )?;
     let mut pushed = env;
     // The expert's command range, so that only the pushes differ.
@@ -594,6 +600,7 @@ fn measure(
         beta,
         seed,
         o.dagger.threads,
+        o.dagger.follow_contacts,
     )?;
     let r = StageResult {
         stage: stage.into(),

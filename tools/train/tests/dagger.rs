@@ -23,14 +23,14 @@ fn the_expert_walks_the_training_environment_and_labels_every_step() {
     let net = ActorCritic::new(1, 1.0, &Device::Cpu).unwrap();
     let env = expert_env(PolicyEnvConfig::default());
     assert!(!env.pushes.enabled && env.command.vy_m_s == [-0.3, 0.3]);
-    let (samples, stats) = rollout(&model, &net, env, 4, 250, 1.0, 3, 2).unwrap();
+    let (samples, stats) = rollout(&model, &net, env, 4, 250, 1.0, 3, 2, true).unwrap();
     eprintln!("{stats:?}");
     assert_eq!(samples.len(), 1000);
     assert_eq!(stats.expert_share, 1.0);
     assert_eq!(stats.falls, 0, "the model-based controller fell: {stats:?}");
     assert!(stats.tracking_error_m_s < 0.2, "{stats:?}");
     // The untrained student alone does not walk.
-    let (_, student) = rollout(&model, &net, env, 4, 250, 0.0, 3, 2).unwrap();
+    let (_, student) = rollout(&model, &net, env, 4, 250, 0.0, 3, 2, true).unwrap();
     assert!(student.falls > 0 || student.tracking_error_m_s > 2.0 * stats.tracking_error_m_s);
 }
 
@@ -39,7 +39,7 @@ fn dagger_lowers_the_imitation_error_on_held_out_states() {
     let model = a1();
     let net = ActorCritic::new(2, 1.0, &Device::Cpu).unwrap();
     let env = expert_env(PolicyEnvConfig::default());
-    let (held_out, _) = rollout(&model, &net, env, 4, 100, 1.0, 99, 2).unwrap();
+    let (held_out, _) = rollout(&model, &net, env, 4, 100, 1.0, 99, 2, true).unwrap();
     let before = imitation_loss(&net, &held_out).unwrap();
     let cfg = DaggerConfig {
         iterations: 2,
