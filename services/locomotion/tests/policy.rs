@@ -133,8 +133,8 @@ fn equivalent_action_inverts_the_policys_own_pd_law_and_converts_torques() {
         0.0, 0.8, -1.5, 0.0, 0.8, -1.5, 0.0, 1.0, -1.5, 0.0, 1.0, -1.5,
     ];
     let mut s = ipc_types::LowState::default();
-    for i in 0..12 {
-        s.q_rad[i] = q0[i] as f32 + 0.05 * i as f32;
+    for (i, q) in q0.iter().enumerate() {
+        s.q_rad[i] = *q as f32 + 0.05 * i as f32;
         s.dq_rad_s[i] = 3.0 - 0.5 * i as f32;
     }
     // The policy's own command means its own action, whatever the state.
@@ -144,10 +144,10 @@ fn equivalent_action_inverts_the_policys_own_pd_law_and_converts_torques() {
         assert!((x - y).abs() < 1e-4, "{a:?} -> {back:?}");
     }
     // A pure torque at rest in the default pose: tau / Kp 20 / 0.25 rad per unit.
-    let mut rest = ipc_types::LowState::default();
-    for i in 0..12 {
-        rest.q_rad[i] = q0[i] as f32;
-    }
+    let rest = ipc_types::LowState {
+        q_rad: q0.map(|q| q as f32),
+        ..Default::default()
+    };
     let mut c = ipc_types::LowCmd::default();
     c.tau_ff_nm[0] = 2.0; // hardware FR hip
     let e = equivalent_action(&c, &rest, &q0);
@@ -175,8 +175,10 @@ fn the_policy_observes_the_mean_acceleration_since_its_last_step() {
     ];
     let mut p = LearnedPolicy::from_networks(actor, estimator, q0);
     let cmd = VelocityCommand::default();
-    let mut s = LowState::default();
-    s.imu_accel_m_s2 = [4.0, 0.0, 9.81];
+    let mut s = LowState {
+        imu_accel_m_s2: [4.0, 0.0, 9.81],
+        ..Default::default()
+    };
     p.step(&s, &cmd, None, 0.002); // the first state is a policy step at once
                                    // Ten 2 ms states, the accelerometer spiking on one of them (a footfall).
     let mut out = None;

@@ -465,8 +465,8 @@ impl PolicyEnv {
                 .map(|t| t * t)
                 .sum::<f64>();
             self.state = self.sensors.low_state(&self.robot);
-            for k in 0..3 {
-                accel[k] += self.state.imu_accel_m_s2[k];
+            for (a, v) in accel.iter_mut().zip(self.state.imu_accel_m_s2) {
+                *a += v;
             }
         }
         self.mean_accel = accel.map(|a| a / self.physics_per_step as f32);
