@@ -61,7 +61,7 @@ impl Default for DaggerConfig {
             max_samples: 400_000,
             seed: 1,
             threads: 2,
-            follow_contacts: true,
+            follow_contacts: false,
         }
     }
 }

@@ -145,9 +145,10 @@ enum Command {
         /// DAgger: the expert's share falls by this factor per iteration (from 1).
         #[arg(long, default_value_t = 0.7)]
         dagger_beta_decay: f64,
-        /// DAgger: the expert's gait clock does not follow the student's footfalls.
+        /// DAgger: when the student drives, the expert's trot clock follows the diagonal pair
+        /// it puts down (measured: no lower imitation error, see README).
         #[arg(long)]
-        dagger_no_follow: bool,
+        dagger_follow_contacts: bool,
         /// DAgger: passes over everything gathered, per iteration.
         #[arg(long, default_value_t = 4)]
         dagger_epochs: usize,
@@ -258,7 +259,7 @@ fn run(cli: Cli) -> Result<()> {
             fine_tune_action_std,
             fine_tune_learning_rate,
             dagger_beta_decay,
-            dagger_no_follow,
+            dagger_follow_contacts,
             dagger_epochs,
             eval_envs,
             eval_steps,
@@ -289,7 +290,7 @@ fn run(cli: Cli) -> Result<()> {
                 steps_per_env: dagger_steps,
                 beta_decay: dagger_beta_decay,
                 epochs: dagger_epochs,
-                follow_contacts: !dagger_no_follow,
+                follow_contacts: dagger_follow_contacts,
                 seed,
                 threads,
                 ..DaggerConfig::default()
