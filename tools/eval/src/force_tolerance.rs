@@ -54,6 +54,48 @@ pub fn model() -> RobotModel {
 /// Makes a fresh controller for one trial.
 pub type MakeController = dyn Fn(&RobotModel) -> Box<dyn Controller> + Sync;
 
+/// A controller fed the force estimator's newest valid estimate, as the stack feeds it
+/// (`estimate/force` from the force-estimator process, which samples the states at 50 Hz and
+/// sees every command sent): the paper's `learned` row, where the policy reads the force.
+pub struct WithForceEstimate {
+    inner: Box<dyn Controller>,
+    estimator: force_estimator::Estimator,
+    latest: Option<ipc_types::ForceEstimate>,
+}
+
+impl WithForceEstimate {
+    pub fn new(inner: Box<dyn Controller>, estimator: force_estimator::Estimator) -> Self {
+        Self {
+            inner,
+            estimator,
+            latest: None,
+        }
+    }
+}
+
+impl Controller for WithForceEstimate {
+    fn step(
+        &mut self,
+        s: &ipc_types::LowState,
+        command: &VelocityCommand,
+        _force: Option<&ipc_types::ForceEstimate>,
+        dt_s: f64,
+    ) -> ipc_types::LowCmd {
+        if let Some(f) = self.estimator.on_low_state(s, command, dt_s) {
+            if f.valid == 1 {
+                self.latest = Some(f);
+            }
+        }
+        let out = self.inner.step(s, command, self.latest.as_ref(), dt_s);
+        self.estimator.on_low_cmd(&out);
+        out
+    }
+
+    fn base_velocity(&self) -> [f64; 3] {
+        self.inner.base_velocity()
+    }
+}
+
 /// The model-based controller with its defaults.
 pub fn model_based(model: &RobotModel) -> Box<dyn Controller> {
     Box::new(ModelBased::new(model, ModelBasedConfig::default()))

@@ -35,9 +35,13 @@ enum Command {
         /// Folder for the CSV and the plot.
         #[arg(long, default_value = "eval-results")]
         output: PathBuf,
-        /// Also evaluate a learned policy: NAME=FILE, FILE a .safetensors with `actor.*` and
-        /// `velocity_estimator.*` (repeatable; runs with a zero force estimate).
-        #[arg(long, value_name = "NAME=FILE")]
+        /// Also evaluate a learned policy: NAME=FILE[,FORCE], FILE a .safetensors with
+        /// `actor.*` and `velocity_estimator.*` (what `train policy` writes), FORCE the force
+        /// estimator it reads (the co-trained `force_estimator.safetensors`; without it the
+        /// policy reads zero force: the paper's `learned-no-est`). Repeatable, e.g.
+        /// `--learned learned-no-est=runs/A/policy.safetensors --learned
+        /// learned=runs/B/policy.safetensors,runs/B/force_estimator.safetensors`.
+        #[arg(long, value_name = "NAME=FILE[,FORCE]")]
         learned: Vec<String>,
         /// Leave out the model-based controller.
         #[arg(long)]
@@ -540,23 +544,46 @@ fn run(cli: Cli) -> Result<()> {
                 controllers.push(("mpc".into(), Box::new(ft::model_based)));
             }
             for spec in &learned {
-                let (name, file) = spec
+                let (name, files) = spec
                     .split_once('=')
-                    .with_context(|| format!("--learned {spec}: expected NAME=FILE"))?;
+                    .with_context(|| format!("--learned {spec}: expected NAME=FILE[,FORCE]"))?;
+                let (file, force_file) = match files.split_once(',') {
+                    Some((p, f)) => (p, Some(f)),
+                    None => (files, None),
+                };
                 let bytes =
                     std::fs::read(file).with_context(|| format!("--learned: reading {file}"))?;
                 let policy = LearnedPolicy::from_safetensors(&bytes, model.default_pose)
                     .with_context(|| format!("--learned: {file}"))?;
+                let cnn = match force_file {
+                    Some(f) => {
+                        let b =
+                            std::fs::read(f).with_context(|| format!("--learned: reading {f}"))?;
+                        Some(
+                            force_estimator::ForceCnn::from_safetensors(&b)
+                                .with_context(|| format!("--learned: {f}"))?,
+                        )
+                    }
+                    None => None,
+                };
                 let actor = policy.actor.clone();
                 let est = policy.velocity_estimator.clone();
                 controllers.push((
                     name.to_string(),
                     Box::new(move |m: &robot_model::RobotModel| {
-                        Box::new(LearnedPolicy::from_networks(
+                        let policy = Box::new(LearnedPolicy::from_networks(
                             actor.clone(),
                             est.clone(),
                             m.default_pose,
-                        )) as Box<dyn locomotion::Controller>
+                        ));
+                        match &cnn {
+                            Some(cnn) => Box::new(ft::WithForceEstimate::new(
+                                policy,
+                                force_estimator::Estimator::new(cnn.clone(), m.default_pose),
+                            ))
+                                as Box<dyn locomotion::Controller>,
+                            None => policy as Box<dyn locomotion::Controller>,
+                        }
                     }),
                 ));
             }

@@ -1,0 +1,80 @@
+//! The learned-with-estimator row: the controller is fed the force estimator's estimate once
+//! the estimator has its 25 states, and nothing before.
+
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+
+use eval::force_tolerance::WithForceEstimate;
+use ipc_types::{ForceEstimate, LowCmd, LowState, VelocityCommand};
+use locomotion::mpc::{ModelBased, ModelBasedConfig};
+use locomotion::Controller;
+use rand::SeedableRng;
+use sim::sensors::{SensorNoise, Sensors};
+use sim::{PhysicsConfig, SimRobot};
+
+/// The model-based controller, noting what force it is handed at each step.
+struct Recording {
+    inner: ModelBased,
+    seen: Arc<Mutex<Vec<Option<[f32; 3]>>>>,
+}
+
+impl Controller for Recording {
+    fn step(
+        &mut self,
+        s: &LowState,
+        c: &VelocityCommand,
+        f: Option<&ForceEstimate>,
+        dt: f64,
+    ) -> LowCmd {
+        self.seen.lock().unwrap().push(f.map(|f| f.value));
+        self.inner.step(s, c, None, dt)
+    }
+
+    fn base_velocity(&self) -> [f64; 3] {
+        self.inner.base_velocity()
+    }
+}
+
+#[test]
+fn the_wrapped_controller_reads_the_estimate_after_25_states() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let model = eval::force_tolerance::model();
+    let bytes = std::fs::read(root.join("config/models/force_estimator.safetensors")).unwrap();
+    let cnn = force_estimator::ForceCnn::from_safetensors(&bytes).unwrap();
+    let seen = Arc::new(Mutex::new(Vec::new()));
+    let mut ctrl = WithForceEstimate::new(
+        Box::new(Recording {
+            inner: ModelBased::new(&model, ModelBasedConfig::default()),
+            seen: seen.clone(),
+        }),
+        force_estimator::Estimator::new(cnn, model.default_pose),
+    );
+    let mut robot = SimRobot::new(&model, PhysicsConfig::default());
+    robot.settle_in_default_pose(0.5);
+    let mut sensors = Sensors::new(
+        SensorNoise::default(),
+        rand_chacha::ChaCha8Rng::seed_from_u64(5),
+    );
+    let walk = VelocityCommand {
+        vx_m_s: 0.5,
+        ..Default::default()
+    };
+    let dt = robot.config().dt_s;
+    for _ in 0..500 {
+        let s = sensors.low_state(&robot);
+        let low = ctrl.step(&s, &walk, None, dt);
+        robot.step_low_cmd(&low);
+    }
+    let seen = seen.lock().unwrap();
+    let first = seen
+        .iter()
+        .position(|f| f.is_some())
+        .expect("never fed an estimate");
+    // The estimator samples at 50 Hz (every 10th 2 ms state, the first at once): its 25th
+    // state is the 241st LowState.
+    assert_eq!(first, 240, "first estimate at step {first}");
+    assert!(seen[first..].iter().all(|f| f.is_some()));
+    assert!(seen[first..]
+        .iter()
+        .any(|f| f.unwrap().iter().any(|v| *v != 0.0)));
+}
