@@ -22,7 +22,7 @@ use serde::Serialize;
 
 use crate::force_train::clip_grad_norm;
 use crate::policy_env::{PolicyEnv, PolicyEnvConfig};
-use crate::policy_train::{named_trainable, Adam, TrainError};
+use crate::policy_train::{gather_rows, map_parallel, named_trainable, shuffle, Adam, TrainError};
 use crate::ppo::{scalar, ActorCritic};
 
 /// DAgger's settings.
@@ -203,69 +203,46 @@ pub fn rollout(
             &device,
         )?)?)?;
         let expert_drives: Vec<bool> = (0..envs).map(|_| rng.random::<f64>() < beta).collect();
-        let per = envs.div_ceil(threads.max(1));
-        let results: Vec<(crate::policy_env::Step, [f32; 12], f32)> = std::thread::scope(|sc| {
-            let handles: Vec<_> = slots
-                .chunks_mut(per)
-                .zip(mean.chunks(per))
-                .zip(expert_drives.chunks(per))
-                .map(|((slots, mean), drives)| {
-                    sc.spawn(move || {
-                        slots
-                            .iter_mut()
-                            .zip(mean)
-                            .zip(drives)
-                            .map(|((s, m), &drive)| {
-                                let student: [f32; 12] =
-                                    m.as_slice().try_into().expect("12 actions");
-                                let student_cmd = action_to_low_cmd(&student, &default_pose);
-                                let command = s.env.command;
-                                let dt = s.env.physics_dt_s();
-                                // Both closures below see the sum: a Cell, not two borrows.
-                                let sum = std::cell::Cell::new([0.0f32; 12]);
-                                let expert = &mut s.expert;
-                                let mut control = |st: &LowState| -> LowCmd {
-                                    if !drive && follow {
-                                        expert.follow_contacts(st.foot_force_n.map(|f| f > 10.0));
-                                    }
-                                    let c = expert.step(st, &command, None, dt);
-                                    let mut acc = sum.get();
-                                    for (a, b) in
-                                        acc.iter_mut().zip(equivalent_action(&c, st, &default_pose))
-                                    {
-                                        *a += b;
-                                    }
-                                    sum.set(acc);
-                                    if drive {
-                                        c
-                                    } else {
-                                        student_cmd
-                                    }
-                                };
-                                let mut label = [0.0f32; 12];
-                                let step = s.env.step_with(&mut control, |n| {
-                                    label = sum.get().map(|x| x / n as f32);
-                                    if drive {
-                                        label
-                                    } else {
-                                        student
-                                    }
-                                });
-                                let yaw_rate = s.env.robot().base().angular_velocity_world_rad_s.z;
-                                (
-                                    step,
-                                    label,
-                                    (command.wz_rad_s as f64 - yaw_rate).abs() as f32,
-                                )
-                            })
-                            .collect::<Vec<_>>()
-                    })
-                })
-                .collect();
-            handles
-                .into_iter()
-                .flat_map(|h| h.join().expect("rollout thread"))
-                .collect()
+        let results = map_parallel(&mut slots, threads, |e, s| {
+            let drive = expert_drives[e];
+            let student: [f32; 12] = mean[e].as_slice().try_into().expect("12 actions");
+            let student_cmd = action_to_low_cmd(&student, &default_pose);
+            let command = s.env.command;
+            let dt = s.env.physics_dt_s();
+            // Both closures below see the sum: a Cell, not two borrows.
+            let sum = std::cell::Cell::new([0.0f32; 12]);
+            let expert = &mut s.expert;
+            let mut control = |st: &LowState| -> LowCmd {
+                if !drive && follow {
+                    expert.follow_contacts(st.foot_force_n.map(|f| f > 10.0));
+                }
+                let c = expert.step(st, &command, None, dt);
+                let mut acc = sum.get();
+                for (a, b) in acc.iter_mut().zip(equivalent_action(&c, st, &default_pose)) {
+                    *a += b;
+                }
+                sum.set(acc);
+                if drive {
+                    c
+                } else {
+                    student_cmd
+                }
+            };
+            let mut label = [0.0f32; 12];
+            let step = s.env.step_with(&mut control, |n| {
+                label = sum.get().map(|x| x / n as f32);
+                if drive {
+                    label
+                } else {
+                    student
+                }
+            });
+            let yaw_rate = s.env.robot().base().angular_velocity_world_rad_s.z;
+            (
+                step,
+                label,
+                (command.wz_rad_s as f64 - yaw_rate).abs() as f32,
+            )
         });
         for (e, (step, label, yaw_err)) in results.into_iter().enumerate() {
             let c = slots[e].env.command;
@@ -362,18 +339,10 @@ pub fn warm_start(
         let mut order: Vec<usize> = (0..n).collect();
         let (mut actor_sum, mut vel_sum, mut batches) = (0.0, 0.0, 0usize);
         for _ in 0..cfg.epochs {
-            for k in (1..n).rev() {
-                let j = rng.random_range(0..=k);
-                order.swap(k, j);
-            }
+            shuffle(&mut order, &mut rng);
             for chunk in order.chunks(cfg.batch.max(1)) {
                 let m = chunk.len();
-                let gather = |src: &[f32], w: usize| -> Vec<f32> {
-                    chunk
-                        .iter()
-                        .flat_map(|&i| src[i * w..(i + 1) * w].iter().copied())
-                        .collect()
-                };
+                let gather = |src: &[f32], w: usize| gather_rows(src, w, chunk);
                 let obs = Tensor::from_vec(gather(&data.obs, 48), (m, 48), &device)?;
                 let lab = Tensor::from_vec(gather(&data.labels, 12), (m, 12), &device)?;
                 let est = Tensor::from_vec(gather(&data.est, STATE_LEN), (m, STATE_LEN), &device)?;

@@ -225,10 +225,7 @@ pub fn train_epoch(
     rng: &mut ChaCha8Rng,
     mut on_batch: impl FnMut(usize),
 ) -> candle_core::Result<f64> {
-    for k in (1..train.len()).rev() {
-        let j = rng.random_range(0..=k);
-        train.swap(k, j);
-    }
+    crate::policy_train::shuffle(train, rng);
     let (mut sum, mut batches) = (0.0f64, 0usize);
     for chunk in train.chunks(cfg.batch_size) {
         let (x, y) = batch(episodes, chunk, &net.device)?;

@@ -338,6 +338,52 @@ fn seed_for(seed: u64, iteration: usize, env: usize, episode: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// Rows `index` of a flat buffer of `width`-value rows, in that order.
+pub fn gather_rows(src: &[f32], width: usize, index: &[usize]) -> Vec<f32> {
+    index
+        .iter()
+        .flat_map(|&i| src[i * width..(i + 1) * width].iter().copied())
+        .collect()
+}
+
+/// Fisher-Yates, from `rng` (the order a seed gives is part of an exact resume).
+pub fn shuffle<T>(v: &mut [T], rng: &mut ChaCha8Rng) {
+    for k in (1..v.len()).rev() {
+        let j = rng.random_range(0..=k);
+        v.swap(k, j);
+    }
+}
+
+/// `f(index, item)` for every item, on `threads` threads each taking a contiguous block; the
+/// results in the items' order (so they do not depend on the thread count).
+pub fn map_parallel<T: Send, R: Send>(
+    items: &mut [T],
+    threads: usize,
+    f: impl Fn(usize, &mut T) -> R + Sync,
+) -> Vec<R> {
+    let per = items.len().div_ceil(threads.max(1)).max(1);
+    let f = &f;
+    std::thread::scope(|sc| {
+        let handles: Vec<_> = items
+            .chunks_mut(per)
+            .enumerate()
+            .map(|(c, block)| {
+                sc.spawn(move || {
+                    block
+                        .iter_mut()
+                        .enumerate()
+                        .map(|(k, item)| f(c * per + k, item))
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().expect("worker thread"))
+            .collect()
+    })
+}
+
 /// PPO's optimiser (everything but the velocity estimator) and the velocity estimator's.
 fn policy_optimisers(
     net: &ActorCritic,
@@ -556,30 +602,11 @@ impl Trainer {
             }
             let act_t = self.tensor(actions.clone(), n, 12)?;
             let logp: Vec<f32> = gaussian_log_prob(&act_t, &mean_t, &log_std)?.to_vec1()?;
-            // Step every env on the threads, each thread a contiguous block.
-            let per = n.div_ceil(self.settings.threads.max(1));
-            let results: Vec<crate::policy_env::Step> = std::thread::scope(|sc| {
-                let handles: Vec<_> = self
-                    .slots
-                    .chunks_mut(per)
-                    .zip(actions.chunks(per * 12))
-                    .map(|(slots, acts)| {
-                        sc.spawn(move || {
-                            slots
-                                .iter_mut()
-                                .zip(acts.chunks(12))
-                                .map(|(s, a)| {
-                                    let a: [f32; 12] = a.try_into().expect("12 actions");
-                                    s.env.step(&a)
-                                })
-                                .collect::<Vec<_>>()
-                        })
-                    })
-                    .collect();
-                handles
-                    .into_iter()
-                    .flat_map(|h| h.join().expect("env thread"))
-                    .collect()
+            let results = map_parallel(&mut self.slots, self.settings.threads, |e, s| {
+                let a: [f32; 12] = actions[e * 12..(e + 1) * 12]
+                    .try_into()
+                    .expect("12 actions");
+                s.env.step(&a)
             });
             for (e, r) in results.iter().enumerate() {
                 let slot = &mut self.slots[e];
@@ -729,18 +756,10 @@ impl Trainer {
         let vars = self.adam.vars();
         let velocity_vars = self.velocity_adam.vars();
         for _ in 0..self.ppo.epochs {
-            for k in (1..order.len()).rev() {
-                let j = rng.random_range(0..=k);
-                order.swap(k, j);
-            }
+            shuffle(&mut order, rng);
             for chunk in order.chunks(mb) {
                 let m = chunk.len();
-                let gather = |src: &[f32], w: usize| -> Vec<f32> {
-                    chunk
-                        .iter()
-                        .flat_map(|&i| src[i * w..(i + 1) * w].iter().copied())
-                        .collect()
-                };
+                let gather = |src: &[f32], w: usize| gather_rows(src, w, chunk);
                 let gather64 =
                     |src: &[f64]| -> Vec<f32> { chunk.iter().map(|&i| src[i] as f32).collect() };
                 let obs = self.tensor(gather(&ro.obs, 48), m, 48)?;
@@ -851,26 +870,16 @@ impl Trainer {
         }
         let f = self.settings.force_max_zero_fraction;
         let allowed = ((tug.len() as f64) * f / (1.0 - f).max(1e-6)).floor() as usize;
-        for k in (1..zero.len()).rev() {
-            let j = rng.random_range(0..=k);
-            zero.swap(k, j);
-        }
+        shuffle(&mut zero, rng);
         zero.truncate(allowed);
         tug.extend(zero);
-        for k in (1..tug.len()).rev() {
-            let j = rng.random_range(0..=k);
-            tug.swap(k, j);
-        }
+        shuffle(&mut tug, rng);
         let net = ForceNet::new(&self.force_varmap)?;
         let vars = self.force_adam.vars();
         let (mut sum, mut count) = (0.0, 0);
         for chunk in tug.chunks(self.settings.force_batch.max(1)) {
-            let mut x = Vec::with_capacity(chunk.len() * w);
-            let mut y = Vec::with_capacity(chunk.len() * OUTPUTS);
-            for &i in chunk {
-                x.extend_from_slice(&ro.force_windows[i * w..(i + 1) * w]);
-                y.extend_from_slice(&labels[i]);
-            }
+            let x = gather_rows(&ro.force_windows, w, chunk);
+            let y: Vec<f32> = chunk.iter().flat_map(|&i| labels[i]).collect();
             let xt = Tensor::from_vec(x, (chunk.len(), HISTORY, STATE_LEN), &self.device)?;
             let yt = Tensor::from_vec(y, (chunk.len(), OUTPUTS), &self.device)?;
             let loss = candle_nn::loss::mse(&net.forward(&xt)?, &yt)?;
