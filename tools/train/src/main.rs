@@ -577,32 +577,25 @@ fn measure(
     stage: &str,
     beta: f64,
 ) -> Result<StageResult> {
-    let seed = 0xE7A1;
-    let (_, without) = rollout(
-        model,
-        net,
-        expert_env(env),
-        o.eval_envs,
-        o.eval_steps,
-        beta,
-        seed,
-        o.dagger.threads,
-        o.dagger.follow_contacts,
-    )?;
+    let run = |e: PolicyEnvConfig| {
+        rollout(
+            model,
+            net,
+            e,
+            o.eval_envs,
+            o.eval_steps,
+            beta,
+            0xE7A1,
+            o.dagger.threads,
+            o.dagger.follow_contacts,
+        )
+        .map(|(_, stats)| stats)
+    };
+    let without = run(expert_env(env))?;
     let mut pushed = env;
     // The expert's command range, so that only the pushes differ.
     pushed.command = expert_env(env).command;
-    let (_, with) = rollout(
-        model,
-        net,
-        pushed,
-        o.eval_envs,
-        o.eval_steps,
-        beta,
-        seed,
-        o.dagger.threads,
-        o.dagger.follow_contacts,
-    )?;
+    let with = run(pushed)?;
     let r = StageResult {
         stage: stage.into(),
         without_pushes: without,
