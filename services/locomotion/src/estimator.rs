@@ -10,9 +10,9 @@
 //! 0.38 m/s lockstep; after a locomotion restart in the real-time stack as low as 0.1 against
 //! 0.4, and AMCL fell 12 m behind). The feedback keeps the schedule's reading on purpose: the
 //! gains were tuned on it, and fed the contact-gated value the controller walked a different
-//! gait (flight fraction 0.27 -> 0.14) under which the force estimator, trained on this
-//! gait, lost most of its tug signal (`eval tug-detection --seed 99`, 25 N: 0.96 -> 0.65
-//! accuracy even with the estimator retrained on the new gait).
+//! gait (flight fraction 0.27 -> 0.14) under which the force estimator lost most of its tug
+//! signal: retrained on that gait, the detector found 0.18 of the 25 N tugs of `eval
+//! tug-detection --trials 100` (see README, Locomotion).
 
 use ipc_types::LowState;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};

@@ -194,6 +194,40 @@ pub fn equivalent_action(cmd: &LowCmd, s: &LowState, default_pose: &[f64; 12]) -
 /// The policy's and the estimators' rate: 50 Hz.
 pub const SAMPLE_DT_S: f64 = 0.02;
 
+/// The accelerometer's mean over the states since the last 50 Hz sample: the acceleration
+/// that the observation and the estimators' state carry (the trunk's velocity change over the
+/// policy step, as the paper's simulation measures it; a single 2 ms reading at 50 Hz would
+/// alias the trot's footfall spikes). The one place for it: [`StateSampler`], the learned
+/// policy's runtime and the training environment all average through it.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct MeanAcceleration {
+    sum: [f32; 3],
+    n: u32,
+}
+
+impl MeanAcceleration {
+    /// Adds a state's reading (a non-finite one is left out).
+    pub fn push(&mut self, s: &LowState) {
+        if s.imu_accel_m_s2.iter().all(|v| v.is_finite()) {
+            for (a, v) in self.sum.iter_mut().zip(s.imu_accel_m_s2) {
+                *a += v;
+            }
+            self.n += 1;
+        }
+    }
+
+    /// `s` with its acceleration replaced by the mean since the last call (unchanged when no
+    /// reading came), and the mean restarted.
+    pub fn take_into(&mut self, s: &LowState) -> LowState {
+        let mut out = *s;
+        if self.n > 0 {
+            out.imu_accel_m_s2 = self.sum.map(|v| v / self.n as f32);
+        }
+        *self = Self::default();
+        out
+    }
+}
+
 /// Turns the 500 Hz LowState stream into the 42-value [`state`] at 50 Hz. The acceleration
 /// in the state is the mean over the samples since the previous state (the trunk's velocity
 /// change over the policy step, as the paper's simulation measures it): a single 2 ms
@@ -202,8 +236,7 @@ pub struct StateSampler {
     default_pose: [f64; 12],
     last_action: [f32; 12],
     since_s: f64,
-    accel_sum: [f32; 3],
-    accel_n: u32,
+    accel: MeanAcceleration,
 }
 
 impl StateSampler {
@@ -213,8 +246,7 @@ impl StateSampler {
             last_action: [0.0; 12],
             // The first state is sampled at once.
             since_s: f64::INFINITY,
-            accel_sum: [0.0; 3],
-            accel_n: 0,
+            accel: MeanAcceleration::default(),
         }
     }
 
@@ -230,12 +262,7 @@ impl StateSampler {
         command: &VelocityCommand,
         dt_s: f64,
     ) -> Option<[f32; STATE_LEN]> {
-        if s.imu_accel_m_s2.iter().all(|v| v.is_finite()) {
-            for k in 0..3 {
-                self.accel_sum[k] += s.imu_accel_m_s2[k];
-            }
-            self.accel_n += 1;
-        }
+        self.accel.push(s);
         self.since_s += dt_s;
         if self.since_s < SAMPLE_DT_S - 1e-6 {
             return None;
@@ -245,12 +272,7 @@ impl StateSampler {
         } else {
             0.0
         };
-        let mut averaged = *s;
-        if self.accel_n > 0 {
-            averaged.imu_accel_m_s2 = self.accel_sum.map(|v| v / self.accel_n as f32);
-        }
-        self.accel_sum = [0.0; 3];
-        self.accel_n = 0;
+        let averaged = self.accel.take_into(s);
         Some(state(
             &averaged,
             command,
@@ -314,8 +336,7 @@ pub struct LearnedPolicy {
     velocity: [f32; 3],
     since_policy_s: f64,
     last: Option<LowCmd>,
-    accel_sum: [f32; 3],
-    accel_n: u32,
+    accel: MeanAcceleration,
 }
 
 impl LearnedPolicy {
@@ -331,8 +352,7 @@ impl LearnedPolicy {
             velocity: [0.0; 3],
             since_policy_s: f64::INFINITY,
             last: None,
-            accel_sum: [0.0; 3],
-            accel_n: 0,
+            accel: MeanAcceleration::default(),
         }
     }
 
@@ -360,25 +380,12 @@ impl crate::Controller for LearnedPolicy {
         dt_s: f64,
     ) -> LowCmd {
         self.since_policy_s += dt_s;
-        if s.imu_accel_m_s2.iter().all(|v| v.is_finite()) {
-            for k in 0..3 {
-                self.accel_sum[k] += s.imu_accel_m_s2[k];
-            }
-            self.accel_n += 1;
-        }
+        self.accel.push(s);
         if let (Some(last), true) = (self.last, self.since_policy_s < Self::POLICY_DT_S - 1e-9) {
             return last;
         }
         self.since_policy_s = 0.0;
-        // The acceleration of the observation is the mean since the last policy step, as
-        // `StateSampler` gives it to the estimators and the training environment to both.
-        let mut averaged = *s;
-        if self.accel_n > 0 {
-            averaged.imu_accel_m_s2 = self.accel_sum.map(|v| v / self.accel_n as f32);
-        }
-        self.accel_sum = [0.0; 3];
-        self.accel_n = 0;
-        let s = &averaged;
+        let s = &self.accel.take_into(s);
         let f = force.map(|f| f.value).unwrap_or([0.0; 3]);
         let obs = observation(
             s,

@@ -11,7 +11,7 @@
 //! the tug push (the force estimator's label, as in `force_data`).
 
 use ipc_types::{LowCmd, LowState, VelocityCommand};
-use locomotion::policy::{action_to_low_cmd, observation};
+use locomotion::policy::{action_to_low_cmd, observation, MeanAcceleration};
 use nalgebra::UnitQuaternion;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -292,10 +292,10 @@ pub struct PolicyEnv {
     step_in_episode: u64,
     physics_per_step: usize,
     push_label: [f32; 3],
-    /// The accelerometer's mean over the last policy step: the observation's and the
-    /// estimators' acceleration, as `locomotion::policy::StateSampler` and the run-time
-    /// policy give it.
-    mean_accel: [f32; 3],
+    /// The newest state with the accelerometer's mean over the last policy step
+    /// (`locomotion::policy::MeanAcceleration`): what the observation and the estimators
+    /// read, as the run-time policy and `StateSampler` give it.
+    observed: LowState,
 }
 
 impl PolicyEnv {
@@ -346,7 +346,7 @@ impl PolicyEnv {
             step_in_episode: 0,
             physics_per_step,
             push_label: [0.0; 3],
-            mean_accel: state.imu_accel_m_s2,
+            observed: state,
         };
         env.command = env.sample_command();
         env
@@ -378,8 +378,7 @@ impl PolicyEnv {
         velocity_estimate: [f32; 3],
         force_estimate: [f32; 3],
     ) -> [f32; 48] {
-        let mut s = self.state;
-        s.imu_accel_m_s2 = self.mean_accel;
+        let mut s = self.observed;
         let n = self.config.noise;
         let mut u = |a: f64| {
             if a > 0.0 {
@@ -454,7 +453,7 @@ impl PolicyEnv {
             self.robot.set_base_linear_velocity(p.velocity_world_m_s);
         }
         let mut torque_sq = 0.0;
-        let mut accel = [0.0f32; 3];
+        let mut accel = MeanAcceleration::default();
         for _ in 0..self.physics_per_step {
             let cmd = control(&self.state);
             self.robot.step_low_cmd(&cmd);
@@ -465,11 +464,9 @@ impl PolicyEnv {
                 .map(|t| t * t)
                 .sum::<f64>();
             self.state = self.sensors.low_state(&self.robot);
-            for (a, v) in accel.iter_mut().zip(self.state.imu_accel_m_s2) {
-                *a += v;
-            }
+            accel.push(&self.state);
         }
-        self.mean_accel = accel.map(|a| a / self.physics_per_step as f32);
+        self.observed = accel.take_into(&self.state);
         torque_sq /= self.physics_per_step as f64;
         let action = &action(self.physics_per_step);
         self.step_in_episode += 1;
@@ -567,10 +564,8 @@ impl PolicyEnv {
     /// The 42-value state the velocity and force estimators read (the observation's first
     /// 42 values, without noise).
     pub fn estimator_state(&self) -> [f32; 42] {
-        let mut s = self.state;
-        s.imu_accel_m_s2 = self.mean_accel;
         locomotion::policy::state(
-            &s,
+            &self.observed,
             &self.command,
             &self.model.default_pose,
             &self.last_action,

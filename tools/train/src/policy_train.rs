@@ -974,7 +974,8 @@ impl Trainer {
         self.env_config = info.env_config;
         self.iteration = info.iteration;
         self.env_steps = info.env_steps;
-        self.new_episodes();
+        // No new episodes here: the next `iteration()` starts them, as it does at every
+        // checkpoint iteration (building them twice costs a world per environment).
         Ok(())
     }
 
