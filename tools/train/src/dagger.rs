@@ -42,9 +42,88 @@ pub struct DaggerConfig {
     pub max_samples: usize,
     pub seed: u64,
     pub threads: usize,
+    pub expert: ExpertSettings,
+}
+
+/// The expert as DAgger runs it: the model-based controller with a slower trot and softer
+/// loops than it walks with on its own, so that a 50 Hz held PD target can follow it. Over
+/// the expert's command range, its previous label held (8 envs x 400 steps, `cargo run
+/// --release -p train --example interface_oracle -- -1 8 400` with PERIOD, GAIN, YAW, SWING
+/// set): its own settings 2.8 falls/min, tracking error 0.147 m/s, step-to-step label change
+/// (mean squared, action units) 3.37; these 0 falls/min, 0.095 m/s, 0.78, yaw-rate error
+/// 0.23 rad/s (0.35 with the yaw loop softened like roll and pitch).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ExpertSettings {
+    pub drive: ExpertDrive,
     /// When the student drives, the expert's gait clock follows the feet it puts down
     /// (`ModelBased::follow_contacts`).
     pub follow_contacts: bool,
+    /// The trot's period (the model-based controller's own: 0.2 s).
+    pub gait_period_s: f64,
+    /// Factors on the orientation loop's gains (kp_orientation, kd_angular): roll and
+    /// pitch, and yaw.
+    pub orientation_gain_scale: f64,
+    pub yaw_gain_scale: f64,
+    /// Factor on the swing legs' gains (swing_kp, swing_kd).
+    pub swing_gain_scale: f64,
+}
+
+impl Default for ExpertSettings {
+    fn default() -> Self {
+        Self {
+            drive: ExpertDrive::HeldLabel,
+            follow_contacts: false,
+            gait_period_s: 0.4,
+            orientation_gain_scale: 0.5,
+            yaw_gain_scale: 2.0,
+            swing_gain_scale: 0.5,
+        }
+    }
+}
+
+impl ExpertSettings {
+    /// The model-based controller as it runs on its own (the settings before this option).
+    pub fn physics_rate() -> Self {
+        let c = ModelBasedConfig::default();
+        Self {
+            drive: ExpertDrive::PhysicsRate,
+            follow_contacts: false,
+            gait_period_s: c.gait_period_s,
+            orientation_gain_scale: 1.0,
+            yaw_gain_scale: 1.0,
+            swing_gain_scale: 1.0,
+        }
+    }
+
+    pub fn controller_config(&self) -> ModelBasedConfig {
+        let mut c = ModelBasedConfig {
+            gait_period_s: self.gait_period_s,
+            ..ModelBasedConfig::default()
+        };
+        for k in 0..2 {
+            c.kp_orientation[k] *= self.orientation_gain_scale;
+            c.kd_angular[k] *= self.orientation_gain_scale;
+        }
+        c.kp_orientation[2] *= self.yaw_gain_scale;
+        c.kd_angular[2] *= self.yaw_gain_scale;
+        c.swing_kp *= self.swing_gain_scale;
+        c.swing_kd *= self.swing_gain_scale;
+        c
+    }
+}
+
+/// How the expert drives the steps it drives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default, clap::ValueEnum)]
+pub enum ExpertDrive {
+    /// Its previous step's label held as the policy's PD target for the step (the first step
+    /// of an episode: its first command's equivalent action): the student's own interface, so
+    /// the states it shows are those a student's held targets produce. Measured at 0.5 m/s
+    /// (`cargo run --release -p train --example interface_oracle`): 1.5 falls/min, where the
+    /// first command's equivalent action held falls 33/min.
+    #[default]
+    HeldLabel,
+    /// Its own commands at the physics rate (torques and gains the policy cannot give).
+    PhysicsRate,
 }
 
 impl Default for DaggerConfig {
@@ -61,7 +140,7 @@ impl Default for DaggerConfig {
             max_samples: 400_000,
             seed: 1,
             threads: 2,
-            follow_contacts: false,
+            expert: ExpertSettings::default(),
         }
     }
 }
@@ -109,6 +188,8 @@ struct Slot {
     env: PolicyEnv,
     expert: ModelBased,
     episodes: u64,
+    /// The last step's label: what [`ExpertDrive::HeldLabel`] holds next.
+    last_label: Option<[f32; 12]>,
 }
 
 /// Samples gathered: observations, labels (the expert's actions), estimator states, velocity
@@ -124,6 +205,15 @@ pub struct Samples {
 impl Samples {
     pub fn len(&self) -> usize {
         self.labels.len() / 12
+    }
+
+    /// Observations (48 a row) and the expert's labels (12 a row), in the order gathered.
+    pub fn observations(&self) -> &[f32] {
+        &self.obs
+    }
+
+    pub fn labels(&self) -> &[f32] {
+        &self.labels
     }
 
     pub fn is_empty(&self) -> bool {
@@ -160,7 +250,7 @@ fn rows(t: &Tensor) -> candle_core::Result<Vec<Vec<f32>>> {
 /// Runs `envs` environments of `env_config` for `steps` policy steps, the expert driving each
 /// step with probability `beta` and the network's actor (its mean, the velocity estimator's
 /// output in the observation, a zero force estimate) otherwise; every state labelled (with
-/// `follow`, by an expert whose gait clock follows the student's footfalls).
+/// the expert as `expert` sets it).
 #[allow(clippy::too_many_arguments)]
 pub fn rollout(
     model: &RobotModel,
@@ -171,14 +261,20 @@ pub fn rollout(
     beta: f64,
     seed: u64,
     threads: usize,
-    follow: bool,
+    expert: &ExpertSettings,
 ) -> Result<(Samples, RolloutStats), TrainError> {
+    let (follow, expert_drive, expert_config) = (
+        expert.follow_contacts,
+        expert.drive,
+        expert.controller_config(),
+    );
     let device = Device::Cpu;
     let mut slots: Vec<Slot> = (0..envs)
         .map(|e| Slot {
             env: PolicyEnv::new(model, env_config, seed_for(seed, 0, e, 0)),
-            expert: ModelBased::new(model, ModelBasedConfig::default()),
+            expert: ModelBased::new(model, expert_config),
             episodes: 1,
+            last_label: None,
         })
         .collect();
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xBE7A);
@@ -211,6 +307,9 @@ pub fn rollout(
             let dt = s.env.physics_dt_s();
             // Both closures below see the sum: a Cell, not two borrows.
             let sum = std::cell::Cell::new([0.0f32; 12]);
+            let held_label = expert_drive == ExpertDrive::HeldLabel;
+            let held: std::cell::Cell<Option<(LowCmd, [f32; 12])>> = std::cell::Cell::new(None);
+            let last_label = s.last_label;
             let expert = &mut s.expert;
             let mut control = |st: &LowState| -> LowCmd {
                 if !drive && follow {
@@ -222,21 +321,36 @@ pub fn rollout(
                     *a += b;
                 }
                 sum.set(acc);
-                if drive {
-                    c
-                } else {
+                if held_label {
+                    // The held expert's decision for this step, whoever drives it.
+                    let h = held.get().unwrap_or_else(|| {
+                        let a =
+                            last_label.unwrap_or_else(|| equivalent_action(&c, st, &default_pose));
+                        (action_to_low_cmd(&a, &default_pose), a)
+                    });
+                    held.set(Some(h));
+                }
+                if !drive {
                     student_cmd
+                } else if let Some((cmd, _)) = held.get() {
+                    cmd
+                } else {
+                    c
                 }
             };
-            let mut label = [0.0f32; 12];
+            let mut mean = [0.0f32; 12];
             let step = s.env.step_with(&mut control, |n| {
-                label = sum.get().map(|x| x / n as f32);
-                if drive {
-                    label
-                } else {
-                    student
+                mean = sum.get().map(|x| x / n as f32);
+                match (drive, held.get()) {
+                    (true, Some((_, a))) => a,
+                    (true, None) => mean,
+                    (false, _) => student,
                 }
             });
+            s.last_label = Some(mean);
+            // Held: the label is what the held expert does in this state (its previous
+            // step's mean); at the physics rate, this step's mean.
+            let label = held.get().map_or(mean, |(_, a)| a);
             let yaw_rate = s.env.robot().base().angular_velocity_world_rad_s.z;
             (
                 step,
@@ -262,8 +376,9 @@ pub fn rollout(
                 let k = slots[e].episodes;
                 slots[e] = Slot {
                     env: PolicyEnv::new(model, env_config, seed_for(seed, 0, e, k)),
-                    expert: ModelBased::new(model, ModelBasedConfig::default()),
+                    expert: ModelBased::new(model, expert_config),
                     episodes: k + 1,
+                    last_label: None,
                 };
             }
         }
@@ -332,7 +447,7 @@ pub fn warm_start(
             beta,
             cfg.seed.wrapping_add(it as u64 * 7919),
             cfg.threads,
-            cfg.follow_contacts,
+            &cfg.expert,
         )?;
         data.append(samples, cfg.max_samples);
         let n = data.len();

@@ -11,7 +11,7 @@ use force_estimator::manifest::Manifest;
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use train::dagger::{expert_env, rollout, warm_start, DaggerConfig, RolloutStats};
+use train::dagger::{expert_env, rollout, warm_start, DaggerConfig, ExpertDrive, RolloutStats};
 use train::force_data::{rebalance, run_episode, Episode, EpisodeConfig, PushKind};
 use train::force_train::{
     adam, evaluate, init_varmap, restore, set_normalisation, snapshot, train_epoch, ForceNet,
@@ -149,6 +149,11 @@ enum Command {
         /// it puts down (measured: no lower imitation error, see README).
         #[arg(long)]
         dagger_follow_contacts: bool,
+        /// DAgger: how the expert drives its steps: held-label (its previous step's label
+        /// held as the policy's PD target, the student's own interface, with a 0.4 s trot
+        /// and softer loops) or physics-rate (its own 500 Hz commands, its own settings).
+        #[arg(long, value_enum, default_value_t = ExpertDrive::HeldLabel)]
+        dagger_expert_drive: ExpertDrive,
         /// DAgger: passes over everything gathered, per iteration.
         #[arg(long, default_value_t = 4)]
         dagger_epochs: usize,
@@ -260,6 +265,7 @@ fn run(cli: Cli) -> Result<()> {
             fine_tune_learning_rate,
             dagger_beta_decay,
             dagger_follow_contacts,
+            dagger_expert_drive,
             dagger_epochs,
             eval_envs,
             eval_steps,
@@ -290,7 +296,15 @@ fn run(cli: Cli) -> Result<()> {
                 steps_per_env: dagger_steps,
                 beta_decay: dagger_beta_decay,
                 epochs: dagger_epochs,
-                follow_contacts: dagger_follow_contacts,
+                expert: train::dagger::ExpertSettings {
+                    drive: dagger_expert_drive,
+                    follow_contacts: dagger_follow_contacts,
+                    ..if dagger_expert_drive == ExpertDrive::PhysicsRate {
+                        train::dagger::ExpertSettings::physics_rate()
+                    } else {
+                        train::dagger::ExpertSettings::default()
+                    }
+                },
                 seed,
                 threads,
                 ..DaggerConfig::default()
@@ -587,7 +601,7 @@ fn measure(
             beta,
             0xE7A1,
             o.dagger.threads,
-            o.dagger.follow_contacts,
+            &o.dagger.expert,
         )
         .map(|(_, stats)| stats)
     };

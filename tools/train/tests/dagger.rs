@@ -6,7 +6,9 @@ use std::path::Path;
 
 use candle_core::Device;
 use robot_model::RobotModel;
-use train::dagger::{expert_env, imitation_loss, rollout, warm_start, DaggerConfig};
+use train::dagger::{
+    expert_env, imitation_loss, rollout, warm_start, DaggerConfig, ExpertDrive, ExpertSettings,
+};
 use train::policy_env::PolicyEnvConfig;
 use train::ppo::ActorCritic;
 
@@ -23,15 +25,36 @@ fn the_expert_walks_the_training_environment_and_labels_every_step() {
     let net = ActorCritic::new(1, 1.0, &Device::Cpu).unwrap();
     let env = expert_env(PolicyEnvConfig::default());
     assert!(!env.pushes.enabled && env.command.vy_m_s == [-0.3, 0.3]);
-    let (samples, stats) = rollout(&model, &net, env, 4, 250, 1.0, 3, 2, true).unwrap();
-    eprintln!("{stats:?}");
-    assert_eq!(samples.len(), 1000);
-    assert_eq!(stats.expert_share, 1.0);
-    assert_eq!(stats.falls, 0, "the model-based controller fell: {stats:?}");
-    assert!(stats.tracking_error_m_s < 0.2, "{stats:?}");
+    let physics_rate = ExpertSettings {
+        follow_contacts: true,
+        ..ExpertSettings::physics_rate()
+    };
+    assert_eq!(physics_rate.drive, ExpertDrive::PhysicsRate);
+    let held = ExpertSettings::default();
+    assert_eq!(held.drive, ExpertDrive::HeldLabel);
+    let mut held_tracking = 0.0;
+    for expert in [physics_rate, held] {
+        let (samples, stats) = rollout(&model, &net, env, 4, 250, 1.0, 3, 2, &expert).unwrap();
+        eprintln!("{:?}: {stats:?}", expert.drive);
+        assert_eq!(samples.len(), 1000);
+        assert_eq!(stats.expert_share, 1.0);
+        // Through the held interface the expert is not fall-free: 1 fall in these 20 s
+        // (3/min; 0 in 64 s on other seeds, see `ExpertSettings`). At its own rate, none.
+        let allowed = if expert.drive == ExpertDrive::HeldLabel {
+            1
+        } else {
+            0
+        };
+        assert!(
+            stats.falls <= allowed,
+            "the model-based controller fell: {stats:?}"
+        );
+        assert!(stats.tracking_error_m_s < 0.2, "{stats:?}");
+        held_tracking = stats.tracking_error_m_s;
+    }
     // The untrained student alone does not walk.
-    let (_, student) = rollout(&model, &net, env, 4, 250, 0.0, 3, 2, true).unwrap();
-    assert!(student.falls > 0 || student.tracking_error_m_s > 2.0 * stats.tracking_error_m_s);
+    let (_, student) = rollout(&model, &net, env, 4, 250, 0.0, 3, 2, &held).unwrap();
+    assert!(student.falls > 0 || student.tracking_error_m_s > 2.0 * held_tracking);
 }
 
 #[test]
@@ -39,7 +62,18 @@ fn dagger_lowers_the_imitation_error_on_held_out_states() {
     let model = a1();
     let net = ActorCritic::new(2, 1.0, &Device::Cpu).unwrap();
     let env = expert_env(PolicyEnvConfig::default());
-    let (held_out, _) = rollout(&model, &net, env, 4, 100, 1.0, 99, 2, true).unwrap();
+    let (held_out, _) = rollout(
+        &model,
+        &net,
+        env,
+        4,
+        100,
+        1.0,
+        99,
+        2,
+        &ExpertSettings::default(),
+    )
+    .unwrap();
     let before = imitation_loss(&net, &held_out).unwrap();
     let cfg = DaggerConfig {
         iterations: 2,

@@ -121,8 +121,18 @@ fn the_velocity_estimator_learns_and_the_csv_row_is_whole() {
     let env = train::dagger::expert_env(PolicyEnvConfig::default());
     let mut t = Trainer::new(&model, env, ppo, settings).unwrap();
     // Held-out states like the ones PPO gathers: this untrained policy's, other seeds.
-    let (held_out, _) =
-        train::dagger::rollout(&model, &t.net, env, 6, 50, 0.0, 77, 2, true).unwrap();
+    let (held_out, _) = train::dagger::rollout(
+        &model,
+        &t.net,
+        env,
+        6,
+        50,
+        0.0,
+        77,
+        2,
+        &train::dagger::ExpertSettings::default(),
+    )
+    .unwrap();
     let before = train::dagger::velocity_loss(&t.net, &held_out).unwrap();
     let mut last = None;
     for _ in 0..6 {
