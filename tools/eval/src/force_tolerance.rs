@@ -101,6 +101,29 @@ pub fn model_based(model: &RobotModel) -> Box<dyn Controller> {
     Box::new(ModelBased::new(model, ModelBasedConfig::default()))
 }
 
+/// The learned controller's maker: the policy reading `force`'s estimate (the paper's
+/// `learned`), or zero force without it (`learned-no-est`).
+pub fn learned(
+    policy: &locomotion::policy::LearnedPolicy,
+    force: Option<force_estimator::ForceCnn>,
+) -> Box<MakeController> {
+    let (actor, est) = (policy.actor.clone(), policy.velocity_estimator.clone());
+    Box::new(move |m: &RobotModel| {
+        let policy = Box::new(locomotion::policy::LearnedPolicy::from_networks(
+            actor.clone(),
+            est.clone(),
+            m.default_pose,
+        ));
+        match &force {
+            Some(cnn) => Box::new(WithForceEstimate::new(
+                policy,
+                force_estimator::Estimator::new(cnn.clone(), m.default_pose),
+            )) as Box<dyn Controller>,
+            None => policy as Box<dyn Controller>,
+        }
+    })
+}
+
 /// One trial of the controller `make` builds.
 pub fn run_trial(
     model: &RobotModel,

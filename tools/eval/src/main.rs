@@ -52,7 +52,7 @@ enum Command {
     /// 25, 30, ..., 60 N) and (b) a participant protocol (a LEFT tug in the first half of a
     /// 10 s walk, a RIGHT one in the second, "expert" and "beginner" profiles), for the
     /// force estimator and the raw lateral accelerometer. Prints tables, writes a CSV and
-    /// an SVG plot, and ends with `tug-detection method=NAME fy=N accuracy=A fpr=F` lines.
+    /// an SVG plot, and ends with `tug-detection controller=C method=NAME fy=N accuracy=A fpr=F` lines.
     TugDetection {
         /// Trials per force level (and per participant profile).
         #[arg(long, default_value_t = 1000)]
@@ -85,6 +85,14 @@ enum Command {
         /// Folder for the CSV and the plot.
         #[arg(long, default_value = "eval-results")]
         output: PathBuf,
+        /// Walk with a learned controller instead of the model-based one: a `train policy`
+        /// policy.safetensors. It reads the estimate of --weights (the paper's `learned`;
+        /// pass the run's co-trained force_estimator.safetensors as --weights), or zero force
+        /// with --learned-no-force (`learned-no-est`).
+        #[arg(long)]
+        learned: Option<PathBuf>,
+        #[arg(long, requires = "learned")]
+        learned_no_force: bool,
     },
     /// The tug detector over a recorded signal (a CSV: one value per line, or --column NAME
     /// with a header line), at the detector's rates unless overridden. Prints one line per
@@ -566,26 +574,7 @@ fn run(cli: Cli) -> Result<()> {
                     }
                     None => None,
                 };
-                let actor = policy.actor.clone();
-                let est = policy.velocity_estimator.clone();
-                controllers.push((
-                    name.to_string(),
-                    Box::new(move |m: &robot_model::RobotModel| {
-                        let policy = Box::new(LearnedPolicy::from_networks(
-                            actor.clone(),
-                            est.clone(),
-                            m.default_pose,
-                        ));
-                        match &cnn {
-                            Some(cnn) => Box::new(ft::WithForceEstimate::new(
-                                policy,
-                                force_estimator::Estimator::new(cnn.clone(), m.default_pose),
-                            ))
-                                as Box<dyn locomotion::Controller>,
-                            None => policy as Box<dyn locomotion::Controller>,
-                        }
-                    }),
-                ));
+                controllers.push((name.to_string(), ft::learned(&policy, cnn)));
             }
             anyhow::ensure!(!controllers.is_empty(), "no controller to evaluate");
             println!("eval force-tolerance: {trials} trials, 0.5 m/s for 5 s, one push of 25-100 N for 0.25-0.5 s starting 1-2 s in");
@@ -630,6 +619,8 @@ fn run(cli: Cli) -> Result<()> {
             seed,
             threads,
             output,
+            learned,
+            learned_no_force,
         } => {
             use eval::tug_detection::{self as td, Which};
             anyhow::ensure!(
@@ -641,6 +632,26 @@ fn run(cli: Cli) -> Result<()> {
             let cnn = force_estimator::ForceCnn::from_safetensors(&bytes)
                 .with_context(|| format!("{}", weights.display()))?;
             let model = eval::force_tolerance::model();
+            let (controller, make): (String, Box<eval::force_tolerance::MakeController>) =
+                match &learned {
+                    None => ("mpc".into(), Box::new(eval::force_tolerance::model_based)),
+                    Some(file) => {
+                        let b = std::fs::read(file)
+                            .with_context(|| format!("--learned: reading {}", file.display()))?;
+                        let policy = locomotion::policy::LearnedPolicy::from_safetensors(
+                            &b,
+                            model.default_pose,
+                        )
+                        .with_context(|| format!("--learned: {}", file.display()))?;
+                        let force = (!learned_no_force).then(|| cnn.clone());
+                        let name = if learned_no_force {
+                            "learned-no-est"
+                        } else {
+                            "learned"
+                        };
+                        (name.into(), eval::force_tolerance::learned(&policy, force))
+                    }
+                };
             let detectors = td::Detectors {
                 estimator: intent::TugDetectorConfig::with_delta(delta),
                 tuned: intent::TugDetectorConfig {
@@ -669,9 +680,17 @@ fn run(cli: Cli) -> Result<()> {
             // (protocol, (accuracy, fpr) per detector, share fallen)
             type Row = (String, [(f64, f64); 3], f64);
             let mut table: Vec<Row> = Vec::new();
-            println!("eval tug-detection: {trials} trials per level; force-estimator: delta {delta}; force-estimator-tuned: delta {tuned_delta}, refractory {tuned_refractory} samples, min peak {tuned_min_peak}, earliest peak first; accelerometer: delta {accel_delta} m/s^2");
+            println!("eval tug-detection: controller {controller}, {trials} trials per level; force-estimator: delta {delta}; force-estimator-tuned: delta {tuned_delta}, refractory {tuned_refractory} samples, min peak {tuned_min_peak}, earliest peak first; accelerometer: delta {accel_delta} m/s^2");
             let mut run = |name: String, plans: Vec<td::TrialPlan>| {
-                let res = td::run_all(&model, &cnn, &plans, detectors, threads, &name);
+                let res = td::run_all(
+                    &model,
+                    &cnn,
+                    &plans,
+                    detectors,
+                    threads,
+                    &name,
+                    make.as_ref(),
+                );
                 let scores = Which::ALL.map(|w| td::score(&res, w));
                 let fell = res.iter().filter(|r| r.fell).count() as f64 / res.len() as f64;
                 println!(
@@ -734,7 +753,7 @@ fn run(cli: Cli) -> Result<()> {
             for (k, w) in Which::ALL.iter().enumerate() {
                 for (name, s, _) in &table {
                     println!(
-                        "tug-detection method={} fy={name} accuracy={:.3} fpr={:.3}",
+                        "tug-detection controller={controller} method={} fy={name} accuracy={:.3} fpr={:.3}",
                         w.name(),
                         s[k].0,
                         s[k].1

@@ -15,11 +15,10 @@
 
 use std::time::Instant;
 
+use crate::force_tolerance::MakeController;
 use force_estimator::{Estimator, ForceCnn};
 use intent::{Side, TugDetector, TugDetectorConfig};
 use ipc_types::VelocityCommand;
-use locomotion::mpc::{ModelBased, ModelBasedConfig};
-use locomotion::Controller;
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -221,19 +220,21 @@ impl Which {
     }
 }
 
-/// Runs one trial with the model-based controller walking at 0.5 m/s.
+/// Runs one trial with `make`'s controller (the model-based one:
+/// [`crate::force_tolerance::model_based`]) walking at 0.5 m/s.
 pub fn run_trial(
     model: &RobotModel,
     cnn: &ForceCnn,
     plan: &TrialPlan,
     detectors: Detectors,
+    make: &MakeController,
 ) -> TrialResult {
     let mut robot = SimRobot::new(model, PhysicsConfig::default());
     let mut sensors = Sensors::new(
         SensorNoise::default(),
         ChaCha8Rng::seed_from_u64(plan.seed ^ 0xACC),
     );
-    let mut ctrl = ModelBased::new(model, ModelBasedConfig::default());
+    let mut ctrl = make(model);
     let mut est = Estimator::new(cnn.clone(), model.default_pose);
     let mut det_est = TugDetector::new(detectors.estimator);
     let mut det_tuned = TugDetector::new(detectors.tuned);
@@ -313,6 +314,7 @@ pub fn run_all(
     detectors: Detectors,
     threads: usize,
     what: &str,
+    make: &MakeController,
 ) -> Vec<TrialResult> {
     let start = Instant::now();
     let n = plans.len();
@@ -320,7 +322,7 @@ pub fn run_all(
     crate::run_parallel(
         n,
         threads,
-        |k| run_trial(model, cnn, &plans[k], detectors),
+        |k| run_trial(model, cnn, &plans[k], detectors, make),
         |d, n, eta, _| {
             if d.is_multiple_of(step) || d == n {
                 let el = start.elapsed().as_secs_f64();
