@@ -36,6 +36,9 @@ fn the_trial_walks_with_the_controller_it_is_given() {
         let reads_force = force.is_some();
         let make = learned(&untrained, force);
         let r = run_trial(&model, &cnn, &plan, detectors, make.as_ref());
-        assert!(r.fell, "an untrained policy walked (reads force: {reads_force})");
+        assert!(
+            r.fell,
+            "an untrained policy walked (reads force: {reads_force})"
+        );
     }
 }
