@@ -1,6 +1,6 @@
 //! `eval`: in-process evaluations on the simulation.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{Context, Result};
@@ -541,7 +541,6 @@ fn run(cli: Cli) -> Result<()> {
             no_model_based,
         } => {
             use eval::force_tolerance::{self as ft, MakeController};
-            use locomotion::policy::LearnedPolicy;
             anyhow::ensure!(
                 trials > 0 && threads > 0,
                 "--trials and --threads must be at least 1"
@@ -559,10 +558,7 @@ fn run(cli: Cli) -> Result<()> {
                     Some((p, f)) => (p, Some(f)),
                     None => (files, None),
                 };
-                let bytes =
-                    std::fs::read(file).with_context(|| format!("--learned: reading {file}"))?;
-                let policy = LearnedPolicy::from_safetensors(&bytes, model.default_pose)
-                    .with_context(|| format!("--learned: {file}"))?;
+                let policy = read_policy(Path::new(file), &model)?;
                 let cnn = match force_file {
                     Some(f) => {
                         let b =
@@ -636,13 +632,7 @@ fn run(cli: Cli) -> Result<()> {
                 match &learned {
                     None => ("mpc".into(), Box::new(eval::force_tolerance::model_based)),
                     Some(file) => {
-                        let b = std::fs::read(file)
-                            .with_context(|| format!("--learned: reading {}", file.display()))?;
-                        let policy = locomotion::policy::LearnedPolicy::from_safetensors(
-                            &b,
-                            model.default_pose,
-                        )
-                        .with_context(|| format!("--learned: {}", file.display()))?;
+                        let policy = read_policy(file, &model)?;
                         let force = (!learned_no_force).then(|| cnn.clone());
                         let name = if learned_no_force {
                             "learned-no-est"
@@ -895,4 +885,15 @@ fn run(cli: Cli) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// A `train policy` policy.safetensors for `--learned`, errors naming the file.
+fn read_policy(
+    file: &Path,
+    model: &robot_model::RobotModel,
+) -> Result<locomotion::policy::LearnedPolicy> {
+    let bytes =
+        std::fs::read(file).with_context(|| format!("--learned: reading {}", file.display()))?;
+    locomotion::policy::LearnedPolicy::from_safetensors(&bytes, model.default_pose)
+        .with_context(|| format!("--learned: {}", file.display()))
 }

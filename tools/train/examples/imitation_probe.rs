@@ -1,14 +1,20 @@
 //! What limits imitation of the model-based controller: behaviour cloning (the expert always
 //! drives) into the learned controller's network, then the fit on held-out expert states
 //! against the labels' own spread and a "repeat the last action" baseline, and the student
-//! driving alone.
+//! driving alone. EXPERT_DRIVE=physics-rate for the 500 Hz expert, FOLLOW=1 for its clock
+//! following the student's feet, EPOCHS=N for the passes per iteration. The network is kept in
+//! /tmp/imitation_probe.safetensors; ITERATIONS 0 then traces it step by step at 0.5 m/s
+//! (height, roll, pitch, and its action against the step's mean label of the same expert).
 //!   cargo run --release -p train --example imitation_probe -- [ITERATIONS] [BETA_DECAY]
 
 use std::path::Path;
 
 use candle_core::Device;
 use robot_model::RobotModel;
-use train::dagger::{expert_env, imitation_loss, rollout, warm_start, DaggerConfig, Samples};
+use train::dagger::{
+    expert_env, imitation_loss, rollout, warm_start, DaggerConfig, ExpertDrive, ExpertSettings,
+    Samples,
+};
 use train::policy_env::PolicyEnvConfig;
 use train::ppo::ActorCritic;
 
@@ -42,22 +48,22 @@ fn main() -> anyhow::Result<()> {
         &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/robots/a1.urdf"),
     )?;
     let env = PolicyEnvConfig::default();
+    let drive = match std::env::var("EXPERT_DRIVE").as_deref() {
+        Ok("physics-rate") => ExpertDrive::PhysicsRate,
+        _ => ExpertDrive::HeldLabel,
+    };
+    let expert = ExpertSettings {
+        follow_contacts: std::env::var("FOLLOW").is_ok(),
+        ..ExpertSettings::for_drive(drive)
+    };
     let net = ActorCritic::new(1, 1.0, &Device::Cpu)?;
     let saved = Path::new("/tmp/imitation_probe.safetensors");
     if saved.exists() && iterations == 0 {
         let mut vm = net.varmap.clone();
         vm.load(saved)?;
-        trace(&model, &net, expert_env(env))?;
+        trace(&model, &net, expert_env(env), &expert)?;
         return Ok(());
     }
-    let expert = match std::env::var("EXPERT_DRIVE").as_deref() {
-        Ok("physics-rate") => train::dagger::ExpertSettings::physics_rate(),
-        _ => train::dagger::ExpertSettings::default(),
-    };
-    let expert = train::dagger::ExpertSettings {
-        follow_contacts: std::env::var("FOLLOW").is_ok(),
-        ..expert
-    };
     let epochs: usize = std::env::var("EPOCHS")
         .ok()
         .and_then(|v| v.parse().ok())
@@ -110,9 +116,14 @@ fn main() -> anyhow::Result<()> {
 
 /// One student-driven episode at 0.5 m/s, step by step: height, roll, pitch, how far the
 /// student's action is from the label, and how it ended.
-fn trace(model: &RobotModel, net: &ActorCritic, mut e: PolicyEnvConfig) -> anyhow::Result<()> {
+fn trace(
+    model: &RobotModel,
+    net: &ActorCritic,
+    mut e: PolicyEnvConfig,
+    settings: &ExpertSettings,
+) -> anyhow::Result<()> {
     use candle_core::Tensor;
-    use locomotion::mpc::{ModelBased, ModelBasedConfig};
+    use locomotion::mpc::ModelBased;
     use locomotion::policy::{action_to_low_cmd, equivalent_action, STATE_LEN};
     use locomotion::Controller;
     use train::policy_env::PolicyEnv;
@@ -121,7 +132,7 @@ fn trace(model: &RobotModel, net: &ActorCritic, mut e: PolicyEnvConfig) -> anyho
     e.command.wz_rad_s = [0.0, 0.0];
     for seed in 0..3u64 {
         let mut env = PolicyEnv::new(model, e, 900 + seed);
-        let mut expert = ModelBased::new(model, ModelBasedConfig::default());
+        let mut expert = ModelBased::new(model, settings.controller_config());
         let q0 = model.default_pose;
         for k in 0..60 {
             let est = env.estimator_state();

@@ -16,7 +16,7 @@ use locomotion::mpc::{ModelBased, ModelBasedConfig};
 use locomotion::policy::{action_to_low_cmd, equivalent_action};
 use locomotion::Controller;
 use robot_model::RobotModel;
-use train::dagger::expert_env;
+use train::dagger::{expert_env, ExpertSettings};
 use train::policy_env::{PolicyEnv, PolicyEnvConfig};
 
 #[derive(Clone, Copy, Debug)]
@@ -48,17 +48,16 @@ fn main() {
             .and_then(|v| v.parse().ok())
             .unwrap_or(d)
     };
-    let mut mb = ModelBasedConfig::default();
-    mb.gait_period_s = env_f("PERIOD", mb.gait_period_s);
+    // The same scaling as DAgger's expert (its defaults differ: 1 here, the run's own settings).
     let g = env_f("GAIN", 1.0);
-    for k in 0..2 {
-        mb.kp_orientation[k] *= g;
-        mb.kd_angular[k] *= g;
+    let mb = ExpertSettings {
+        gait_period_s: env_f("PERIOD", ModelBasedConfig::default().gait_period_s),
+        orientation_gain_scale: g,
+        yaw_gain_scale: env_f("YAW", g),
+        swing_gain_scale: env_f("SWING", 1.0),
+        ..ExpertSettings::physics_rate()
     }
-    mb.kp_orientation[2] *= env_f("YAW", g);
-    mb.kd_angular[2] *= env_f("YAW", g);
-    mb.swing_kp *= env_f("SWING", 1.0);
-    mb.swing_kd *= env_f("SWING", 1.0);
+    .controller_config();
     for mode in [Mode::PhysicsRate, Mode::HeldFirst, Mode::HeldMean] {
         let (mut falls, mut track, mut n, mut jump, mut yaw_err) =
             (0usize, 0.0f64, 0usize, 0.0f64, 0.0f64);

@@ -82,6 +82,15 @@ impl Default for ExpertSettings {
 }
 
 impl ExpertSettings {
+    /// The settings that go with a way of driving: the held expert's defaults, or the
+    /// controller's own at the physics rate.
+    pub fn for_drive(drive: ExpertDrive) -> Self {
+        match drive {
+            ExpertDrive::HeldLabel => Self::default(),
+            ExpertDrive::PhysicsRate => Self::physics_rate(),
+        }
+    }
+
     /// The model-based controller as it runs on its own (the settings before this option).
     pub fn physics_rate() -> Self {
         let c = ModelBasedConfig::default();

@@ -297,13 +297,8 @@ fn run(cli: Cli) -> Result<()> {
                 beta_decay: dagger_beta_decay,
                 epochs: dagger_epochs,
                 expert: train::dagger::ExpertSettings {
-                    drive: dagger_expert_drive,
                     follow_contacts: dagger_follow_contacts,
-                    ..if dagger_expert_drive == ExpertDrive::PhysicsRate {
-                        train::dagger::ExpertSettings::physics_rate()
-                    } else {
-                        train::dagger::ExpertSettings::default()
-                    }
+                    ..train::dagger::ExpertSettings::for_drive(dagger_expert_drive)
                 },
                 seed,
                 threads,
