@@ -91,6 +91,8 @@ enum Command {
         /// with --learned-no-force (`learned-no-est`).
         #[arg(long)]
         learned: Option<PathBuf>,
+        /// With --learned: the policy reads zero force (the paper's `learned-no-est`); the
+        /// detectors still read --weights' estimate.
         #[arg(long, requires = "learned")]
         learned_no_force: bool,
     },
