@@ -426,14 +426,15 @@ pub fn velocity_loss(net: &ActorCritic, samples: &Samples) -> Result<f64, TrainE
     )?)?)
 }
 
-/// DAgger into `net`'s actor and velocity estimator; `report` sees each iteration.
+/// DAgger into `net`'s actor and velocity estimator; `report` sees each iteration. Returns
+/// each iteration's figures and everything gathered (what PPO's imitation term can keep).
 pub fn warm_start(
     model: &RobotModel,
     net: &ActorCritic,
     env_config: PolicyEnvConfig,
     cfg: &DaggerConfig,
     mut report: impl FnMut(&DaggerStats),
-) -> Result<Vec<DaggerStats>, TrainError> {
+) -> Result<(Vec<DaggerStats>, Samples), TrainError> {
     let device = Device::Cpu;
     let env = expert_env(env_config);
     let params: Vec<_> = named_trainable(&net.varmap)
@@ -493,5 +494,5 @@ pub fn warm_start(
         report(&s);
         all.push(s);
     }
-    Ok(all)
+    Ok((all, data))
 }

@@ -157,6 +157,14 @@ enum Command {
         /// DAgger: passes over everything gathered, per iteration.
         #[arg(long, default_value_t = 4)]
         dagger_epochs: usize,
+        /// Keep the warm start in PPO: add this weight times the actor's mean squared error
+        /// against the DAgger data's expert labels to PPO's loss (0: PPO alone, the paper).
+        /// The data travel in the checkpoints.
+        #[arg(long, default_value_t = 0.0)]
+        imitation_coef: f64,
+        /// The imitation weight's factor per PPO iteration.
+        #[arg(long, default_value_t = 1.0)]
+        imitation_decay: f64,
         /// Each stage is measured over this many environments x policy steps (the student
         /// alone, its mean action), with and without the paper's pushes.
         #[arg(long, default_value_t = 16)]
@@ -267,6 +275,8 @@ fn run(cli: Cli) -> Result<()> {
             dagger_follow_contacts,
             dagger_expert_drive,
             dagger_epochs,
+            imitation_coef,
+            imitation_decay,
             eval_envs,
             eval_steps,
         } => {
@@ -284,8 +294,18 @@ fn run(cli: Cli) -> Result<()> {
                 threads,
                 force_input,
                 checkpoint_every,
+                imitation_coef,
+                imitation_decay,
                 ..RunSettings::default()
             };
+            anyhow::ensure!(
+                imitation_coef >= 0.0 && (0.0..=1.0).contains(&imitation_decay),
+                "--imitation-coef must be >= 0 and --imitation-decay within [0, 1]"
+            );
+            anyhow::ensure!(
+                imitation_coef == 0.0 || dagger_iterations > 0 || resume.is_some(),
+                "--imitation-coef needs a warm start's data: --dagger-iterations > 0 (or --resume from a run that had one)"
+            );
             let command_line = std::iter::once("train".to_string())
                 .chain(std::env::args().skip(1))
                 .collect::<Vec<_>>()
@@ -667,7 +687,7 @@ fn train_policy(
             .with_context(|| format!("creating {}", dagger_csv.display()))?;
         writeln!(f, "iteration,beta,samples,actor_loss,velocity_loss,expert_share,reward_per_step,falls,tracking_error_m_s,yaw_error_rad_s")?;
         let t0 = Instant::now();
-        warm_start(model, &trainer.net, env, d, |s| {
+        let (_, gathered) = warm_start(model, &trainer.net, env, d, |s| {
             let r = s.rollout;
             println!(
                 "dagger {:3}: beta {:.3} samples {} actor loss {:.4} velocity loss {:.4} | reward/step {:.4} falls {} tracking {:.3} m/s ({:.0} s)",
@@ -688,6 +708,15 @@ fn train_policy(
                 r.yaw_error_rad_s
             );
         })?;
+        if settings.imitation_coef > 0.0 {
+            trainer.set_imitation(gathered.observations(), gathered.labels())?;
+            println!(
+                "imitation term: {} expert-labelled states, weight {} x {}^iteration",
+                gathered.len(),
+                settings.imitation_coef,
+                settings.imitation_decay
+            );
+        }
         // Fine-tuning keeps the warm start's command ranges (the student never walked
         // sideways faster than the expert's 0.3 m/s) and turns the paper's pushes on.
         let mut fine_tune = env;

@@ -38,8 +38,10 @@ pub enum ForceInput {
     Zero,
 }
 
-/// Settings of one training run beside the environment and PPO tables.
+/// Settings of one training run beside the environment and PPO tables. (Fields missing from
+/// an older checkpoint's JSON take their defaults.)
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct RunSettings {
     pub seed: u64,
     /// Threads stepping the environments.
@@ -52,6 +54,14 @@ pub struct RunSettings {
     pub force_learning_rate: f64,
     /// Share of the force estimator's training windows that may carry a zero label.
     pub force_max_zero_fraction: f64,
+    /// Weight of an imitation term in PPO's loss: the actor's mean squared error against
+    /// the warm start's expert labels ([`Trainer::set_imitation`]), on a minibatch of them
+    /// beside each PPO minibatch; 0: PPO alone (the paper). It keeps a warm-started gait
+    /// while PPO learns from the reward (without it, learned-v3 resumed to 2,500 iterations
+    /// drifted into standing still: README).
+    pub imitation_coef: f64,
+    /// The imitation weight's factor per PPO iteration.
+    pub imitation_decay: f64,
 }
 
 impl Default for RunSettings {
@@ -64,6 +74,8 @@ impl Default for RunSettings {
             force_batch: 64,
             force_learning_rate: 1e-3,
             force_max_zero_fraction: 0.2,
+            imitation_coef: 0.0,
+            imitation_decay: 1.0,
         }
     }
 }
@@ -200,6 +212,9 @@ pub struct IterationStats {
     pub action_std: f64,
     /// Mean |command - true velocity| over the rollout's steps (x, y planar and yaw rate).
     pub tracking_error_m_s: f64,
+    /// The imitation term's mean squared error (NaN when the run has none) and its weight.
+    pub imitation_loss: f64,
+    pub imitation_coef: f64,
 }
 
 impl IterationStats {
@@ -228,6 +243,8 @@ impl IterationStats {
                 "learning_rate",
                 "action_std",
                 "tracking_error_m_s",
+                "imitation_loss",
+                "imitation_coef",
             ]
             .map(String::from),
         );
@@ -256,6 +273,8 @@ impl IterationStats {
                 self.learning_rate,
                 self.action_std,
                 self.tracking_error_m_s,
+                self.imitation_loss,
+                self.imitation_coef,
             ]
             .map(|x| format!("{x:.6e}")),
         );
@@ -322,6 +341,8 @@ pub struct Trainer {
     pub force_adam: Adam,
     force_norm_set: bool,
     slots: Vec<Slot>,
+    /// The imitation term's data: observations (48 a row) and expert labels (12 a row).
+    imitation: Option<(Vec<f32>, Vec<f32>)>,
     pub iteration: usize,
     pub env_steps: u64,
     device: Device,
@@ -440,6 +461,7 @@ impl Trainer {
             force_adam,
             force_norm_set: false,
             slots: Vec::new(),
+            imitation: None,
             iteration: 0,
             env_steps: 0,
             device,
@@ -470,6 +492,39 @@ impl Trainer {
         self.env_config = env_config;
         self.new_episodes();
         Ok(())
+    }
+
+    /// The data of the imitation term (`RunSettings::imitation_coef`): the warm start's
+    /// observations and expert labels (`dagger::Samples`). Kept in checkpoints.
+    pub fn set_imitation(
+        &mut self,
+        observations: &[f32],
+        labels: &[f32],
+    ) -> Result<(), TrainError> {
+        if observations.len() % 48 != 0
+            || labels.len() % 12 != 0
+            || observations.len() / 48 != labels.len() / 12
+            || labels.is_empty()
+        {
+            return Err(TrainError::Checkpoint(format!(
+                "imitation data: {} observation values and {} label values are not rows of 48 and 12 alike",
+                observations.len(),
+                labels.len()
+            )));
+        }
+        self.imitation = Some((observations.to_vec(), labels.to_vec()));
+        Ok(())
+    }
+
+    /// The imitation term's weight in this iteration (0 without data).
+    fn imitation_coef_now(&self) -> f64 {
+        match self.imitation {
+            Some(_) => {
+                self.settings.imitation_coef
+                    * self.settings.imitation_decay.powi(self.iteration as i32)
+            }
+            None => 0.0,
+        }
     }
 
     fn varmap_var(&self, name: &str) -> Result<Var, TrainError> {
@@ -727,6 +782,8 @@ impl Trainer {
         stats.entropy = updates.2;
         stats.velocity_loss = updates.3;
         stats.kl = updates.4;
+        stats.imitation_loss = updates.5;
+        stats.imitation_coef = self.imitation_coef_now();
         if use_force {
             stats.force_loss = self.force_update(&mut rng, &ro)?;
         }
@@ -739,18 +796,21 @@ impl Trainer {
         Ok(stats)
     }
 
-    /// PPO's epochs over the rollout; the mean (surrogate, value, entropy, velocity, kl).
+    /// PPO's epochs over the rollout; the mean (surrogate, value, entropy, velocity, kl,
+    /// imitation: NaN without the term).
     fn ppo_update(
         &mut self,
         rng: &mut ChaCha8Rng,
         ro: &Rollout,
         advantages: &[f64],
         returns: &[f64],
-    ) -> Result<(f64, f64, f64, f64, f64), TrainError> {
+    ) -> Result<(f64, f64, f64, f64, f64, f64), TrainError> {
         let batch = advantages.len();
         let mb = (batch / self.ppo.minibatches.max(1)).max(1);
         let old_log_std: Vec<f32> = self.net.log_std.to_vec1()?;
+        let imitation_coef = self.imitation_coef_now();
         let mut sums = [0.0f64; 5];
+        let (mut imitation_sum, mut imitation_count) = (0.0, 0usize);
         let mut count = 0usize;
         let mut order: Vec<usize> = (0..batch).collect();
         let vars = self.adam.vars();
@@ -784,7 +844,20 @@ impl Trainer {
                     candle_nn::loss::mse(&self.net.velocity_estimator.forward(&est)?, &vel)?;
                 let loss =
                     ((&surr + (&vl * self.ppo.value_coef)?)? - (&ent * self.ppo.entropy_coef)?)?;
-                let loss = (loss + &vel_loss)?;
+                let mut loss = (loss + &vel_loss)?;
+                if let (true, Some((im_obs, im_lab))) = (imitation_coef > 0.0, &self.imitation) {
+                    let rows = im_lab.len() / 12;
+                    let pick: Vec<usize> = (0..m.min(rows))
+                        .map(|_| rng.random_range(0..rows))
+                        .collect();
+                    let k = pick.len();
+                    let o = self.tensor(gather_rows(im_obs, 48, &pick), k, 48)?;
+                    let l = self.tensor(gather_rows(im_lab, 12, &pick), k, 12)?;
+                    let im = candle_nn::loss::mse(&self.net.actor.forward(&o)?, &l)?;
+                    imitation_sum += crate::ppo::scalar(&im)?;
+                    imitation_count += 1;
+                    loss = (loss + (im * imitation_coef)?)?;
+                }
 
                 // KL(old || new) of the diagonal Gaussians, mean over the minibatch.
                 let kl = {
@@ -823,12 +896,18 @@ impl Trainer {
             }
         }
         let c = count.max(1) as f64;
+        let imitation = if imitation_count > 0 {
+            imitation_sum / imitation_count as f64
+        } else {
+            f64::NAN
+        };
         Ok((
             sums[0] / c,
             sums[1] / c,
             sums[2] / c,
             sums[3] / c,
             sums[4] / c,
+            imitation,
         ))
     }
 
@@ -905,6 +984,17 @@ impl Trainer {
         self.adam.save_into("adam", &mut map);
         self.velocity_adam.save_into("velocity_adam", &mut map);
         self.force_adam.save_into("force_adam", &mut map);
+        if let Some((obs, lab)) = &self.imitation {
+            let rows = lab.len() / 12;
+            map.insert(
+                "imitation.observations".into(),
+                self.tensor(obs.clone(), rows, 48)?,
+            );
+            map.insert(
+                "imitation.labels".into(),
+                self.tensor(lab.clone(), rows, 12)?,
+            );
+        }
         let stem = dir.join(format!("iter_{:06}", self.iteration));
         let path = stem.with_extension("safetensors");
         candle_core::safetensors::save(&map, &path)?;
@@ -971,6 +1061,19 @@ impl Trainer {
         self.adam.steps = info.adam_steps;
         self.force_adam.steps = info.force_adam_steps;
         self.force_norm_set = info.force_normalisation_set;
+        self.imitation = match (
+            map.get("imitation.observations"),
+            map.get("imitation.labels"),
+        ) {
+            (Some(o), Some(l)) => Some((o.flatten_all()?.to_vec1()?, l.flatten_all()?.to_vec1()?)),
+            _ => None,
+        };
+        if self.settings.imitation_coef > 0.0 && self.imitation.is_none() {
+            return Err(TrainError::Checkpoint(format!(
+                "{}: the run has an imitation term but the checkpoint holds no imitation data",
+                path.display()
+            )));
+        }
         self.env_config = info.env_config;
         self.iteration = info.iteration;
         self.env_steps = info.env_steps;

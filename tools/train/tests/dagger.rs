@@ -83,10 +83,12 @@ fn dagger_lowers_the_imitation_error_on_held_out_states() {
         batch: 128,
         ..DaggerConfig::default()
     };
-    let stats = warm_start(&model, &net, PolicyEnvConfig::default(), &cfg, |_| {}).unwrap();
+    let (stats, gathered) =
+        warm_start(&model, &net, PolicyEnvConfig::default(), &cfg, |_| {}).unwrap();
     let after = imitation_loss(&net, &held_out).unwrap();
     eprintln!("imitation MSE on held-out expert states: {before:.3} -> {after:.3}");
     assert_eq!(stats.len(), 2);
+    assert_eq!(gathered.len(), 2 * 4 * 100, "every visited state kept");
     assert!((stats[1].beta - 0.7).abs() < 1e-12);
     assert!(after < 0.7 * before, "{before} -> {after}");
 }

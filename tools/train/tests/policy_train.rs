@@ -47,6 +47,8 @@ fn figures(s: &IterationStats) -> Vec<u64> {
         s.learning_rate,
         s.action_std,
         s.tracking_error_m_s,
+        s.imitation_loss,
+        s.imitation_coef,
     ];
     v.extend(s.terms);
     let mut bits: Vec<u64> = v.iter().map(|x| x.to_bits()).collect();
@@ -55,15 +57,45 @@ fn figures(s: &IterationStats) -> Vec<u64> {
     bits
 }
 
+/// Imitation data no policy meets by chance: random observations, every label 1.
+fn imitation_data(rows: usize) -> (Vec<f32>, Vec<f32>) {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let obs = (0..rows * 48)
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect();
+    (obs, vec![1.0; rows * 12])
+}
+
 #[test]
 fn a_checkpoint_resumes_to_the_same_next_iteration() {
+    resumes_exactly(None);
+}
+
+#[test]
+fn a_run_with_an_imitation_term_resumes_exactly_and_the_term_pulls_the_actor() {
+    resumes_exactly(Some(imitation_data(64)));
+}
+
+fn resumes_exactly(imitation: Option<(Vec<f32>, Vec<f32>)>) {
     let model = a1();
-    let (ppo, settings) = tiny();
+    let (ppo, mut settings) = tiny();
+    if imitation.is_some() {
+        settings.imitation_coef = 50.0;
+        settings.imitation_decay = 0.9;
+    }
     let env = PolicyEnvConfig::default();
-    let dir = std::env::temp_dir().join(format!("seeing-eye-resume-{}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!(
+        "seeing-eye-resume-{}-{}",
+        std::process::id(),
+        imitation.is_some()
+    ));
     let _ = std::fs::remove_dir_all(&dir);
 
     let mut straight = Trainer::new(&model, env, ppo, settings).unwrap();
+    if let Some((o, l)) = &imitation {
+        straight.set_imitation(o, l).unwrap();
+    }
     let mut rows = Vec::new();
     let mut checkpoint = None;
     for _ in 0..3 {
@@ -92,6 +124,32 @@ fn a_checkpoint_resumes_to_the_same_next_iteration() {
     straight.save_policy(&a).unwrap();
     resumed.save_policy(&b).unwrap();
     assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    if imitation.is_some() {
+        // The term is in the loss (its error and weight are in the CSV) and pulls the actor
+        // towards the labels, iteration after iteration.
+        assert!(
+            (rows[0].imitation_coef - 50.0).abs() < 1e-9,
+            "{:?}",
+            rows[0]
+        );
+        assert!((again.imitation_coef - 50.0 * 0.81).abs() < 1e-9);
+        assert!(
+            again.imitation_loss < 0.8 * rows[0].imitation_loss,
+            "imitation error {} -> {}",
+            rows[0].imitation_loss,
+            again.imitation_loss
+        );
+        // A run with the term cannot resume from a checkpoint without its data.
+        let mut bare = Trainer::new(&model, env, ppo, settings).unwrap();
+        bare.iteration().unwrap();
+        bare.iteration().unwrap();
+        let plain = bare.save_checkpoint(&dir.join("plain")).unwrap();
+        let mut wanting = Trainer::new(&model, env, ppo, settings).unwrap();
+        let err = wanting.load_checkpoint(&plain).unwrap_err().to_string();
+        assert!(err.contains("no imitation data"), "{err}");
+    } else {
+        assert!(rows[0].imitation_loss.is_nan() && rows[0].imitation_coef == 0.0);
+    }
 
     // A checkpoint with other settings is refused, naming what differs.
     let mut other = Trainer::new(
