@@ -501,8 +501,8 @@ impl Trainer {
         observations: &[f32],
         labels: &[f32],
     ) -> Result<(), TrainError> {
-        if observations.len() % 48 != 0
-            || labels.len() % 12 != 0
+        if !observations.len().is_multiple_of(48)
+            || !labels.len().is_multiple_of(12)
             || observations.len() / 48 != labels.len() / 12
             || labels.is_empty()
         {
