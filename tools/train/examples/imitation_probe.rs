@@ -2,7 +2,8 @@
 //! drives) into the learned controller's network, then the fit on held-out expert states
 //! against the labels' own spread and a "repeat the last action" baseline, and the student
 //! driving alone. EXPERT_DRIVE=physics-rate for the 500 Hz expert, FOLLOW=1 for its clock
-//! following the student's feet, EPOCHS=N for the passes per iteration. The network is kept in
+//! following the student's feet, EPOCHS=N for the passes per iteration, NOISE=STD for noise
+//! on the actions the held expert drives with (DART). The network is kept in
 //! /tmp/imitation_probe.safetensors; ITERATIONS 0 then traces it step by step at 0.5 m/s
 //! (height, roll, pitch, and its action against the step's mean label of the same expert).
 //!   cargo run --release -p train --example imitation_probe -- [ITERATIONS] [BETA_DECAY]
@@ -54,6 +55,10 @@ fn main() -> anyhow::Result<()> {
     };
     let expert = ExpertSettings {
         follow_contacts: std::env::var("FOLLOW").is_ok(),
+        drive_noise_std: std::env::var("NOISE")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(0.0),
         ..ExpertSettings::for_drive(drive)
     };
     let net = ActorCritic::new(1, 1.0, &Device::Cpu)?;

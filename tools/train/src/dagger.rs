@@ -22,7 +22,9 @@ use serde::Serialize;
 
 use crate::force_train::clip_grad_norm;
 use crate::policy_env::{PolicyEnv, PolicyEnvConfig};
-use crate::policy_train::{gather_rows, map_parallel, named_trainable, shuffle, Adam, TrainError};
+use crate::policy_train::{
+    gather_rows, map_parallel, named_trainable, normal, shuffle, Adam, TrainError,
+};
 use crate::ppo::{scalar, ActorCritic};
 
 /// DAgger's settings.
@@ -66,6 +68,11 @@ pub struct ExpertSettings {
     pub yaw_gain_scale: f64,
     /// Factor on the swing legs' gains (swing_kp, swing_kd).
     pub swing_gain_scale: f64,
+    /// Held-label drive: the action the expert drives with is its label plus Gaussian noise
+    /// of this std (action units, 0.25 rad each), the label staying clean, so that the data
+    /// hold the expert recovering from the errors a student makes while its trot clock stays
+    /// the robot's own (DART, Laskey et al. 2017); 0: none.
+    pub drive_noise_std: f64,
 }
 
 impl Default for ExpertSettings {
@@ -77,6 +84,7 @@ impl Default for ExpertSettings {
             orientation_gain_scale: 0.5,
             yaw_gain_scale: 2.0,
             swing_gain_scale: 0.5,
+            drive_noise_std: 0.0,
         }
     }
 }
@@ -101,6 +109,7 @@ impl ExpertSettings {
             orientation_gain_scale: 1.0,
             yaw_gain_scale: 1.0,
             swing_gain_scale: 1.0,
+            drive_noise_std: 0.0,
         }
     }
 
@@ -308,6 +317,16 @@ pub fn rollout(
             &device,
         )?)?)?;
         let expert_drives: Vec<bool> = (0..envs).map(|_| rng.random::<f64>() < beta).collect();
+        // Drawn only with noise on, so that runs without it keep their random streams.
+        let drive_noise: Vec<[f32; 12]> = if expert.drive_noise_std > 0.0 {
+            (0..envs)
+                .map(|_| {
+                    std::array::from_fn(|_| (expert.drive_noise_std * normal(&mut rng)) as f32)
+                })
+                .collect()
+        } else {
+            vec![[0.0; 12]; envs]
+        };
         let results = map_parallel(&mut slots, threads, |e, s| {
             let drive = expert_drives[e];
             let student: [f32; 12] = mean[e].as_slice().try_into().expect("12 actions");
@@ -317,7 +336,10 @@ pub fn rollout(
             // Both closures below see the sum: a Cell, not two borrows.
             let sum = std::cell::Cell::new([0.0f32; 12]);
             let held_label = expert_drive == ExpertDrive::HeldLabel;
-            let held: std::cell::Cell<Option<(LowCmd, [f32; 12])>> = std::cell::Cell::new(None);
+            // The held command, its label and the action it executes (the label plus noise).
+            type Held = (LowCmd, [f32; 12], [f32; 12]);
+            let held: std::cell::Cell<Option<Held>> = std::cell::Cell::new(None);
+            let noise = drive_noise[e];
             let last_label = s.last_label;
             let expert = &mut s.expert;
             let mut control = |st: &LowState| -> LowCmd {
@@ -335,13 +357,17 @@ pub fn rollout(
                     let h = held.get().unwrap_or_else(|| {
                         let a =
                             last_label.unwrap_or_else(|| equivalent_action(&c, st, &default_pose));
-                        (action_to_low_cmd(&a, &default_pose), a)
+                        let mut driven = a;
+                        for (d, n) in driven.iter_mut().zip(noise) {
+                            *d += n;
+                        }
+                        (action_to_low_cmd(&driven, &default_pose), a, driven)
                     });
                     held.set(Some(h));
                 }
                 if !drive {
                     student_cmd
-                } else if let Some((cmd, _)) = held.get() {
+                } else if let Some((cmd, _, _)) = held.get() {
                     cmd
                 } else {
                     c
@@ -351,7 +377,7 @@ pub fn rollout(
             let step = s.env.step_with(&mut control, |n| {
                 mean = sum.get().map(|x| x / n as f32);
                 match (drive, held.get()) {
-                    (true, Some((_, a))) => a,
+                    (true, Some((_, _, driven))) => driven,
                     (true, None) => mean,
                     (false, _) => student,
                 }
@@ -359,7 +385,7 @@ pub fn rollout(
             s.last_label = Some(mean);
             // Held: the label is what the held expert does in this state (its previous
             // step's mean); at the physics rate, this step's mean.
-            let label = held.get().map_or(mean, |(_, a)| a);
+            let label = held.get().map_or(mean, |(_, a, _)| a);
             let yaw_rate = s.env.robot().base().angular_velocity_world_rad_s.z;
             (
                 step,

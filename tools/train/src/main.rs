@@ -154,6 +154,10 @@ enum Command {
         /// and softer loops) or physics-rate (its own 500 Hz commands, its own settings).
         #[arg(long, value_enum, default_value_t = ExpertDrive::HeldLabel)]
         dagger_expert_drive: ExpertDrive,
+        /// DAgger: noise (std, action units) on the actions the held expert drives with, its
+        /// labels clean (DART: the data show it recovering from a student's errors).
+        #[arg(long, default_value_t = 0.0)]
+        dagger_drive_noise: f64,
         /// DAgger: passes over everything gathered, per iteration.
         #[arg(long, default_value_t = 4)]
         dagger_epochs: usize,
@@ -275,6 +279,7 @@ fn run(cli: Cli) -> Result<()> {
             dagger_follow_contacts,
             dagger_expert_drive,
             dagger_epochs,
+            dagger_drive_noise,
             imitation_coef,
             imitation_decay,
             eval_envs,
@@ -299,6 +304,10 @@ fn run(cli: Cli) -> Result<()> {
                 ..RunSettings::default()
             };
             anyhow::ensure!(
+                dagger_drive_noise.is_finite() && dagger_drive_noise >= 0.0,
+                "--dagger-drive-noise must be a finite std >= 0"
+            );
+            anyhow::ensure!(
                 imitation_coef >= 0.0 && (0.0..=1.0).contains(&imitation_decay),
                 "--imitation-coef must be >= 0 and --imitation-decay within [0, 1]"
             );
@@ -318,6 +327,7 @@ fn run(cli: Cli) -> Result<()> {
                 epochs: dagger_epochs,
                 expert: train::dagger::ExpertSettings {
                     follow_contacts: dagger_follow_contacts,
+                    drive_noise_std: dagger_drive_noise,
                     ..train::dagger::ExpertSettings::for_drive(dagger_expert_drive)
                 },
                 seed,

@@ -92,3 +92,50 @@ fn dagger_lowers_the_imitation_error_on_held_out_states() {
     assert!((stats[1].beta - 0.7).abs() < 1e-12);
     assert!(after < 0.7 * before, "{before} -> {after}");
 }
+
+/// The largest |label of step t - previous action in the observation of step t+1| within
+/// each env's run of a rollout (rows are time-major, `envs` a step): what the held expert
+/// executed against what it labelled.
+fn largest_executed_minus_label(samples: &train::dagger::Samples, envs: usize) -> f32 {
+    let (obs, lab) = (samples.observations(), samples.labels());
+    let steps = samples.len() / envs;
+    let mut worst = 0.0f32;
+    for t in 0..steps - 1 {
+        for e in 0..envs {
+            let (now, next) = (t * envs + e, (t + 1) * envs + e);
+            // Episode boundaries reset the previous action: skip them.
+            if obs[next * 48 + 30..next * 48 + 42].iter().all(|v| *v == 0.0) {
+                continue;
+            }
+            for j in 0..12 {
+                worst = worst.max((lab[now * 12 + j] - obs[next * 48 + 30 + j]).abs());
+            }
+        }
+    }
+    worst
+}
+
+#[test]
+fn drive_noise_moves_the_executed_actions_and_leaves_the_labels_clean() {
+    let model = a1();
+    let net = ActorCritic::new(1, 1.0, &Device::Cpu).unwrap();
+    let env = expert_env(PolicyEnvConfig::default());
+    let clean = ExpertSettings::default();
+    let noisy = ExpertSettings {
+        drive_noise_std: 0.3,
+        ..clean
+    };
+    let (a, sa) = rollout(&model, &net, env, 2, 100, 1.0, 4, 2, &clean).unwrap();
+    let (b, sb) = rollout(&model, &net, env, 2, 100, 1.0, 4, 2, &noisy).unwrap();
+    eprintln!("clean {sa:?}\nnoisy {sb:?}");
+    // Without noise the held expert executes exactly its label; with it, the executed
+    // action (the next observation's previous action) departs by up to a few std.
+    let (da, db) = (
+        largest_executed_minus_label(&a, 2),
+        largest_executed_minus_label(&b, 2),
+    );
+    assert!(da < 1e-4, "clean: executed differs from label by {da}");
+    assert!(db > 0.3, "noisy: executed within {db} of the label");
+    // The expert still walks through the noise it is given.
+    assert!(sb.falls <= 1 && sb.tracking_error_m_s < 0.25, "{sb:?}");
+}
