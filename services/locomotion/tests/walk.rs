@@ -30,14 +30,25 @@ struct Run {
     max_tilt_rad: f64,
 }
 
+/// Builds the controller a walk runs.
+type MakeController = fn(&RobotModel) -> Box<dyn Controller>;
+
+fn model_based(model: &RobotModel) -> Box<dyn Controller> {
+    Box::new(ModelBased::new(model, ModelBasedConfig::default()))
+}
+
 fn walk(cmd: [f32; 3], seconds: f64, seed: u64, verbose: bool) -> Run {
+    walk_with(model_based, cmd, seconds, seed, verbose)
+}
+
+fn walk_with(make: MakeController, cmd: [f32; 3], seconds: f64, seed: u64, verbose: bool) -> Run {
     let model = a1();
     let mut robot = SimRobot::new(&model, PhysicsConfig::default());
     let mut sensors = Sensors::new(
         SensorNoise::default(),
         rand_chacha::ChaCha8Rng::seed_from_u64(seed),
     );
-    let mut ctrl = ModelBased::new(&model, ModelBasedConfig::default());
+    let mut ctrl = make(&model);
     let dt = robot.config().dt_s;
     let q0 = model.default_pose;
     let hold: [MotorCommand; 12] = core::array::from_fn(|i| MotorCommand::hold(q0[i], 20.0, 0.5));
@@ -121,8 +132,12 @@ fn walk(cmd: [f32; 3], seconds: f64, seed: u64, verbose: bool) -> Run {
 }
 
 fn assert_tracks(cmd: [f32; 3], seeds: &[u64]) {
+    assert_tracks_with(model_based, cmd, seeds)
+}
+
+fn assert_tracks_with(make: MakeController, cmd: [f32; 3], seeds: &[u64]) {
     for &seed in seeds {
-        let r = walk(cmd, 10.0, seed, false);
+        let r = walk_with(make, cmd, 10.0, seed, false);
         eprintln!(
             "cmd {cmd:?} seed {seed}: vx {:.3} vy {:.3} wz {:.3} drift {:.2} m, estimated vx {:.3} vy {:.3}",
             r.mean_vx, r.mean_vy, r.mean_wz, r.drift_m, r.mean_est_vx, r.mean_est_vy

@@ -45,6 +45,9 @@ pub struct DaggerConfig {
     pub seed: u64,
     pub threads: usize,
     pub expert: ExpertSettings,
+    /// Share of the warm start's command draws that are standing
+    /// (`CommandConfig::standing_share`; the paper's draws almost never stand still).
+    pub standing_share: f64,
 }
 
 /// The expert as DAgger runs it: the model-based controller with a slower trot and softer
@@ -159,6 +162,7 @@ impl Default for DaggerConfig {
             seed: 1,
             threads: 2,
             expert: ExpertSettings::default(),
+            standing_share: 0.0,
         }
     }
 }
@@ -462,7 +466,8 @@ pub fn warm_start(
     mut report: impl FnMut(&DaggerStats),
 ) -> Result<(Vec<DaggerStats>, Samples), TrainError> {
     let device = Device::Cpu;
-    let env = expert_env(env_config);
+    let mut env = expert_env(env_config);
+    env.command.standing_share = cfg.standing_share;
     let params: Vec<_> = named_trainable(&net.varmap)
         .into_iter()
         .filter(|(n, _)| n.starts_with("actor.") || n.starts_with("velocity_estimator."))

@@ -158,6 +158,10 @@ enum Command {
         /// labels clean (DART: the data show it recovering from a student's errors).
         #[arg(long, default_value_t = 0.0)]
         dagger_drive_noise: f64,
+        /// DAgger: share of its command draws that stand still (0: the paper's draws, which
+        /// stand only when the planar part is under 0.1 m/s, turning or not).
+        #[arg(long, default_value_t = 0.0)]
+        dagger_standing_share: f64,
         /// DAgger: passes over everything gathered, per iteration.
         #[arg(long, default_value_t = 4)]
         dagger_epochs: usize,
@@ -280,6 +284,7 @@ fn run(cli: Cli) -> Result<()> {
             dagger_expert_drive,
             dagger_epochs,
             dagger_drive_noise,
+            dagger_standing_share,
             imitation_coef,
             imitation_decay,
             eval_envs,
@@ -304,6 +309,10 @@ fn run(cli: Cli) -> Result<()> {
                 ..RunSettings::default()
             };
             anyhow::ensure!(
+                (0.0..=1.0).contains(&dagger_standing_share),
+                "--dagger-standing-share must be within [0, 1]"
+            );
+            anyhow::ensure!(
                 dagger_drive_noise.is_finite() && dagger_drive_noise >= 0.0,
                 "--dagger-drive-noise must be a finite std >= 0"
             );
@@ -325,6 +334,7 @@ fn run(cli: Cli) -> Result<()> {
                 steps_per_env: dagger_steps,
                 beta_decay: dagger_beta_decay,
                 epochs: dagger_epochs,
+                standing_share: dagger_standing_share,
                 expert: train::dagger::ExpertSettings {
                     follow_contacts: dagger_follow_contacts,
                     drive_noise_std: dagger_drive_noise,

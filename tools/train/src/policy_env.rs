@@ -31,6 +31,9 @@ pub struct CommandConfig {
     pub wz_rad_s: [f64; 2],
     pub resample_s: f64,
     pub zero_below_m_s: f64,
+    /// Share of the draws that are a zero command, standing (0, the paper's: its draws stand
+    /// only when the planar part falls under `zero_below_m_s`, and then still turn).
+    pub standing_share: f64,
 }
 
 impl Default for CommandConfig {
@@ -41,6 +44,7 @@ impl Default for CommandConfig {
             wz_rad_s: [-1.0, 1.0],
             resample_s: 10.0,
             zero_below_m_s: 0.1,
+            standing_share: 0.0,
         }
     }
 }
@@ -355,6 +359,10 @@ impl PolicyEnv {
     /// A command drawn from the config's ranges (planar commands under the threshold zeroed).
     pub fn sample_command(&mut self) -> VelocityCommand {
         let c = self.config.command;
+        // Drawn only when asked for, so that runs without it keep their random streams.
+        if c.standing_share > 0.0 && self.rng.random::<f64>() < c.standing_share {
+            return VelocityCommand::default();
+        }
         let mut draw = |r: [f64; 2]| {
             if r[0] == r[1] {
                 r[0]

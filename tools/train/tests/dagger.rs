@@ -104,7 +104,10 @@ fn largest_executed_minus_label(samples: &train::dagger::Samples, envs: usize) -
         for e in 0..envs {
             let (now, next) = (t * envs + e, (t + 1) * envs + e);
             // Episode boundaries reset the previous action: skip them.
-            if obs[next * 48 + 30..next * 48 + 42].iter().all(|v| *v == 0.0) {
+            if obs[next * 48 + 30..next * 48 + 42]
+                .iter()
+                .all(|v| *v == 0.0)
+            {
                 continue;
             }
             for j in 0..12 {

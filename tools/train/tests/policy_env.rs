@@ -135,3 +135,19 @@ fn a_robot_that_falls_ends_its_episode_and_commands_follow_the_ranges() {
     );
     assert!(cmds.iter().any(|c| c.vx_m_s < -0.5) && cmds.iter().any(|c| c.vx_m_s > 0.5));
 }
+
+#[test]
+fn a_standing_share_of_the_draws_is_a_zero_command() {
+    let model = a1();
+    let mut cfg = PolicyEnvConfig::default();
+    // Ranges that never stand by themselves.
+    cfg.command.vx_m_s = [0.5, 1.0];
+    cfg.command.wz_rad_s = [0.5, 1.0];
+    let still = |c: &VelocityCommand| c.vx_m_s == 0.0 && c.vy_m_s == 0.0 && c.wz_rad_s == 0.0;
+    let mut env = PolicyEnv::new(&model, cfg, 3);
+    assert!(!(0..1000).any(|_| still(&env.sample_command())));
+    cfg.command.standing_share = 0.25;
+    let mut env = PolicyEnv::new(&model, cfg, 3);
+    let standing = (0..4000).filter(|_| still(&env.sample_command())).count();
+    assert!((850..1150).contains(&standing), "{standing} of 4000 stood");
+}
