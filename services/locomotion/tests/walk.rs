@@ -155,6 +155,20 @@ fn assert_tracks_with(make: MakeController, cmd: [f32; 3], seeds: &[u64]) {
                     "cmd {cmd:?} seed {seed}: mean {what} {got:.3}, {:.0}% off",
                     err * 100.0
                 );
+            } else {
+                // What the command leaves at zero stays near it: a robot that circles or
+                // crabs at the asked speed is not walking straight (a 10% slip of the
+                // planar speed, at least 0.05 m/s; 0.1 rad/s of yaw).
+                let planar = (cmd[0] as f64).hypot(cmd[1] as f64);
+                let bound = if what == "wz" {
+                    0.1
+                } else {
+                    (0.1 * planar).max(0.05)
+                };
+                assert!(
+                    got.abs() < bound,
+                    "cmd {cmd:?} seed {seed}: mean {what} {got:.3} unasked (bound {bound})"
+                );
             }
         }
         // Localisation dead-reckons on the estimate between scans: a speed read 20% low
@@ -278,4 +292,81 @@ fn the_trot_clock_follows_the_feet_another_controller_puts_down() {
     // All four down (no trot to follow): nothing changes.
     ctrl.follow_contacts([true; 4]);
     assert_eq!(ctrl.scheduled_stance(), other);
+}
+
+/// The learned controller that ships (`config/models/policy.safetensors`, made by `train
+/// policy`: `policy.json` beside it says how), through the same walks as the locomotion process
+/// runs it (`--controller learned --policy FILE`; no force estimate, nothing pushes here).
+mod learned {
+    use super::*;
+    use locomotion::policy::LearnedPolicy;
+
+    fn learned(model: &RobotModel) -> Box<dyn Controller> {
+        let path =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/models/policy.safetensors");
+        let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        Box::new(LearnedPolicy::from_safetensors(&bytes, model.default_pose).unwrap())
+    }
+
+    /// What it does today: it stays up on every command of the walking tests, and at 0.5 m/s
+    /// forward it keeps the pace within 10%. (Not yet straight: the tests below.)
+    #[test]
+    fn stays_up_on_every_walking_command_and_keeps_the_forward_pace() {
+        for (cmd, seed) in [
+            ([0.5, 0.0, 0.0], 1),
+            ([0.5, 0.0, 0.0], 2),
+            ([0.5, 0.0, 0.0], 3),
+            ([0.0, 0.3, 0.0], 5),
+            ([0.0, -0.3, 0.0], 6),
+            ([0.0, 0.0, 1.0], 7),
+            ([0.0, 0.0, -1.0], 8),
+            ([0.3, 0.0, -1.0], 9),
+            ([0.0, 0.0, 0.0], 10),
+        ] {
+            let r = walk_with(learned, cmd, 10.0, seed, false);
+            eprintln!(
+                "cmd {cmd:?} seed {seed}: vx {:.3} vy {:.3} wz {:.3} drift {:.2} m",
+                r.mean_vx, r.mean_vy, r.mean_wz, r.drift_m
+            );
+            assert!(!r.fell, "cmd {cmd:?} seed {seed}: fell");
+            if cmd[0] == 0.5 {
+                let err = (r.mean_vx - 0.5).abs() / 0.5;
+                assert!(err < 0.10, "seed {seed}: mean vx {:.3}", r.mean_vx);
+            }
+        }
+    }
+
+    #[test]
+    #[ignore = "not yet (issue 8): forward at 0.46 m/s but slipping sideways at 0.11 m/s"]
+    fn walks_forward_at_half_a_metre_per_second() {
+        assert_tracks_with(learned, [0.5, 0.0, 0.0], &[1, 2, 3]);
+    }
+
+    #[test]
+    #[ignore = "not yet (issue 8): vy 0.29 and -0.12 of +-0.3 m/s, yawing 0.4 rad/s, estimate 0.19"]
+    fn walks_sideways_both_ways() {
+        assert_tracks_with(learned, [0.0, 0.3, 0.0], &[5]);
+        assert_tracks_with(learned, [0.0, -0.3, 0.0], &[6]);
+    }
+
+    #[test]
+    #[ignore = "not yet (issue 8): turns in place at 0.78 and -0.27 of +-1 rad/s"]
+    fn turns_in_place_and_while_walking() {
+        assert_tracks_with(learned, [0.0, 0.0, 1.0], &[7]);
+        assert_tracks_with(learned, [0.0, 0.0, -1.0], &[8]);
+        assert_tracks_with(learned, [0.3, 0.0, -1.0], &[9]);
+    }
+
+    #[test]
+    #[ignore = "not yet (issue 8): stays up but wanders 0.9 m in 10 s, turning 0.25 rad/s"]
+    fn stands_still_on_a_zero_command() {
+        let r = walk_with(learned, [0.0, 0.0, 0.0], 10.0, 10, false);
+        eprintln!(
+            "zero command: vx {:.3} vy {:.3} wz {:.3}, moved {:.3} m",
+            r.mean_vx, r.mean_vy, r.mean_wz, r.drift_m
+        );
+        assert!(!r.fell);
+        assert!(r.mean_vx.abs() < 0.05 && r.mean_vy.abs() < 0.05 && r.mean_wz.abs() < 0.05);
+        assert!(r.drift_m < 0.5, "moved {} m standing", r.drift_m);
+    }
 }

@@ -737,10 +737,12 @@ fn train_policy(
                 settings.imitation_decay
             );
         }
-        // Fine-tuning keeps the warm start's command ranges (the student never walked
-        // sideways faster than the expert's 0.3 m/s) and turns the paper's pushes on.
+        // Fine-tuning keeps the warm start's command draws (the student never walked
+        // sideways faster than the expert's 0.3 m/s; its standing share) and turns the
+        // paper's pushes on.
         let mut fine_tune = env;
         fine_tune.command = expert_env(env).command;
+        fine_tune.command.standing_share = d.standing_share;
         trainer.after_warm_start(
             stage_opts.fine_tune_action_std,
             stage_opts.fine_tune_learning_rate,
