@@ -3,7 +3,8 @@
 //! against the labels' own spread and a "repeat the last action" baseline, and the student
 //! driving alone. EXPERT_DRIVE=physics-rate for the 500 Hz expert, FOLLOW=1 for its clock
 //! following the student's feet, EPOCHS=N for the passes per iteration, NOISE=STD for noise
-//! on the actions the held expert drives with (DART). The network is kept in
+//! on the actions the held expert drives with (DART), FORCE_PUSHES=1 for the push schedules
+//! as forces in the warm start (`DaggerConfig::force_pushes`). The network is kept in
 //! /tmp/imitation_probe.safetensors; ITERATIONS 0 then traces it step by step at 0.5 m/s
 //! (height, roll, pitch, and its action against the step's mean label of the same expert).
 //!   cargo run --release -p train --example imitation_probe -- [ITERATIONS] [BETA_DECAY]
@@ -78,6 +79,7 @@ fn main() -> anyhow::Result<()> {
         expert,
         epochs,
         beta_decay: decay,
+        force_pushes: std::env::var("FORCE_PUSHES").is_ok(),
         ..DaggerConfig::default()
     };
     let t = std::time::Instant::now();
@@ -107,7 +109,14 @@ fn main() -> anyhow::Result<()> {
     fixed.command.vx_m_s = [0.5, 0.5];
     fixed.command.vy_m_s = [0.0, 0.0];
     fixed.command.wz_rad_s = [0.0, 0.0];
-    for (name, c) in [("mixed commands", e), ("0.5 m/s forward", fixed)] {
+    let mut forced = fixed;
+    forced.pushes.enabled = true;
+    forced.pushes.kind = train::policy_env::PushMedium::Force;
+    for (name, c) in [
+        ("mixed commands", e),
+        ("0.5 m/s forward", fixed),
+        ("0.5 m/s, force pushes", forced),
+    ] {
         let (own, st) = rollout(&model, &net, c, 8, 250, 0.0, 777, 2, &cfg.expert)?;
         println!(
             "student drives, {name}: mse {:.4} falls/min {:.1} tracking {:.3}",

@@ -21,7 +21,7 @@ use robot_model::RobotModel;
 use serde::Serialize;
 
 use crate::force_train::clip_grad_norm;
-use crate::policy_env::{PolicyEnv, PolicyEnvConfig};
+use crate::policy_env::{PolicyEnv, PolicyEnvConfig, PushConfig, PushMedium};
 use crate::policy_train::{
     gather_rows, map_parallel, named_trainable, normal, shuffle, Adam, TrainError,
 };
@@ -48,6 +48,10 @@ pub struct DaggerConfig {
     /// Share of the warm start's command draws that are standing
     /// (`CommandConfig::standing_share`; the paper's draws almost never stand still).
     pub standing_share: f64,
+    /// The warm start's episodes carry the environment's push schedules as forces on the
+    /// trunk (`PushMedium::Force`), which the expert survives, so that the data show it
+    /// recovering from pushes; off: no pushes (the expert does not survive the overwrites).
+    pub force_pushes: bool,
 }
 
 /// The expert as DAgger runs it: the model-based controller with a slower trot and softer
@@ -163,6 +167,7 @@ impl Default for DaggerConfig {
             threads: 2,
             expert: ExpertSettings::default(),
             standing_share: 0.0,
+            force_pushes: false,
         }
     }
 }
@@ -468,6 +473,13 @@ pub fn warm_start(
     let device = Device::Cpu;
     let mut env = expert_env(env_config);
     env.command.standing_share = cfg.standing_share;
+    if cfg.force_pushes {
+        env.pushes = PushConfig {
+            enabled: true,
+            kind: PushMedium::Force,
+            ..env_config.pushes
+        };
+    }
     let params: Vec<_> = named_trainable(&net.varmap)
         .into_iter()
         .filter(|(n, _)| n.starts_with("actor.") || n.starts_with("velocity_estimator."))

@@ -165,6 +165,15 @@ enum Command {
         /// DAgger: passes over everything gathered, per iteration.
         #[arg(long, default_value_t = 4)]
         dagger_epochs: usize,
+        /// DAgger: the warm start's episodes carry the push schedules as forces on the trunk
+        /// (the expert survives these, not the overwrites), so the data show it recovering.
+        #[arg(long)]
+        dagger_force_pushes: bool,
+        /// How PPO's pushes reach the trunk (overrides the env table's `pushes.kind`, and a
+        /// resumed checkpoint's): velocity-overwrite (the paper's) or force (the same draws
+        /// as forces, `pushes.newtons_per_m_s` per m/s, like the eval's pushes).
+        #[arg(long, value_enum)]
+        push_kind: Option<train::policy_env::PushMedium>,
         /// Keep the warm start in PPO: add this weight times the actor's mean squared error
         /// against the DAgger data's expert labels to PPO's loss (0: PPO alone, the paper).
         /// The data travel in the checkpoints.
@@ -285,12 +294,17 @@ fn run(cli: Cli) -> Result<()> {
             dagger_epochs,
             dagger_drive_noise,
             dagger_standing_share,
+            dagger_force_pushes,
+            push_kind,
             imitation_coef,
             imitation_decay,
             eval_envs,
             eval_steps,
         } => {
-            let env: PolicyEnvConfig = ipc_runtime::config::load(&env_config)?;
+            let mut env: PolicyEnvConfig = ipc_runtime::config::load(&env_config)?;
+            if let Some(k) = push_kind {
+                env.pushes.kind = k;
+            }
             let mut ppo: PpoConfig = ipc_runtime::config::load(&ppo_config)?;
             ppo.envs = envs.unwrap_or(ppo.envs);
             ppo.steps_per_env = steps_per_env.unwrap_or(ppo.steps_per_env);
@@ -335,6 +349,7 @@ fn run(cli: Cli) -> Result<()> {
                 beta_decay: dagger_beta_decay,
                 epochs: dagger_epochs,
                 standing_share: dagger_standing_share,
+                force_pushes: dagger_force_pushes,
                 expert: train::dagger::ExpertSettings {
                     follow_contacts: dagger_follow_contacts,
                     drive_noise_std: dagger_drive_noise,
@@ -359,6 +374,7 @@ fn run(cli: Cli) -> Result<()> {
                 &stages,
                 &run_dir,
                 resume.as_deref(),
+                push_kind,
                 &command_line,
             )?;
         }
@@ -668,6 +684,7 @@ fn train_policy(
     stage_opts: &StageOptions,
     run_dir: &Path,
     resume: Option<&Path>,
+    push_kind: Option<train::policy_env::PushMedium>,
     command_line: &str,
 ) -> Result<()> {
     use std::io::Write;
@@ -678,6 +695,9 @@ fn train_policy(
         trainer
             .load_checkpoint(path)
             .with_context(|| format!("resuming from {}", path.display()))?;
+        if let Some(k) = push_kind {
+            trainer.set_push_medium(k);
+        }
     }
     let mut stages = Vec::new();
     if resume.is_none() && stage_opts.dagger.iterations > 0 {

@@ -117,11 +117,29 @@ impl Default for NoiseConfig {
     }
 }
 
-/// The push schedules (see `sim::pushes`), as base-velocity overwrites like the paper's.
+/// How the schedules' pushes reach the trunk.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum PushMedium {
+    /// The paper's: the trunk's velocity overwritten with the push velocity at each policy
+    /// step the push lasts.
+    #[default]
+    VelocityOverwrite,
+    /// The same draws as a force on the trunk, `newtons_per_m_s` per m/s drawn, held for the
+    /// push's policy steps (as `force_data::PushKind::Force`; the label keeps the drawn
+    /// numbers). The eval's pushes are forces, and the model-based expert survives these
+    /// where it does not survive the overwrites, so a warm start can show pushed states.
+    Force,
+}
+
+/// The push schedules (see `sim::pushes`); by default base-velocity overwrites like the paper's.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PushConfig {
     pub enabled: bool,
+    pub kind: PushMedium,
+    /// With `kind = "force"`: newtons per m/s of the drawn push (100: a 0.75 m/s tug is 75 N).
+    pub newtons_per_m_s: f64,
     pub tug_interval_s: f64,
     pub tug_max_xy_m_s: f64,
     pub tug_max_z_m_s: f64,
@@ -136,6 +154,8 @@ impl Default for PushConfig {
         let p = PushScheduleConfig::default();
         Self {
             enabled: true,
+            kind: PushMedium::VelocityOverwrite,
+            newtons_per_m_s: 100.0,
             tug_interval_s: p.tug_interval_s,
             tug_max_xy_m_s: p.tug_max_xy_m_s,
             tug_max_z_m_s: p.tug_max_z_m_s,
@@ -212,6 +232,9 @@ impl ipc_runtime::config::Validate for PolicyEnvConfig {
         }
         if !(self.rewards.soft_limit > 0.0 && self.rewards.soft_limit <= 1.0) {
             p.push(Invalid::new("rewards.soft_limit", "must be in (0, 1]"));
+        }
+        if !pos(self.pushes.newtons_per_m_s) {
+            p.push(Invalid::new("pushes.newtons_per_m_s", "must be positive"));
         }
         if self.pushes.tug_hold_steps[0] > self.pushes.tug_hold_steps[1] {
             p.push(Invalid::new("pushes.tug_hold_steps", "needs [low, high]"));
@@ -457,8 +480,17 @@ impl PolicyEnv {
             }
             None => [0.0; 3],
         };
-        if let Some(p) = push {
-            self.robot.set_base_linear_velocity(p.velocity_world_m_s);
+        match self.config.pushes.kind {
+            PushMedium::VelocityOverwrite => {
+                if let Some(p) = push {
+                    self.robot.set_base_linear_velocity(p.velocity_world_m_s);
+                }
+            }
+            // Set every step: the simulation keeps a force until it is set again.
+            PushMedium::Force => self.robot.set_external_force(
+                push.map(|p| p.velocity_world_m_s * self.config.pushes.newtons_per_m_s)
+                    .unwrap_or_default(),
+            ),
         }
         let mut torque_sq = 0.0;
         let mut accel = MeanAcceleration::default();

@@ -494,6 +494,12 @@ impl Trainer {
         Ok(())
     }
 
+    /// How the pushes reach the trunk from the next episode on (a resumed run's checkpoint
+    /// keeps its environment otherwise); the next checkpoint records it.
+    pub fn set_push_medium(&mut self, kind: crate::policy_env::PushMedium) {
+        self.env_config.pushes.kind = kind;
+    }
+
     /// The data of the imitation term (`RunSettings::imitation_coef`): the warm start's
     /// observations and expert labels (`dagger::Samples`). Kept in checkpoints.
     pub fn set_imitation(

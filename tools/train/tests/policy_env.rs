@@ -151,3 +151,67 @@ fn a_standing_share_of_the_draws_is_a_zero_command() {
     let standing = (0..4000).filter(|_| still(&env.sample_command())).count();
     assert!((850..1150).contains(&standing), "{standing} of 4000 stood");
 }
+
+#[test]
+fn force_pushes_push_the_trunk_with_the_drawn_numbers_and_keep_them_as_labels() {
+    use train::policy_env::PushMedium;
+    let model = a1();
+    let mut cfg = still();
+    cfg.pushes.enabled = true;
+    cfg.pushes.kind = PushMedium::Force;
+    let mut env = PolicyEnv::new(&model, cfg, 11);
+    let (mut tug_steps, mut leash_steps) = (0, 0);
+    for _ in 0..400 {
+        let s = env.step(&[0.0; 12]);
+        let f = env.robot().external_force();
+        let yaw = env.robot().base().orientation.euler_angles().2;
+        if s.force_label.iter().any(|v| *v != 0.0) {
+            tug_steps += 1;
+            // The label is the drawn push in the yaw frame; the force is it times 100 N (the
+            // yaw read here is the step's end, the label's its start: a newton of slack).
+            let (c, sn) = (yaw.cos(), yaw.sin());
+            let world = [
+                c * s.force_label[0] as f64 - sn * s.force_label[1] as f64,
+                sn * s.force_label[0] as f64 + c * s.force_label[1] as f64,
+                s.force_label[2] as f64,
+            ];
+            for k in 0..3 {
+                assert!(
+                    (f[k] - 100.0 * world[k]).abs() < 1.5,
+                    "force {f:?} for label {:?}",
+                    s.force_label
+                );
+            }
+        } else if f.norm() > 0.0 {
+            // Leash pushes: backward 25 N, labelled zero.
+            leash_steps += 1;
+            assert!((f.norm() - 25.0).abs() < 0.5, "{f:?}");
+        }
+    }
+    assert!(tug_steps >= 12, "8 s hold at least two tugs: {tug_steps}");
+    assert!(leash_steps > 0, "leash pushes act as forces too");
+
+    // The paper's overwrites set no force.
+    let mut cfg = still();
+    cfg.pushes.enabled = true;
+    let mut env = PolicyEnv::new(&model, cfg, 11);
+    for _ in 0..400 {
+        env.step(&[0.0; 12]);
+        assert_eq!(env.robot().external_force().norm(), 0.0);
+    }
+
+    let dir = std::env::temp_dir().join(format!("se-policy-force-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("p.toml");
+    std::fs::write(&bad, "[pushes]\nkind = \"force\"\nnewtons_per_m_s = -1.0\n").unwrap();
+    let e = ipc_runtime::config::load::<PolicyEnvConfig>(&bad)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("newtons_per_m_s"), "{e}");
+    std::fs::write(&bad, "[pushes]\nkind = \"shove\"\n").unwrap();
+    let e = ipc_runtime::config::load::<PolicyEnvConfig>(&bad)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("kind") || e.contains("shove"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
