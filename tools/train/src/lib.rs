@@ -9,6 +9,7 @@
 //! - [`ppo`]: PPO's parts: GAE, the clipped losses, the adaptive learning rate, the networks
 //!   with the run-time controller's tensor names.
 //! - [`plot`]: `train plot`, a run's CSV as SVG panels.
+//! - [`ship`]: `train ship`, a finished run into `config/models/` with its whole command chain.
 //! - [`policy_train`]: `train policy`'s loop: rollouts on threads, PPO, both estimators,
 //!   checkpoints that resume exactly.
 
@@ -19,3 +20,4 @@ pub mod plot;
 pub mod policy_env;
 pub mod policy_train;
 pub mod ppo;
+pub mod ship;

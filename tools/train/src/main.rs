@@ -189,6 +189,28 @@ enum Command {
         #[arg(long, default_value_t = 500)]
         eval_steps: usize,
     },
+    /// Ships a finished `train policy` run: RUN_DIR's policy.safetensors as OUTPUT/NAME.safetensors,
+    /// its co-trained force estimator as NAME_force_estimator.safetensors (when the policy
+    /// read the estimate), and NAME.json with every command of the resume chain (oldest
+    /// first), their wall times, the seed, the stages' figures and the configs.
+    Ship {
+        run_dir: PathBuf,
+        #[arg(long)]
+        name: String,
+        /// One line on what the weights are, for the manifest.
+        #[arg(long)]
+        what: String,
+        #[arg(long, default_value = "config/models")]
+        output: PathBuf,
+        /// Also keep the run's final checkpoint (and its CSVs) in OUTPUT/NAME-checkpoints/,
+        /// with the manifest beside it, so a later run can resume from it and ship its whole
+        /// history.
+        #[arg(long)]
+        keep_checkpoint: bool,
+        /// Where it was trained (default: this machine's cores, CPU only).
+        #[arg(long)]
+        machine: Option<String>,
+    },
     /// Draws a `train policy` run's curves (RUN_DIR/progress.csv) as an SVG: returns,
     /// episode length, falls, tracking error, losses, KL, learning rate, steps/s and each
     /// reward term against iterations.
@@ -378,6 +400,14 @@ fn run(cli: Cli) -> Result<()> {
                 &command_line,
             )?;
         }
+        Command::Ship {
+            run_dir,
+            name,
+            what,
+            output,
+            keep_checkpoint,
+            machine,
+        } => ship(&run_dir, &name, &what, &output, keep_checkpoint, machine)?,
         Command::Plot { csv, output } => {
             let text = std::fs::read_to_string(&csv)
                 .with_context(|| format!("reading {}", csv.display()))?;
@@ -873,5 +903,79 @@ fn train_policy(
         manifest.steps_per_s,
         run_dir.display()
     );
+    Ok(())
+}
+
+fn ship(
+    run_dir: &Path,
+    name: &str,
+    what: &str,
+    output: &Path,
+    keep_checkpoint: bool,
+    machine: Option<String>,
+) -> Result<()> {
+    use train::ship;
+    let machine = machine.unwrap_or_else(|| {
+        let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+        format!("{cores} cores, CPU only")
+    });
+    let m = ship::manifest(run_dir, name, what, &machine)?;
+    std::fs::create_dir_all(output).with_context(|| format!("creating {}", output.display()))?;
+    let copy = |from: &Path, to: &Path| -> Result<()> {
+        std::fs::copy(from, to)
+            .with_context(|| format!("copying {} to {}", from.display(), to.display()))?;
+        println!("wrote {}", to.display());
+        Ok(())
+    };
+    copy(
+        &run_dir.join("policy.safetensors"),
+        &output.join(&m.weights),
+    )?;
+    if let Some(f) = &m.force_estimator {
+        copy(
+            &run_dir.join("force_estimator.safetensors"),
+            &output.join(f),
+        )?;
+    }
+    let text = serde_json::to_string_pretty(&m)?;
+    let mpath = output.join(format!("{name}.json"));
+    std::fs::write(&mpath, &text).with_context(|| format!("writing {}", mpath.display()))?;
+    println!("wrote {} ({} commands)", mpath.display(), m.commands.len());
+    if keep_checkpoint {
+        let ck = ship::newest_checkpoint(run_dir)?
+            .with_context(|| format!("{}: no checkpoints", run_dir.display()))?;
+        let info: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(ck.with_extension("json"))?)
+                .with_context(|| format!("{}", ck.with_extension("json").display()))?;
+        let at = info["iteration"].as_u64().unwrap_or(0);
+        let final_it = m.final_metrics["iteration"].as_u64().map_or(0, |i| i + 1);
+        anyhow::ensure!(
+            at == final_it,
+            "{}: the newest checkpoint is iteration {at}, the run ended at {final_it}: its manifest would not describe it",
+            ck.display()
+        );
+        let run = run_dir
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "run".into());
+        let dir = output.join(format!("{name}-checkpoints"));
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        let stem = format!("{run}-iter_{at:06}");
+        let kept = dir.join(format!("{stem}.safetensors"));
+        copy(&ck, &kept)?;
+        copy(
+            &ck.with_extension("json"),
+            &dir.join(format!("{stem}.json")),
+        )?;
+        let km = ship::checkpoint_manifest_path(&kept);
+        std::fs::write(&km, &text).with_context(|| format!("writing {}", km.display()))?;
+        println!("wrote {}", km.display());
+        for csv in ["progress.csv", "dagger.csv"] {
+            let from = run_dir.join(csv);
+            if from.exists() {
+                copy(&from, &dir.join(format!("{run}-{csv}")))?;
+            }
+        }
+    }
     Ok(())
 }

@@ -1,0 +1,187 @@
+//! `train ship`: a finished `train policy` run into `config/models/`, with a manifest that
+//! holds every command of the run's resume chain (each run's `manifest.json` names the
+//! checkpoint it resumed from), so the shipped weights say how to make them again.
+//!
+//! A chain is followed through `RUN/checkpoints/iter_N.safetensors` (the run's own
+//! `RUN/manifest.json`) or through a shipped checkpoint (`NAME.manifest.json` beside it,
+//! which `train ship --keep-checkpoint` writes), so a training continued from the shipped
+//! checkpoint on a fresh clone ships with its whole history.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ShipError {
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: {source}")]
+    Json {
+        path: PathBuf,
+        source: serde_json::Error,
+    },
+    #[error("{path}: field `{field}` {what}")]
+    Field {
+        path: PathBuf,
+        field: &'static str,
+        what: String,
+    },
+    #[error(
+        "{checkpoint}: resumed from here, but neither its run's manifest.json nor {manifest} exists: the chain's earlier commands are unknown"
+    )]
+    BrokenChain {
+        checkpoint: PathBuf,
+        manifest: PathBuf,
+    },
+}
+
+/// What `train ship` writes as NAME.json.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct ShippedManifest {
+    pub what: String,
+    /// Every command of the chain, oldest first: run them in order to make these weights.
+    pub commands: Vec<String>,
+    /// Each command's wall time, s.
+    pub wall_s: Vec<f64>,
+    pub seed: u64,
+    pub force_input: Value,
+    pub ppo_env_steps: u64,
+    pub machine: String,
+    pub final_metrics: Value,
+    /// Every run's stage measurements (the warm start's, then each run's end).
+    pub stages: Vec<Value>,
+    pub weights: String,
+    pub force_estimator: Option<String>,
+    pub env_config: Value,
+    pub ppo_config: Value,
+}
+
+fn read_json(path: &Path) -> Result<Value, ShipError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ShipError::Io {
+        path: path.into(),
+        source,
+    })?;
+    serde_json::from_str(&text).map_err(|source| ShipError::Json {
+        path: path.into(),
+        source,
+    })
+}
+
+fn field<'a>(v: &'a Value, path: &Path, field: &'static str) -> Result<&'a Value, ShipError> {
+    v.get(field).ok_or_else(|| ShipError::Field {
+        path: path.into(),
+        field,
+        what: "is missing".into(),
+    })
+}
+
+/// The shipped-checkpoint manifest's path for a checkpoint file.
+pub fn checkpoint_manifest_path(checkpoint: &Path) -> PathBuf {
+    let stem = checkpoint
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    checkpoint.with_file_name(format!("{stem}.manifest.json"))
+}
+
+/// The commands, wall times and stages before a run that resumed from `checkpoint`.
+fn history_before(checkpoint: &Path) -> Result<(Vec<String>, Vec<f64>, Vec<Value>), ShipError> {
+    let shipped = checkpoint_manifest_path(checkpoint);
+    if shipped.exists() {
+        let v = read_json(&shipped)?;
+        let m: ShippedManifest = serde_json::from_value(v).map_err(|source| ShipError::Json {
+            path: shipped.clone(),
+            source,
+        })?;
+        return Ok((m.commands, m.wall_s, m.stages));
+    }
+    let run_dir = checkpoint
+        .parent()
+        .filter(|p| p.file_name().is_some_and(|n| n == "checkpoints"))
+        .and_then(Path::parent);
+    match run_dir.map(|d| d.join("manifest.json")) {
+        Some(m) if m.exists() => run_history(m.parent().expect("a run dir")),
+        _ => Err(ShipError::BrokenChain {
+            checkpoint: checkpoint.into(),
+            manifest: shipped,
+        }),
+    }
+}
+
+/// A run's chain: the commands, wall times and stages up to and including its own.
+fn run_history(run_dir: &Path) -> Result<(Vec<String>, Vec<f64>, Vec<Value>), ShipError> {
+    let path = run_dir.join("manifest.json");
+    let m = read_json(&path)?;
+    let (mut commands, mut walls, mut stages) = match m.get("resumed_from") {
+        Some(Value::String(c)) => history_before(Path::new(c))?,
+        _ => (Vec::new(), Vec::new(), Vec::new()),
+    };
+    let command = field(&m, &path, "command")?
+        .as_str()
+        .ok_or_else(|| ShipError::Field {
+            path: path.clone(),
+            field: "command",
+            what: "is not a string".into(),
+        })?;
+    commands.push(command.to_string());
+    walls.push(field(&m, &path, "wall_s")?.as_f64().unwrap_or(f64::NAN));
+    if let Some(Value::Array(s)) = m.get("stages") {
+        stages.extend(s.iter().cloned());
+    }
+    Ok((commands, walls, stages))
+}
+
+/// The manifest for shipping `run_dir` as `name` (weights `NAME.safetensors`, and
+/// `NAME_force_estimator.safetensors` when the policy read the estimate).
+pub fn manifest(
+    run_dir: &Path,
+    name: &str,
+    what: &str,
+    machine: &str,
+) -> Result<ShippedManifest, ShipError> {
+    let path = run_dir.join("manifest.json");
+    let m = read_json(&path)?;
+    let (commands, wall_s, stages) = run_history(run_dir)?;
+    let force_input = field(&m, &path, "force_input")?.clone();
+    let reads_estimate = force_input == Value::String("estimate".into());
+    Ok(ShippedManifest {
+        what: what.into(),
+        commands,
+        wall_s,
+        seed: field(&m, &path, "seed")?.as_u64().unwrap_or(0),
+        force_input,
+        ppo_env_steps: field(&m, &path, "env_steps")?.as_u64().unwrap_or(0),
+        machine: machine.into(),
+        final_metrics: field(&m, &path, "final_metrics")?.clone(),
+        stages,
+        weights: format!("{name}.safetensors"),
+        force_estimator: reads_estimate.then(|| format!("{name}_force_estimator.safetensors")),
+        env_config: field(&m, &path, "env_config")?.clone(),
+        ppo_config: field(&m, &path, "ppo_config")?.clone(),
+    })
+}
+
+/// The newest checkpoint of a run (`RUN/checkpoints/iter_N.safetensors`), if any.
+pub fn newest_checkpoint(run_dir: &Path) -> Result<Option<PathBuf>, ShipError> {
+    let dir = run_dir.join("checkpoints");
+    let entries = std::fs::read_dir(&dir).map_err(|source| ShipError::Io {
+        path: dir.clone(),
+        source,
+    })?;
+    let mut best = None;
+    for e in entries.flatten() {
+        let p = e.path();
+        let n = p.file_name().map(|n| n.to_string_lossy().into_owned());
+        if n.as_deref()
+            .is_some_and(|n| n.starts_with("iter_") && n.ends_with(".safetensors"))
+            && best.as_ref().is_none_or(|b: &PathBuf| p > *b)
+        {
+            best = Some(p);
+        }
+    }
+    Ok(best)
+}
