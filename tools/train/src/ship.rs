@@ -79,6 +79,9 @@ fn field<'a>(v: &'a Value, path: &Path, field: &'static str) -> Result<&'a Value
     })
 }
 
+/// A chain's commands, their wall times and every run's stages, oldest first.
+type History = (Vec<String>, Vec<f64>, Vec<Value>);
+
 /// The shipped-checkpoint manifest's path for a checkpoint file.
 pub fn checkpoint_manifest_path(checkpoint: &Path) -> PathBuf {
     let stem = checkpoint
@@ -89,7 +92,7 @@ pub fn checkpoint_manifest_path(checkpoint: &Path) -> PathBuf {
 }
 
 /// The commands, wall times and stages before a run that resumed from `checkpoint`.
-fn history_before(checkpoint: &Path) -> Result<(Vec<String>, Vec<f64>, Vec<Value>), ShipError> {
+fn history_before(checkpoint: &Path) -> Result<History, ShipError> {
     let shipped = checkpoint_manifest_path(checkpoint);
     if shipped.exists() {
         let v = read_json(&shipped)?;
@@ -113,7 +116,7 @@ fn history_before(checkpoint: &Path) -> Result<(Vec<String>, Vec<f64>, Vec<Value
 }
 
 /// A run's chain: the commands, wall times and stages up to and including its own.
-fn run_history(run_dir: &Path) -> Result<(Vec<String>, Vec<f64>, Vec<Value>), ShipError> {
+fn run_history(run_dir: &Path) -> Result<History, ShipError> {
     let path = run_dir.join("manifest.json");
     let m = read_json(&path)?;
     let (mut commands, mut walls, mut stages) = match m.get("resumed_from") {
