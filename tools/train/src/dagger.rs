@@ -49,8 +49,9 @@ pub struct DaggerConfig {
     /// (`CommandConfig::standing_share`; the paper's draws almost never stand still).
     pub standing_share: f64,
     /// The warm start's episodes carry the environment's push schedules as forces on the
-    /// trunk (`PushMedium::Force`), which the expert survives, so that the data show it
-    /// recovering from pushes; off: no pushes (the expert does not survive the overwrites).
+    /// trunk (`PushMedium::Force`), so that the data show the expert recovering from pushes;
+    /// off: no pushes. Through the held interface it falls 9/min under these, 21/min under
+    /// the paper's overwrites of the same draws, 3/min without (tests/dagger.rs, 20 s).
     pub force_pushes: bool,
 }
 
@@ -461,6 +462,21 @@ pub fn velocity_loss(net: &ActorCritic, samples: &Samples) -> Result<f64, TrainE
     )?)?)
 }
 
+/// The environment the warm start walks: the expert's (its command limits, no pushes) with
+/// `cfg`'s standing share, and with `cfg.force_pushes` the push schedules as forces.
+pub fn warm_start_env(env_config: PolicyEnvConfig, cfg: &DaggerConfig) -> PolicyEnvConfig {
+    let mut env = expert_env(env_config);
+    env.command.standing_share = cfg.standing_share;
+    if cfg.force_pushes {
+        env.pushes = PushConfig {
+            enabled: true,
+            kind: PushMedium::Force,
+            ..env_config.pushes
+        };
+    }
+    env
+}
+
 /// DAgger into `net`'s actor and velocity estimator; `report` sees each iteration. Returns
 /// each iteration's figures and everything gathered (what PPO's imitation term can keep).
 pub fn warm_start(
@@ -471,15 +487,7 @@ pub fn warm_start(
     mut report: impl FnMut(&DaggerStats),
 ) -> Result<(Vec<DaggerStats>, Samples), TrainError> {
     let device = Device::Cpu;
-    let mut env = expert_env(env_config);
-    env.command.standing_share = cfg.standing_share;
-    if cfg.force_pushes {
-        env.pushes = PushConfig {
-            enabled: true,
-            kind: PushMedium::Force,
-            ..env_config.pushes
-        };
-    }
+    let env = warm_start_env(env_config, cfg);
     let params: Vec<_> = named_trainable(&net.varmap)
         .into_iter()
         .filter(|(n, _)| n.starts_with("actor.") || n.starts_with("velocity_estimator."))

@@ -166,7 +166,8 @@ enum Command {
         #[arg(long, default_value_t = 4)]
         dagger_epochs: usize,
         /// DAgger: the warm start's episodes carry the push schedules as forces on the trunk
-        /// (the expert survives these, not the overwrites), so the data show it recovering.
+        /// (the held expert falls under these a third as often as under the overwrites), so
+        /// the data show it recovering.
         #[arg(long)]
         dagger_force_pushes: bool,
         /// How PPO's pushes reach the trunk (overrides the env table's `pushes.kind`, and a

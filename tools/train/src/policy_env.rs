@@ -127,8 +127,8 @@ pub enum PushMedium {
     VelocityOverwrite,
     /// The same draws as a force on the trunk, `newtons_per_m_s` per m/s drawn, held for the
     /// push's policy steps (as `force_data::PushKind::Force`; the label keeps the drawn
-    /// numbers). The eval's pushes are forces, and the model-based expert survives these
-    /// where it does not survive the overwrites, so a warm start can show pushed states.
+    /// numbers). The eval's pushes are forces, and the model-based expert falls under these
+    /// far less often than under the overwrites, so a warm start can show pushed states.
     Force,
 }
 

@@ -142,3 +142,40 @@ fn drive_noise_moves_the_executed_actions_and_leaves_the_labels_clean() {
     // The expert still walks through the noise it is given.
     assert!(sb.falls <= 1 && sb.tracking_error_m_s < 0.25, "{sb:?}");
 }
+
+#[test]
+fn force_pushes_reach_the_warm_start_and_the_held_expert_falls_less_than_under_overwrites() {
+    use train::dagger::warm_start_env;
+    use train::policy_env::PushMedium;
+    let model = a1();
+    let net = ActorCritic::new(1, 1.0, &Device::Cpu).unwrap();
+    let plain = warm_start_env(PolicyEnvConfig::default(), &DaggerConfig::default());
+    assert!(!plain.pushes.enabled, "no pushes unless asked");
+    let pushed = warm_start_env(
+        PolicyEnvConfig::default(),
+        &DaggerConfig {
+            force_pushes: true,
+            ..DaggerConfig::default()
+        },
+    );
+    assert!(pushed.pushes.enabled && pushed.pushes.kind == PushMedium::Force);
+    assert_eq!(pushed.command, plain.command, "only the pushes differ");
+    let held = ExpertSettings::default();
+    let (_, calm) = rollout(&model, &net, plain, 4, 250, 1.0, 3, 2, &held).unwrap();
+    let (_, shoved) = rollout(&model, &net, pushed, 4, 250, 1.0, 3, 2, &held).unwrap();
+    let mut overwritten = pushed;
+    overwritten.pushes.kind = PushMedium::VelocityOverwrite;
+    let (_, over) = rollout(&model, &net, overwritten, 4, 250, 1.0, 3, 2, &held).unwrap();
+    eprintln!("no pushes {calm:?}\nforce pushes {shoved:?}\noverwrites {over:?}");
+    // The tugs (up to ~100 N for up to 0.48 s every 3 s) move the trunk off its command...
+    assert!(
+        shoved.tracking_error_m_s > calm.tracking_error_m_s + 0.03,
+        "{calm:?} / {shoved:?}"
+    );
+    // ... and the held expert falls under them less than under the paper's overwrites of the
+    // same draws (measured: 3 falls in these 20 s against 7; 1 without pushes).
+    assert!(
+        shoved.falls < over.falls && shoved.falls <= 4,
+        "{shoved:?} / {over:?}"
+    );
+}
