@@ -12,7 +12,7 @@ use nalgebra::UnitQuaternion;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use robot_model::RobotModel;
-use sim::pushes::{PushSchedule, PushScheduleConfig};
+use sim::pushes::{PushNow, PushSchedule, PushScheduleConfig};
 use sim::sensors::{SensorNoise, Sensors};
 use sim::{PhysicsConfig, SimRobot};
 
@@ -68,6 +68,30 @@ pub enum PushKind {
     /// policy steps. The label keeps the drawn numbers, so one label unit is 100 N and the
     /// paper's delta of 0.25 is a 25 N swing.
     Force { newtons_per_m_s: f64 },
+}
+
+impl PushKind {
+    /// One policy step's push on the trunk: an overwrite is done here (None back); a force
+    /// push returns the force it stands for, zero without a push, for the caller to apply
+    /// (the simulation keeps a force until it is set again, so set it every step).
+    pub fn step(
+        self,
+        push: Option<&PushNow>,
+        robot: &mut SimRobot,
+    ) -> Option<nalgebra::Vector3<f64>> {
+        match self {
+            PushKind::VelocityOverwrite => {
+                if let Some(p) = push {
+                    robot.set_base_linear_velocity(p.velocity_world_m_s);
+                }
+                None
+            }
+            PushKind::Force { newtons_per_m_s } => Some(
+                push.map(|p| p.velocity_world_m_s * newtons_per_m_s)
+                    .unwrap_or_default(),
+            ),
+        }
+    }
 }
 
 /// What an episode does to the robot.
@@ -155,19 +179,11 @@ pub fn run_episode(model: &RobotModel, seed: u64, config: &EpisodeConfig) -> Epi
             };
             // Overwritten once per policy step, as the paper's environment sets the root
             // state between policy steps; the physics substeps in between run free.
-            match (config.push_kind, push) {
-                (PushKind::VelocityOverwrite, Some(p)) => {
-                    robot.set_base_linear_velocity(p.velocity_world_m_s)
+            if let Some(f) = config.push_kind.step(push.as_ref(), &mut robot) {
+                push_force = f;
+                if !at_handle {
+                    robot.set_external_force(push_force);
                 }
-                (PushKind::Force { newtons_per_m_s }, p) => {
-                    push_force = p
-                        .map(|p| p.velocity_world_m_s * newtons_per_m_s)
-                        .unwrap_or_default();
-                    if !at_handle {
-                        robot.set_external_force(push_force);
-                    }
-                }
-                (PushKind::VelocityOverwrite, None) => {}
             }
         }
         let low = ctrl.step(&s, &command, None, dt);

@@ -945,9 +945,11 @@ fn ship(
     if keep_checkpoint {
         let ck = ship::newest_checkpoint(run_dir)?
             .with_context(|| format!("{}: no checkpoints", run_dir.display()))?;
-        let info: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(ck.with_extension("json"))?)
-                .with_context(|| format!("{}", ck.with_extension("json").display()))?;
+        let info_path = ck.with_extension("json");
+        let info: serde_json::Value = std::fs::read_to_string(&info_path)
+            .map_err(anyhow::Error::from)
+            .and_then(|t| Ok(serde_json::from_str(&t)?))
+            .with_context(|| format!("{}", info_path.display()))?;
         let at = info["iteration"].as_u64().unwrap_or(0);
         let final_it = m.final_metrics["iteration"].as_u64().map_or(0, |i| i + 1);
         anyhow::ensure!(
@@ -964,10 +966,7 @@ fn ship(
         let stem = format!("{run}-iter_{at:06}");
         let kept = dir.join(format!("{stem}.safetensors"));
         copy(&ck, &kept)?;
-        copy(
-            &ck.with_extension("json"),
-            &dir.join(format!("{stem}.json")),
-        )?;
+        copy(&info_path, &dir.join(format!("{stem}.json")))?;
         let km = ship::checkpoint_manifest_path(&kept);
         std::fs::write(&km, &text).with_context(|| format!("writing {}", km.display()))?;
         println!("wrote {}", km.display());

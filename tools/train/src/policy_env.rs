@@ -149,6 +149,19 @@ pub struct PushConfig {
     pub leash_speed_m_s: f64,
 }
 
+impl PushConfig {
+    /// The medium and its scale as the force estimator's data generator takes them: one
+    /// place applies a push either way (`force_data::PushKind::step`).
+    pub fn push_kind(&self) -> crate::force_data::PushKind {
+        match self.kind {
+            PushMedium::VelocityOverwrite => crate::force_data::PushKind::VelocityOverwrite,
+            PushMedium::Force => crate::force_data::PushKind::Force {
+                newtons_per_m_s: self.newtons_per_m_s,
+            },
+        }
+    }
+}
+
 impl Default for PushConfig {
     fn default() -> Self {
         let p = PushScheduleConfig::default();
@@ -480,17 +493,13 @@ impl PolicyEnv {
             }
             None => [0.0; 3],
         };
-        match self.config.pushes.kind {
-            PushMedium::VelocityOverwrite => {
-                if let Some(p) = push {
-                    self.robot.set_base_linear_velocity(p.velocity_world_m_s);
-                }
-            }
-            // Set every step: the simulation keeps a force until it is set again.
-            PushMedium::Force => self.robot.set_external_force(
-                push.map(|p| p.velocity_world_m_s * self.config.pushes.newtons_per_m_s)
-                    .unwrap_or_default(),
-            ),
+        if let Some(f) = self
+            .config
+            .pushes
+            .push_kind()
+            .step(push.as_ref(), &mut self.robot)
+        {
+            self.robot.set_external_force(f);
         }
         let mut torque_sq = 0.0;
         let mut accel = MeanAcceleration::default();

@@ -118,20 +118,24 @@ fn history_before(checkpoint: &Path) -> Result<History, ShipError> {
 /// A run's chain: the commands, wall times and stages up to and including its own.
 fn run_history(run_dir: &Path) -> Result<History, ShipError> {
     let path = run_dir.join("manifest.json");
-    let m = read_json(&path)?;
+    history_through(&path, &read_json(&path)?)
+}
+
+/// The chain up to and including the run whose manifest (read from `path`) is `m`.
+fn history_through(path: &Path, m: &Value) -> Result<History, ShipError> {
     let (mut commands, mut walls, mut stages) = match m.get("resumed_from") {
         Some(Value::String(c)) => history_before(Path::new(c))?,
         _ => (Vec::new(), Vec::new(), Vec::new()),
     };
-    let command = field(&m, &path, "command")?
+    let command = field(m, path, "command")?
         .as_str()
         .ok_or_else(|| ShipError::Field {
-            path: path.clone(),
+            path: path.into(),
             field: "command",
             what: "is not a string".into(),
         })?;
     commands.push(command.to_string());
-    walls.push(field(&m, &path, "wall_s")?.as_f64().unwrap_or(f64::NAN));
+    walls.push(field(m, path, "wall_s")?.as_f64().unwrap_or(f64::NAN));
     if let Some(Value::Array(s)) = m.get("stages") {
         stages.extend(s.iter().cloned());
     }
@@ -148,7 +152,7 @@ pub fn manifest(
 ) -> Result<ShippedManifest, ShipError> {
     let path = run_dir.join("manifest.json");
     let m = read_json(&path)?;
-    let (commands, wall_s, stages) = run_history(run_dir)?;
+    let (commands, wall_s, stages) = history_through(&path, &m)?;
     let force_input = field(&m, &path, "force_input")?.clone();
     let reads_estimate = force_input == Value::String("estimate".into());
     Ok(ShippedManifest {
