@@ -183,6 +183,12 @@ enum Command {
         /// The imitation weight's factor per PPO iteration.
         #[arg(long, default_value_t = 1.0)]
         imitation_decay: f64,
+        /// With --resume: --imitation-coef and --imitation-decay replace the checkpoint's,
+        /// counting from its iteration (a new stage, not an exact continuation; without this
+        /// flag they must be the checkpoint's). The run's later checkpoints resume with the
+        /// new values.
+        #[arg(long, requires = "resume")]
+        retune_imitation: bool,
         /// Each stage is measured over this many environments x policy steps (the student
         /// alone, its mean action), with and without the paper's pushes.
         #[arg(long, default_value_t = 16)]
@@ -321,6 +327,7 @@ fn run(cli: Cli) -> Result<()> {
             push_kind,
             imitation_coef,
             imitation_decay,
+            retune_imitation,
             eval_envs,
             eval_steps,
         } => {
@@ -397,6 +404,7 @@ fn run(cli: Cli) -> Result<()> {
                 &stages,
                 &run_dir,
                 resume.as_deref(),
+                retune_imitation,
                 push_kind,
                 &command_line,
             )?;
@@ -715,6 +723,7 @@ fn train_policy(
     stage_opts: &StageOptions,
     run_dir: &Path,
     resume: Option<&Path>,
+    retune_imitation: bool,
     push_kind: Option<train::policy_env::PushMedium>,
     command_line: &str,
 ) -> Result<()> {
@@ -723,9 +732,18 @@ fn train_policy(
     std::fs::create_dir_all(run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
     let mut trainer = Trainer::new(model, env, ppo, settings)?;
     if let Some(path) = resume {
-        trainer
-            .load_checkpoint(path)
-            .with_context(|| format!("resuming from {}", path.display()))?;
+        if retune_imitation {
+            trainer.load_checkpoint_retuning_imitation(path)
+        } else {
+            trainer.load_checkpoint(path)
+        }
+        .with_context(|| format!("resuming from {}", path.display()))?;
+        if retune_imitation {
+            println!(
+                "imitation term retuned: weight {} x {}^(iteration - {})",
+                settings.imitation_coef, settings.imitation_decay, trainer.iteration
+            );
+        }
         if let Some(k) = push_kind {
             trainer.set_push_medium(k);
         }

@@ -62,6 +62,10 @@ pub struct RunSettings {
     pub imitation_coef: f64,
     /// The imitation weight's factor per PPO iteration.
     pub imitation_decay: f64,
+    /// The iteration the weight and its decay count from: 0, or the checkpoint's iteration
+    /// where a resume retuned them ([`Trainer::load_checkpoint_retuning_imitation`]). Part of
+    /// the run's history, so a plain resume takes it from the checkpoint.
+    pub imitation_from_iteration: usize,
 }
 
 impl Default for RunSettings {
@@ -76,6 +80,7 @@ impl Default for RunSettings {
             force_max_zero_fraction: 0.2,
             imitation_coef: 0.0,
             imitation_decay: 1.0,
+            imitation_from_iteration: 0,
         }
     }
 }
@@ -526,8 +531,10 @@ impl Trainer {
     fn imitation_coef_now(&self) -> f64 {
         match self.imitation {
             Some(_) => {
-                self.settings.imitation_coef
-                    * self.settings.imitation_decay.powi(self.iteration as i32)
+                let since = self
+                    .iteration
+                    .saturating_sub(self.settings.imitation_from_iteration);
+                self.settings.imitation_coef * self.settings.imitation_decay.powi(since as i32)
             }
             None => 0.0,
         }
@@ -1024,12 +1031,35 @@ impl Trainer {
     /// trainer's; the environment comes from the checkpoint, PPO's table is the caller's to
     /// keep the same).
     pub fn load_checkpoint(&mut self, path: &Path) -> Result<(), TrainError> {
+        self.load(path, false)
+    }
+
+    /// Like [`load_checkpoint`](Self::load_checkpoint), except that the imitation weight and
+    /// its decay are this trainer's, not the checkpoint's: they count from the checkpoint's
+    /// iteration on. A new stage of a run (say, loosening the warm start's hold on a gait
+    /// PPO has taken over), not an exact continuation; everything else must match as ever.
+    pub fn load_checkpoint_retuning_imitation(&mut self, path: &Path) -> Result<(), TrainError> {
+        self.load(path, true)
+    }
+
+    fn load(&mut self, path: &Path, retune_imitation: bool) -> Result<(), TrainError> {
         let info: CheckpointInfo = {
             let json = std::fs::read_to_string(path.with_extension("json"))?;
             serde_json::from_str(&json)
                 .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", path.display())))?
         };
-        if info.settings != self.settings {
+        let mut mine = RunSettings {
+            imitation_from_iteration: info.settings.imitation_from_iteration,
+            ..self.settings
+        };
+        let retuned = retune_imitation
+            && (mine.imitation_coef != info.settings.imitation_coef
+                || mine.imitation_decay != info.settings.imitation_decay);
+        if retune_imitation {
+            mine.imitation_coef = info.settings.imitation_coef;
+            mine.imitation_decay = info.settings.imitation_decay;
+        }
+        if info.settings != mine {
             return Err(TrainError::Checkpoint(format!(
                 "{}: written with {:?}, resumed with {:?}",
                 path.display(),
@@ -1037,6 +1067,11 @@ impl Trainer {
                 self.settings
             )));
         }
+        self.settings.imitation_from_iteration = if retuned {
+            info.iteration
+        } else {
+            info.settings.imitation_from_iteration
+        };
         if !info
             .iteration
             .is_multiple_of(self.settings.checkpoint_every)

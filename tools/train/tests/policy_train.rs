@@ -206,3 +206,74 @@ fn the_velocity_estimator_learns_and_the_csv_row_is_whole() {
     assert_eq!(header.split(',').count(), row.split(',').count());
     assert!(header.contains("term_feet_air_time") && header.contains("kl"));
 }
+
+#[test]
+fn a_resume_that_retunes_the_imitation_term_weighs_it_anew_and_its_run_resumes_exactly() {
+    let model = a1();
+    let (ppo, mut settings) = tiny();
+    settings.imitation_coef = 50.0;
+    settings.imitation_decay = 0.9;
+    let (o, l) = imitation_data(64);
+    let env = PolicyEnvConfig::default();
+    let dir = std::env::temp_dir().join(format!("seeing-eye-retune-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut first = Trainer::new(&model, env, ppo, settings).unwrap();
+    first.set_imitation(&o, &l).unwrap();
+    first.iteration().unwrap();
+    first.iteration().unwrap();
+    let at_two = first.save_checkpoint(&dir.join("a")).unwrap();
+
+    let retuned_settings = RunSettings {
+        imitation_coef: 5.0,
+        imitation_decay: 0.5,
+        ..settings
+    };
+    // A plain resume refuses other imitation settings, naming them.
+    let mut plain = Trainer::new(&model, env, ppo, retuned_settings).unwrap();
+    let err = plain.load_checkpoint(&at_two).unwrap_err().to_string();
+    assert!(err.contains("imitation_coef: 50.0"), "{err}");
+
+    // Retuned, the new weight counts from the checkpoint's iteration: 5, then 5 x 0.5.
+    let mut retuned = Trainer::new(&model, env, ppo, retuned_settings).unwrap();
+    retuned.load_checkpoint_retuning_imitation(&at_two).unwrap();
+    let rows: Vec<IterationStats> = (0..2).map(|_| retuned.iteration().unwrap()).collect();
+    assert!(
+        (rows[0].imitation_coef - 5.0).abs() < 1e-12,
+        "{:?}",
+        rows[0]
+    );
+    assert!(
+        (rows[1].imitation_coef - 2.5).abs() < 1e-12,
+        "{:?}",
+        rows[1]
+    );
+    assert!(rows[0].imitation_loss.is_finite());
+    let at_four = retuned.save_checkpoint(&dir.join("b")).unwrap();
+    let next = retuned.iteration().unwrap();
+
+    // The retuned run's checkpoint resumes exactly with the new values and no flag.
+    let mut again = Trainer::new(&model, env, ppo, retuned_settings).unwrap();
+    again.load_checkpoint(&at_four).unwrap();
+    let resumed = again.iteration().unwrap();
+    assert!((resumed.imitation_coef - 1.25).abs() < 1e-12);
+    assert_eq!(figures(&resumed), figures(&next));
+
+    // Retuning to no term at all switches it off.
+    let mut off = Trainer::new(
+        &model,
+        env,
+        ppo,
+        RunSettings {
+            imitation_coef: 0.0,
+            ..settings
+        },
+    )
+    .unwrap();
+    off.load_checkpoint_retuning_imitation(&at_two).unwrap();
+    let row = off.iteration().unwrap();
+    assert!(
+        row.imitation_coef == 0.0 && row.imitation_loss.is_nan(),
+        "{row:?}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
