@@ -218,6 +218,15 @@ enum Command {
         #[arg(long)]
         machine: Option<String>,
     },
+    /// Writes a `train policy` checkpoint's policy and co-trained force estimator as the
+    /// files a finished run writes (OUTPUT_DIR/policy.safetensors and
+    /// force_estimator.safetensors), for `eval --learned` or `locomotion --policy`.
+    CheckpointWeights {
+        /// RUN_DIR/checkpoints/iter_NNNNNN.safetensors.
+        checkpoint: PathBuf,
+        #[arg(long)]
+        output_dir: PathBuf,
+    },
     /// Draws a `train policy` run's curves (RUN_DIR/progress.csv) as an SVG: returns,
     /// episode length, falls, tracking error, losses, KL, learning rate, steps/s and each
     /// reward term against iterations.
@@ -408,6 +417,33 @@ fn run(cli: Cli) -> Result<()> {
                 push_kind,
                 &command_line,
             )?;
+        }
+        Command::CheckpointWeights {
+            checkpoint,
+            output_dir,
+        } => {
+            std::fs::create_dir_all(&output_dir)
+                .with_context(|| format!("creating {}", output_dir.display()))?;
+            let (policy, force) = (
+                output_dir.join("policy.safetensors"),
+                output_dir.join("force_estimator.safetensors"),
+            );
+            let (np, nf) = train::policy_train::checkpoint_weights(&checkpoint, &policy, &force)?;
+            // The files through the loaders that will run them.
+            let model = model()?;
+            locomotion::policy::LearnedPolicy::from_safetensors(
+                &std::fs::read(&policy)?,
+                model.default_pose,
+            )
+            .with_context(|| format!("reloading {}", policy.display()))?;
+            force_estimator::ForceCnn::from_safetensors(&std::fs::read(&force)?)
+                .with_context(|| format!("reloading {}", force.display()))?;
+            println!(
+                "{} -> {} ({np} tensors), {} ({nf} tensors)",
+                checkpoint.display(),
+                policy.display(),
+                force.display()
+            );
         }
         Command::Ship {
             run_dir,

@@ -1134,3 +1134,35 @@ impl Trainer {
         Ok(self.force_varmap.save(path)?)
     }
 }
+
+/// A checkpoint's weights as the files a finished run writes: its `policy.*` tensors as
+/// `policy` (what `locomotion --controller learned --policy` and `eval --learned` load) and
+/// its `force.*` tensors as `force_estimator`, so any checkpoint can be measured, not only a
+/// run's last iteration. Returns how many tensors went into each.
+pub fn checkpoint_weights(
+    checkpoint: &Path,
+    policy: &Path,
+    force_estimator: &Path,
+) -> Result<(usize, usize), TrainError> {
+    let map = candle_core::safetensors::load(checkpoint, &Device::Cpu)
+        .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", checkpoint.display())))?;
+    let mut counts = (0, 0);
+    for (prefix, out, count) in [
+        ("policy.", policy, &mut counts.0),
+        ("force.", force_estimator, &mut counts.1),
+    ] {
+        let part: HashMap<String, Tensor> = map
+            .iter()
+            .filter_map(|(k, v)| k.strip_prefix(prefix).map(|n| (n.to_string(), v.clone())))
+            .collect();
+        if part.is_empty() {
+            return Err(TrainError::Checkpoint(format!(
+                "{}: no `{prefix}*` tensors: not a `train policy` checkpoint",
+                checkpoint.display()
+            )));
+        }
+        *count = part.len();
+        candle_core::safetensors::save(&part, out)?;
+    }
+    Ok(counts)
+}

@@ -277,3 +277,60 @@ fn a_resume_that_retunes_the_imitation_term_weighs_it_anew_and_its_run_resumes_e
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_checkpoints_weights_are_the_files_the_run_would_have_written_there() {
+    let model = a1();
+    let (ppo, settings) = tiny();
+    let env = PolicyEnvConfig::default();
+    let dir = std::env::temp_dir().join(format!("seeing-eye-ckweights-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut t = Trainer::new(&model, env, ppo, settings).unwrap();
+    t.iteration().unwrap();
+    t.iteration().unwrap();
+    let checkpoint = t.save_checkpoint(&dir).unwrap();
+    t.save_policy(&dir.join("run_policy.safetensors")).unwrap();
+    t.save_force_estimator(&dir.join("run_force.safetensors"))
+        .unwrap();
+    let (policy, force) = (
+        dir.join("policy.safetensors"),
+        dir.join("force.safetensors"),
+    );
+    let (np, nf) = train::policy_train::checkpoint_weights(&checkpoint, &policy, &force).unwrap();
+    assert!(np > 0 && nf > 0);
+    let cpu = candle_core::Device::Cpu;
+    for (ours, run) in [
+        (&policy, dir.join("run_policy.safetensors")),
+        (&force, dir.join("run_force.safetensors")),
+    ] {
+        let a = candle_core::safetensors::load(ours, &cpu).unwrap();
+        let b = candle_core::safetensors::load(&run, &cpu).unwrap();
+        let mut names: Vec<_> = a.keys().collect();
+        names.sort();
+        let mut expected: Vec<_> = b.keys().collect();
+        expected.sort();
+        assert_eq!(names, expected);
+        for n in names {
+            let (x, y) = (
+                a[n].flatten_all().unwrap().to_vec1::<f32>().unwrap(),
+                b[n].flatten_all().unwrap().to_vec1::<f32>().unwrap(),
+            );
+            assert_eq!(x, y, "{n}");
+        }
+    }
+    // The run's files load as the locomotion process loads them.
+    locomotion::policy::LearnedPolicy::from_safetensors(
+        &std::fs::read(&policy).unwrap(),
+        model.default_pose,
+    )
+    .unwrap();
+    // A policy file is not a checkpoint: the error names the file.
+    let err = train::policy_train::checkpoint_weights(&policy, &dir.join("x"), &dir.join("y"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("policy.safetensors") && err.contains("not a `train policy` checkpoint"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
