@@ -692,6 +692,18 @@ struct PolicyManifest<'a> {
     ppo_config: PpoConfig,
 }
 
+/// What `train policy` writes beside each checkpoint (`train::ship::checkpoint_run_path`):
+/// the history of a run that may never reach its manifest.
+#[derive(Debug, serde::Serialize)]
+struct CheckpointRun<'a> {
+    command: &'a str,
+    iteration: usize,
+    /// From this invocation's start to the checkpoint.
+    wall_s: f64,
+    resumed_from: Option<String>,
+    stages: &'a [StageResult],
+}
+
 struct StageOptions {
     dagger: DaggerConfig,
     fine_tune_action_std: f64,
@@ -908,6 +920,17 @@ fn train_policy(
         ));
         if trainer.iteration.is_multiple_of(settings.checkpoint_every) {
             let p = trainer.save_checkpoint(&run_dir.join("checkpoints"))?;
+            // The run so far, so a run stopped before its end can still be shipped later.
+            let record = train::ship::checkpoint_run_path(&p);
+            let run = CheckpointRun {
+                command: command_line,
+                iteration: trainer.iteration,
+                wall_s: start.elapsed().as_secs_f64(),
+                resumed_from: resume.map(|p| p.display().to_string()),
+                stages: &stages,
+            };
+            std::fs::write(&record, serde_json::to_string_pretty(&run)?)
+                .with_context(|| format!("writing {}", record.display()))?;
             say(&pb, format!("checkpoint {}", p.display()));
         }
         last = Some(s);

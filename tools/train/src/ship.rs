@@ -31,7 +31,7 @@ pub enum ShipError {
         what: String,
     },
     #[error(
-        "{checkpoint}: resumed from here, but neither its run's manifest.json nor {manifest} exists: the chain's earlier commands are unknown"
+        "{checkpoint}: resumed from here, but neither its run's manifest.json, its .run.json nor {manifest} exists: the chain's earlier commands are unknown"
     )]
     BrokenChain {
         checkpoint: PathBuf,
@@ -91,7 +91,20 @@ pub fn checkpoint_manifest_path(checkpoint: &Path) -> PathBuf {
     checkpoint.with_file_name(format!("{stem}.manifest.json"))
 }
 
-/// The commands, wall times and stages before a run that resumed from `checkpoint`.
+/// The record `train policy` writes beside each checkpoint (`iter_N.run.json`: its command,
+/// the wall time to that checkpoint, what it resumed from, the stages so far), so a run
+/// stopped before its end (a session's end, a kill) still has a history.
+pub fn checkpoint_run_path(checkpoint: &Path) -> PathBuf {
+    let stem = checkpoint
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    checkpoint.with_file_name(format!("{stem}.run.json"))
+}
+
+/// The commands, wall times and stages before a run that resumed from `checkpoint`: from a
+/// shipped checkpoint's manifest, else its run's `manifest.json` (the run finished), else
+/// the run's record at that checkpoint (it did not).
 fn history_before(checkpoint: &Path) -> Result<History, ShipError> {
     let shipped = checkpoint_manifest_path(checkpoint);
     if shipped.exists() {
@@ -106,8 +119,10 @@ fn history_before(checkpoint: &Path) -> Result<History, ShipError> {
         .parent()
         .filter(|p| p.file_name().is_some_and(|n| n == "checkpoints"))
         .and_then(Path::parent);
+    let record = checkpoint_run_path(checkpoint);
     match run_dir.map(|d| d.join("manifest.json")) {
         Some(m) if m.exists() => run_history(m.parent().expect("a run dir")),
+        _ if record.exists() => history_through(&record, &read_json(&record)?),
         _ => Err(ShipError::BrokenChain {
             checkpoint: checkpoint.into(),
             manifest: shipped,

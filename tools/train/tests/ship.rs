@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use serde_json::json;
-use train::ship::{checkpoint_manifest_path, manifest, ShipError};
+use train::ship::{checkpoint_manifest_path, checkpoint_run_path, manifest, ShipError};
 
 fn run_manifest(dir: &Path, command: &str, wall_s: f64, resumed_from: Option<&Path>) {
     std::fs::create_dir_all(dir.join("checkpoints")).unwrap();
@@ -71,5 +71,38 @@ fn a_chain_of_runs_ships_every_command_in_order() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("manifest.json") && e.contains("command"), "{e}");
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn a_run_stopped_before_its_end_is_followed_through_its_checkpoint_record() {
+    let root = std::env::temp_dir().join(format!("se-ship-stopped-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let (a, b, c) = (root.join("a"), root.join("b"), root.join("c"));
+    run_manifest(&a, "train policy A", 10.0, None);
+    let a_ck = a.join("checkpoints/iter_000010.safetensors");
+    // B was stopped at iteration 30 of 50: no manifest.json, only its checkpoint record.
+    std::fs::create_dir_all(b.join("checkpoints")).unwrap();
+    let b_ck = b.join("checkpoints/iter_000030.safetensors");
+    let record = json!({
+        "command": "train policy B --iterations 50",
+        "iteration": 30,
+        "wall_s": 15.0,
+        "resumed_from": a_ck.display().to_string(),
+        "stages": [],
+    });
+    std::fs::write(checkpoint_run_path(&b_ck), record.to_string()).unwrap();
+    assert!(checkpoint_run_path(&b_ck).ends_with("checkpoints/iter_000030.run.json"));
+    run_manifest(&c, "train policy C", 30.0, Some(&b_ck));
+    let m = manifest(&c, "policy", "test", "here").unwrap();
+    assert_eq!(
+        m.commands,
+        [
+            "train policy A",
+            "train policy B --iterations 50",
+            "train policy C"
+        ]
+    );
+    assert_eq!(m.wall_s, [10.0, 15.0, 30.0]);
     let _ = std::fs::remove_dir_all(&root);
 }
