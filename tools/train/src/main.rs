@@ -893,6 +893,16 @@ fn train_policy(
     );
     let csv_path = run_dir.join("progress.csv");
     let fresh = resume.is_none() || !csv_path.exists();
+    if !fresh {
+        let dropped = train::policy_train::truncate_progress_csv(&csv_path, first)
+            .with_context(|| format!("trimming {}", csv_path.display()))?;
+        if dropped > 0 {
+            println!(
+                "{}: dropped {dropped} rows from iteration {first} on (the resume computes them again)",
+                csv_path.display()
+            );
+        }
+    }
     let mut csv = std::fs::OpenOptions::new()
         .create(true)
         .append(!fresh)

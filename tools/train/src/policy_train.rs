@@ -1166,3 +1166,30 @@ pub fn checkpoint_weights(
     }
     Ok(counts)
 }
+
+/// Drops the rows of a run's `progress.csv` from `from_iteration` on (those a stopped run wrote
+/// past the checkpoint it is resumed from, which the resume computes again), keeping the header
+/// and every row before; returns how many rows went. A missing file is no rows.
+pub fn truncate_progress_csv(path: &Path, from_iteration: usize) -> std::io::Result<usize> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(0),
+        Err(e) => return Err(e),
+    };
+    let mut kept = String::with_capacity(text.len());
+    let mut dropped = 0;
+    for (i, line) in text.lines().enumerate() {
+        let iteration = line.split(',').next().and_then(|f| f.parse::<usize>().ok());
+        match iteration {
+            Some(it) if i > 0 && it >= from_iteration => dropped += 1,
+            _ => {
+                kept.push_str(line);
+                kept.push('\n');
+            }
+        }
+    }
+    if dropped > 0 {
+        std::fs::write(path, kept)?;
+    }
+    Ok(dropped)
+}

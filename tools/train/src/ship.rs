@@ -37,6 +37,10 @@ pub enum ShipError {
         checkpoint: PathBuf,
         manifest: PathBuf,
     },
+    #[error(
+        "{checkpoint}: the resume chain comes back to this checkpoint (a run resumed into its own directory, from before checkpoints carried their .run.json): its earlier commands are unknown"
+    )]
+    Cycle { checkpoint: PathBuf },
 }
 
 /// What `train ship` writes as NAME.json.
@@ -103,9 +107,18 @@ pub fn checkpoint_run_path(checkpoint: &Path) -> PathBuf {
 }
 
 /// The commands, wall times and stages before a run that resumed from `checkpoint`: from a
-/// shipped checkpoint's manifest, else its run's `manifest.json` (the run finished), else
-/// the run's record at that checkpoint (it did not).
-fn history_before(checkpoint: &Path) -> Result<History, ShipError> {
+/// shipped checkpoint's manifest, else the record the run wrote at that checkpoint, else (a
+/// checkpoint older than records) its run's `manifest.json`. The record comes first because
+/// a run resumed into its own directory overwrites the manifest with the later part's.
+/// `seen` holds the checkpoints already followed: a chain that comes back to one is an error,
+/// not an endless walk.
+fn history_before(checkpoint: &Path, seen: &mut Vec<PathBuf>) -> Result<History, ShipError> {
+    if seen.iter().any(|p| p == checkpoint) {
+        return Err(ShipError::Cycle {
+            checkpoint: checkpoint.into(),
+        });
+    }
+    seen.push(checkpoint.into());
     let shipped = checkpoint_manifest_path(checkpoint);
     if shipped.exists() {
         let v = read_json(&shipped)?;
@@ -120,9 +133,14 @@ fn history_before(checkpoint: &Path) -> Result<History, ShipError> {
         .filter(|p| p.file_name().is_some_and(|n| n == "checkpoints"))
         .and_then(Path::parent);
     let record = checkpoint_run_path(checkpoint);
+    if record.exists() {
+        return history_through(&record, &read_json(&record)?, seen);
+    }
     match run_dir.map(|d| d.join("manifest.json")) {
-        Some(m) if m.exists() => run_history(m.parent().expect("a run dir")),
-        _ if record.exists() => history_through(&record, &read_json(&record)?),
+        Some(m) if m.exists() => {
+            let path = m.clone();
+            history_through(&path, &read_json(&path)?, seen)
+        }
         _ => Err(ShipError::BrokenChain {
             checkpoint: checkpoint.into(),
             manifest: shipped,
@@ -130,16 +148,10 @@ fn history_before(checkpoint: &Path) -> Result<History, ShipError> {
     }
 }
 
-/// A run's chain: the commands, wall times and stages up to and including its own.
-fn run_history(run_dir: &Path) -> Result<History, ShipError> {
-    let path = run_dir.join("manifest.json");
-    history_through(&path, &read_json(&path)?)
-}
-
 /// The chain up to and including the run whose manifest (read from `path`) is `m`.
-fn history_through(path: &Path, m: &Value) -> Result<History, ShipError> {
+fn history_through(path: &Path, m: &Value, seen: &mut Vec<PathBuf>) -> Result<History, ShipError> {
     let (mut commands, mut walls, mut stages) = match m.get("resumed_from") {
-        Some(Value::String(c)) => history_before(Path::new(c))?,
+        Some(Value::String(c)) => history_before(Path::new(c), seen)?,
         _ => (Vec::new(), Vec::new(), Vec::new()),
     };
     let command = field(m, path, "command")?
@@ -167,7 +179,7 @@ pub fn manifest(
 ) -> Result<ShippedManifest, ShipError> {
     let path = run_dir.join("manifest.json");
     let m = read_json(&path)?;
-    let (commands, wall_s, stages) = history_through(&path, &m)?;
+    let (commands, wall_s, stages) = history_through(&path, &m, &mut Vec::new())?;
     let force_input = field(&m, &path, "force_input")?.clone();
     let reads_estimate = force_input == Value::String("estimate".into());
     Ok(ShippedManifest {

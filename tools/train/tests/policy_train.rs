@@ -334,3 +334,42 @@ fn a_checkpoints_weights_are_the_files_the_run_would_have_written_there() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_resume_into_its_own_run_drops_the_csv_rows_past_the_checkpoint() {
+    let dir = std::env::temp_dir().join(format!("seeing-eye-csvtrim-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("progress.csv");
+    let header = IterationStats::csv_header();
+    let rows: String = (0..6)
+        .map(|i| {
+            IterationStats {
+                iteration: i,
+                ..Default::default()
+            }
+            .csv_row()
+                + "\n"
+        })
+        .collect();
+    std::fs::write(&path, format!("{header}\n{rows}")).unwrap();
+    let dropped = train::policy_train::truncate_progress_csv(&path, 4).unwrap();
+    assert_eq!(dropped, 2);
+    let text = std::fs::read_to_string(&path).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines[0], header);
+    let iterations: Vec<&str> = lines[1..]
+        .iter()
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
+    assert_eq!(iterations, ["0", "1", "2", "3"]);
+    // Nothing past the checkpoint: the file is left as it is; no file: nothing to drop.
+    assert_eq!(
+        train::policy_train::truncate_progress_csv(&path, 4).unwrap(),
+        0
+    );
+    assert_eq!(
+        train::policy_train::truncate_progress_csv(&dir.join("none.csv"), 0).unwrap(),
+        0
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -106,3 +106,31 @@ fn a_run_stopped_before_its_end_is_followed_through_its_checkpoint_record() {
     assert_eq!(m.wall_s, [10.0, 15.0, 30.0]);
     let _ = std::fs::remove_dir_all(&root);
 }
+
+#[test]
+fn a_run_resumed_into_its_own_directory_ships_through_its_records_and_a_cycle_is_named() {
+    let root = std::env::temp_dir().join(format!("se-ship-self-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let a = root.join("a");
+    let ck = a.join("checkpoints/iter_000010.safetensors");
+    // The later part's manifest replaced the first part's; the record at 10 is the first's.
+    run_manifest(&a, "train policy A --resume a/10", 5.0, Some(&ck));
+    std::fs::write(
+        checkpoint_run_path(&ck),
+        json!({"command": "train policy A", "wall_s": 10.0, "resumed_from": null, "stages": []})
+            .to_string(),
+    )
+    .unwrap();
+    let m = manifest(&a, "policy", "test", "here").unwrap();
+    assert_eq!(
+        m.commands,
+        ["train policy A", "train policy A --resume a/10"]
+    );
+    // Without the record (checkpoints from before records) the chain comes back to itself.
+    std::fs::remove_file(checkpoint_run_path(&ck)).unwrap();
+    match manifest(&a, "policy", "test", "here") {
+        Err(e @ ShipError::Cycle { .. }) => assert!(e.to_string().contains("iter_000010"), "{e}"),
+        other => panic!("expected a cycle, got {other:?}"),
+    }
+    let _ = std::fs::remove_dir_all(&root);
+}
