@@ -429,15 +429,7 @@ fn run(cli: Cli) -> Result<()> {
                 output_dir.join("force_estimator.safetensors"),
             );
             let (np, nf) = train::policy_train::checkpoint_weights(&checkpoint, &policy, &force)?;
-            // The files through the loaders that will run them.
-            let model = model()?;
-            locomotion::policy::LearnedPolicy::from_safetensors(
-                &std::fs::read(&policy)?,
-                model.default_pose,
-            )
-            .with_context(|| format!("reloading {}", policy.display()))?;
-            force_estimator::ForceCnn::from_safetensors(&std::fs::read(&force)?)
-                .with_context(|| format!("reloading {}", force.display()))?;
+            reload_run_files(&model()?, &policy, &force)?;
             println!(
                 "{} -> {} ({np} tensors), {} ({nf} tensors)",
                 checkpoint.display(),
@@ -692,6 +684,19 @@ struct PolicyManifest<'a> {
     ppo_config: PpoConfig,
 }
 
+/// A run's policy and force-estimator files through the loaders of the processes that will
+/// run them (`locomotion`, `force-estimator`), so a file they would refuse is caught here.
+fn reload_run_files(model: &robot_model::RobotModel, policy: &Path, force: &Path) -> Result<()> {
+    locomotion::policy::LearnedPolicy::from_safetensors(
+        &std::fs::read(policy)?,
+        model.default_pose,
+    )
+    .with_context(|| format!("reloading {}", policy.display()))?;
+    force_estimator::ForceCnn::from_safetensors(&std::fs::read(force)?)
+        .with_context(|| format!("reloading {}", force.display()))?;
+    Ok(())
+}
+
 /// What `train policy` writes beside each checkpoint (`train::ship::checkpoint_run_path`):
 /// the history of a run that may never reach its manifest.
 #[derive(Debug, serde::Serialize)]
@@ -780,12 +785,12 @@ fn train_policy(
     std::fs::create_dir_all(run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
     let mut trainer = Trainer::new(model, env, ppo, settings)?;
     if let Some(path) = resume {
-        if retune_imitation {
+        let resumed = if retune_imitation {
             trainer.load_checkpoint_retuning_imitation(path)
         } else {
             trainer.load_checkpoint(path)
-        }
-        .with_context(|| format!("resuming from {}", path.display()))?;
+        };
+        resumed.with_context(|| format!("resuming from {}", path.display()))?;
         if retune_imitation {
             println!(
                 "imitation term retuned: weight {} x {}^(iteration - {})",
@@ -949,16 +954,9 @@ fn train_policy(
     let last = last.expect("at least one iteration");
     let policy = run_dir.join("policy.safetensors");
     trainer.save_policy(&policy)?;
-    // What the locomotion process will run: the file through its own loader.
-    locomotion::policy::LearnedPolicy::from_safetensors(
-        &std::fs::read(&policy)?,
-        model.default_pose,
-    )
-    .with_context(|| format!("reloading {}", policy.display()))?;
     let force = run_dir.join("force_estimator.safetensors");
     trainer.save_force_estimator(&force)?;
-    force_estimator::ForceCnn::from_safetensors(&std::fs::read(&force)?)
-        .with_context(|| format!("reloading {}", force.display()))?;
+    reload_run_files(model, &policy, &force)?;
     stages.push(measure(model, &trainer.net, env, stage_opts, "ppo", 0.0)?);
     let wall_s = start.elapsed().as_secs_f64();
     let manifest = PolicyManifest {

@@ -86,24 +86,25 @@ fn field<'a>(v: &'a Value, path: &Path, field: &'static str) -> Result<&'a Value
 /// A chain's commands, their wall times and every run's stages, oldest first.
 type History = (Vec<String>, Vec<f64>, Vec<Value>);
 
-/// The shipped-checkpoint manifest's path for a checkpoint file.
-pub fn checkpoint_manifest_path(checkpoint: &Path) -> PathBuf {
+/// `DIR/STEM.safetensors` -> `DIR/STEM{suffix}`.
+fn beside(checkpoint: &Path, suffix: &str) -> PathBuf {
     let stem = checkpoint
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
-    checkpoint.with_file_name(format!("{stem}.manifest.json"))
+    checkpoint.with_file_name(format!("{stem}{suffix}"))
+}
+
+/// The shipped-checkpoint manifest's path for a checkpoint file.
+pub fn checkpoint_manifest_path(checkpoint: &Path) -> PathBuf {
+    beside(checkpoint, ".manifest.json")
 }
 
 /// The record `train policy` writes beside each checkpoint (`iter_N.run.json`: its command,
 /// the wall time to that checkpoint, what it resumed from, the stages so far), so a run
 /// stopped before its end (a session's end, a kill) still has a history.
 pub fn checkpoint_run_path(checkpoint: &Path) -> PathBuf {
-    let stem = checkpoint
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    checkpoint.with_file_name(format!("{stem}.run.json"))
+    beside(checkpoint, ".run.json")
 }
 
 /// The commands, wall times and stages before a run that resumed from `checkpoint`: from a
@@ -128,19 +129,17 @@ fn history_before(checkpoint: &Path, seen: &mut Vec<PathBuf>) -> Result<History,
         })?;
         return Ok((m.commands, m.wall_s, m.stages));
     }
-    let run_dir = checkpoint
-        .parent()
-        .filter(|p| p.file_name().is_some_and(|n| n == "checkpoints"))
-        .and_then(Path::parent);
     let record = checkpoint_run_path(checkpoint);
     if record.exists() {
         return history_through(&record, &read_json(&record)?, seen);
     }
-    match run_dir.map(|d| d.join("manifest.json")) {
-        Some(m) if m.exists() => {
-            let path = m.clone();
-            history_through(&path, &read_json(&path)?, seen)
-        }
+    let run_manifest = checkpoint
+        .parent()
+        .filter(|p| p.file_name().is_some_and(|n| n == "checkpoints"))
+        .and_then(Path::parent)
+        .map(|d| d.join("manifest.json"));
+    match run_manifest {
+        Some(m) if m.exists() => history_through(&m, &read_json(&m)?, seen),
         _ => Err(ShipError::BrokenChain {
             checkpoint: checkpoint.into(),
             manifest: shipped,
