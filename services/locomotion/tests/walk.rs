@@ -308,10 +308,10 @@ mod learned {
         Box::new(LearnedPolicy::from_safetensors(&bytes, model.default_pose).unwrap())
     }
 
-    /// What it does today: it stays up on every command of the walking tests and goes the
-    /// way each asks, at a quarter of the asked speed or more (the shipped policy: 0.33 to
-    /// 0.84 of it), and at 0.5 m/s forward it keeps within 25% of the pace (0.408 m/s). The
-    /// issue's bar is the tests below.
+    /// The floor under every command: it stays up on each command of the walking tests and
+    /// goes the way each asks, at a quarter of the asked speed or more (the shipped policy,
+    /// learned-v9: 0.47 to 0.95 of it), and at 0.5 m/s forward it keeps within 25% of the
+    /// pace (0.477 m/s). The issue's bar is the tests below.
     #[test]
     fn stays_up_on_every_walking_command_and_goes_the_way_it_is_asked() {
         for (cmd, seed) in [
@@ -348,20 +348,19 @@ mod learned {
     }
 
     #[test]
-    #[ignore = "not yet (issue 8): forward at 0.408 m/s (18% slow), slipping sideways at 0.062 m/s"]
     fn walks_forward_at_half_a_metre_per_second() {
         assert_tracks_with(learned, [0.5, 0.0, 0.0], &[1, 2, 3]);
     }
 
     #[test]
-    #[ignore = "not yet (issue 8): vy 0.240 and -0.099 of +-0.3 m/s, yawing 0.25 and -0.21 rad/s"]
+    #[ignore = "not yet (issue 8): vy 0.215 and -0.140 of +-0.3 m/s, yawing 0.15 and -0.16 rad/s"]
     fn walks_sideways_both_ways() {
         assert_tracks_with(learned, [0.0, 0.3, 0.0], &[5]);
         assert_tracks_with(learned, [0.0, -0.3, 0.0], &[6]);
     }
 
     #[test]
-    #[ignore = "not yet (issue 8): turns in place at 0.427 and -0.373 of +-1 rad/s"]
+    #[ignore = "not yet (issue 8): turns in place at 0.819 and -0.658 of +-1 rad/s"]
     fn turns_in_place_and_while_walking() {
         assert_tracks_with(learned, [0.0, 0.0, 1.0], &[7]);
         assert_tracks_with(learned, [0.0, 0.0, -1.0], &[8]);
@@ -369,7 +368,6 @@ mod learned {
     }
 
     #[test]
-    #[ignore = "not yet (issue 8): stays up but wanders 0.51 m in 10 s (vx 0.041, vy 0.033)"]
     fn stands_still_on_a_zero_command() {
         let r = walk_with(learned, [0.0, 0.0, 0.0], 10.0, 10, false);
         eprintln!(
