@@ -10,6 +10,8 @@
 //!   with the run-time controller's tensor names.
 //! - [`plot`]: `train plot`, a run's CSV as SVG panels.
 //! - [`ship`]: `train ship`, a finished run into `config/models/` with its whole command chain.
+//! - [`windows`]: `train windows`, a run's CSV summed over windows of iterations (falls per
+//!   simulated minute, mean KL and learning rate).
 //! - [`policy_train`]: `train policy`'s loop: rollouts on threads, PPO, both estimators,
 //!   checkpoints that resume exactly.
 
@@ -21,3 +23,4 @@ pub mod policy_env;
 pub mod policy_train;
 pub mod ppo;
 pub mod ship;
+pub mod windows;

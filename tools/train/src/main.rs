@@ -237,6 +237,19 @@ enum Command {
         #[arg(long)]
         output: Option<PathBuf>,
     },
+    /// Prints a `train policy` run's CSV summed over windows of iterations: falls per
+    /// simulated minute (comparable across runs with different batches), and the window's
+    /// mean return, tracking error, KL, learning rate and steps/s.
+    Windows {
+        /// The run's CSV (RUN_DIR/progress.csv, or a kept one in config/models/NAME-checkpoints/).
+        csv: PathBuf,
+        /// Iterations per window; windows start at multiples of it.
+        #[arg(long, default_value_t = 100)]
+        every: u64,
+        /// The policy step the run used, s (the env config's `policy_dt_s`; the paper's 0.02).
+        #[arg(long, default_value_t = train::policy_env::PolicyEnvConfig::default().policy_dt_s)]
+        policy_dt_s: f64,
+    },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -445,6 +458,17 @@ fn run(cli: Cli) -> Result<()> {
             keep_checkpoint,
             machine,
         } => ship(&run_dir, &name, &what, &output, keep_checkpoint, machine)?,
+        Command::Windows {
+            csv,
+            every,
+            policy_dt_s,
+        } => {
+            let text = std::fs::read_to_string(&csv)
+                .with_context(|| format!("reading {}", csv.display()))?;
+            let ws = train::windows::windows(&text, every, policy_dt_s)
+                .with_context(|| format!("{}", csv.display()))?;
+            print!("{}", train::windows::table(&ws));
+        }
         Command::Plot { csv, output } => {
             let text = std::fs::read_to_string(&csv)
                 .with_context(|| format!("reading {}", csv.display()))?;
