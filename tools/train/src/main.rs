@@ -209,9 +209,10 @@ enum Command {
         what: String,
         #[arg(long, default_value = "config/models")]
         output: PathBuf,
-        /// Also keep the run's final checkpoint (and its CSVs) in OUTPUT/NAME-checkpoints/,
-        /// with the manifest beside it, so a later run can resume from it and ship its whole
-        /// history.
+        /// Also keep the run's final checkpoint in OUTPUT/NAME-checkpoints/, with the manifest
+        /// beside it and the CSVs of every run of the chain back to the last shipped
+        /// checkpoint (RUN-progress.csv), so a later run can resume from it and ship its
+        /// whole history.
         #[arg(long)]
         keep_checkpoint: bool,
         /// Where it was trained (default: this machine's cores, CPU only).
@@ -1079,10 +1080,17 @@ fn ship(
         let km = ship::checkpoint_manifest_path(&kept);
         std::fs::write(&km, &text).with_context(|| format!("writing {}", km.display()))?;
         println!("wrote {}", km.display());
-        for csv in ["progress.csv", "dagger.csv"] {
-            let from = run_dir.join(csv);
-            if from.exists() {
-                copy(&from, &dir.join(format!("{run}-{csv}")))?;
+        // Every run's CSVs, so the kept history's curves go back as far as its commands.
+        for chain_run in ship::chain_runs(run_dir)? {
+            let chain_name = chain_run
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "run".into());
+            for csv in ["progress.csv", "dagger.csv"] {
+                let from = chain_run.join(csv);
+                if from.exists() {
+                    copy(&from, &dir.join(format!("{chain_name}-{csv}")))?;
+                }
             }
         }
     }

@@ -83,8 +83,26 @@ fn field<'a>(v: &'a Value, path: &Path, field: &'static str) -> Result<&'a Value
     })
 }
 
-/// A chain's commands, their wall times and every run's stages, oldest first.
-type History = (Vec<String>, Vec<f64>, Vec<Value>);
+/// A chain's commands, their wall times, every run's stages and the run directories it passed
+/// through (each once), oldest first. A shipped checkpoint ends the walk: its runs' CSVs were
+/// kept beside it when it shipped.
+#[derive(Default)]
+struct History {
+    commands: Vec<String>,
+    wall_s: Vec<f64>,
+    stages: Vec<Value>,
+    runs: Vec<PathBuf>,
+}
+
+/// The run directory a run's `manifest.json` or a checkpoint's `.run.json` belongs to.
+fn run_dir_of(path: &Path) -> Option<PathBuf> {
+    let parent = path.parent()?;
+    if parent.file_name().is_some_and(|n| n == "checkpoints") {
+        parent.parent().map(Path::to_path_buf)
+    } else {
+        Some(parent.to_path_buf())
+    }
+}
 
 /// `DIR/STEM.safetensors` -> `DIR/STEM{suffix}`.
 fn beside(checkpoint: &Path, suffix: &str) -> PathBuf {
@@ -127,7 +145,12 @@ fn history_before(checkpoint: &Path, seen: &mut Vec<PathBuf>) -> Result<History,
             path: shipped.clone(),
             source,
         })?;
-        return Ok((m.commands, m.wall_s, m.stages));
+        return Ok(History {
+            commands: m.commands,
+            wall_s: m.wall_s,
+            stages: m.stages,
+            runs: Vec::new(),
+        });
     }
     let record = checkpoint_run_path(checkpoint);
     if record.exists() {
@@ -149,9 +172,9 @@ fn history_before(checkpoint: &Path, seen: &mut Vec<PathBuf>) -> Result<History,
 
 /// The chain up to and including the run whose manifest (read from `path`) is `m`.
 fn history_through(path: &Path, m: &Value, seen: &mut Vec<PathBuf>) -> Result<History, ShipError> {
-    let (mut commands, mut walls, mut stages) = match m.get("resumed_from") {
+    let mut h = match m.get("resumed_from") {
         Some(Value::String(c)) => history_before(Path::new(c), seen)?,
-        _ => (Vec::new(), Vec::new(), Vec::new()),
+        _ => History::default(),
     };
     let command = field(m, path, "command")?
         .as_str()
@@ -160,12 +183,16 @@ fn history_through(path: &Path, m: &Value, seen: &mut Vec<PathBuf>) -> Result<Hi
             field: "command",
             what: "is not a string".into(),
         })?;
-    commands.push(command.to_string());
-    walls.push(field(m, path, "wall_s")?.as_f64().unwrap_or(f64::NAN));
+    h.commands.push(command.to_string());
+    h.wall_s
+        .push(field(m, path, "wall_s")?.as_f64().unwrap_or(f64::NAN));
     if let Some(Value::Array(s)) = m.get("stages") {
-        stages.extend(s.iter().cloned());
+        h.stages.extend(s.iter().cloned());
     }
-    Ok((commands, walls, stages))
+    if let Some(dir) = run_dir_of(path).filter(|d| !h.runs.contains(d)) {
+        h.runs.push(dir);
+    }
+    Ok(h)
 }
 
 /// The manifest for shipping `run_dir` as `name` (weights `NAME.safetensors`, and
@@ -178,7 +205,12 @@ pub fn manifest(
 ) -> Result<ShippedManifest, ShipError> {
     let path = run_dir.join("manifest.json");
     let m = read_json(&path)?;
-    let (commands, wall_s, stages) = history_through(&path, &m, &mut Vec::new())?;
+    let History {
+        commands,
+        wall_s,
+        stages,
+        ..
+    } = history_through(&path, &m, &mut Vec::new())?;
     let force_input = field(&m, &path, "force_input")?.clone();
     let reads_estimate = force_input == Value::String("estimate".into());
     Ok(ShippedManifest {
@@ -196,6 +228,16 @@ pub fn manifest(
         env_config: field(&m, &path, "env_config")?.clone(),
         ppo_config: field(&m, &path, "ppo_config")?.clone(),
     })
+}
+
+/// The run directories of `run_dir`'s resume chain, oldest first, `run_dir` last, back to
+/// the first run or to a shipped checkpoint (whose runs' CSVs were kept when it shipped):
+/// whose `progress.csv` `train ship --keep-checkpoint` keeps. A run resumed into its own
+/// directory is listed once (its CSV holds both parts).
+pub fn chain_runs(run_dir: &Path) -> Result<Vec<PathBuf>, ShipError> {
+    let path = run_dir.join("manifest.json");
+    let m = read_json(&path)?;
+    Ok(history_through(&path, &m, &mut Vec::new())?.runs)
 }
 
 /// The newest checkpoint of a run (`RUN/checkpoints/iter_N.safetensors`), if any.

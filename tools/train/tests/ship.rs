@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use serde_json::json;
-use train::ship::{checkpoint_manifest_path, checkpoint_run_path, manifest, ShipError};
+use train::ship::{chain_runs, checkpoint_manifest_path, checkpoint_run_path, manifest, ShipError};
 
 fn run_manifest(dir: &Path, command: &str, wall_s: f64, resumed_from: Option<&Path>) {
     std::fs::create_dir_all(dir.join("checkpoints")).unwrap();
@@ -35,6 +35,8 @@ fn a_chain_of_runs_ships_every_command_in_order() {
     assert_eq!(m.commands, ["train policy A", "train policy B"]);
     assert_eq!(m.wall_s, [10.0, 20.0]);
     assert_eq!(m.stages.len(), 2);
+    // The runs whose CSVs --keep-checkpoint keeps: both, oldest first.
+    assert_eq!(chain_runs(&b).unwrap(), [a.clone(), b.clone()]);
     assert_eq!(
         m.force_estimator.as_deref(),
         Some("policy_force_estimator.safetensors")
@@ -54,6 +56,8 @@ fn a_chain_of_runs_ships_every_command_in_order() {
         m.commands,
         ["train policy A", "train policy B", "train policy C"]
     );
+    // A and B's CSVs went with the shipped checkpoint: only C's are new.
+    assert_eq!(chain_runs(&c).unwrap(), [c.clone()]);
 
     // A checkpoint with neither: the error says whose history is missing.
     let lost = root.join("elsewhere/x.safetensors");
@@ -104,6 +108,8 @@ fn a_run_stopped_before_its_end_is_followed_through_its_checkpoint_record() {
         ]
     );
     assert_eq!(m.wall_s, [10.0, 15.0, 30.0]);
+    // B's record lies in B/checkpoints/: the run is B.
+    assert_eq!(chain_runs(&c).unwrap(), [a.clone(), b.clone(), c.clone()]);
     let _ = std::fs::remove_dir_all(&root);
 }
 
@@ -126,6 +132,7 @@ fn a_run_resumed_into_its_own_directory_ships_through_its_records_and_a_cycle_is
         m.commands,
         ["train policy A", "train policy A --resume a/10"]
     );
+    assert_eq!(chain_runs(&a).unwrap(), [a.clone()]);
     // Without the record (checkpoints from before records) the chain comes back to itself.
     std::fs::remove_file(checkpoint_run_path(&ck)).unwrap();
     match manifest(&a, "policy", "test", "here") {
