@@ -301,9 +301,14 @@ mod learned {
     use super::*;
     use locomotion::policy::LearnedPolicy;
 
+    /// `LEARNED_POLICY=FILE` puts another policy file (a checkpoint's, through `train
+    /// checkpoint-weights`) through these walks; the default is the shipped one.
     fn learned(model: &RobotModel) -> Box<dyn Controller> {
-        let path =
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/models/policy.safetensors");
+        let path = std::env::var_os("LEARNED_POLICY")
+            .map(std::path::PathBuf::from)
+            .unwrap_or_else(|| {
+                Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/models/policy.safetensors")
+            });
         let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         Box::new(LearnedPolicy::from_safetensors(&bytes, model.default_pose).unwrap())
     }
