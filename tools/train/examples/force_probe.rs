@@ -77,8 +77,7 @@ fn main() -> anyhow::Result<()> {
     );
     let device = Device::Cpu;
     for path in estimators {
-        let varmap = init_varmap(0, &device)?;
-        let mut varmap = varmap;
+        let mut varmap = init_varmap(0, &device)?;
         varmap.load(path)?;
         let net = ForceNet::new(&varmap)?;
         let (mse, zero) = evaluate(&net, &episodes, &val_all, &device)?;

@@ -1017,6 +1017,13 @@ fn train_policy(
     Ok(())
 }
 
+/// A run directory's last component, which prefixes its files in NAME-checkpoints/.
+fn dir_name(dir: &Path) -> String {
+    dir.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "run".into())
+}
+
 fn ship(
     run_dir: &Path,
     name: &str,
@@ -1067,10 +1074,7 @@ fn ship(
             "{}: the newest checkpoint is iteration {at}, the run ended at {final_it}: its manifest would not describe it",
             ck.display()
         );
-        let run = run_dir
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "run".into());
+        let run = dir_name(run_dir);
         let dir = output.join(format!("{name}-checkpoints"));
         std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
         let stem = format!("{run}-iter_{at:06}");
@@ -1082,10 +1086,7 @@ fn ship(
         println!("wrote {}", km.display());
         // Every run's CSVs, so the kept history's curves go back as far as its commands.
         for chain_run in ship::chain_runs(run_dir)? {
-            let chain_name = chain_run
-                .file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_else(|| "run".into());
+            let chain_name = dir_name(&chain_run);
             for csv in ["progress.csv", "dagger.csv"] {
                 let from = chain_run.join(csv);
                 if from.exists() {

@@ -47,11 +47,15 @@ fn column<'a>(cols: &'a [Column], name: &'static str) -> Result<&'a [(f64, f64)]
         .ok_or(WindowsError::NoColumn(name))
 }
 
+/// The values of `pts` whose iteration lies in `[lo, hi)`.
+fn in_window(pts: &[(f64, f64)], lo: f64, hi: f64) -> impl Iterator<Item = f64> + '_ {
+    pts.iter()
+        .filter(move |(x, _)| *x >= lo && *x < hi)
+        .map(|(_, y)| *y)
+}
+
 fn mean_in(pts: &[(f64, f64)], lo: f64, hi: f64) -> f64 {
-    let (sum, n) = pts
-        .iter()
-        .filter(|(x, _)| *x >= lo && *x < hi)
-        .fold((0.0, 0usize), |(s, n), (_, y)| (s + y, n + 1));
+    let (sum, n) = in_window(pts, lo, hi).fold((0.0, 0usize), |(s, n), y| (s + y, n + 1));
     if n == 0 {
         f64::NAN
     } else {
@@ -105,11 +109,7 @@ pub fn windows(csv: &str, every: u64, policy_dt_s: f64) -> Result<Vec<Window>, W
             rows += 1;
             k += 1;
         }
-        let fell: f64 = falls
-            .iter()
-            .filter(|(x, _)| *x >= lo && *x < hi)
-            .map(|(_, y)| y)
-            .sum();
+        let fell: f64 = in_window(falls, lo, hi).sum();
         let sim_min = env_steps * policy_dt_s / 60.0;
         out.push(Window {
             from_iteration: from,
