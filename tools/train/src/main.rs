@@ -189,6 +189,11 @@ enum Command {
         /// new values.
         #[arg(long, requires = "resume")]
         retune_imitation: bool,
+        /// With --resume: this `[command]` table (a TOML file of `CommandConfig`'s fields,
+        /// config/train/command-single-axis.toml for one) replaces the checkpoint's command
+        /// draws from its iteration on; the run's later checkpoints keep it.
+        #[arg(long, requires = "resume")]
+        resume_command: Option<PathBuf>,
         /// Each stage is measured over this many environments x policy steps (the student
         /// alone, its mean action), with and without the paper's pushes.
         #[arg(long, default_value_t = 16)]
@@ -351,6 +356,7 @@ fn run(cli: Cli) -> Result<()> {
             imitation_coef,
             imitation_decay,
             retune_imitation,
+            resume_command,
             eval_envs,
             eval_steps,
         } => {
@@ -358,6 +364,9 @@ fn run(cli: Cli) -> Result<()> {
             if let Some(k) = push_kind {
                 env.pushes.kind = k;
             }
+            let resume_command: Option<train::policy_env::CommandConfig> = resume_command
+                .map(|path| ipc_runtime::config::load(&path))
+                .transpose()?;
             let mut ppo: PpoConfig = ipc_runtime::config::load(&ppo_config)?;
             ppo.envs = envs.unwrap_or(ppo.envs);
             ppo.steps_per_env = steps_per_env.unwrap_or(ppo.steps_per_env);
@@ -429,6 +438,7 @@ fn run(cli: Cli) -> Result<()> {
                 resume.as_deref(),
                 retune_imitation,
                 push_kind,
+                resume_command,
                 &command_line,
             )?;
         }
@@ -803,6 +813,7 @@ fn train_policy(
     resume: Option<&Path>,
     retune_imitation: bool,
     push_kind: Option<train::policy_env::PushMedium>,
+    resume_command: Option<train::policy_env::CommandConfig>,
     command_line: &str,
 ) -> Result<()> {
     use std::io::Write;
@@ -824,6 +835,9 @@ fn train_policy(
         }
         if let Some(k) = push_kind {
             trainer.set_push_medium(k);
+        }
+        if let Some(c) = resume_command {
+            trainer.set_command(c);
         }
     }
     let mut stages = Vec::new();

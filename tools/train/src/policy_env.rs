@@ -34,6 +34,11 @@ pub struct CommandConfig {
     /// Share of the draws that are a zero command, standing (0, the paper's: its draws stand
     /// only when the planar part falls under `zero_below_m_s`, and then still turn).
     pub standing_share: f64,
+    /// Share of the draws that move along one axis only (vx, vy or wz, picked evenly, drawn
+    /// from its range, the other two zero): 0, the paper's. Its draws crab straight sideways
+    /// (|vx|, |wz| < 0.1) in about 1% and turn in place in under 1%, so PPO hardly sees
+    /// what a sideways or turning walk asks.
+    pub single_axis_share: f64,
 }
 
 impl Default for CommandConfig {
@@ -45,6 +50,44 @@ impl Default for CommandConfig {
             resample_s: 10.0,
             zero_below_m_s: 0.1,
             standing_share: 0.0,
+            single_axis_share: 0.0,
+        }
+    }
+}
+
+/// A `[command]` table alone is a file too: `train policy --resume-command` reads one to
+/// replace a checkpoint's draws.
+impl ipc_runtime::config::Validate for CommandConfig {
+    fn validate(&self, p: &mut Vec<ipc_runtime::config::Invalid>) {
+        use ipc_runtime::config::Invalid;
+        if !(self.resample_s > 0.0 && self.resample_s.is_finite()) {
+            p.push(Invalid::new("resample_s", "must be positive"));
+        }
+        if !(self.zero_below_m_s >= 0.0 && self.zero_below_m_s.is_finite()) {
+            p.push(Invalid::new("zero_below_m_s", "must not be negative"));
+        }
+        for (k, r) in [
+            ("vx_m_s", self.vx_m_s),
+            ("vy_m_s", self.vy_m_s),
+            ("wz_rad_s", self.wz_rad_s),
+        ] {
+            if !(r[0] <= r[1] && r.iter().all(|v| v.is_finite())) {
+                p.push(Invalid::new(k, "needs [low, high] with low <= high"));
+            }
+        }
+        for (k, v) in [
+            ("standing_share", self.standing_share),
+            ("single_axis_share", self.single_axis_share),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                p.push(Invalid::new(k, "must be within [0, 1]"));
+            }
+        }
+        if self.standing_share + self.single_axis_share > 1.0 {
+            p.push(Invalid::new(
+                "single_axis_share",
+                "with standing_share must not exceed 1",
+            ));
         }
     }
 }
@@ -218,11 +261,17 @@ impl Default for PolicyEnvConfig {
 impl ipc_runtime::config::Validate for PolicyEnvConfig {
     fn validate(&self, p: &mut Vec<ipc_runtime::config::Invalid>) {
         use ipc_runtime::config::Invalid;
+        let mut command = Vec::new();
+        ipc_runtime::config::Validate::validate(&self.command, &mut command);
+        p.extend(
+            command
+                .into_iter()
+                .map(|i| Invalid::new(format!("command.{}", i.key), i.reason)),
+        );
         let pos = |v: f64| v > 0.0 && v.is_finite();
         for (k, v) in [
             ("episode_s", self.episode_s),
             ("policy_dt_s", self.policy_dt_s),
-            ("command.resample_s", self.command.resample_s),
             ("rewards.tracking_sigma", self.rewards.tracking_sigma),
         ] {
             if !pos(v) {
@@ -230,15 +279,11 @@ impl ipc_runtime::config::Validate for PolicyEnvConfig {
             }
         }
         let range = |r: [f64; 2]| r[0] <= r[1] && r.iter().all(|v| v.is_finite());
-        for (k, r) in [
-            ("friction", self.friction),
-            ("command.vx_m_s", self.command.vx_m_s),
-            ("command.vy_m_s", self.command.vy_m_s),
-            ("command.wz_rad_s", self.command.wz_rad_s),
-        ] {
-            if !range(r) {
-                p.push(Invalid::new(k, "needs [low, high] with low <= high"));
-            }
+        if !range(self.friction) {
+            p.push(Invalid::new(
+                "friction",
+                "needs [low, high] with low <= high",
+            ));
         }
         if self.friction[0] < 0.0 {
             p.push(Invalid::new("friction", "must not be negative"));
@@ -396,9 +441,21 @@ impl PolicyEnv {
     pub fn sample_command(&mut self) -> VelocityCommand {
         let c = self.config.command;
         // Drawn only when asked for, so that runs without it keep their random streams.
-        if c.standing_share > 0.0 && self.rng.random::<f64>() < c.standing_share {
+        // One uniform number picks standing, single-axis or the paper's draw, so that a
+        // standing share alone draws as it always did.
+        let pick = if c.standing_share > 0.0 || c.single_axis_share > 0.0 {
+            self.rng.random::<f64>()
+        } else {
+            1.0
+        };
+        if pick < c.standing_share {
             return VelocityCommand::default();
         }
+        let single_axis = if pick < c.standing_share + c.single_axis_share {
+            Some(self.rng.random_range(0..3))
+        } else {
+            None
+        };
         let mut draw = |r: [f64; 2]| {
             if r[0] == r[1] {
                 r[0]
@@ -406,7 +463,15 @@ impl PolicyEnv {
                 self.rng.random_range(r[0]..=r[1])
             }
         };
-        let (vx, vy, wz) = (draw(c.vx_m_s), draw(c.vy_m_s), draw(c.wz_rad_s));
+        let (vx, vy, wz) = if let Some(axis) = single_axis {
+            match axis {
+                0 => (draw(c.vx_m_s), 0.0, 0.0),
+                1 => (0.0, draw(c.vy_m_s), 0.0),
+                _ => (0.0, 0.0, draw(c.wz_rad_s)),
+            }
+        } else {
+            (draw(c.vx_m_s), draw(c.vy_m_s), draw(c.wz_rad_s))
+        };
         let planar = vx.hypot(vy) >= c.zero_below_m_s;
         VelocityCommand {
             vx_m_s: if planar { vx as f32 } else { 0.0 },

@@ -505,6 +505,12 @@ impl Trainer {
         self.env_config.pushes.kind = kind;
     }
 
+    /// Replaces the command draws (after a resume: a new stage, not an exact continuation).
+    /// The environments draw from it at their next command; the checkpoints keep it.
+    pub fn set_command(&mut self, command: crate::policy_env::CommandConfig) {
+        self.env_config.command = command;
+    }
+
     /// The data of the imitation term (`RunSettings::imitation_coef`): the warm start's
     /// observations and expert labels (`dagger::Samples`). Kept in checkpoints.
     pub fn set_imitation(

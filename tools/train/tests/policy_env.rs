@@ -153,6 +153,63 @@ fn a_standing_share_of_the_draws_is_a_zero_command() {
 }
 
 #[test]
+fn a_single_axis_share_of_the_draws_moves_along_one_axis_only() {
+    let model = a1();
+    let mut cfg = PolicyEnvConfig::default();
+    cfg.command.single_axis_share = 0.3;
+    let mut env = PolicyEnv::new(&model, cfg, 5);
+    let (mut counts, mut total) = ([0usize; 3], 0usize);
+    let mut seen_wz = [false; 2];
+    for _ in 0..6000 {
+        let c = env.sample_command();
+        let moving = [c.vx_m_s != 0.0, c.vy_m_s != 0.0, c.wz_rad_s != 0.0];
+        if moving.iter().filter(|m| **m).count() == 1 {
+            let axis = moving.iter().position(|m| *m).unwrap();
+            counts[axis] += 1;
+            total += 1;
+            if axis == 2 {
+                seen_wz[usize::from(c.wz_rad_s > 0.0)] = true;
+            }
+        }
+    }
+    // The paper's draws alone move along one axis in ~0.4% of draws (turning with the planar
+    // part zeroed); a 30% share adds 1,800 of 6,000, a third per axis (less the planar
+    // draws under 0.1 m/s, which stand: ~10% of each planar axis's).
+    assert!((1550..1900).contains(&total), "{total} of 6000 single-axis");
+    for (axis, n) in counts.iter().enumerate() {
+        assert!((450..750).contains(n), "axis {axis}: {n}");
+    }
+    assert_eq!(seen_wz, [true, true], "turns both ways");
+}
+
+#[test]
+fn a_command_table_with_shares_over_one_names_the_field() {
+    let dir = std::env::temp_dir().join(format!("command-table-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("command.toml");
+    std::fs::write(&path, "standing_share = 0.5\nsingle_axis_share = 0.7\n").unwrap();
+    let err = ipc_runtime::config::load::<train::policy_env::CommandConfig>(&path)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("single_axis_share") && err.contains("command.toml"),
+        "{err}"
+    );
+    std::fs::write(&path, "single_axis_shar = 0.3\n").unwrap();
+    let err = ipc_runtime::config::load::<train::policy_env::CommandConfig>(&path)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("single_axis_shar"), "{err}");
+    let table: train::policy_env::CommandConfig = ipc_runtime::config::load(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../config/train/command-single-axis.toml"),
+    )
+    .unwrap();
+    assert_eq!(table.single_axis_share, 0.3);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn force_pushes_push_the_trunk_with_the_drawn_numbers_and_keep_them_as_labels() {
     use train::policy_env::PushMedium;
     let model = a1();
