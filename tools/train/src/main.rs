@@ -194,6 +194,12 @@ enum Command {
         /// draws from its iteration on; the run's later checkpoints keep it.
         #[arg(long, requires = "resume")]
         resume_command: Option<PathBuf>,
+        /// The first N environments act with the actor's mean action, no exploration noise,
+        /// and only their windows train the co-trained force estimator (0: all explore and
+        /// train it, the paper's; under the noise the tug is blurred, README). With --resume:
+        /// replaces the checkpoint's (default: keep it).
+        #[arg(long)]
+        force_clean_envs: Option<usize>,
         /// Each stage is measured over this many environments x policy steps (the student
         /// alone, its mean action), with and without the paper's pushes.
         #[arg(long, default_value_t = 16)]
@@ -357,6 +363,7 @@ fn run(cli: Cli) -> Result<()> {
             imitation_decay,
             retune_imitation,
             resume_command,
+            force_clean_envs,
             eval_envs,
             eval_steps,
         } => {
@@ -375,6 +382,12 @@ fn run(cli: Cli) -> Result<()> {
                 ppo.envs > 0 && ppo.steps_per_env > 0 && threads > 0 && checkpoint_every > 0,
                 "--envs, --steps-per-env, --threads and --checkpoint-every must be positive"
             );
+            anyhow::ensure!(
+                force_clean_envs.is_none_or(|c| c <= ppo.envs),
+                "--force-clean-envs {} is more than the {} environments",
+                force_clean_envs.unwrap_or(0),
+                ppo.envs
+            );
             let settings = RunSettings {
                 seed,
                 threads,
@@ -382,6 +395,7 @@ fn run(cli: Cli) -> Result<()> {
                 checkpoint_every,
                 imitation_coef,
                 imitation_decay,
+                force_clean_envs: force_clean_envs.unwrap_or(0),
                 ..RunSettings::default()
             };
             anyhow::ensure!(
@@ -439,6 +453,7 @@ fn run(cli: Cli) -> Result<()> {
                 retune_imitation,
                 push_kind,
                 resume_command,
+                force_clean_envs,
                 &command_line,
             )?;
         }
@@ -814,6 +829,7 @@ fn train_policy(
     retune_imitation: bool,
     push_kind: Option<train::policy_env::PushMedium>,
     resume_command: Option<train::policy_env::CommandConfig>,
+    force_clean_envs: Option<usize>,
     command_line: &str,
 ) -> Result<()> {
     use std::io::Write;
@@ -838,6 +854,9 @@ fn train_policy(
         }
         if let Some(c) = resume_command {
             trainer.set_command(c);
+        }
+        if let Some(n) = force_clean_envs {
+            trainer.set_force_clean_envs(n);
         }
     }
     let mut stages = Vec::new();

@@ -66,6 +66,13 @@ pub struct RunSettings {
     /// where a resume retuned them ([`Trainer::load_checkpoint_retuning_imitation`]). Part of
     /// the run's history, so a plain resume takes it from the checkpoint.
     pub imitation_from_iteration: usize,
+    /// The first this many environments act with the actor's mean (no exploration noise),
+    /// and when non-zero only their windows train the force estimator: under the rollouts'
+    /// noise (std ~0.37 at learned-v9) a fresh CNN learns next to nothing of the tug, on
+    /// mean-action walks it learns (`examples/force_probe --action-std`). 0: every
+    /// environment explores and trains the estimator (the paper's). Their steps still go to
+    /// PPO. A resume may change it ([`Trainer::set_force_clean_envs`]).
+    pub force_clean_envs: usize,
 }
 
 impl Default for RunSettings {
@@ -81,6 +88,7 @@ impl Default for RunSettings {
             imitation_coef: 0.0,
             imitation_decay: 1.0,
             imitation_from_iteration: 0,
+            force_clean_envs: 0,
         }
     }
 }
@@ -501,6 +509,12 @@ impl Trainer {
 
     /// How the pushes reach the trunk from the next episode on (a resumed run's checkpoint
     /// keeps its environment otherwise); the next checkpoint records it.
+    /// Changes [`RunSettings::force_clean_envs`] (after a resume: a new stage, not an exact
+    /// continuation; the run's later checkpoints keep the new value).
+    pub fn set_force_clean_envs(&mut self, envs: usize) {
+        self.settings.force_clean_envs = envs;
+    }
+
     pub fn set_push_medium(&mut self, kind: crate::policy_env::PushMedium) {
         self.env_config.pushes.kind = kind;
     }
@@ -661,6 +675,7 @@ impl Trainer {
         let log_std = self.net.log_std.clone();
         let dt = self.env_config.policy_dt_s;
         let use_force = self.settings.force_input == ForceInput::Estimate;
+        let clean = self.settings.force_clean_envs.min(n);
         let force_net = ForceNet::new(&self.force_varmap)?;
         for _t in 0..steps {
             let (obs, est_flat) = self.observe(&force_net)?;
@@ -669,9 +684,13 @@ impl Trainer {
             let value: Vec<f32> = self.net.critic.forward(&obs_t)?.squeeze(1)?.to_vec1()?;
             let mean = Self::rows(&mean_t)?;
             let mut actions = Vec::with_capacity(n * 12);
-            for m in &mean {
+            for (e, m) in mean.iter().enumerate() {
                 for (k, mu) in m.iter().enumerate() {
-                    actions.push(mu + std[k] * normal(&mut rng) as f32);
+                    actions.push(if e < clean {
+                        *mu
+                    } else {
+                        mu + std[k] * normal(&mut rng) as f32
+                    });
                 }
             }
             let act_t = self.tensor(actions.clone(), n, 12)?;
@@ -701,7 +720,7 @@ impl Trainer {
                 // The window ending at the state after the step, labelled with that step's
                 // push: the force estimator's data (`force_data`) is laid out the same way.
                 slot.history.push(slot.env.estimator_state());
-                if use_force {
+                if use_force && (clean == 0 || e < clean) {
                     if let Some(w) = slot.history.window() {
                         for s in w {
                             ro.force_windows.extend_from_slice(&s);
@@ -1054,8 +1073,10 @@ impl Trainer {
             serde_json::from_str(&json)
                 .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", path.display())))?
         };
+        // The clean envs are the checkpoint's unless the caller sets them anew afterwards.
         let mut mine = RunSettings {
             imitation_from_iteration: info.settings.imitation_from_iteration,
+            force_clean_envs: info.settings.force_clean_envs,
             ..self.settings
         };
         let retuned = retune_imitation
@@ -1073,6 +1094,7 @@ impl Trainer {
                 self.settings
             )));
         }
+        self.settings.force_clean_envs = info.settings.force_clean_envs;
         self.settings.imitation_from_iteration = if retuned {
             info.iteration
         } else {

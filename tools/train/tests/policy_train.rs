@@ -168,6 +168,27 @@ fn resumes_exactly(imitation: Option<(Vec<f32>, Vec<f32>)>) {
 }
 
 #[test]
+fn clean_environments_walk_without_the_action_noise() {
+    let model = a1();
+    // The rollout's figures of a first iteration at two action noises: the same when every
+    // environment is clean, not when none is.
+    let rollout = |clean: usize, std: f64| {
+        let (mut ppo, mut settings) = tiny();
+        ppo.init_action_std = std;
+        settings.force_clean_envs = clean;
+        let mut t = Trainer::new(&model, PolicyEnvConfig::default(), ppo, settings).unwrap();
+        let s = t.iteration().unwrap();
+        let mut v = vec![s.mean_return, s.tracking_error_m_s, s.mean_episode_s];
+        v.extend(s.terms);
+        (v.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), s.falls)
+    };
+    assert_eq!(rollout(4, 0.2), rollout(4, 1.0));
+    assert_ne!(rollout(0, 0.2), rollout(0, 1.0));
+    // Some clean, some exploring: the exploring ones still feel the noise.
+    assert_ne!(rollout(2, 0.2), rollout(2, 1.0));
+}
+
+#[test]
 fn the_velocity_estimator_learns_and_the_csv_row_is_whole() {
     let model = a1();
     let (mut ppo, settings) = tiny();
