@@ -200,6 +200,12 @@ enum Command {
         /// replaces the checkpoint's (default: keep it).
         #[arg(long)]
         force_clean_envs: Option<usize>,
+        /// The co-trained force estimator draws its minibatches from a ring of the last N
+        /// selected windows (0: the rollout's windows alone, the paper's; a rollout of our
+        /// few environments holds a handful of tugs). The ring is saved in the checkpoints
+        /// (N x 4.2 kB). With --resume: replaces the checkpoint's (default: keep it).
+        #[arg(long)]
+        force_replay_windows: Option<usize>,
         /// Each stage is measured over this many environments x policy steps (the student
         /// alone, its mean action), with and without the paper's pushes.
         #[arg(long, default_value_t = 16)]
@@ -364,6 +370,7 @@ fn run(cli: Cli) -> Result<()> {
             retune_imitation,
             resume_command,
             force_clean_envs,
+            force_replay_windows,
             eval_envs,
             eval_steps,
         } => {
@@ -396,6 +403,7 @@ fn run(cli: Cli) -> Result<()> {
                 imitation_coef,
                 imitation_decay,
                 force_clean_envs: force_clean_envs.unwrap_or(0),
+                force_replay_windows: force_replay_windows.unwrap_or(0),
                 ..RunSettings::default()
             };
             anyhow::ensure!(
@@ -454,6 +462,7 @@ fn run(cli: Cli) -> Result<()> {
                 push_kind,
                 resume_command,
                 force_clean_envs,
+                force_replay_windows,
                 &command_line,
             )?;
         }
@@ -830,6 +839,7 @@ fn train_policy(
     push_kind: Option<train::policy_env::PushMedium>,
     resume_command: Option<train::policy_env::CommandConfig>,
     force_clean_envs: Option<usize>,
+    force_replay_windows: Option<usize>,
     command_line: &str,
 ) -> Result<()> {
     use std::io::Write;
@@ -857,6 +867,9 @@ fn train_policy(
         }
         if let Some(n) = force_clean_envs {
             trainer.set_force_clean_envs(n);
+        }
+        if let Some(n) = force_replay_windows {
+            trainer.set_force_replay(n);
         }
     }
     let mut stages = Vec::new();

@@ -73,6 +73,13 @@ pub struct RunSettings {
     /// environment explores and trains the estimator (the paper's). Their steps still go to
     /// PPO. A resume may change it ([`Trainer::set_force_clean_envs`]).
     pub force_clean_envs: usize,
+    /// When non-zero, the force estimator trains on minibatches drawn from a ring of the
+    /// last this many selected windows rather than on the rollout's alone: one rollout of our
+    /// few environments holds a handful of tugs, consecutive windows of each, and a CNN
+    /// stepped through them in order chases the latest few (the paper's 4,096 environments
+    /// give thousands an iteration). The ring travels in the checkpoints. 0: the rollout's
+    /// windows only (the paper's). A resume may change it ([`Trainer::set_force_replay`]).
+    pub force_replay_windows: usize,
 }
 
 impl Default for RunSettings {
@@ -89,6 +96,7 @@ impl Default for RunSettings {
             imitation_decay: 1.0,
             imitation_from_iteration: 0,
             force_clean_envs: 0,
+            force_replay_windows: 0,
         }
     }
 }
@@ -309,6 +317,34 @@ pub struct CheckpointInfo {
     /// The environment the run was in (a warm-started run fine-tunes in the warm start's
     /// command ranges).
     pub env_config: PolicyEnvConfig,
+    /// The force replay ring's write position (its windows are tensors beside the weights).
+    #[serde(default)]
+    pub force_replay_next: usize,
+}
+
+/// The force estimator's ring of selected windows ([`RunSettings::force_replay_windows`]).
+#[derive(Default)]
+struct ForceReplay {
+    /// `HISTORY * STATE_LEN` values a window.
+    windows: Vec<f32>,
+    labels: Vec<[f32; OUTPUTS]>,
+    /// Where the next window goes once the ring is full.
+    next: usize,
+}
+
+impl ForceReplay {
+    fn push(&mut self, window: &[f32], label: [f32; OUTPUTS], capacity: usize) {
+        let w = window.len();
+        if self.labels.len() < capacity {
+            self.windows.extend_from_slice(window);
+            self.labels.push(label);
+        } else {
+            let k = self.next % self.labels.len();
+            self.windows[k * w..(k + 1) * w].copy_from_slice(window);
+            self.labels[k] = label;
+            self.next = (k + 1) % self.labels.len();
+        }
+    }
 }
 
 /// An environment slot: the env, its episode's running sums and its force history.
@@ -353,6 +389,7 @@ pub struct Trainer {
     pub force_varmap: VarMap,
     pub force_adam: Adam,
     force_norm_set: bool,
+    force_replay: ForceReplay,
     slots: Vec<Slot>,
     /// The imitation term's data: observations (48 a row) and expert labels (12 a row).
     imitation: Option<(Vec<f32>, Vec<f32>)>,
@@ -473,6 +510,7 @@ impl Trainer {
             force_varmap,
             force_adam,
             force_norm_set: false,
+            force_replay: ForceReplay::default(),
             slots: Vec::new(),
             imitation: None,
             iteration: 0,
@@ -513,6 +551,25 @@ impl Trainer {
     /// continuation; the run's later checkpoints keep the new value).
     pub fn set_force_clean_envs(&mut self, envs: usize) {
         self.settings.force_clean_envs = envs;
+    }
+
+    /// Changes [`RunSettings::force_replay_windows`] (after a resume: a new stage). A smaller
+    /// ring keeps its newest windows.
+    pub fn set_force_replay(&mut self, windows: usize) {
+        self.settings.force_replay_windows = windows;
+        let r = &mut self.force_replay;
+        if r.labels.len() > windows {
+            let w = HISTORY * STATE_LEN;
+            let n = r.labels.len();
+            let order: Vec<usize> = (0..n).map(|i| (r.next + i) % n).skip(n - windows).collect();
+            let windows_kept = gather_rows(&r.windows, w, &order);
+            let labels_kept = order.iter().map(|&i| r.labels[i]).collect();
+            *r = ForceReplay {
+                windows: windows_kept,
+                labels: labels_kept,
+                next: 0,
+            };
+        }
     }
 
     pub fn set_push_medium(&mut self, kind: crate::policy_env::PushMedium) {
@@ -991,12 +1048,43 @@ impl Trainer {
         zero.truncate(allowed);
         tug.extend(zero);
         shuffle(&mut tug, rng);
+        let capacity = self.settings.force_replay_windows;
+        // With a ring: as many minibatches as the rollout's windows make, each drawn from
+        // the whole ring (this rollout's windows in it already).
+        let (source_windows, source_labels, batches): (&[f32], &[[f32; OUTPUTS]], Vec<Vec<usize>>) =
+            if capacity > 0 {
+                for &i in &tug {
+                    self.force_replay.push(
+                        &ro.force_windows[i * w..(i + 1) * w],
+                        labels[i],
+                        capacity,
+                    );
+                }
+                let n = self.force_replay.labels.len();
+                let b = self.settings.force_batch.max(1);
+                let batches = tug
+                    .chunks(b)
+                    .map(|c| (0..c.len()).map(|_| rng.random_range(0..n)).collect())
+                    .collect();
+                (
+                    &self.force_replay.windows,
+                    &self.force_replay.labels,
+                    batches,
+                )
+            } else {
+                let b = self.settings.force_batch.max(1);
+                (
+                    &ro.force_windows,
+                    labels,
+                    tug.chunks(b).map(|c| c.to_vec()).collect(),
+                )
+            };
         let net = ForceNet::new(&self.force_varmap)?;
         let vars = self.force_adam.vars();
         let (mut sum, mut count) = (0.0, 0);
-        for chunk in tug.chunks(self.settings.force_batch.max(1)) {
-            let x = gather_rows(&ro.force_windows, w, chunk);
-            let y: Vec<f32> = chunk.iter().flat_map(|&i| labels[i]).collect();
+        for chunk in &batches {
+            let x = gather_rows(source_windows, w, chunk);
+            let y: Vec<f32> = chunk.iter().flat_map(|&i| source_labels[i]).collect();
             let xt = Tensor::from_vec(x, (chunk.len(), HISTORY, STATE_LEN), &self.device)?;
             let yt = Tensor::from_vec(y, (chunk.len(), OUTPUTS), &self.device)?;
             let loss = candle_nn::loss::mse(&net.forward(&xt)?, &yt)?;
@@ -1022,6 +1110,31 @@ impl Trainer {
         self.adam.save_into("adam", &mut map);
         self.velocity_adam.save_into("velocity_adam", &mut map);
         self.force_adam.save_into("force_adam", &mut map);
+        let replay = &self.force_replay;
+        if !replay.labels.is_empty() {
+            let n = replay.labels.len();
+            map.insert(
+                "force_replay.windows".into(),
+                Tensor::from_vec(
+                    replay.windows.clone(),
+                    (n, HISTORY * STATE_LEN),
+                    &self.device,
+                )?,
+            );
+            map.insert(
+                "force_replay.labels".into(),
+                Tensor::from_vec(
+                    replay
+                        .labels
+                        .iter()
+                        .flatten()
+                        .copied()
+                        .collect::<Vec<f32>>(),
+                    (n, OUTPUTS),
+                    &self.device,
+                )?,
+            );
+        }
         if let Some((obs, lab)) = &self.imitation {
             let rows = lab.len() / 12;
             map.insert(
@@ -1046,6 +1159,7 @@ impl Trainer {
             force_normalisation_set: self.force_norm_set,
             settings: self.settings,
             env_config: self.env_config,
+            force_replay_next: self.force_replay.next,
         };
         let json = serde_json::to_string_pretty(&info).map_err(std::io::Error::other)?;
         std::fs::write(stem.with_extension("json"), json)?;
@@ -1077,6 +1191,7 @@ impl Trainer {
         let mut mine = RunSettings {
             imitation_from_iteration: info.settings.imitation_from_iteration,
             force_clean_envs: info.settings.force_clean_envs,
+            force_replay_windows: info.settings.force_replay_windows,
             ..self.settings
         };
         let retuned = retune_imitation
@@ -1095,6 +1210,7 @@ impl Trainer {
             )));
         }
         self.settings.force_clean_envs = info.settings.force_clean_envs;
+        self.settings.force_replay_windows = info.settings.force_replay_windows;
         self.settings.imitation_from_iteration = if retuned {
             info.iteration
         } else {
@@ -1130,6 +1246,23 @@ impl Trainer {
         self.adam.steps = info.adam_steps;
         self.force_adam.steps = info.force_adam_steps;
         self.force_norm_set = info.force_normalisation_set;
+        self.force_replay = match (
+            map.get("force_replay.windows"),
+            map.get("force_replay.labels"),
+        ) {
+            (Some(wt), Some(lt)) => {
+                let labels: Vec<f32> = lt.flatten_all()?.to_vec1()?;
+                ForceReplay {
+                    windows: wt.flatten_all()?.to_vec1()?,
+                    labels: labels
+                        .chunks(OUTPUTS)
+                        .map(|c| core::array::from_fn(|k| c[k]))
+                        .collect(),
+                    next: info.force_replay_next,
+                }
+            }
+            _ => ForceReplay::default(),
+        };
         self.imitation = match (
             map.get("imitation.observations"),
             map.get("imitation.labels"),

@@ -168,6 +168,49 @@ fn resumes_exactly(imitation: Option<(Vec<f32>, Vec<f32>)>) {
 }
 
 #[test]
+fn a_force_replay_ring_fills_to_its_size_travels_in_the_checkpoint_and_resumes_exactly() {
+    let model = a1();
+    let (mut ppo, mut settings) = tiny();
+    ppo.steps_per_env = 30;
+    settings.force_replay_windows = 40;
+    // Tugs every 0.1 s, so that 30-step rollouts hold labelled windows.
+    let mut env = PolicyEnvConfig::default();
+    env.pushes.tug_interval_s = 0.1;
+    env.pushes.tug_hold_steps = [3, 4];
+    let dir = std::env::temp_dir().join(format!("seeing-eye-replay-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut straight = Trainer::new(&model, env, ppo, settings).unwrap();
+    let mut rows = Vec::new();
+    let mut checkpoint = None;
+    for _ in 0..3 {
+        rows.push(straight.iteration().unwrap());
+        if straight.iteration == 2 {
+            checkpoint = Some(straight.save_checkpoint(&dir).unwrap());
+        }
+    }
+    assert!(rows.iter().all(|r| r.force_loss.is_finite()), "{rows:?}");
+    let checkpoint = checkpoint.unwrap();
+    let map = candle_core::safetensors::load(&checkpoint, &candle_core::Device::Cpu).unwrap();
+    assert_eq!(map["force_replay.labels"].dims(), &[40, 3]);
+    assert_eq!(map["force_replay.windows"].dims(), &[40, 25 * 42]);
+    let mut resumed = Trainer::new(&model, env, ppo, settings).unwrap();
+    resumed.load_checkpoint(&checkpoint).unwrap();
+    let again = resumed.iteration().unwrap();
+    assert_eq!(
+        figures(&again),
+        figures(&rows[2]),
+        "resumed {again:?}\nstraight {:?}",
+        rows[2]
+    );
+    // Without the ring the third iteration's estimator trains on other minibatches.
+    let mut ringless = Trainer::new(&model, env, ppo, settings).unwrap();
+    ringless.load_checkpoint(&checkpoint).unwrap();
+    ringless.set_force_replay(0);
+    assert_ne!(ringless.iteration().unwrap().force_loss, rows[2].force_loss);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn clean_environments_walk_without_the_action_noise() {
     let model = a1();
     // The rollout's figures of a first iteration at two action noises: the same when every
