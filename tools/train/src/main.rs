@@ -206,6 +206,10 @@ enum Command {
         /// (N x 4.2 kB). With --resume: replaces the checkpoint's (default: keep it).
         #[arg(long)]
         force_replay_windows: Option<usize>,
+        /// With a ring: minibatches drawn from it per iteration (0: as many as the rollout's
+        /// selected windows make). With --resume: replaces the checkpoint's (default: keep it).
+        #[arg(long)]
+        force_replay_batches: Option<usize>,
         /// Each stage is measured over this many environments x policy steps (the student
         /// alone, its mean action), with and without the paper's pushes.
         #[arg(long, default_value_t = 16)]
@@ -371,6 +375,7 @@ fn run(cli: Cli) -> Result<()> {
             resume_command,
             force_clean_envs,
             force_replay_windows,
+            force_replay_batches,
             eval_envs,
             eval_steps,
         } => {
@@ -404,6 +409,7 @@ fn run(cli: Cli) -> Result<()> {
                 imitation_decay,
                 force_clean_envs: force_clean_envs.unwrap_or(0),
                 force_replay_windows: force_replay_windows.unwrap_or(0),
+                force_replay_batches: force_replay_batches.unwrap_or(0),
                 ..RunSettings::default()
             };
             anyhow::ensure!(
@@ -463,6 +469,7 @@ fn run(cli: Cli) -> Result<()> {
                 resume_command,
                 force_clean_envs,
                 force_replay_windows,
+                force_replay_batches,
                 &command_line,
             )?;
         }
@@ -840,6 +847,7 @@ fn train_policy(
     resume_command: Option<train::policy_env::CommandConfig>,
     force_clean_envs: Option<usize>,
     force_replay_windows: Option<usize>,
+    force_replay_batches: Option<usize>,
     command_line: &str,
 ) -> Result<()> {
     use std::io::Write;
@@ -870,6 +878,9 @@ fn train_policy(
         }
         if let Some(n) = force_replay_windows {
             trainer.set_force_replay(n);
+        }
+        if let Some(n) = force_replay_batches {
+            trainer.set_force_replay_batches(n);
         }
     }
     let mut stages = Vec::new();

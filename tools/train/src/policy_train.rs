@@ -80,6 +80,9 @@ pub struct RunSettings {
     /// give thousands an iteration). The ring travels in the checkpoints. 0: the rollout's
     /// windows only (the paper's). A resume may change it ([`Trainer::set_force_replay`]).
     pub force_replay_windows: usize,
+    /// With a ring: minibatches drawn from it per iteration (0: as many as the rollout's
+    /// selected windows make, about 3 from 24 clean environments). A resume may change it.
+    pub force_replay_batches: usize,
 }
 
 impl Default for RunSettings {
@@ -97,6 +100,7 @@ impl Default for RunSettings {
             imitation_from_iteration: 0,
             force_clean_envs: 0,
             force_replay_windows: 0,
+            force_replay_batches: 0,
         }
     }
 }
@@ -555,6 +559,11 @@ impl Trainer {
 
     /// Changes [`RunSettings::force_replay_windows`] (after a resume: a new stage). A smaller
     /// ring keeps its newest windows.
+    /// Changes [`RunSettings::force_replay_batches`] (after a resume: a new stage).
+    pub fn set_force_replay_batches(&mut self, batches: usize) {
+        self.settings.force_replay_batches = batches;
+    }
+
     pub fn set_force_replay(&mut self, windows: usize) {
         self.settings.force_replay_windows = windows;
         let r = &mut self.force_replay;
@@ -1062,9 +1071,12 @@ impl Trainer {
                 }
                 let n = self.force_replay.labels.len();
                 let b = self.settings.force_batch.max(1);
-                let batches = tug
-                    .chunks(b)
-                    .map(|c| (0..c.len()).map(|_| rng.random_range(0..n)).collect())
+                let count = match self.settings.force_replay_batches {
+                    0 => tug.len().div_ceil(b),
+                    k => k,
+                };
+                let batches = (0..count)
+                    .map(|_| (0..b.min(n)).map(|_| rng.random_range(0..n)).collect())
                     .collect();
                 (
                     &self.force_replay.windows,
@@ -1192,6 +1204,7 @@ impl Trainer {
             imitation_from_iteration: info.settings.imitation_from_iteration,
             force_clean_envs: info.settings.force_clean_envs,
             force_replay_windows: info.settings.force_replay_windows,
+            force_replay_batches: info.settings.force_replay_batches,
             ..self.settings
         };
         let retuned = retune_imitation
@@ -1211,6 +1224,7 @@ impl Trainer {
         }
         self.settings.force_clean_envs = info.settings.force_clean_envs;
         self.settings.force_replay_windows = info.settings.force_replay_windows;
+        self.settings.force_replay_batches = info.settings.force_replay_batches;
         self.settings.imitation_from_iteration = if retuned {
             info.iteration
         } else {

@@ -207,6 +207,11 @@ fn a_force_replay_ring_fills_to_its_size_travels_in_the_checkpoint_and_resumes_e
     ringless.load_checkpoint(&checkpoint).unwrap();
     ringless.set_force_replay(0);
     assert_ne!(ringless.iteration().unwrap().force_loss, rows[2].force_loss);
+    // More minibatches from the ring: another estimator after the iteration.
+    let mut busier = Trainer::new(&model, env, ppo, settings).unwrap();
+    busier.load_checkpoint(&checkpoint).unwrap();
+    busier.set_force_replay_batches(8);
+    assert_ne!(busier.iteration().unwrap().force_loss, rows[2].force_loss);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
