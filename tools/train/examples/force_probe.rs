@@ -50,6 +50,13 @@ struct Args {
     /// Noise on each action (std, action units), as in the training rollouts.
     #[arg(long, default_value_t = 0.0)]
     action_std: f32,
+    /// Start the "fresh" CNN from this estimator's weights and standardisation instead (does
+    /// a co-trained estimator still learn from good windows?).
+    #[arg(long)]
+    init: Option<PathBuf>,
+    /// Zero the output layer first, as `train policy` starts its co-trained estimator.
+    #[arg(long)]
+    zero_head: bool,
 }
 
 fn main() -> anyhow::Result<()> {
@@ -131,8 +138,19 @@ fn main() -> anyhow::Result<()> {
         let path = path.display();
         println!("{path}: MSE {mse:.4} against {zero:.4} answering zero (all windows)");
     }
-    let varmap = init_varmap(11, &device)?;
-    set_normalisation(&varmap, train_eps, &train_idx)?;
+    let mut varmap = init_varmap(11, &device)?;
+    match &args.init {
+        // Its own standardisation kept: what a co-trained estimator trains with.
+        Some(path) => varmap.load(path)?,
+        None => set_normalisation(&varmap, train_eps, &train_idx)?,
+    }
+    if args.zero_head {
+        let data = varmap.data().lock().expect("varmap lock");
+        for name in ["head.weight", "head.bias"] {
+            let v = &data[name];
+            v.set(&v.as_tensor().zeros_like()?)?;
+        }
+    }
     let net = ForceNet::new(&varmap)?;
     let mut opt = adam(&varmap, 1e-3)?;
     let tc = TrainConfig {

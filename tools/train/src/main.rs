@@ -210,6 +210,11 @@ enum Command {
         /// selected windows make). With --resume: replaces the checkpoint's (default: keep it).
         #[arg(long)]
         force_replay_batches: Option<usize>,
+        /// With --resume: start the co-trained force estimator afresh (new weights from the
+        /// seed and the checkpoint's iteration, zero output, new optimiser, standardisation
+        /// from the next rollout); the policy and any replay ring stay.
+        #[arg(long, requires = "resume")]
+        force_reinit: bool,
         /// Each stage is measured over this many environments x policy steps (the student
         /// alone, its mean action), with and without the paper's pushes.
         #[arg(long, default_value_t = 16)]
@@ -376,6 +381,7 @@ fn run(cli: Cli) -> Result<()> {
             force_clean_envs,
             force_replay_windows,
             force_replay_batches,
+            force_reinit,
             eval_envs,
             eval_steps,
         } => {
@@ -470,6 +476,7 @@ fn run(cli: Cli) -> Result<()> {
                 force_clean_envs,
                 force_replay_windows,
                 force_replay_batches,
+                force_reinit,
                 &command_line,
             )?;
         }
@@ -848,6 +855,7 @@ fn train_policy(
     force_clean_envs: Option<usize>,
     force_replay_windows: Option<usize>,
     force_replay_batches: Option<usize>,
+    force_reinit: bool,
     command_line: &str,
 ) -> Result<()> {
     use std::io::Write;
@@ -881,6 +889,14 @@ fn train_policy(
         }
         if let Some(n) = force_replay_batches {
             trainer.set_force_replay_batches(n);
+        }
+        if force_reinit {
+            let seed = settings
+                .seed
+                .wrapping_add(7)
+                .wrapping_add(trainer.iteration as u64);
+            trainer.reinit_force_estimator(seed)?;
+            println!("force estimator started afresh (seed {seed})");
         }
     }
     let mut stages = Vec::new();

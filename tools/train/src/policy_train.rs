@@ -559,6 +559,35 @@ impl Trainer {
 
     /// Changes [`RunSettings::force_replay_windows`] (after a resume: a new stage). A smaller
     /// ring keeps its newest windows.
+    /// Starts the co-trained force estimator afresh (after a resume: a new stage): new weights
+    /// from `seed` with the zero output layer of a new run, new optimiser moments, and its
+    /// input standardisation taken again from the next rollout; the policy and the replay
+    /// ring stay. learned-v9's estimator, started from it, does not learn even from windows
+    /// a fresh CNN learns from (`examples/force_probe --init`).
+    pub fn reinit_force_estimator(&mut self, seed: u64) -> Result<(), TrainError> {
+        let fresh = force_train::init_varmap(seed, &self.device)?;
+        let fresh = fresh.data().lock().expect("varmap lock");
+        let data = self.force_varmap.data().lock().expect("varmap lock");
+        for (name, v) in data.iter() {
+            let t = fresh
+                .get(name)
+                .ok_or_else(|| TrainError::Checkpoint(format!("no fresh tensor {name}")))?
+                .as_tensor();
+            if name.starts_with("head.") {
+                v.set(&t.zeros_like()?)?;
+            } else {
+                v.set(t)?;
+            }
+        }
+        drop(data);
+        self.force_adam = Adam::new(
+            named_trainable(&self.force_varmap),
+            self.settings.force_learning_rate,
+        )?;
+        self.force_norm_set = false;
+        Ok(())
+    }
+
     /// Changes [`RunSettings::force_replay_batches`] (after a resume: a new stage).
     pub fn set_force_replay_batches(&mut self, batches: usize) {
         self.settings.force_replay_batches = batches;

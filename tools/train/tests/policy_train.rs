@@ -212,6 +212,28 @@ fn a_force_replay_ring_fills_to_its_size_travels_in_the_checkpoint_and_resumes_e
     busier.load_checkpoint(&checkpoint).unwrap();
     busier.set_force_replay_batches(8);
     assert_ne!(busier.iteration().unwrap().force_loss, rows[2].force_loss);
+    // A fresh estimator: zero output (so the force input is zero again), other weights.
+    let mut afresh = Trainer::new(&model, env, ppo, settings).unwrap();
+    afresh.load_checkpoint(&checkpoint).unwrap();
+    afresh.reinit_force_estimator(99).unwrap();
+    let (before, after) = (
+        dir.join("before.safetensors"),
+        dir.join("after.safetensors"),
+    );
+    resumed.save_force_estimator(&before).unwrap();
+    afresh.save_force_estimator(&after).unwrap();
+    let after_map = candle_core::safetensors::load(&after, &candle_core::Device::Cpu).unwrap();
+    let head: Vec<f32> = after_map["head.weight"]
+        .flatten_all()
+        .unwrap()
+        .to_vec1()
+        .unwrap();
+    assert!(head.iter().all(|v| *v == 0.0));
+    assert_ne!(
+        std::fs::read(&before).unwrap(),
+        std::fs::read(&after).unwrap()
+    );
+    assert!(afresh.iteration().unwrap().force_loss.is_finite());
     let _ = std::fs::remove_dir_all(&dir);
 }
 
