@@ -557,8 +557,6 @@ impl Trainer {
         self.settings.force_clean_envs = envs;
     }
 
-    /// Changes [`RunSettings::force_replay_windows`] (after a resume: a new stage). A smaller
-    /// ring keeps its newest windows.
     /// Starts the co-trained force estimator afresh (after a resume: a new stage): new weights
     /// from `seed` with the zero output layer of a new run, new optimiser moments, and its
     /// input standardisation taken again from the next rollout; the policy and the replay
@@ -593,6 +591,8 @@ impl Trainer {
         self.settings.force_replay_batches = batches;
     }
 
+    /// Changes [`RunSettings::force_replay_windows`] (after a resume: a new stage). A smaller
+    /// ring keeps its newest windows.
     pub fn set_force_replay(&mut self, windows: usize) {
         self.settings.force_replay_windows = windows;
         let r = &mut self.force_replay;
@@ -1087,8 +1087,8 @@ impl Trainer {
         tug.extend(zero);
         shuffle(&mut tug, rng);
         let capacity = self.settings.force_replay_windows;
-        // With a ring: as many minibatches as the rollout's windows make, each drawn from
-        // the whole ring (this rollout's windows in it already).
+        // With a ring: `force_replay_batches` minibatches (or as many as the rollout's windows
+        // make), each drawn from the whole ring, this rollout's windows in it already.
         let (source_windows, source_labels, batches): (&[f32], &[[f32; OUTPUTS]], Vec<Vec<usize>>) =
             if capacity > 0 {
                 for &i in &tug {
