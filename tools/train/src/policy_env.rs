@@ -55,6 +55,11 @@ impl Default for CommandConfig {
     }
 }
 
+/// A finite `[low, high]` range with low <= high.
+fn is_range(r: [f64; 2]) -> bool {
+    r[0] <= r[1] && r.iter().all(|v| v.is_finite())
+}
+
 /// A `[command]` table alone is a file too: `train policy --resume-command` reads one to
 /// replace a checkpoint's draws.
 impl ipc_runtime::config::Validate for CommandConfig {
@@ -71,7 +76,7 @@ impl ipc_runtime::config::Validate for CommandConfig {
             ("vy_m_s", self.vy_m_s),
             ("wz_rad_s", self.wz_rad_s),
         ] {
-            if !(r[0] <= r[1] && r.iter().all(|v| v.is_finite())) {
+            if !is_range(r) {
                 p.push(Invalid::new(k, "needs [low, high] with low <= high"));
             }
         }
@@ -278,8 +283,7 @@ impl ipc_runtime::config::Validate for PolicyEnvConfig {
                 p.push(Invalid::new(k, "must be positive"));
             }
         }
-        let range = |r: [f64; 2]| r[0] <= r[1] && r.iter().all(|v| v.is_finite());
-        if !range(self.friction) {
+        if !is_range(self.friction) {
             p.push(Invalid::new(
                 "friction",
                 "needs [low, high] with low <= high",

@@ -1087,6 +1087,7 @@ impl Trainer {
         tug.extend(zero);
         shuffle(&mut tug, rng);
         let capacity = self.settings.force_replay_windows;
+        let b = self.settings.force_batch.max(1);
         // With a ring: `force_replay_batches` minibatches (or as many as the rollout's windows
         // make), each drawn from the whole ring, this rollout's windows in it already.
         let (source_windows, source_labels, batches): (&[f32], &[[f32; OUTPUTS]], Vec<Vec<usize>>) =
@@ -1099,7 +1100,6 @@ impl Trainer {
                     );
                 }
                 let n = self.force_replay.labels.len();
-                let b = self.settings.force_batch.max(1);
                 let count = match self.settings.force_replay_batches {
                     0 => tug.len().div_ceil(b),
                     k => k,
@@ -1113,7 +1113,6 @@ impl Trainer {
                     batches,
                 )
             } else {
-                let b = self.settings.force_batch.max(1);
                 (
                     &ro.force_windows,
                     labels,

@@ -57,6 +57,23 @@ fn figures(s: &IterationStats) -> Vec<u64> {
     bits
 }
 
+/// Three iterations of `t`, checkpointed into `dir` at iteration 2: their rows and the
+/// checkpoint.
+fn three_iterations_checkpointed_at_two(
+    t: &mut Trainer,
+    dir: &Path,
+) -> (Vec<IterationStats>, std::path::PathBuf) {
+    let mut rows = Vec::new();
+    let mut checkpoint = None;
+    for _ in 0..3 {
+        rows.push(t.iteration().unwrap());
+        if t.iteration == 2 {
+            checkpoint = Some(t.save_checkpoint(dir).unwrap());
+        }
+    }
+    (rows, checkpoint.unwrap())
+}
+
 /// Imitation data no policy meets by chance: random observations, every label 1.
 fn imitation_data(rows: usize) -> (Vec<f32>, Vec<f32>) {
     use rand::{Rng, SeedableRng};
@@ -96,15 +113,7 @@ fn resumes_exactly(imitation: Option<(Vec<f32>, Vec<f32>)>) {
     if let Some((o, l)) = &imitation {
         straight.set_imitation(o, l).unwrap();
     }
-    let mut rows = Vec::new();
-    let mut checkpoint = None;
-    for _ in 0..3 {
-        rows.push(straight.iteration().unwrap());
-        if straight.iteration == 2 {
-            checkpoint = Some(straight.save_checkpoint(&dir).unwrap());
-        }
-    }
-    let checkpoint = checkpoint.unwrap();
+    let (rows, checkpoint) = three_iterations_checkpointed_at_two(&mut straight, &dir);
 
     // A new process: fresh networks from another seed's draw would differ, so the resumed
     // trainer must take everything from the file.
@@ -180,21 +189,17 @@ fn a_force_replay_ring_fills_to_its_size_travels_in_the_checkpoint_and_resumes_e
     let dir = std::env::temp_dir().join(format!("seeing-eye-replay-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let mut straight = Trainer::new(&model, env, ppo, settings).unwrap();
-    let mut rows = Vec::new();
-    let mut checkpoint = None;
-    for _ in 0..3 {
-        rows.push(straight.iteration().unwrap());
-        if straight.iteration == 2 {
-            checkpoint = Some(straight.save_checkpoint(&dir).unwrap());
-        }
-    }
+    let (rows, checkpoint) = three_iterations_checkpointed_at_two(&mut straight, &dir);
     assert!(rows.iter().all(|r| r.force_loss.is_finite()), "{rows:?}");
-    let checkpoint = checkpoint.unwrap();
     let map = candle_core::safetensors::load(&checkpoint, &candle_core::Device::Cpu).unwrap();
     assert_eq!(map["force_replay.labels"].dims(), &[40, 3]);
     assert_eq!(map["force_replay.windows"].dims(), &[40, 25 * 42]);
-    let mut resumed = Trainer::new(&model, env, ppo, settings).unwrap();
-    resumed.load_checkpoint(&checkpoint).unwrap();
+    let from_checkpoint = || {
+        let mut t = Trainer::new(&model, env, ppo, settings).unwrap();
+        t.load_checkpoint(&checkpoint).unwrap();
+        t
+    };
+    let mut resumed = from_checkpoint();
     let again = resumed.iteration().unwrap();
     assert_eq!(
         figures(&again),
@@ -203,18 +208,15 @@ fn a_force_replay_ring_fills_to_its_size_travels_in_the_checkpoint_and_resumes_e
         rows[2]
     );
     // Without the ring the third iteration's estimator trains on other minibatches.
-    let mut ringless = Trainer::new(&model, env, ppo, settings).unwrap();
-    ringless.load_checkpoint(&checkpoint).unwrap();
+    let mut ringless = from_checkpoint();
     ringless.set_force_replay(0);
     assert_ne!(ringless.iteration().unwrap().force_loss, rows[2].force_loss);
     // More minibatches from the ring: another estimator after the iteration.
-    let mut busier = Trainer::new(&model, env, ppo, settings).unwrap();
-    busier.load_checkpoint(&checkpoint).unwrap();
+    let mut busier = from_checkpoint();
     busier.set_force_replay_batches(8);
     assert_ne!(busier.iteration().unwrap().force_loss, rows[2].force_loss);
     // A fresh estimator: zero output (so the force input is zero again), other weights.
-    let mut afresh = Trainer::new(&model, env, ppo, settings).unwrap();
-    afresh.load_checkpoint(&checkpoint).unwrap();
+    let mut afresh = from_checkpoint();
     afresh.reinit_force_estimator(99).unwrap();
     let (before, after) = (
         dir.join("before.safetensors"),
