@@ -194,6 +194,11 @@ enum Command {
         /// draws from its iteration on; the run's later checkpoints keep it.
         #[arg(long, requires = "resume")]
         resume_command: Option<PathBuf>,
+        /// With --resume: this `[rewards]` table (a TOML file of `RewardConfig`'s fields,
+        /// config/train/rewards-tight-tracking.toml for one) replaces the checkpoint's reward
+        /// from its iteration on; the run's later checkpoints keep it.
+        #[arg(long, requires = "resume")]
+        resume_rewards: Option<PathBuf>,
         /// The first N environments act with the actor's mean action, no exploration noise,
         /// and only their windows train the co-trained force estimator (0: all explore and
         /// train it, the paper's; under the noise the tug is blurred, README). With --resume:
@@ -378,6 +383,7 @@ fn run(cli: Cli) -> Result<()> {
             imitation_decay,
             retune_imitation,
             resume_command,
+            resume_rewards,
             force_clean_envs,
             force_replay_windows,
             force_replay_batches,
@@ -390,6 +396,9 @@ fn run(cli: Cli) -> Result<()> {
                 env.pushes.kind = k;
             }
             let resume_command: Option<train::policy_env::CommandConfig> = resume_command
+                .map(|path| ipc_runtime::config::load(&path))
+                .transpose()?;
+            let resume_rewards: Option<train::policy_env::RewardConfig> = resume_rewards
                 .map(|path| ipc_runtime::config::load(&path))
                 .transpose()?;
             let mut ppo: PpoConfig = ipc_runtime::config::load(&ppo_config)?;
@@ -473,6 +482,7 @@ fn run(cli: Cli) -> Result<()> {
                 retune_imitation,
                 push_kind,
                 resume_command,
+                resume_rewards,
                 force_clean_envs,
                 force_replay_windows,
                 force_replay_batches,
@@ -852,6 +862,7 @@ fn train_policy(
     retune_imitation: bool,
     push_kind: Option<train::policy_env::PushMedium>,
     resume_command: Option<train::policy_env::CommandConfig>,
+    resume_rewards: Option<train::policy_env::RewardConfig>,
     force_clean_envs: Option<usize>,
     force_replay_windows: Option<usize>,
     force_replay_batches: Option<usize>,
@@ -880,6 +891,9 @@ fn train_policy(
         }
         if let Some(c) = resume_command {
             trainer.set_command(c);
+        }
+        if let Some(r) = resume_rewards {
+            trainer.set_rewards(r);
         }
         if let Some(n) = force_clean_envs {
             trainer.set_force_clean_envs(n);

@@ -146,6 +146,36 @@ impl Default for RewardConfig {
     }
 }
 
+/// A `[rewards]` table alone is a file too: `train policy --resume-rewards` reads one to
+/// replace a checkpoint's reward (a tighter `tracking_sigma`, say).
+impl ipc_runtime::config::Validate for RewardConfig {
+    fn validate(&self, p: &mut Vec<ipc_runtime::config::Invalid>) {
+        use ipc_runtime::config::Invalid;
+        for (k, v) in [
+            ("tracking_lin_vel", self.tracking_lin_vel),
+            ("tracking_ang_vel", self.tracking_ang_vel),
+            ("lin_vel_z", self.lin_vel_z),
+            ("ang_vel_xy", self.ang_vel_xy),
+            ("torques", self.torques),
+            ("dof_acc", self.dof_acc),
+            ("feet_air_time", self.feet_air_time),
+            ("air_time_target_s", self.air_time_target_s),
+            ("action_rate", self.action_rate),
+            ("dof_pos_limits", self.dof_pos_limits),
+        ] {
+            if !v.is_finite() {
+                p.push(Invalid::new(k, "must be a finite number"));
+            }
+        }
+        if !(self.tracking_sigma > 0.0 && self.tracking_sigma.is_finite()) {
+            p.push(Invalid::new("tracking_sigma", "must be positive"));
+        }
+        if !(self.soft_limit > 0.0 && self.soft_limit <= 1.0) {
+            p.push(Invalid::new("soft_limit", "must be in (0, 1]"));
+        }
+    }
+}
+
 /// Uniform observation noise, in the quantities' own units (before the observation's scales).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
@@ -273,11 +303,17 @@ impl ipc_runtime::config::Validate for PolicyEnvConfig {
                 .into_iter()
                 .map(|i| Invalid::new(format!("command.{}", i.key), i.reason)),
         );
+        let mut rewards = Vec::new();
+        ipc_runtime::config::Validate::validate(&self.rewards, &mut rewards);
+        p.extend(
+            rewards
+                .into_iter()
+                .map(|i| Invalid::new(format!("rewards.{}", i.key), i.reason)),
+        );
         let pos = |v: f64| v > 0.0 && v.is_finite();
         for (k, v) in [
             ("episode_s", self.episode_s),
             ("policy_dt_s", self.policy_dt_s),
-            ("rewards.tracking_sigma", self.rewards.tracking_sigma),
         ] {
             if !pos(v) {
                 p.push(Invalid::new(k, "must be positive"));
@@ -291,9 +327,6 @@ impl ipc_runtime::config::Validate for PolicyEnvConfig {
         }
         if self.friction[0] < 0.0 {
             p.push(Invalid::new("friction", "must not be negative"));
-        }
-        if !(self.rewards.soft_limit > 0.0 && self.rewards.soft_limit <= 1.0) {
-            p.push(Invalid::new("rewards.soft_limit", "must be in (0, 1]"));
         }
         if !pos(self.pushes.newtons_per_m_s) {
             p.push(Invalid::new("pushes.newtons_per_m_s", "must be positive"));

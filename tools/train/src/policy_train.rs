@@ -620,6 +620,12 @@ impl Trainer {
         self.env_config.command = command;
     }
 
+    /// Replaces the reward's scales (after a resume: a new stage, not an exact continuation;
+    /// the critic learnt the old reward's values and relearns). The checkpoints keep it.
+    pub fn set_rewards(&mut self, rewards: crate::policy_env::RewardConfig) {
+        self.env_config.rewards = rewards;
+    }
+
     /// The data of the imitation term (`RunSettings::imitation_coef`): the warm start's
     /// observations and expert labels (`dagger::Samples`). Kept in checkpoints.
     pub fn set_imitation(

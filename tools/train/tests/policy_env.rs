@@ -210,6 +210,34 @@ fn a_command_table_with_shares_over_one_names_the_field() {
 }
 
 #[test]
+fn a_reward_table_with_a_bad_kernel_names_the_field_and_the_file() {
+    let dir = std::env::temp_dir().join(format!("reward-table-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("rewards.toml");
+    for (text, field) in [
+        ("tracking_sigma = 0.0\n", "tracking_sigma"),
+        ("soft_limit = 1.5\n", "soft_limit"),
+        ("tracking_sigm = 0.1\n", "tracking_sigm"),
+    ] {
+        std::fs::write(&path, text).unwrap();
+        let err = ipc_runtime::config::load::<train::policy_env::RewardConfig>(&path)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains(field) && err.contains("rewards.toml"),
+            "{text}: {err}"
+        );
+    }
+    // Inside the environment's table the field carries its table's name.
+    std::fs::write(&path, "[rewards]\ntracking_sigma = -1.0\n").unwrap();
+    let err = ipc_runtime::config::load::<PolicyEnvConfig>(&path)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("rewards.tracking_sigma"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn force_pushes_push_the_trunk_with_the_drawn_numbers_and_keep_them_as_labels() {
     use train::policy_env::PushMedium;
     let model = a1();

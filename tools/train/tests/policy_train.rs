@@ -466,3 +466,31 @@ fn a_resume_into_its_own_run_drops_the_csv_rows_past_the_checkpoint() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_reward_table_set_on_a_resume_travels_in_its_checkpoints() {
+    let model = a1();
+    let (ppo, settings) = tiny();
+    let env = PolicyEnvConfig::default();
+    let dir = std::env::temp_dir().join(format!("seeing-eye-rewards-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let tight: train::policy_env::RewardConfig = ipc_runtime::config::load(
+        &Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../config/train/rewards-tight-tracking.toml"),
+    )
+    .unwrap();
+    assert_ne!(tight, env.rewards, "the table changes the paper's reward");
+    let mut t = Trainer::new(&model, env, ppo, settings).unwrap();
+    t.set_rewards(tight);
+    t.iteration().unwrap();
+    t.iteration().unwrap();
+    let checkpoint = t.save_checkpoint(&dir).unwrap();
+    let mut resumed = Trainer::new(&model, env, ppo, settings).unwrap();
+    resumed.load_checkpoint(&checkpoint).unwrap();
+    assert_eq!(resumed.env_config.rewards, tight);
+    assert_eq!(
+        resumed.env_config.command, env.command,
+        "the rest is the run's"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
