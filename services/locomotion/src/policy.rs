@@ -313,6 +313,46 @@ pub fn observation(
     o.map(|v| v.clamp(-100.0, 100.0))
 }
 
+/// The left-right mirror of twelve joint values in the policy's order (FL, FR, RL, RR; hip,
+/// thigh, calf): the legs of a side swap with the other side's, and hip abduction, a rotation
+/// about the trunk's x axis, changes sign (thigh and calf turn about y and keep theirs). The
+/// A1's default pose is mirror-symmetric (hips +-0.1), so offsets from it mirror the same way.
+pub fn mirror_joints(j: &[f32; 12]) -> [f32; 12] {
+    core::array::from_fn(|i| {
+        let (leg, joint) = (i / 3, i % 3);
+        let v = j[3 * (leg ^ 1) + joint];
+        if joint == 0 {
+            -v
+        } else {
+            v
+        }
+    })
+}
+
+/// The left-right mirror (y -> -y) of an [`observation`]: what the robot would read walking
+/// the mirrored world. Commands, acceleration, the estimates: y and yaw change sign; the
+/// joints as [`mirror_joints`]. For a symmetric policy, the action on a mirrored observation
+/// is [`mirror_action`] of the action on the original (the symmetry term of `train policy`).
+pub fn mirror_observation(o: &[f32; 48]) -> [f32; 48] {
+    let mut m = *o;
+    m[1] = -o[1]; // vy command
+    m[2] = -o[2]; // yaw-rate command
+    m[4] = -o[4]; // lateral acceleration
+                  // Joint offsets, joint velocities, previous actions.
+    for start in [6, 18, 30] {
+        let block: [f32; 12] = core::array::from_fn(|i| o[start + i]);
+        m[start..start + 12].copy_from_slice(&mirror_joints(&block));
+    }
+    m[43] = -o[43]; // estimated vy
+    m[46] = -o[46]; // estimated lateral force
+    m
+}
+
+/// The left-right mirror of an action (joint targets about the default pose, policy order).
+pub fn mirror_action(a: &[f32; 12]) -> [f32; 12] {
+    mirror_joints(a)
+}
+
 /// Actions (policy order) to the LowCmd of the paper's PD law (hardware order).
 pub fn action_to_low_cmd(action: &[f32; 12], default_pose: &[f64; 12]) -> LowCmd {
     let q0 = hardware_to_policy(default_pose);

@@ -112,6 +112,88 @@ fn observation_layout_and_joint_order() {
     assert_eq!(o[46], -0.2);
 }
 
+/// A state in the hardware's order (FR, FL, RR, RL) as the robot would read it in the
+/// mirrored world: written here apart from the policy's own mirror.
+fn mirrored_hardware(s: &LowState) -> LowState {
+    let mut m = *s;
+    for leg in 0..4 {
+        let other = leg ^ 1; // FR <-> FL, RR <-> RL
+        for joint in 0..3 {
+            let sign = if joint == 0 { -1.0 } else { 1.0 };
+            m.q_rad[3 * leg + joint] = sign * s.q_rad[3 * other + joint];
+            m.dq_rad_s[3 * leg + joint] = sign * s.dq_rad_s[3 * other + joint];
+        }
+    }
+    m.imu_accel_m_s2[1] = -s.imu_accel_m_s2[1];
+    m
+}
+
+#[test]
+fn the_mirror_of_an_observation_is_the_observation_of_the_mirrored_world() {
+    use locomotion::policy::{mirror_action, mirror_observation};
+    let default = [
+        -0.1, 0.8, -1.5, 0.1, 0.8, -1.5, -0.1, 1.0, -1.5, 0.1, 1.0, -1.5,
+    ];
+    let mut s = LowState::default();
+    for (i, q0) in default.iter().enumerate() {
+        s.q_rad[i] = *q0 as f32 + 0.03 * (i as f32 - 5.0);
+        s.dq_rad_s[i] = 0.7 * i as f32 - 3.0;
+    }
+    s.imu_accel_m_s2 = [0.4, -1.3, 9.6];
+    let cmd = VelocityCommand {
+        vx_m_s: 0.5,
+        vy_m_s: -0.2,
+        wz_rad_s: 0.6,
+        ..Default::default()
+    };
+    let mirrored_cmd = VelocityCommand {
+        vy_m_s: 0.2,
+        wz_rad_s: -0.6,
+        ..cmd
+    };
+    let prev: [f32; 12] = core::array::from_fn(|i| 0.1 * i as f32 - 0.4);
+    // The previous action through the PD law, mirrored as targets in hardware order, and
+    // back: the action the mirrored robot sent.
+    let targets = action_to_low_cmd(&prev, &default).q_rad;
+    let as_state = LowState {
+        q_rad: targets,
+        ..Default::default()
+    };
+    let mirrored_targets = mirrored_hardware(&as_state).q_rad;
+    let mirrored_prev = mirror_action(&prev);
+    let back = action_to_low_cmd(&mirrored_prev, &default).q_rad;
+    for (a, b) in back.iter().zip(mirrored_targets) {
+        assert!(
+            (a - b).abs() < 1e-5,
+            "{back:?} against {mirrored_targets:?}"
+        );
+    }
+
+    let o = observation(&s, &cmd, &default, &prev, [0.3, 0.1, 0.0], [0.2, -0.4, 0.1]);
+    let in_mirror = observation(
+        &mirrored_hardware(&s),
+        &mirrored_cmd,
+        &default,
+        &mirrored_prev,
+        [0.3, -0.1, 0.0],
+        [0.2, 0.4, 0.1],
+    );
+    let mirrored = mirror_observation(&o);
+    for i in 0..48 {
+        assert!(
+            (mirrored[i] - in_mirror[i]).abs() < 1e-5,
+            "value {i}: {} against {}",
+            mirrored[i],
+            in_mirror[i]
+        );
+    }
+    assert_eq!(
+        mirror_observation(&mirrored),
+        o,
+        "a mirror twice is the identity"
+    );
+}
+
 #[test]
 fn actions_become_targets_around_the_default_pose() {
     let default = [

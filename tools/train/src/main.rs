@@ -220,6 +220,12 @@ enum Command {
         /// from the next rollout); the policy and any replay ring stay.
         #[arg(long, requires = "resume")]
         force_reinit: bool,
+        /// Weight of a mirror-symmetry term in PPO's loss: the actor's mean on each
+        /// observation mirrored left-right against the mirror of its mean (0: none, the
+        /// paper's; the learned policies crabbed and turned right more weakly than left).
+        /// With --resume: replaces the checkpoint's (default: keep it).
+        #[arg(long)]
+        symmetry_coef: Option<f64>,
         /// Each stage is measured over this many environments x policy steps (the student
         /// alone, its mean action), with and without the paper's pushes.
         #[arg(long, default_value_t = 16)]
@@ -388,6 +394,7 @@ fn run(cli: Cli) -> Result<()> {
             force_replay_windows,
             force_replay_batches,
             force_reinit,
+            symmetry_coef,
             eval_envs,
             eval_steps,
         } => {
@@ -410,6 +417,10 @@ fn run(cli: Cli) -> Result<()> {
                 "--envs, --steps-per-env, --threads and --checkpoint-every must be positive"
             );
             anyhow::ensure!(
+                symmetry_coef.is_none_or(|c| c >= 0.0 && c.is_finite()),
+                "--symmetry-coef must be a finite number, zero or more"
+            );
+            anyhow::ensure!(
                 force_clean_envs.is_none_or(|c| c <= ppo.envs),
                 "--force-clean-envs {} is more than the {} environments",
                 force_clean_envs.unwrap_or(0),
@@ -425,6 +436,7 @@ fn run(cli: Cli) -> Result<()> {
                 force_clean_envs: force_clean_envs.unwrap_or(0),
                 force_replay_windows: force_replay_windows.unwrap_or(0),
                 force_replay_batches: force_replay_batches.unwrap_or(0),
+                symmetry_coef: symmetry_coef.unwrap_or(0.0),
                 ..RunSettings::default()
             };
             anyhow::ensure!(
@@ -487,6 +499,7 @@ fn run(cli: Cli) -> Result<()> {
                 force_replay_windows,
                 force_replay_batches,
                 force_reinit,
+                symmetry_coef,
                 &command_line,
             )?;
         }
@@ -867,6 +880,7 @@ fn train_policy(
     force_replay_windows: Option<usize>,
     force_replay_batches: Option<usize>,
     force_reinit: bool,
+    symmetry_coef: Option<f64>,
     command_line: &str,
 ) -> Result<()> {
     use std::io::Write;
@@ -897,6 +911,9 @@ fn train_policy(
         }
         if let Some(n) = force_clean_envs {
             trainer.set_force_clean_envs(n);
+        }
+        if let Some(c) = symmetry_coef {
+            trainer.set_symmetry_coef(c);
         }
         if let Some(n) = force_replay_windows {
             trainer.set_force_replay(n);
@@ -1041,9 +1058,11 @@ fn train_policy(
         pb.inc(per_iteration);
         steps_done += per_iteration;
         say(&pb, format!(
-            "iteration {:5}: return {:8.3} episode {:5.1} s falls {:3} tracking {:.3} m/s | value {:.4} velocity {:.4} force {:.4} kl {:.4} lr {:.1e} std {:.3} | {:.0} steps/s",
+            "iteration {:5}: return {:8.3} episode {:5.1} s falls {:3} tracking {:.3} m/s | value {:.4} velocity {:.4} force {:.4}{} kl {:.4} lr {:.1e} std {:.3} | {:.0} steps/s",
             s.iteration, s.mean_return, s.mean_episode_s, s.falls, s.tracking_error_m_s,
-            s.value_loss, s.velocity_loss, s.force_loss, s.kl, s.learning_rate, s.action_std, s.steps_per_s
+            s.value_loss, s.velocity_loss, s.force_loss,
+            if s.symmetry_loss.is_nan() { String::new() } else { format!(" symmetry {:.4}", s.symmetry_loss) },
+            s.kl, s.learning_rate, s.action_std, s.steps_per_s
         ));
         if trainer.iteration.is_multiple_of(settings.checkpoint_every) {
             let p = trainer.save_checkpoint(&run_dir.join("checkpoints"))?;

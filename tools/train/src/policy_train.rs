@@ -83,6 +83,13 @@ pub struct RunSettings {
     /// With a ring: minibatches drawn from it per iteration (0: as many as the rollout's
     /// selected windows make, about 3 from 24 clean environments). A resume may change it.
     pub force_replay_batches: usize,
+    /// Weight of a mirror-symmetry term in PPO's loss: the mean squared difference between
+    /// the actor's mean on each minibatch observation mirrored left-right and the mirror of
+    /// its mean on the observation (`locomotion::policy::mirror_observation`). The A1 is
+    /// symmetric, the learned policies were not (every checkpoint crabbed and turned to its
+    /// right more weakly than to its left, README). 0: none (the paper's). A resume may
+    /// change it ([`Trainer::set_symmetry_coef`]).
+    pub symmetry_coef: f64,
 }
 
 impl Default for RunSettings {
@@ -101,6 +108,7 @@ impl Default for RunSettings {
             force_clean_envs: 0,
             force_replay_windows: 0,
             force_replay_batches: 0,
+            symmetry_coef: 0.0,
         }
     }
 }
@@ -240,6 +248,8 @@ pub struct IterationStats {
     /// The imitation term's mean squared error (NaN when the run has none) and its weight.
     pub imitation_loss: f64,
     pub imitation_coef: f64,
+    /// The symmetry term's mean squared error, before its weight (NaN when the run has none).
+    pub symmetry_loss: f64,
 }
 
 impl IterationStats {
@@ -270,6 +280,7 @@ impl IterationStats {
                 "tracking_error_m_s",
                 "imitation_loss",
                 "imitation_coef",
+                "symmetry_loss",
             ]
             .map(String::from),
         );
@@ -300,11 +311,48 @@ impl IterationStats {
                 self.tracking_error_m_s,
                 self.imitation_loss,
                 self.imitation_coef,
+                self.symmetry_loss,
             ]
             .map(|x| format!("{x:.6e}")),
         );
         v.join(",")
     }
+}
+
+/// The means over an update's minibatches (NaN for a term the run has not).
+struct UpdateMeans {
+    surrogate: f64,
+    value: f64,
+    entropy: f64,
+    velocity: f64,
+    kl: f64,
+    imitation: f64,
+    symmetry: f64,
+}
+
+/// The left-right mirrors as matrices acting on rows: observations (48 x 48) and actions
+/// (12 x 12), row i the mirror of the i-th unit vector (both mirrors are linear), so that
+/// `obs.matmul(m)` mirrors every row of a minibatch.
+fn mirror_matrices(device: &Device) -> candle_core::Result<(Tensor, Tensor)> {
+    use locomotion::policy::{mirror_action, mirror_observation};
+    let obs: Vec<f32> = (0..48)
+        .flat_map(|i| {
+            let mut e = [0.0f32; 48];
+            e[i] = 1.0;
+            mirror_observation(&e)
+        })
+        .collect();
+    let act: Vec<f32> = (0..12)
+        .flat_map(|i| {
+            let mut e = [0.0f32; 12];
+            e[i] = 1.0;
+            mirror_action(&e)
+        })
+        .collect();
+    Ok((
+        Tensor::from_vec(obs, (48, 48), device)?,
+        Tensor::from_vec(act, (12, 12), device)?,
+    ))
 }
 
 /// What a checkpoint's JSON beside its tensors says.
@@ -608,6 +656,12 @@ impl Trainer {
                 next: 0,
             };
         }
+    }
+
+    /// Changes [`RunSettings::symmetry_coef`] (after a resume: a new stage, not an exact
+    /// continuation). The run's later checkpoints keep it.
+    pub fn set_symmetry_coef(&mut self, coef: f64) {
+        self.settings.symmetry_coef = coef;
     }
 
     pub fn set_push_medium(&mut self, kind: crate::policy_env::PushMedium) {
@@ -916,12 +970,13 @@ impl Trainer {
         }
 
         let updates = self.ppo_update(&mut rng, &ro, &advantages, &returns)?;
-        stats.surrogate_loss = updates.0;
-        stats.value_loss = updates.1;
-        stats.entropy = updates.2;
-        stats.velocity_loss = updates.3;
-        stats.kl = updates.4;
-        stats.imitation_loss = updates.5;
+        stats.surrogate_loss = updates.surrogate;
+        stats.value_loss = updates.value;
+        stats.entropy = updates.entropy;
+        stats.velocity_loss = updates.velocity;
+        stats.kl = updates.kl;
+        stats.imitation_loss = updates.imitation;
+        stats.symmetry_loss = updates.symmetry;
         stats.imitation_coef = self.imitation_coef_now();
         if use_force {
             stats.force_loss = self.force_update(&mut rng, &ro)?;
@@ -935,21 +990,27 @@ impl Trainer {
         Ok(stats)
     }
 
-    /// PPO's epochs over the rollout; the mean (surrogate, value, entropy, velocity, kl,
-    /// imitation: NaN without the term).
+    /// PPO's epochs over the rollout; the means of its losses over the minibatches.
     fn ppo_update(
         &mut self,
         rng: &mut ChaCha8Rng,
         ro: &Rollout,
         advantages: &[f64],
         returns: &[f64],
-    ) -> Result<(f64, f64, f64, f64, f64, f64), TrainError> {
+    ) -> Result<UpdateMeans, TrainError> {
         let batch = advantages.len();
         let mb = (batch / self.ppo.minibatches.max(1)).max(1);
         let old_log_std: Vec<f32> = self.net.log_std.to_vec1()?;
         let imitation_coef = self.imitation_coef_now();
         let mut sums = [0.0f64; 5];
         let (mut imitation_sum, mut imitation_count) = (0.0, 0usize);
+        let symmetry_coef = self.settings.symmetry_coef;
+        let mirrors = if symmetry_coef > 0.0 {
+            Some(mirror_matrices(&self.device)?)
+        } else {
+            None
+        };
+        let mut symmetry_sum = 0.0;
         let mut count = 0usize;
         let mut order: Vec<usize> = (0..batch).collect();
         let vars = self.adam.vars();
@@ -997,6 +1058,12 @@ impl Trainer {
                     imitation_count += 1;
                     loss = (loss + (im * imitation_coef)?)?;
                 }
+                if let Some((obs_mirror, action_mirror)) = &mirrors {
+                    let on_mirrored = self.net.actor.forward(&obs.matmul(obs_mirror)?)?;
+                    let sym = candle_nn::loss::mse(&on_mirrored, &mean.matmul(action_mirror)?)?;
+                    symmetry_sum += crate::ppo::scalar(&sym)?;
+                    loss = (loss + (sym * symmetry_coef)?)?;
+                }
 
                 // KL(old || new) of the diagonal Gaussians, mean over the minibatch.
                 let kl = {
@@ -1040,14 +1107,19 @@ impl Trainer {
         } else {
             f64::NAN
         };
-        Ok((
-            sums[0] / c,
-            sums[1] / c,
-            sums[2] / c,
-            sums[3] / c,
-            sums[4] / c,
+        Ok(UpdateMeans {
+            surrogate: sums[0] / c,
+            value: sums[1] / c,
+            entropy: sums[2] / c,
+            velocity: sums[3] / c,
+            kl: sums[4] / c,
             imitation,
-        ))
+            symmetry: if mirrors.is_some() && count > 0 {
+                symmetry_sum / c
+            } else {
+                f64::NAN
+            },
+        })
     }
 
     /// One pass of the force CNN over the rollout's windows: every window with a tug label,
@@ -1239,6 +1311,7 @@ impl Trainer {
             force_clean_envs: info.settings.force_clean_envs,
             force_replay_windows: info.settings.force_replay_windows,
             force_replay_batches: info.settings.force_replay_batches,
+            symmetry_coef: info.settings.symmetry_coef,
             ..self.settings
         };
         let retuned = retune_imitation
@@ -1259,6 +1332,7 @@ impl Trainer {
         self.settings.force_clean_envs = info.settings.force_clean_envs;
         self.settings.force_replay_windows = info.settings.force_replay_windows;
         self.settings.force_replay_batches = info.settings.force_replay_batches;
+        self.settings.symmetry_coef = info.settings.symmetry_coef;
         self.settings.imitation_from_iteration = if retuned {
             info.iteration
         } else {
@@ -1378,12 +1452,21 @@ pub fn checkpoint_weights(
 
 /// Drops the rows of a run's `progress.csv` from `from_iteration` on (those a stopped run wrote
 /// past the checkpoint it is resumed from, which the resume computes again), keeping the header
-/// and every row before; returns how many rows went. A missing file is no rows.
+/// and every row before; returns how many rows went. A missing file is no rows. A file an
+/// older version wrote, whose header is the start of today's, gets today's header and its
+/// rows NaN in the columns added since, so the rows the resume appends line up.
 pub fn truncate_progress_csv(path: &Path, from_iteration: usize) -> std::io::Result<usize> {
     let text = match std::fs::read_to_string(path) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(0),
         Err(e) => return Err(e),
+    };
+    let header = IterationStats::csv_header();
+    let written = text.lines().next().unwrap_or("");
+    let missing = if written != header && header.starts_with(&format!("{written},")) {
+        header[written.len()..].split(',').count() - 1
+    } else {
+        0
     };
     let mut kept = String::with_capacity(text.len());
     let mut dropped = 0;
@@ -1391,13 +1474,18 @@ pub fn truncate_progress_csv(path: &Path, from_iteration: usize) -> std::io::Res
         let iteration = line.split(',').next().and_then(|f| f.parse::<usize>().ok());
         match iteration {
             Some(it) if i > 0 && it >= from_iteration => dropped += 1,
+            _ if i == 0 && missing > 0 => {
+                kept.push_str(&header);
+                kept.push('\n');
+            }
             _ => {
                 kept.push_str(line);
+                kept.push_str(&",NaN".repeat(if i > 0 { missing } else { 0 }));
                 kept.push('\n');
             }
         }
     }
-    if dropped > 0 {
+    if dropped > 0 || missing > 0 {
         std::fs::write(path, kept)?;
     }
     Ok(dropped)

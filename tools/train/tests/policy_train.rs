@@ -49,6 +49,7 @@ fn figures(s: &IterationStats) -> Vec<u64> {
         s.tracking_error_m_s,
         s.imitation_loss,
         s.imitation_coef,
+        s.symmetry_loss,
     ];
     v.extend(s.terms);
     let mut bits: Vec<u64> = v.iter().map(|x| x.to_bits()).collect();
@@ -464,6 +465,34 @@ fn a_resume_into_its_own_run_drops_the_csv_rows_past_the_checkpoint() {
         train::policy_train::truncate_progress_csv(&dir.join("none.csv"), 0).unwrap(),
         0
     );
+    // An older run's file (a header without the columns added since): the header becomes
+    // today's and its rows NaN there, so the rows a resume appends line up.
+    let old_header = header.rsplit_once(',').unwrap().0;
+    let old_row = |i: usize| {
+        IterationStats {
+            iteration: i,
+            ..Default::default()
+        }
+        .csv_row()
+        .rsplit_once(',')
+        .unwrap()
+        .0
+        .to_string()
+    };
+    std::fs::write(
+        &path,
+        format!("{old_header}\n{}\n{}\n", old_row(0), old_row(1)),
+    )
+    .unwrap();
+    assert_eq!(
+        train::policy_train::truncate_progress_csv(&path, 1).unwrap(),
+        1
+    );
+    let text = std::fs::read_to_string(&path).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 2);
+    assert_eq!(lines[0], header);
+    assert_eq!(lines[1], format!("{},NaN", old_row(0)));
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -492,5 +521,68 @@ fn a_reward_table_set_on_a_resume_travels_in_its_checkpoints() {
         resumed.env_config.command, env.command,
         "the rest is the run's"
     );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// How far the actor (the policy file, through the run-time network) is from mirror
+/// symmetry: the mean squared gap between its action on mirrored observations and the mirror
+/// of its action, over fixed random observations.
+fn asymmetry(policy: &Path) -> f64 {
+    use locomotion::policy::{mirror_action, mirror_observation, LearnedPolicy};
+    use rand::{Rng, SeedableRng};
+    let bytes = std::fs::read(policy).unwrap();
+    let p = LearnedPolicy::from_safetensors(&bytes, a1().default_pose).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+    let mut sum = 0.0;
+    for _ in 0..200 {
+        let o: [f32; 48] = core::array::from_fn(|_| rng.random_range(-1.0..1.0));
+        let a: [f32; 12] = p.actor.forward(&o).try_into().unwrap();
+        let on_mirror = p.actor.forward(&mirror_observation(&o));
+        sum += on_mirror
+            .iter()
+            .zip(mirror_action(&a))
+            .map(|(x, y)| ((x - y) as f64).powi(2))
+            .sum::<f64>()
+            / 12.0;
+    }
+    sum / 200.0
+}
+
+#[test]
+fn a_symmetry_term_pulls_the_actor_towards_its_mirror_and_resumes_exactly() {
+    let model = a1();
+    let (ppo, settings) = tiny();
+    let env = PolicyEnvConfig::default();
+    let dir = std::env::temp_dir().join(format!("seeing-eye-symmetry-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut plain = Trainer::new(&model, env, ppo, settings).unwrap();
+    let symmetric_settings = RunSettings {
+        symmetry_coef: 200.0,
+        ..settings
+    };
+    let mut symmetric = Trainer::new(&model, env, ppo, symmetric_settings).unwrap();
+    let fresh = dir.join("fresh.safetensors");
+    symmetric.save_policy(&fresh).unwrap();
+    let (rows, checkpoint) = three_iterations_checkpointed_at_two(&mut symmetric, &dir);
+    for _ in 0..3 {
+        assert!(plain.iteration().unwrap().symmetry_loss.is_nan());
+    }
+    assert!(rows.iter().all(|r| r.symmetry_loss.is_finite()), "{rows:?}");
+    let (a, b) = (dir.join("plain.safetensors"), dir.join("sym.safetensors"));
+    plain.save_policy(&a).unwrap();
+    symmetric.save_policy(&b).unwrap();
+    let (before, without, with) = (asymmetry(&fresh), asymmetry(&a), asymmetry(&b));
+    eprintln!("asymmetry: fresh {before:.3e}, PPO alone {without:.3e}, with the term {with:.3e}");
+    assert!(
+        with < 0.5 * before && with < 0.5 * without,
+        "asymmetry: fresh {before:.3e}, after PPO alone {without:.3e}, with the term {with:.3e}"
+    );
+    // The weight travels in the checkpoint: a trainer made without it resumes with it.
+    let mut resumed = Trainer::new(&model, env, ppo, settings).unwrap();
+    resumed.load_checkpoint(&checkpoint).unwrap();
+    assert_eq!(resumed.settings.symmetry_coef, 200.0);
+    let again = resumed.iteration().unwrap();
+    assert_eq!(figures(&again), figures(&rows[2]));
     let _ = std::fs::remove_dir_all(&dir);
 }
