@@ -258,7 +258,10 @@ enum Command {
     },
     /// Writes a `train policy` checkpoint's policy and co-trained force estimator as the
     /// files a finished run writes (OUTPUT_DIR/policy.safetensors and
-    /// force_estimator.safetensors), for `eval --learned` or `locomotion --policy`.
+    /// force_estimator.safetensors), for `eval --learned` or `locomotion --policy`, and,
+    /// from the run's record beside the checkpoint, its manifest.json, so `train ship
+    /// OUTPUT_DIR` ships the checkpoint with its chain's commands (a run stopped past a
+    /// checkpoint that tested better than its end).
     CheckpointWeights {
         /// RUN_DIR/checkpoints/iter_NNNNNN.safetensors.
         checkpoint: PathBuf,
@@ -521,6 +524,18 @@ fn run(cli: Cli) -> Result<()> {
                 policy.display(),
                 force.display()
             );
+            // With the run's record beside the checkpoint, DIR ships like a finished run.
+            if train::ship::checkpoint_run_path(&checkpoint).exists() {
+                let m = train::ship::checkpoint_as_run_manifest(&checkpoint)?;
+                let path = output_dir.join("manifest.json");
+                std::fs::write(&path, serde_json::to_string_pretty(&m)?)
+                    .with_context(|| format!("writing {}", path.display()))?;
+                println!(
+                    "{} (`train ship {}` ships it)",
+                    path.display(),
+                    output_dir.display()
+                );
+            }
         }
         Command::Ship {
             run_dir,

@@ -230,6 +230,87 @@ pub fn manifest(
     })
 }
 
+/// A run's manifest for one of its checkpoints (`RUN/checkpoints/iter_N.safetensors`), so
+/// that `train checkpoint-weights` makes a directory `train ship` ships like a finished run's:
+/// the command, wall time, what it resumed from and the stages from the record beside the
+/// checkpoint (`iter_N.run.json`), seed, force input, steps and environment from its
+/// `iter_N.json`, the final metrics from the run's `progress.csv` row of iteration N - 1
+/// (null without one), the PPO table from the run's `manifest.json` when that was written by
+/// the same command (else null), and `stopped_at_checkpoint`: N, since the command's
+/// `--iterations` may go past it.
+pub fn checkpoint_as_run_manifest(checkpoint: &Path) -> Result<Value, ShipError> {
+    let record_path = checkpoint_run_path(checkpoint);
+    let record = read_json(&record_path)?;
+    let info_path = checkpoint.with_extension("json");
+    let info = read_json(&info_path)?;
+    let iteration = field(&info, &info_path, "iteration")?
+        .as_u64()
+        .ok_or_else(|| ShipError::Field {
+            path: info_path.clone(),
+            field: "iteration",
+            what: "is not a count".into(),
+        })?;
+    let settings = field(&info, &info_path, "settings")?;
+    let command = field(&record, &record_path, "command")?.clone();
+    let run_dir = run_dir_of(checkpoint);
+    let final_metrics = match run_dir.as_ref().map(|d| d.join("progress.csv")) {
+        Some(csv) if csv.exists() => csv_row_of(&csv, iteration.wrapping_sub(1))?,
+        _ => Value::Null,
+    };
+    let ppo_config = run_dir
+        .map(|d| d.join("manifest.json"))
+        .filter(|m| m.exists())
+        .map(|m| read_json(&m))
+        .transpose()?
+        .filter(|m| m.get("command") == Some(&command))
+        .and_then(|m| m.get("ppo_config").cloned())
+        .unwrap_or(Value::Null);
+    Ok(serde_json::json!({
+        "command": command,
+        "seed": field(settings, &info_path, "seed")?,
+        "force_input": field(settings, &info_path, "force_input")?,
+        "iterations": iteration,
+        "stopped_at_checkpoint": iteration,
+        "env_steps": field(&info, &info_path, "env_steps")?,
+        "wall_s": field(&record, &record_path, "wall_s")?,
+        "resumed_from": record.get("resumed_from").cloned().unwrap_or(Value::Null),
+        "final_metrics": final_metrics,
+        "stages": record.get("stages").cloned().unwrap_or(Value::Array(Vec::new())),
+        "policy": "policy.safetensors",
+        "force_estimator": "force_estimator.safetensors",
+        "env_config": field(&info, &info_path, "env_config")?,
+        "ppo_config": ppo_config,
+    }))
+}
+
+/// The row of `iteration` in a run's CSV as an object of its header's names (numbers where
+/// they parse, NaN as null), or null when the CSV has no such row.
+fn csv_row_of(csv: &Path, iteration: u64) -> Result<Value, ShipError> {
+    let text = std::fs::read_to_string(csv).map_err(|source| ShipError::Io {
+        path: csv.into(),
+        source,
+    })?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let want = iteration.to_string();
+    let Some(row) = lines.find(|l| l.split(',').next() == Some(want.as_str())) else {
+        return Ok(Value::Null);
+    };
+    let object = header
+        .iter()
+        .zip(row.split(','))
+        .map(|(k, v)| {
+            let value = v
+                .parse::<f64>()
+                .ok()
+                .and_then(serde_json::Number::from_f64)
+                .map_or(Value::Null, Value::Number);
+            (k.to_string(), value)
+        })
+        .collect();
+    Ok(Value::Object(object))
+}
+
 /// The run directories of `run_dir`'s resume chain, oldest first, `run_dir` last, back to
 /// the first run or to a shipped checkpoint (whose runs' CSVs were kept when it shipped):
 /// whose `progress.csv` `train ship --keep-checkpoint` keeps. A run resumed into its own

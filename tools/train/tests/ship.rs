@@ -4,7 +4,10 @@
 use std::path::Path;
 
 use serde_json::json;
-use train::ship::{chain_runs, checkpoint_manifest_path, checkpoint_run_path, manifest, ShipError};
+use train::ship::{
+    chain_runs, checkpoint_as_run_manifest, checkpoint_manifest_path, checkpoint_run_path,
+    manifest, ShipError,
+};
 
 fn run_manifest(dir: &Path, command: &str, wall_s: f64, resumed_from: Option<&Path>) {
     std::fs::create_dir_all(dir.join("checkpoints")).unwrap();
@@ -139,5 +142,76 @@ fn a_run_resumed_into_its_own_directory_ships_through_its_records_and_a_cycle_is
         Err(e @ ShipError::Cycle { .. }) => assert!(e.to_string().contains("iter_000010"), "{e}"),
         other => panic!("expected a cycle, got {other:?}"),
     }
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn a_checkpoint_of_a_stopped_run_ships_with_its_chain_and_its_own_row() {
+    let root = std::env::temp_dir().join(format!("se-ship-ck-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let (a, b) = (root.join("a"), root.join("b"));
+    run_manifest(&a, "train policy A", 10.0, None);
+    let a_ck = a.join("checkpoints/iter_000010.safetensors");
+    // B resumed from A's 10, wrote its checkpoint at 20 and was stopped before its end.
+    std::fs::create_dir_all(b.join("checkpoints")).unwrap();
+    let b_ck = b.join("checkpoints/iter_000020.safetensors");
+    std::fs::write(
+        checkpoint_run_path(&b_ck),
+        json!({
+            "command": "train policy B --iterations 50",
+            "iteration": 20,
+            "wall_s": 42.0,
+            "resumed_from": a_ck.display().to_string(),
+            "stages": [],
+        })
+        .to_string(),
+    )
+    .unwrap();
+    std::fs::write(
+        b_ck.with_extension("json"),
+        json!({
+            "iteration": 20,
+            "env_steps": 2000,
+            "settings": {"seed": 3, "force_input": "zero"},
+            "env_config": {"episode_s": 20.0},
+        })
+        .to_string(),
+    )
+    .unwrap();
+    std::fs::write(
+        b.join("progress.csv"),
+        "iteration,falls,force_loss\n18,4,NaN\n19,6,NaN\n20,9,NaN\n",
+    )
+    .unwrap();
+    let m = checkpoint_as_run_manifest(&b_ck).unwrap();
+    assert_eq!(m["stopped_at_checkpoint"], 20);
+    assert_eq!(
+        m["final_metrics"]["falls"], 6.0,
+        "the row of the checkpoint's last iteration"
+    );
+    assert!(m["final_metrics"]["force_loss"].is_null());
+    assert!(
+        m["ppo_config"].is_null(),
+        "B never finished: no PPO table of its own"
+    );
+    let out = root.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("manifest.json"), m.to_string()).unwrap();
+    let shipped = manifest(&out, "policy-no-est", "test", "here").unwrap();
+    assert_eq!(
+        shipped.commands,
+        ["train policy A", "train policy B --iterations 50"]
+    );
+    assert_eq!(shipped.wall_s, [10.0, 42.0]);
+    assert_eq!(shipped.seed, 3);
+    assert_eq!(shipped.ppo_env_steps, 2000);
+    assert_eq!(
+        shipped.force_estimator, None,
+        "zero force input ships no estimator"
+    );
+    // Without its record the checkpoint's history is unknown: named.
+    std::fs::remove_file(checkpoint_run_path(&b_ck)).unwrap();
+    let err = checkpoint_as_run_manifest(&b_ck).unwrap_err().to_string();
+    assert!(err.contains("iter_000020.run.json"), "{err}");
     let _ = std::fs::remove_dir_all(&root);
 }
