@@ -315,8 +315,8 @@ mod learned {
 
     /// The floor under every command: it stays up on each command of the walking tests and
     /// goes the way each asks, at a quarter of the asked speed or more (the shipped policy,
-    /// learned-v9: 0.47 to 0.95 of it), and at 0.5 m/s forward it keeps within 25% of the
-    /// pace (0.477 m/s). The issue's bar is the tests below.
+    /// learned-v15 at 5,000: 0.475 to 1.04 of it; learned-v9 before it 0.47 to 0.95), and at
+    /// 0.5 m/s forward it keeps within 25% of the pace (0.519-0.521 m/s). The issue's bar is the tests below.
     #[test]
     fn stays_up_on_every_walking_command_and_goes_the_way_it_is_asked() {
         for (cmd, seed) in [
@@ -358,14 +358,14 @@ mod learned {
     }
 
     #[test]
-    #[ignore = "not yet (issue 8): vy 0.215 and -0.140 of +-0.3 m/s, yawing 0.15 and -0.16 rad/s"]
+    #[ignore = "not yet (issue 8): vy 0.238 and -0.157 of +-0.3 m/s, yawing 0.13 and -0.16 rad/s"]
     fn walks_sideways_both_ways() {
         assert_tracks_with(learned, [0.0, 0.3, 0.0], &[5]);
         assert_tracks_with(learned, [0.0, -0.3, 0.0], &[6]);
     }
 
     #[test]
-    #[ignore = "not yet (issue 8): turns in place at 0.819 and -0.658 of +-1 rad/s"]
+    #[ignore = "not yet (issue 8): turns in place at 0.475 and -0.649 of +-1 rad/s"]
     fn turns_in_place_and_while_walking() {
         assert_tracks_with(learned, [0.0, 0.0, 1.0], &[7]);
         assert_tracks_with(learned, [0.0, 0.0, -1.0], &[8]);
