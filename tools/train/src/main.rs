@@ -222,7 +222,7 @@ enum Command {
         force_reinit: bool,
         /// Weight of a mirror-symmetry term in PPO's loss: the actor's mean on each
         /// observation mirrored left-right against the mirror of its mean (0: none, the
-        /// paper's; the learned policies crabbed and turned right more weakly than left).
+        /// paper's; the learned policies were lopsided, README).
         /// With --resume: replaces the checkpoint's (default: keep it).
         #[arg(long)]
         symmetry_coef: Option<f64>,

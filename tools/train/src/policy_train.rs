@@ -86,9 +86,9 @@ pub struct RunSettings {
     /// Weight of a mirror-symmetry term in PPO's loss: the mean squared difference between
     /// the actor's mean on each minibatch observation mirrored left-right and the mirror of
     /// its mean on the observation (`locomotion::policy::mirror_observation`). The A1 is
-    /// symmetric, the learned policies were not (every checkpoint crabbed and turned to its
-    /// right more weakly than to its left, README). 0: none (the paper's). A resume may
-    /// change it ([`Trainer::set_symmetry_coef`]).
+    /// symmetric, the learned policies were not (learned-v9 to v11 crabbed and turned right
+    /// more weakly than left, v15 yaws walking straight, README). 0: none (the paper's). A
+    /// resume may change it ([`Trainer::set_symmetry_coef`]).
     pub symmetry_coef: f64,
 }
 
