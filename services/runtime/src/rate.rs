@@ -58,8 +58,13 @@ impl RateLoop {
 
     /// As [`tick`](Self::tick) with a caller-supplied sleep (returning false to stop); for
     /// loops without a node and for tests.
-    pub fn tick_with(&mut self, mut sleep: impl FnMut(Duration) -> bool) -> bool {
-        let now = Instant::now();
+    pub fn tick_with(&mut self, sleep: impl FnMut(Duration) -> bool) -> bool {
+        self.tick_at(Instant::now(), sleep)
+    }
+
+    /// As [`tick_with`](Self::tick_with), the cycle's work having ended at `now`: the
+    /// schedule's arithmetic on a clock the caller gives, so tests need not race the real one.
+    pub fn tick_at(&mut self, now: Instant, mut sleep: impl FnMut(Duration) -> bool) -> bool {
         if self.stats.iterations > 0 {
             if now > self.next + self.period {
                 // The body ran past the deadline it was due by: skip to the next slot.
@@ -71,7 +76,6 @@ impl RateLoop {
         } else {
             self.next = now;
         }
-        let now = Instant::now();
         if self.next > now && !sleep(self.next - now) {
             return false;
         }
@@ -103,32 +107,45 @@ mod tests {
 
     #[test]
     fn counts_overruns_and_skips_missed_cycles() {
+        // On a given clock: a real one under load (CI beside a training) overran the third
+        // cycle too.
+        let ms = Duration::from_millis(1);
         let mut rl = RateLoop::new(1000.0);
+        let t0 = Instant::now();
         let mut slept = Vec::new();
-        assert!(rl.tick_with(|d| {
+        let mut record = |d| {
             slept.push(d);
             true
-        }));
-        // A body that takes 5 periods.
-        std::thread::sleep(Duration::from_millis(5));
-        assert!(rl.tick_with(|d| {
-            std::thread::sleep(d);
-            true
-        }));
+        };
+        assert!(rl.tick_at(t0, &mut record));
+        // A body that takes 5 periods: one overrun, the missed slots skipped.
+        assert!(rl.tick_at(t0 + 5 * ms, &mut record));
         assert_eq!(rl.stats().overruns, 1);
-        // Afterwards the loop is back on schedule: the next tick sleeps, it does not burst.
-        let mut waited = Duration::ZERO;
-        assert!(rl.tick_with(|d| {
-            waited = d;
-            std::thread::sleep(d);
-            true
-        }));
-        assert!(
-            waited > Duration::ZERO && waited <= Duration::from_micros(1100),
-            "{waited:?}"
-        );
+        // Afterwards the loop is back on schedule: the next tick sleeps to its slot, it does
+        // not burst.
+        assert!(rl.tick_at(t0 + 6 * ms + Duration::from_micros(200), &mut record));
         assert_eq!(rl.stats().overruns, 1);
         assert_eq!(rl.stats().iterations, 3);
+        assert_eq!(slept, [ms, Duration::from_micros(800)]);
+    }
+
+    #[test]
+    fn keeps_time_on_the_real_clock() {
+        let mut rl = RateLoop::new(1000.0);
+        let start = Instant::now();
+        for _ in 0..20 {
+            assert!(rl.tick_with(|d| {
+                std::thread::sleep(d);
+                true
+            }));
+        }
+        // 19 periods at least (the first tick does not wait); no upper bound on a shared
+        // machine.
+        assert!(
+            start.elapsed() >= Duration::from_millis(19),
+            "{:?}",
+            start.elapsed()
+        );
     }
 
     #[test]
