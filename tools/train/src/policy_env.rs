@@ -293,23 +293,26 @@ impl Default for PolicyEnvConfig {
     }
 }
 
+/// A table that validates itself (and is a file of its own for a resume), its problems named
+/// under the table's key.
+fn validate_table(
+    p: &mut Vec<ipc_runtime::config::Invalid>,
+    table: &str,
+    value: &impl ipc_runtime::config::Validate,
+) {
+    let mut own = Vec::new();
+    value.validate(&mut own);
+    p.extend(
+        own.into_iter()
+            .map(|i| ipc_runtime::config::Invalid::new(format!("{table}.{}", i.key), i.reason)),
+    );
+}
+
 impl ipc_runtime::config::Validate for PolicyEnvConfig {
     fn validate(&self, p: &mut Vec<ipc_runtime::config::Invalid>) {
         use ipc_runtime::config::Invalid;
-        let mut command = Vec::new();
-        ipc_runtime::config::Validate::validate(&self.command, &mut command);
-        p.extend(
-            command
-                .into_iter()
-                .map(|i| Invalid::new(format!("command.{}", i.key), i.reason)),
-        );
-        let mut rewards = Vec::new();
-        ipc_runtime::config::Validate::validate(&self.rewards, &mut rewards);
-        p.extend(
-            rewards
-                .into_iter()
-                .map(|i| Invalid::new(format!("rewards.{}", i.key), i.reason)),
-        );
+        validate_table(p, "command", &self.command);
+        validate_table(p, "rewards", &self.rewards);
         let pos = |v: f64| v > 0.0 && v.is_finite();
         for (k, v) in [
             ("episode_s", self.episode_s),

@@ -335,23 +335,22 @@ struct UpdateMeans {
 /// `obs.matmul(m)` mirrors every row of a minibatch.
 fn mirror_matrices(device: &Device) -> candle_core::Result<(Tensor, Tensor)> {
     use locomotion::policy::{mirror_action, mirror_observation};
-    let obs: Vec<f32> = (0..48)
-        .flat_map(|i| {
-            let mut e = [0.0f32; 48];
-            e[i] = 1.0;
-            mirror_observation(&e)
-        })
-        .collect();
-    let act: Vec<f32> = (0..12)
-        .flat_map(|i| {
-            let mut e = [0.0f32; 12];
-            e[i] = 1.0;
-            mirror_action(&e)
-        })
-        .collect();
+    fn matrix<const N: usize>(
+        mirror: fn(&[f32; N]) -> [f32; N],
+        device: &Device,
+    ) -> candle_core::Result<Tensor> {
+        let rows: Vec<f32> = (0..N)
+            .flat_map(|i| {
+                let mut e = [0.0f32; N];
+                e[i] = 1.0;
+                mirror(&e)
+            })
+            .collect();
+        Tensor::from_vec(rows, (N, N), device)
+    }
     Ok((
-        Tensor::from_vec(obs, (48, 48), device)?,
-        Tensor::from_vec(act, (12, 12), device)?,
+        matrix(mirror_observation, device)?,
+        matrix(mirror_action, device)?,
     ))
 }
 
