@@ -1322,10 +1322,10 @@ impl Trainer {
         }
         if info.settings != mine {
             return Err(TrainError::Checkpoint(format!(
-                "{}: written with {:?}, resumed with {:?}",
+                "{}: written with other settings than this run's ({}; the rest must match \
+                 for an exact resume)",
                 path.display(),
-                info.settings,
-                self.settings
+                settings_differences(&info.settings, &mine)
             )));
         }
         self.settings.force_clean_envs = info.settings.force_clean_envs;
@@ -1488,4 +1488,23 @@ pub fn truncate_progress_csv(path: &Path, from_iteration: usize) -> std::io::Res
         std::fs::write(path, kept)?;
     }
     Ok(dropped)
+}
+
+/// `field: checkpoint A, this run B` for each setting that differs, so a refused resume says
+/// which flag to change rather than printing both structs.
+fn settings_differences(checkpoint: &RunSettings, this_run: &RunSettings) -> String {
+    let (Ok(serde_json::Value::Object(a)), Ok(serde_json::Value::Object(b))) = (
+        serde_json::to_value(checkpoint),
+        serde_json::to_value(this_run),
+    ) else {
+        return format!("checkpoint {checkpoint:?}, this run {this_run:?}");
+    };
+    a.iter()
+        .filter(|(k, v)| b.get(*k) != Some(*v))
+        .map(|(k, v)| {
+            let mine = b.get(k).map_or("none".to_string(), ToString::to_string);
+            format!("{k}: checkpoint {v}, this run {mine}")
+        })
+        .collect::<Vec<_>>()
+        .join("; ")
 }

@@ -49,6 +49,11 @@ pub struct ShippedManifest {
     pub what: String,
     /// Every command of the chain, oldest first: run them in order to make these weights.
     pub commands: Vec<String>,
+    /// The checkpoint (iteration) of the last command these weights are, when that command
+    /// was stopped there or ran past it (`train checkpoint-weights`): its `--iterations` is
+    /// then not where the weights come from. Absent when the last command ran to its end.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stopped_at_checkpoint: Option<u64>,
     /// Each command's wall time, s.
     pub wall_s: Vec<f64>,
     pub seed: u64,
@@ -213,9 +218,18 @@ pub fn manifest(
     } = history_through(&path, &m, &mut Vec::new())?;
     let force_input = field(&m, &path, "force_input")?.clone();
     let reads_estimate = force_input == Value::String("estimate".into());
+    let stopped_at_checkpoint = match m.get("stopped_at_checkpoint") {
+        None | Some(Value::Null) => None,
+        Some(v) => Some(v.as_u64().ok_or_else(|| ShipError::Field {
+            path: path.clone(),
+            field: "stopped_at_checkpoint",
+            what: "is not an iteration count".into(),
+        })?),
+    };
     Ok(ShippedManifest {
         what: what.into(),
         commands,
+        stopped_at_checkpoint,
         wall_s,
         seed: field(&m, &path, "seed")?.as_u64().unwrap_or(0),
         force_input,

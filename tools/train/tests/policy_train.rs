@@ -173,7 +173,11 @@ fn resumes_exactly(imitation: Option<(Vec<f32>, Vec<f32>)>) {
     )
     .unwrap();
     let err = other.load_checkpoint(&checkpoint).unwrap_err().to_string();
-    assert!(err.contains("Zero"), "{err}");
+    assert!(
+        err.contains("force_input: checkpoint \"estimate\", this run \"zero\""),
+        "{err}"
+    );
+    assert!(!err.contains("seed"), "only what differs is named: {err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -325,7 +329,10 @@ fn a_resume_that_retunes_the_imitation_term_weighs_it_anew_and_its_run_resumes_e
     // A plain resume refuses other imitation settings, naming them.
     let mut plain = Trainer::new(&model, env, ppo, retuned_settings).unwrap();
     let err = plain.load_checkpoint(&at_two).unwrap_err().to_string();
-    assert!(err.contains("imitation_coef: 50.0"), "{err}");
+    assert!(
+        err.contains("imitation_coef: checkpoint 50.0, this run 5.0"),
+        "{err}"
+    );
 
     // Retuned, the new weight counts from the checkpoint's iteration: 5, then 5 x 0.5.
     let mut retuned = Trainer::new(&model, env, ppo, retuned_settings).unwrap();

@@ -38,6 +38,10 @@ fn a_chain_of_runs_ships_every_command_in_order() {
     assert_eq!(m.commands, ["train policy A", "train policy B"]);
     assert_eq!(m.wall_s, [10.0, 20.0]);
     assert_eq!(m.stages.len(), 2);
+    assert_eq!(m.stopped_at_checkpoint, None, "B ran to its end");
+    assert!(!serde_json::to_string(&m)
+        .unwrap()
+        .contains("stopped_at_checkpoint"));
     // The runs whose CSVs --keep-checkpoint keeps: both, oldest first.
     assert_eq!(chain_runs(&b).unwrap(), [a.clone(), b.clone()]);
     assert_eq!(
@@ -203,6 +207,11 @@ fn a_checkpoint_of_a_stopped_run_ships_with_its_chain_and_its_own_row() {
         ["train policy A", "train policy B --iterations 50"]
     );
     assert_eq!(shipped.wall_s, [10.0, 42.0]);
+    assert_eq!(
+        shipped.stopped_at_checkpoint,
+        Some(20),
+        "the last command says --iterations 50: the weights are its 20"
+    );
     assert_eq!(shipped.seed, 3);
     assert_eq!(shipped.ppo_env_steps, 2000);
     assert_eq!(
