@@ -78,3 +78,43 @@ fn the_wrapped_controller_reads_the_estimate_after_25_states() {
         .iter()
         .any(|f| f.unwrap().iter().any(|v| *v != 0.0)));
 }
+
+/// What the `learned` row runs, unpushed: the shipped policy fed its co-trained estimate walks
+/// the trial's 0.5 m/s as it does fed zero (the walking tests in services/locomotion feed it
+/// zero). An estimate that reads a tug in a plain walk would turn or slow it.
+#[test]
+fn the_shipped_policy_fed_its_estimate_walks_like_it_does_fed_zero() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let model = eval::force_tolerance::model();
+    let policy = locomotion::policy::LearnedPolicy::from_safetensors(
+        &std::fs::read(root.join("config/models/policy.safetensors")).unwrap(),
+        model.default_pose,
+    )
+    .unwrap();
+    let cnn = force_estimator::ForceCnn::from_safetensors(
+        &std::fs::read(root.join("config/models/policy_force_estimator.safetensors")).unwrap(),
+    )
+    .unwrap();
+    let with_estimate = eval::force_tolerance::learned(&policy, Some(cnn));
+    let fed_zero = eval::force_tolerance::learned(&policy, None);
+    for seed in [1, 2, 3] {
+        let a = eval::force_tolerance::run_trial(&model, seed, None, &*with_estimate);
+        let b = eval::force_tolerance::run_trial(&model, seed, None, &*fed_zero);
+        eprintln!(
+            "seed {seed}: with the estimate ends at {:.2?}, fed zero at {:.2?}",
+            a.end_xy, b.end_xy
+        );
+        assert!(!a.fell && !b.fell, "seed {seed}: fell ({a:?}, {b:?})");
+        // 5 s at 0.5 m/s from a stand: about 2.4 m along x.
+        let speed_m_s = a.end_xy[0] / 5.0;
+        assert!(
+            (speed_m_s - 0.5).abs() < 0.1 * 0.5,
+            "seed {seed}: {speed_m_s:.3} m/s with the estimate"
+        );
+        let apart_m = (a.end_xy[0] - b.end_xy[0]).hypot(a.end_xy[1] - b.end_xy[1]);
+        assert!(
+            apart_m < 0.1 * b.end_xy[0].abs(),
+            "seed {seed}: {apart_m:.2} m from where it ends fed zero"
+        );
+    }
+}
