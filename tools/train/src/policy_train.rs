@@ -173,6 +173,11 @@ impl Adam {
             let Some(g) = grads.get(p.as_tensor()) else {
                 continue;
             };
+            // A variable's gradient is not detached by candle's backward: it still refers to
+            // the forward pass's activations. Moments built from it would hold every past
+            // step's graph through the one before (40 MB an iteration with the force ring).
+            let g = g.detach();
+            let g = &g;
             let m = ((&self.m[k] * self.beta1)? + (g * (1.0 - self.beta1))?)?;
             let v = ((&self.v[k] * self.beta2)? + (g.sqr()? * (1.0 - self.beta2))?)?;
             let update = ((&m / c1)? / ((&v / c2)?.sqrt()? + self.eps)?)?;
@@ -1507,4 +1512,32 @@ fn settings_differences(checkpoint: &RunSettings, this_run: &RunSettings) -> Str
         })
         .collect::<Vec<_>>()
         .join("; ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The moments Adam keeps are plain values: were they built from the gradient as candle
+    /// hands it over (still linked to the forward pass), each step's moments would hold the
+    /// step before's, and every graph since the start with them, a leak of about 2.5 MB a
+    /// force-estimator step that took a training past 18 GB.
+    #[test]
+    fn adam_keeps_its_moments_apart_from_the_graphs_they_came_from() {
+        let dev = Device::Cpu;
+        let varmap = crate::force_train::init_varmap(1, &dev).unwrap();
+        let mut adam = Adam::new(named_trainable(&varmap), 1e-3).unwrap();
+        let net = ForceNet::new(&varmap).unwrap();
+        let x = Tensor::ones((4, HISTORY, STATE_LEN), DType::F32, &dev).unwrap();
+        let loss = net.forward(&x).unwrap().sqr().unwrap().mean_all().unwrap();
+        let grads = loss.backward().unwrap();
+        assert!(
+            adam.params
+                .iter()
+                .any(|(_, p)| grads.get(p.as_tensor()).is_some_and(|g| g.track_op())),
+            "candle now detaches a variable's gradient: this test no longer guards anything"
+        );
+        adam.step(&grads).unwrap();
+        assert!(adam.m.iter().chain(&adam.v).all(|t| !t.track_op()));
+    }
 }
