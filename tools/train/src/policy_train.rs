@@ -176,8 +176,7 @@ impl Adam {
             // A variable's gradient is not detached by candle's backward: it still refers to
             // the forward pass's activations. Moments built from it would hold every past
             // step's graph through the one before (40 MB an iteration with the force ring).
-            let g = g.detach();
-            let g = &g;
+            let g = &g.detach();
             let m = ((&self.m[k] * self.beta1)? + (g * (1.0 - self.beta1))?)?;
             let v = ((&self.v[k] * self.beta2)? + (g.sqr()? * (1.0 - self.beta2))?)?;
             let update = ((&m / c1)? / ((&v / c2)?.sqrt()? + self.eps)?)?;
