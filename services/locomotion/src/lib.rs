@@ -16,6 +16,7 @@ pub mod node;
 pub mod onnx;
 pub mod policy;
 pub mod qp;
+pub mod trim;
 
 use ipc_types::{ForceEstimate, LowCmd, LowState, VelocityCommand};
 

@@ -10,6 +10,7 @@ use ipc_runtime::{logging, HealthReporter, Ipc, LoopStats};
 use ipc_types::{topics, BaseVelocity, HealthState};
 use locomotion::node::{LocomotionNode, Phase};
 use locomotion::policy::{LearnedPolicy, Mlp};
+use locomotion::trim::{TrackingTrim, TrackingTrimConfig};
 use robot_model::RobotModel;
 use tracing::{info, warn};
 
@@ -35,6 +36,13 @@ struct Cli {
     /// The velocity estimator's .onnx, with an ONNX --policy.
     #[arg(long)]
     velocity_estimator: Option<PathBuf>,
+    /// Run the learned policy alone, as the paper does, without the tracking trim: by
+    /// default its command carries the integral of what the robot falls short by (leg
+    /// odometry and the gyroscope, `locomotion::trim`), since the policies trained here turn
+    /// and crab at 0.5-0.8 of what they are asked; estimate/base_velocity is then the
+    /// policy's own velocity estimate rather than the leg odometry.
+    #[arg(long)]
+    no_tracking_trim: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -93,8 +101,25 @@ fn run(cli: Cli) -> Result<()> {
     let mut node = match cli.controller {
         ControllerKind::ModelBased => LocomotionNode::new(&model),
         ControllerKind::Learned => {
-            LocomotionNode::with_controller(&model, Box::new(learned_policy(&cli, &model)?))
+            let policy = Box::new(learned_policy(&cli, &model)?);
+            if cli.no_tracking_trim {
+                LocomotionNode::with_controller(&model, policy)
+            } else {
+                LocomotionNode::with_controller(
+                    &model,
+                    Box::new(TrackingTrim::new(
+                        policy,
+                        &model,
+                        TrackingTrimConfig::default(),
+                    )),
+                )
+            }
         }
+    };
+    // What estimate/base_velocity carries: the policy's estimator only when it runs alone.
+    let velocity_source = match (cli.controller, cli.no_tracking_trim) {
+        (ControllerKind::Learned, true) => 0,
+        _ => 1,
     };
     let ipc = Ipc::new(&ipc_runtime::node_name("locomotion"))?;
     let mut state = ipc
@@ -119,7 +144,12 @@ fn run(cli: Cli) -> Result<()> {
     let mut last_stamp: Option<u64> = None;
     let mut phase = node.phase();
     let mut silent = true;
-    info!(urdf = %cli.urdf.display(), controller = ?cli.controller, "waiting for robot/low_state");
+    info!(
+        urdf = %cli.urdf.display(),
+        controller = ?cli.controller,
+        tracking_trim = cli.controller == ControllerKind::Learned && !cli.no_tracking_trim,
+        "waiting for robot/low_state"
+    );
     while ipc.keep_running() {
         if !state.wait(Duration::from_millis(100))? {
             continue;
@@ -141,7 +171,7 @@ fn run(cli: Cli) -> Result<()> {
         let v = node.base_velocity();
         let mut bv = BaseVelocity {
             velocity_body_m_s: v.map(|x| x as f32),
-            source: 1,
+            source: velocity_source,
             ..Default::default()
         };
         bv.header.sim_time_ns = s.header.sim_time_ns;

@@ -296,14 +296,17 @@ fn the_trot_clock_follows_the_feet_another_controller_puts_down() {
 
 /// The learned controller that ships (`config/models/policy.safetensors`, made by `train
 /// policy`: `policy.json` beside it says how), through the same walks as the locomotion process
-/// runs it (`--controller learned --policy FILE`; no force estimate, nothing pushes here).
+/// runs it (`--controller learned --policy FILE`: the policy inside `TrackingTrim`, the
+/// integral action on its command from leg odometry and the gyroscope; no force estimate,
+/// nothing pushes here).
 mod learned {
     use super::*;
     use locomotion::policy::LearnedPolicy;
+    use locomotion::trim::{TrackingTrim, TrackingTrimConfig};
 
     /// `LEARNED_POLICY=FILE` puts another policy file (a checkpoint's, through `train
     /// checkpoint-weights`) through these walks; the default is the shipped one.
-    fn learned(model: &RobotModel) -> Box<dyn Controller> {
+    pub(super) fn policy_alone(model: &RobotModel) -> Box<dyn Controller> {
         let path = std::env::var_os("LEARNED_POLICY")
             .map(std::path::PathBuf::from)
             .unwrap_or_else(|| {
@@ -313,12 +316,22 @@ mod learned {
         Box::new(LearnedPolicy::from_safetensors(&bytes, model.default_pose).unwrap())
     }
 
-    /// The floor under every command: it stays up on each command of the walking tests and
-    /// goes the way each asks, at a quarter of the asked speed or more (the shipped policy,
-    /// learned-v15 at 5,000: 0.475 to 1.04 of it; learned-v9 before it 0.47 to 0.95), and at
-    /// 0.5 m/s forward it keeps within 25% of the pace (0.519-0.521 m/s). The issue's bar is the tests below.
+    /// What `locomotion --controller learned` walks with.
+    fn learned(model: &RobotModel) -> Box<dyn Controller> {
+        Box::new(TrackingTrim::new(
+            policy_alone(model),
+            model,
+            TrackingTrimConfig::default(),
+        ))
+    }
+
+    /// The floor under every command, for the policy alone (no trim): it stays up on each
+    /// command of the walking tests and goes the way each asks, at a quarter of the asked
+    /// speed or more (the shipped policy, learned-v15 at 5,000: 0.475 to 1.04 of it;
+    /// learned-v9 before it 0.47 to 0.95), and at 0.5 m/s forward it keeps within 25% of the
+    /// pace (0.519-0.521 m/s).
     #[test]
-    fn stays_up_on_every_walking_command_and_goes_the_way_it_is_asked() {
+    fn the_policy_alone_stays_up_on_every_walking_command_and_goes_the_way_it_is_asked() {
         for (cmd, seed) in [
             ([0.5, 0.0, 0.0], 1),
             ([0.5, 0.0, 0.0], 2),
@@ -330,7 +343,7 @@ mod learned {
             ([0.3, 0.0, -1.0], 9),
             ([0.0, 0.0, 0.0], 10),
         ] {
-            let r = walk_with(learned, cmd, 10.0, seed, false);
+            let r = walk_with(policy_alone, cmd, 10.0, seed, false);
             eprintln!(
                 "cmd {cmd:?} seed {seed}: vx {:.3} vy {:.3} wz {:.3} drift {:.2} m",
                 r.mean_vx, r.mean_vy, r.mean_wz, r.drift_m
@@ -358,14 +371,12 @@ mod learned {
     }
 
     #[test]
-    #[ignore = "not yet (issue 8): vy 0.238 and -0.157 of +-0.3 m/s, yawing 0.13 and -0.16 rad/s"]
     fn walks_sideways_both_ways() {
         assert_tracks_with(learned, [0.0, 0.3, 0.0], &[5]);
         assert_tracks_with(learned, [0.0, -0.3, 0.0], &[6]);
     }
 
     #[test]
-    #[ignore = "not yet (issue 8): turns in place at 0.475 and -0.649 of +-1 rad/s"]
     fn turns_in_place_and_while_walking() {
         assert_tracks_with(learned, [0.0, 0.0, 1.0], &[7]);
         assert_tracks_with(learned, [0.0, 0.0, -1.0], &[8]);
@@ -382,5 +393,27 @@ mod learned {
         assert!(!r.fell);
         assert!(r.mean_vx.abs() < 0.05 && r.mean_vy.abs() < 0.05 && r.mean_wz.abs() < 0.05);
         assert!(r.drift_m < 0.5, "moved {} m standing", r.drift_m);
+    }
+
+    /// The walking tests' bar for the policy by itself (the paper's controller, no trim):
+    /// not met by any policy trained here yet (issue 8).
+    mod policy_alone {
+        use super::super::*;
+        use super::policy_alone;
+
+        #[test]
+        #[ignore = "not yet (issue 8): vy 0.238 and -0.157 of +-0.3 m/s, yawing 0.12 and -0.16 rad/s; its velocity estimate reads 0.201 and -0.200"]
+        fn walks_sideways_both_ways() {
+            assert_tracks_with(policy_alone, [0.0, 0.3, 0.0], &[5]);
+            assert_tracks_with(policy_alone, [0.0, -0.3, 0.0], &[6]);
+        }
+
+        #[test]
+        #[ignore = "not yet (issue 8): turns in place at 0.475 and -0.649 of +-1 rad/s"]
+        fn turns_in_place_and_while_walking() {
+            assert_tracks_with(policy_alone, [0.0, 0.0, 1.0], &[7]);
+            assert_tracks_with(policy_alone, [0.0, 0.0, -1.0], &[8]);
+            assert_tracks_with(policy_alone, [0.3, 0.0, -1.0], &[9]);
+        }
     }
 }

@@ -102,24 +102,36 @@ pub fn model_based(model: &RobotModel) -> Box<dyn Controller> {
 }
 
 /// The learned controller's maker: the policy reading `force`'s estimate (the paper's
-/// `learned`), or zero force without it (`learned-no-est`).
+/// `learned`), or zero force without it (`learned-no-est`); with `trim`, inside
+/// `locomotion::trim::TrackingTrim` as `locomotion --controller learned` runs it. The force
+/// estimator sees the command as asked (the stack's force-estimator process reads
+/// planner/cmd_vel), the policy the trimmed one.
 pub fn learned(
     policy: &locomotion::policy::LearnedPolicy,
     force: Option<force_estimator::ForceCnn>,
+    trim: bool,
 ) -> Box<MakeController> {
     let (actor, est) = (policy.actor.clone(), policy.velocity_estimator.clone());
     Box::new(move |m: &RobotModel| {
-        let policy = Box::new(locomotion::policy::LearnedPolicy::from_networks(
-            actor.clone(),
-            est.clone(),
-            m.default_pose,
-        ));
+        let mut ctrl: Box<dyn Controller> =
+            Box::new(locomotion::policy::LearnedPolicy::from_networks(
+                actor.clone(),
+                est.clone(),
+                m.default_pose,
+            ));
+        if trim {
+            ctrl = Box::new(locomotion::trim::TrackingTrim::new(
+                ctrl,
+                m,
+                locomotion::trim::TrackingTrimConfig::default(),
+            ));
+        }
         match &force {
             Some(cnn) => Box::new(WithForceEstimate::new(
-                policy,
+                ctrl,
                 force_estimator::Estimator::new(cnn.clone(), m.default_pose),
-            )) as Box<dyn Controller>,
-            None => policy as Box<dyn Controller>,
+            )),
+            None => ctrl,
         }
     })
 }

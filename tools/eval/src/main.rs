@@ -43,6 +43,11 @@ enum Command {
         /// learned=runs/B/policy.safetensors,runs/B/force_estimator.safetensors`.
         #[arg(long, value_name = "NAME=FILE[,FORCE]")]
         learned: Vec<String>,
+        /// The --learned rows: the policy alone (`off`, the paper's controller), inside the
+        /// tracking trim as `locomotion --controller learned` runs it (`on`, rows named
+        /// NAME+trim), or both.
+        #[arg(long, value_enum, default_value_t = TrimRows::Off)]
+        tracking_trim: TrimRows,
         /// Leave out the model-based controller.
         #[arg(long)]
         no_model_based: bool,
@@ -95,6 +100,10 @@ enum Command {
         /// detectors still read --weights' estimate.
         #[arg(long, requires = "learned")]
         learned_no_force: bool,
+        /// With --learned: the policy inside the tracking trim, as `locomotion --controller
+        /// learned` runs it (the controller is then named NAME+trim).
+        #[arg(long, requires = "learned")]
+        tracking_trim: bool,
     },
     /// The tug detector over a recorded signal (a CSV: one value per line, or --column NAME
     /// with a header line), at the detector's rates unless overridden. Prints one line per
@@ -540,6 +549,7 @@ fn run(cli: Cli) -> Result<()> {
             threads,
             output,
             learned,
+            tracking_trim,
             no_model_based,
         } => {
             use eval::force_tolerance::{self as ft, MakeController};
@@ -572,7 +582,12 @@ fn run(cli: Cli) -> Result<()> {
                     }
                     None => None,
                 };
-                controllers.push((name.to_string(), ft::learned(&policy, cnn)));
+                if tracking_trim != TrimRows::On {
+                    controllers.push((name.to_string(), ft::learned(&policy, cnn.clone(), false)));
+                }
+                if tracking_trim != TrimRows::Off {
+                    controllers.push((format!("{name}+trim"), ft::learned(&policy, cnn, true)));
+                }
             }
             anyhow::ensure!(!controllers.is_empty(), "no controller to evaluate");
             println!("eval force-tolerance: {trials} trials, 0.5 m/s for 5 s, one push of 25-100 N for 0.25-0.5 s starting 1-2 s in");
@@ -619,6 +634,7 @@ fn run(cli: Cli) -> Result<()> {
             output,
             learned,
             learned_no_force,
+            tracking_trim,
         } => {
             use eval::tug_detection::{self as td, Which};
             anyhow::ensure!(
@@ -641,7 +657,15 @@ fn run(cli: Cli) -> Result<()> {
                         } else {
                             "learned"
                         };
-                        (name.into(), eval::force_tolerance::learned(&policy, force))
+                        let name = if tracking_trim {
+                            format!("{name}+trim")
+                        } else {
+                            name.to_string()
+                        };
+                        (
+                            name,
+                            eval::force_tolerance::learned(&policy, force, tracking_trim),
+                        )
                     }
                 };
             let detectors = td::Detectors {
@@ -887,6 +911,14 @@ fn run(cli: Cli) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// Which rows `force-tolerance --tracking-trim` gives each learned controller.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum TrimRows {
+    Off,
+    On,
+    Both,
 }
 
 /// A `train policy` policy.safetensors for `--learned`, errors naming the file.

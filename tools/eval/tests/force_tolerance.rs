@@ -95,8 +95,8 @@ fn the_shipped_policy_fed_its_estimate_walks_like_it_does_fed_zero() {
         &std::fs::read(root.join("config/models/policy_force_estimator.safetensors")).unwrap(),
     )
     .unwrap();
-    let with_estimate = eval::force_tolerance::learned(&policy, Some(cnn));
-    let fed_zero = eval::force_tolerance::learned(&policy, None);
+    let with_estimate = eval::force_tolerance::learned(&policy, Some(cnn), false);
+    let fed_zero = eval::force_tolerance::learned(&policy, None, false);
     for seed in [1, 2, 3] {
         let a = eval::force_tolerance::run_trial(&model, seed, None, &*with_estimate);
         let b = eval::force_tolerance::run_trial(&model, seed, None, &*fed_zero);

@@ -34,7 +34,7 @@ fn the_trial_walks_with_the_controller_it_is_given() {
     );
     for force in [Some(cnn.clone()), None] {
         let reads_force = force.is_some();
-        let make = learned(&untrained, force);
+        let make = learned(&untrained, force, false);
         let r = run_trial(&model, &cnn, &plan, detectors, make.as_ref());
         assert!(
             r.fell,
