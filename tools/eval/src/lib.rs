@@ -5,6 +5,7 @@ pub mod demo;
 pub mod force_tolerance;
 pub mod localisation;
 pub mod navigation;
+pub mod paired;
 pub mod tug_detection;
 pub mod tug_signal;
 

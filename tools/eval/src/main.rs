@@ -52,6 +52,19 @@ enum Command {
         #[arg(long)]
         no_model_based: bool,
     },
+    /// Two `force-tolerance` CSVs of the same trials (one --seed and --trials), compared trial
+    /// by trial: the trials each controller fell in alone, McNemar's exact two-sided p-value
+    /// on them, and the share that fell per push-force bin. Rows a few hundredths apart over
+    /// 1,000 trials can be chance or not; this says which.
+    Paired {
+        /// The first controller's CSV (eval-results/force-tolerance-NAME.csv).
+        a: PathBuf,
+        /// The second's.
+        b: PathBuf,
+        /// Push-force bins in the table.
+        #[arg(long, default_value_t = 3)]
+        bins: usize,
+    },
     /// Tug detection in the simulation: (a) the paper's protocol (0.5 m/s forward, one push
     /// per trial starting 2 to 3 s in, 0.25 to 0.5 s long, Fx uniform in +-50 N, |Fy| at
     /// 25, 30, ..., 60 N) and (b) a participant protocol (a LEFT tug in the first half of a
@@ -274,6 +287,24 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
+        Command::Paired { a, b, bins } => {
+            let read = |p: &Path| -> Result<Vec<eval::paired::TrialRow>> {
+                let text = std::fs::read_to_string(p)
+                    .with_context(|| format!("reading {}", p.display()))?;
+                eval::paired::parse_csv(&text).with_context(|| format!("{}", p.display()))
+            };
+            let name = |p: &Path| {
+                let stem = p.file_stem().map(|s| s.to_string_lossy().into_owned());
+                let stem = stem.unwrap_or_else(|| p.display().to_string());
+                stem.strip_prefix("force-tolerance-")
+                    .map(str::to_string)
+                    .unwrap_or(stem)
+            };
+            let (rows_a, rows_b) = (read(&a)?, read(&b)?);
+            let paired = eval::paired::compare(&rows_a, &rows_b, bins)
+                .with_context(|| format!("{} against {}", a.display(), b.display()))?;
+            println!("{}", eval::paired::report(&paired, &name(&a), &name(&b)));
+        }
         Command::LocomotionBench => {
             let ((c50, c99), (p50, p99)) = eval::force_tolerance::bench_controller_step();
             println!("model-based controller step: median {c50:.1} us, p99 {c99:.1} us");
