@@ -40,6 +40,10 @@ pub struct DemoWorld<'a> {
     pub intent: &'a IntentConfig,
     pub amcl: &'a localisation::AmclConfig,
     pub cnn: &'a force_estimator::ForceCnn,
+    /// Walk with this learned policy instead of the model-based controller (it reads the
+    /// estimate of `cnn`, which should then be its co-trained estimator), inside the tracking
+    /// trim when the flag is set, as `locomotion --controller learned` runs it.
+    pub learned: Option<(&'a locomotion::policy::LearnedPolicy, bool)>,
     /// Print the referee's events as they happen.
     pub trace: bool,
 }
@@ -187,7 +191,28 @@ pub fn run_demo(w: &DemoWorld, scenario: &Scenario, limit_s: f64) -> anyhow::Res
         p.route = Some(script);
     }
     let dt = w.sim.physics.dt_s;
-    let mut loco = LocomotionNode::new(w.model);
+    let mut loco = match w.learned {
+        None => LocomotionNode::new(w.model),
+        Some((policy, trim)) => {
+            let policy = Box::new(locomotion::policy::LearnedPolicy::from_networks(
+                policy.actor.clone(),
+                policy.velocity_estimator.clone(),
+                w.model.default_pose,
+            ));
+            if trim {
+                LocomotionNode::with_controller(
+                    w.model,
+                    Box::new(locomotion::trim::TrackingTrim::new(
+                        policy,
+                        w.model,
+                        locomotion::trim::TrackingTrimConfig::default(),
+                    )),
+                )
+            } else {
+                LocomotionNode::with_controller(w.model, policy)
+            }
+        }
+    };
     let mut estimator = force_estimator::Estimator::new(w.cnn.clone(), w.model.default_pose);
     let mut monitor = TugMonitor::new(w.intent.tug);
     let mut guide = Guide::new(w.map.clone(), w.decisions.clone(), w.intent.guide);

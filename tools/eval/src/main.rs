@@ -202,6 +202,15 @@ enum Command {
         /// Folder for the CSV.
         #[arg(long, default_value = "eval-results")]
         output: PathBuf,
+        /// Walk with a learned controller instead of the model-based one: a `train policy`
+        /// policy.safetensors, inside the tracking trim as `locomotion --controller learned`
+        /// runs it. It reads the estimate of --weights, which should then be that run's
+        /// co-trained force_estimator.safetensors (the tug detector reads it too).
+        #[arg(long)]
+        learned: Option<PathBuf>,
+        /// With --learned: the policy alone, without the tracking trim.
+        #[arg(long, requires = "learned")]
+        no_tracking_trim: bool,
     },
     /// Guided walks on the hallway: the simulated A1 under the model-based controller, the
     /// planner on the simulation's scans, the guide choosing goals from a scripted person's
@@ -336,6 +345,8 @@ fn run(cli: Cli) -> Result<()> {
             limit_s,
             trace,
             output,
+            learned,
+            no_tracking_trim,
         } => {
             anyhow::ensure!(
                 runs > 0 && threads > 0,
@@ -365,7 +376,22 @@ fn run(cli: Cli) -> Result<()> {
             let cnn = force_estimator::ForceCnn::from_safetensors(&bytes)
                 .with_context(|| weights.display().to_string())?;
             let model = eval::force_tolerance::model();
+            let policy = learned
+                .as_deref()
+                .map(|file| read_policy(file, &model))
+                .transpose()?;
+            match &learned {
+                None => println!("controller: model-based"),
+                Some(f) if no_tracking_trim => {
+                    println!("controller: learned {} (the policy alone)", f.display())
+                }
+                Some(f) => println!(
+                    "controller: learned {} inside the tracking trim",
+                    f.display()
+                ),
+            }
             let world = eval::demo::DemoWorld {
+                learned: policy.as_ref().map(|p| (p, !no_tracking_trim)),
                 model: &model,
                 map: &map,
                 decisions: &decisions,
