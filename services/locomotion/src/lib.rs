@@ -9,6 +9,8 @@
 //! - [`policy`]: the learned policy's runtime (observation, MLPs, actions to PD targets);
 //!   weights from safetensors or, through [`onnx`], from ONNX.
 //! - [`node`]: the process's logic without IPC (stand-up ramp, timeouts, last checks).
+//! - [`trim`]: integral action on a controller's command from leg odometry and the gyroscope,
+//!   what `--controller learned` runs the policy inside (the policies under-track).
 
 pub mod estimator;
 pub mod mpc;

@@ -15,7 +15,7 @@ use robot_model::RobotModel;
 use tracing::{info, warn};
 
 /// Walks the A1 (or its simulation) with the model-based trotting controller (or the
-/// learned policy, `--controller learned --policy FILE`): one command
+/// learned policy inside the tracking trim, `--controller learned --policy FILE`): one command
 /// per robot/low_state, robot/low_cmd out, estimate/base_velocity published. Stands up from
 /// the measured pose with a ramp at start, stands when planner/cmd_vel is silent for 0.5 s,
 /// runs with a zero force estimate (and says so in its health) when estimate/force is
