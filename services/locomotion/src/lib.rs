@@ -12,6 +12,7 @@
 //! - [`trim`]: integral action on a controller's command from leg odometry and the gyroscope,
 //!   what `--controller learned` runs the policy inside (the policies under-track).
 
+pub mod config;
 pub mod estimator;
 pub mod mpc;
 pub mod node;

@@ -8,9 +8,10 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use ipc_runtime::{logging, HealthReporter, Ipc, LoopStats};
 use ipc_types::{topics, BaseVelocity, HealthState};
+use locomotion::config::LocomotionConfig;
 use locomotion::node::{LocomotionNode, Phase};
 use locomotion::policy::{LearnedPolicy, Mlp};
-use locomotion::trim::{TrackingTrim, TrackingTrimConfig};
+use locomotion::trim::TrackingTrim;
 use robot_model::RobotModel;
 use tracing::{info, warn};
 
@@ -43,6 +44,10 @@ struct Cli {
     /// policy's own velocity estimate rather than the leg odometry.
     #[arg(long)]
     no_tracking_trim: bool,
+    /// The process's settings (config/locomotion.toml: the tracking trim's gains, limits and
+    /// bands); without it, the defaults that file lists.
+    #[arg(long)]
+    config: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -98,6 +103,10 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<()> {
     let model = RobotModel::from_urdf_file(&cli.urdf)?;
+    let config: LocomotionConfig = match &cli.config {
+        Some(path) => ipc_runtime::config::load(path)?,
+        None => LocomotionConfig::default(),
+    };
     let mut node = match cli.controller {
         ControllerKind::ModelBased => LocomotionNode::new(&model),
         ControllerKind::Learned => {
@@ -107,11 +116,7 @@ fn run(cli: Cli) -> Result<()> {
             } else {
                 LocomotionNode::with_controller(
                     &model,
-                    Box::new(TrackingTrim::new(
-                        policy,
-                        &model,
-                        TrackingTrimConfig::default(),
-                    )),
+                    Box::new(TrackingTrim::new(policy, &model, config.tracking_trim)),
                 )
             }
         }

@@ -10,14 +10,17 @@
 //! estimator, which reads sideways walking 15-27% off (README). Not the paper's: its policy
 //! sees the command as given.
 
+use ipc_runtime::config::{check_range, Invalid};
 use ipc_types::{ForceEstimate, LowCmd, LowState, VelocityCommand};
 use robot_model::RobotModel;
 
 use crate::estimator::StateEstimator;
 use crate::Controller;
 
-/// The trim's gains and limits.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The trim's gains and limits: `[tracking_trim]` of `locomotion --config FILE`
+/// (config/locomotion.toml), every field optional, the defaults these.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct TrackingTrimConfig {
     /// Integral gain on the planar velocity error (1/s: m/s of trim per second per m/s short).
     pub linear_gain_per_s: f64,
@@ -63,6 +66,71 @@ impl Default for TrackingTrimConfig {
             band_filter_s: 0.2,
             hold_after_disturbance_s: 1.0,
         }
+    }
+}
+
+impl TrackingTrimConfig {
+    /// Range checks, keys prefixed with `prefix` (`tracking_trim.`).
+    pub fn validate(&self, prefix: &str, problems: &mut Vec<Invalid>) {
+        let key = |k: &str| format!("{prefix}{k}");
+        check_range(
+            problems,
+            key("linear_gain_per_s"),
+            self.linear_gain_per_s,
+            0.0,
+            20.0,
+        );
+        check_range(
+            problems,
+            key("yaw_gain_per_s"),
+            self.yaw_gain_per_s,
+            0.0,
+            20.0,
+        );
+        for (k, v) in [
+            ("max_linear_trim_m_s", self.max_linear_trim_m_s),
+            (
+                "max_unasked_linear_trim_m_s",
+                self.max_unasked_linear_trim_m_s,
+            ),
+        ] {
+            check_range(problems, key(k), v, 0.0, 2.0);
+        }
+        for (k, v) in [
+            ("max_yaw_trim_rad_s", self.max_yaw_trim_rad_s),
+            (
+                "max_unasked_yaw_trim_rad_s",
+                self.max_unasked_yaw_trim_rad_s,
+            ),
+        ] {
+            check_range(problems, key(k), v, 0.0, 4.0);
+        }
+        // A band may be `inf` (never hold); it may not be NaN or negative.
+        for (k, v) in [
+            ("linear_band_m_s", self.linear_band_m_s),
+            ("yaw_band_rad_s", self.yaw_band_rad_s),
+        ] {
+            if v.is_nan() || v <= 0.0 {
+                problems.push(Invalid::new(
+                    key(k),
+                    format!("{v} must be above 0 (inf: no band)"),
+                ));
+            }
+        }
+        check_range(
+            problems,
+            key("hold_after_disturbance_s"),
+            self.hold_after_disturbance_s,
+            0.0,
+            10.0,
+        );
+        check_range(
+            problems,
+            key("band_filter_s"),
+            self.band_filter_s,
+            0.001,
+            5.0,
+        );
     }
 }
 
