@@ -44,6 +44,10 @@ pub struct TrackingTrimConfig {
     /// After an error beyond its band the whole trim holds this long more: the recovery from
     /// a push (the robot decelerating back through the bands) is not a shortfall either.
     pub hold_after_disturbance_s: f64,
+    /// An error beyond its band for longer than this is a shortfall after all (a push or a
+    /// tug lasts 0.25-0.5 s; a policy that turns at 0.45 of what it is asked does so for good),
+    /// and the trim integrates it.
+    pub longest_disturbance_s: f64,
     /// The bands judge the error low-passed over this time constant, so the trot's
     /// stride-to-stride swing in the readings does not switch the integration on and off.
     pub band_filter_s: f64,
@@ -62,9 +66,10 @@ impl Default for TrackingTrimConfig {
             max_unasked_linear_trim_m_s: 0.15,
             max_unasked_yaw_trim_rad_s: 0.3,
             linear_band_m_s: 0.15,
-            yaw_band_rad_s: 0.6,
+            yaw_band_rad_s: 1.0,
             band_filter_s: 0.2,
             hold_after_disturbance_s: 1.0,
+            longest_disturbance_s: 1.5,
         }
     }
 }
@@ -157,8 +162,12 @@ pub struct TrackingTrim<C: Controller + ?Sized = dyn Controller> {
     filtered_error: [f64; 3],
     /// Seconds the trim still holds after the last error beyond its band.
     holding_s: f64,
+    /// Seconds the error has been beyond its band without a break.
+    disturbed_s: f64,
     /// Steps whose measurement was not finite (the trim held, the command passed as asked).
     pub skipped_steps: u64,
+    /// Steps the trim held for a disturbance (or the hold after one).
+    pub held_steps: u64,
 }
 
 /// Below this an axis of the command counts as not asked (m/s or rad/s).
@@ -184,7 +193,9 @@ impl<C: Controller + ?Sized> TrackingTrim<C> {
             last_asked: [0.0; 3],
             filtered_error: [0.0; 3],
             holding_s: 0.0,
+            disturbed_s: 0.0,
             skipped_steps: 0,
+            held_steps: 0,
         }
     }
 
@@ -257,6 +268,7 @@ impl<C: Controller + ?Sized> Controller for TrackingTrim<C> {
             self.trim = [0.0; 3];
             self.filtered_error = [0.0; 3];
             self.holding_s = 0.0;
+            self.disturbed_s = 0.0;
             return self.inner.step(state, command, force, dt_s);
         }
         let measured = [
@@ -282,11 +294,20 @@ impl<C: Controller + ?Sized> Controller for TrackingTrim<C> {
                 self.filtered_error[k] += alpha * (error - self.filtered_error[k]);
                 disturbed |= self.filtered_error[k].abs() > bands[k];
             }
-            if disturbed {
-                self.holding_s = c.hold_after_disturbance_s;
-            } else if self.holding_s > 0.0 {
-                self.holding_s -= dt_s;
+            self.disturbed_s = if disturbed {
+                self.disturbed_s + dt_s
             } else {
+                0.0
+            };
+            let lasting = self.disturbed_s > c.longest_disturbance_s;
+            if disturbed && !lasting {
+                self.holding_s = c.hold_after_disturbance_s;
+                self.held_steps += 1;
+            } else if self.holding_s > 0.0 && !lasting {
+                self.holding_s -= dt_s;
+                self.held_steps += 1;
+            } else {
+                self.holding_s = 0.0;
                 for k in 0..3 {
                     let error = asked[k] - measured[k];
                     self.trim[k] =
@@ -465,6 +486,24 @@ mod tests {
             (unbanded_after - limit).abs() < 1e-9,
             "without the band it winds to {unbanded_after:.3} (limit {limit})"
         );
+    }
+
+    #[test]
+    fn a_shortfall_beyond_the_band_is_taken_up_once_it_lasts() {
+        // 0.6 of 0.3 m/s leaves 0.12 m/s: beyond a 0.05 band from the start, for good.
+        let narrow = TrackingTrimConfig {
+            linear_band_m_s: 0.05,
+            ..Default::default()
+        };
+        let got = Rig::with(narrow).run([0.0, 0.3, 0.0], 5.0);
+        assert!((got[1] - 0.3).abs() < 0.006, "vy {:.4}", got[1]);
+        let never = TrackingTrimConfig {
+            longest_disturbance_s: f64::INFINITY,
+            ..narrow
+        };
+        let got = Rig::with(never).run([0.0, 0.3, 0.0], 5.0);
+        // It integrates until the filtered error crosses the band (~0.1 s), then holds.
+        assert!(got[1] < 0.25, "held for good: vy {:.4}", got[1]);
     }
 
     #[test]

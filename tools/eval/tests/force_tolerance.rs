@@ -118,3 +118,82 @@ fn the_shipped_policy_fed_its_estimate_walks_like_it_does_fed_zero() {
         );
     }
 }
+
+/// Walks the learned controller whole, as `locomotion --controller learned` runs it in the
+/// stack: the shipped policy inside the tracking trim, reading its co-trained estimate (the
+/// walking tests in services/locomotion feed it zero). Returns the mean body vy and wz after
+/// the first 2 s of 10.
+fn walk_fed_its_estimate(cmd: [f32; 3], seed: u64) -> (f64, f64) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let model = eval::force_tolerance::model();
+    let policy = locomotion::policy::LearnedPolicy::from_safetensors(
+        &std::fs::read(root.join("config/models/policy.safetensors")).unwrap(),
+        model.default_pose,
+    )
+    .unwrap();
+    let cnn = force_estimator::ForceCnn::from_safetensors(
+        &std::fs::read(root.join("config/models/policy_force_estimator.safetensors")).unwrap(),
+    )
+    .unwrap();
+    let make = eval::force_tolerance::learned(&policy, Some(cnn), true);
+    let mut robot = SimRobot::new(&model, PhysicsConfig::default());
+    let mut sensors = Sensors::new(
+        SensorNoise::default(),
+        rand_chacha::ChaCha8Rng::seed_from_u64(seed),
+    );
+    let mut ctrl = make(&model);
+    robot.settle_in_default_pose(0.5);
+    let command = VelocityCommand {
+        vx_m_s: cmd[0],
+        vy_m_s: cmd[1],
+        wz_rad_s: cmd[2],
+        ..Default::default()
+    };
+    let dt = robot.config().dt_s;
+    let (mut vy, mut wz, mut n) = (0.0, 0.0, 0usize);
+    for i in 0..(10.0 / dt) as usize {
+        let s = sensors.low_state(&robot);
+        let low = ctrl.step(&s, &command, None, dt);
+        robot.step_low_cmd(&low);
+        assert!(!robot.non_foot_contact(), "cmd {cmd:?}: fell");
+        if i as f64 * dt > 2.0 {
+            let b = robot.base();
+            vy += (b.orientation.inverse() * b.linear_velocity_world_m_s).y;
+            wz += b.angular_velocity_world_rad_s.z;
+            n += 1;
+        }
+    }
+    let (vy, wz) = (vy / n as f64, wz / n as f64);
+    eprintln!("cmd {cmd:?} seed {seed}: vy {vy:.3} wz {wz:.3}");
+    (vy, wz)
+}
+
+/// It crabs at the walking tests' 0.3 m/s both ways within their 10%: an estimate that read
+/// the crab as a tug would throw the trim off.
+#[test]
+fn the_learned_controller_fed_its_estimate_crabs_as_asked() {
+    for (vy_asked, seed) in [(0.3f32, 5u64), (-0.3, 6)] {
+        let (vy, _) = walk_fed_its_estimate([0.0, vy_asked, 0.0], seed);
+        let want = vy_asked as f64;
+        assert!(
+            (vy - want).abs() < 0.1 * want.abs(),
+            "seed {seed}: vy {vy:.3} of {want}"
+        );
+    }
+}
+
+/// Turning in place it does not yet: the policy fed its estimate answers the trimmed command
+/// erratically where the trim takes it (2.5 rad/s asked for 1: 0.899 turned, seed 7; with a
+/// 3/s gain and 2 rad/s of trim it overshot to 1.194).
+#[test]
+#[ignore = "not yet (issue 8): fed its estimate, the trimmed policy turns at 0.899 of 1 rad/s (-0.990 of -1)"]
+fn the_learned_controller_fed_its_estimate_turns_in_place_as_asked() {
+    for (wz_asked, seed) in [(1.0f32, 7u64), (-1.0, 8)] {
+        let (_, wz) = walk_fed_its_estimate([0.0, 0.0, wz_asked], seed);
+        let want = wz_asked as f64;
+        assert!(
+            (wz - want).abs() < 0.1 * want.abs(),
+            "seed {seed}: wz {wz:.3} of {want}"
+        );
+    }
+}
