@@ -79,11 +79,12 @@ fn the_wrapped_controller_reads_the_estimate_after_25_states() {
         .any(|f| f.unwrap().iter().any(|v| *v != 0.0)));
 }
 
-/// What the `learned` row runs, unpushed: the shipped policy fed its co-trained estimate walks
-/// the trial's 0.5 m/s as it does fed zero (the walking tests in services/locomotion feed it
-/// zero). An estimate that reads a tug in a plain walk would turn or slow it.
-#[test]
-fn the_shipped_policy_fed_its_estimate_walks_like_it_does_fed_zero() {
+/// The A1, the shipped learned policy and its co-trained force estimator.
+fn shipped_learned() -> (
+    robot_model::RobotModel,
+    locomotion::policy::LearnedPolicy,
+    force_estimator::ForceCnn,
+) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let model = eval::force_tolerance::model();
     let policy = locomotion::policy::LearnedPolicy::from_safetensors(
@@ -95,6 +96,15 @@ fn the_shipped_policy_fed_its_estimate_walks_like_it_does_fed_zero() {
         &std::fs::read(root.join("config/models/policy_force_estimator.safetensors")).unwrap(),
     )
     .unwrap();
+    (model, policy, cnn)
+}
+
+/// What the `learned` row runs, unpushed: the shipped policy fed its co-trained estimate walks
+/// the trial's 0.5 m/s as it does fed zero (the walking tests in services/locomotion feed it
+/// zero). An estimate that reads a tug in a plain walk would turn or slow it.
+#[test]
+fn the_shipped_policy_fed_its_estimate_walks_like_it_does_fed_zero() {
+    let (model, policy, cnn) = shipped_learned();
     let with_estimate = eval::force_tolerance::learned(&policy, Some(cnn), false);
     let fed_zero = eval::force_tolerance::learned(&policy, None, false);
     for seed in [1, 2, 3] {
@@ -124,17 +134,7 @@ fn the_shipped_policy_fed_its_estimate_walks_like_it_does_fed_zero() {
 /// walking tests in services/locomotion feed it zero). Returns the mean body vy and wz after
 /// the first 2 s of 10.
 fn walk_fed_its_estimate(cmd: [f32; 3], seed: u64) -> (f64, f64) {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let model = eval::force_tolerance::model();
-    let policy = locomotion::policy::LearnedPolicy::from_safetensors(
-        &std::fs::read(root.join("config/models/policy.safetensors")).unwrap(),
-        model.default_pose,
-    )
-    .unwrap();
-    let cnn = force_estimator::ForceCnn::from_safetensors(
-        &std::fs::read(root.join("config/models/policy_force_estimator.safetensors")).unwrap(),
-    )
-    .unwrap();
+    let (model, policy, cnn) = shipped_learned();
     let make = eval::force_tolerance::learned(&policy, Some(cnn), true);
     let mut robot = SimRobot::new(&model, PhysicsConfig::default());
     let mut sensors = Sensors::new(
