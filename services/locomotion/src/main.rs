@@ -159,6 +159,7 @@ fn run(cli: Cli) -> Result<()> {
         if !state.wait(Duration::from_millis(100))? {
             continue;
         }
+        let rejected_before = (node.rejected_inputs, node.rejected_states);
         while let Some(c) = cmd_vel.try_recv()? {
             node.on_command(&c);
         }
@@ -173,6 +174,12 @@ fn run(cli: Cli) -> Result<()> {
         last_stamp = Some(now_ns);
         let out = node.step(&s, dt);
         low_cmd.send(out)?;
+        if node.rejected_states != rejected_before.1 {
+            health.rejected("robot/low_state: a non-finite field (state kept from the controller)");
+        }
+        if node.rejected_inputs != rejected_before.0 {
+            health.rejected("planner/cmd_vel or estimate/force: a non-finite value");
+        }
         let v = node.base_velocity();
         let mut bv = BaseVelocity {
             velocity_body_m_s: v.map(|x| x as f32),

@@ -35,8 +35,15 @@ pub struct LocomotionNode {
     pub command_timeout_s: f64,
     /// Without a force estimate for this long: run with zero.
     pub force_timeout_s: f64,
+    /// A state with a non-finite field is not given to the controller (a NaN joint angle
+    /// would poison its estimator and warm starts for good); the last command goes out again
+    /// for this long, then the motors damp until a clean state arrives.
+    pub bad_state_hold_s: f64,
     pub rejected_inputs: u64,
+    /// States not given to the controller because a field was non-finite.
+    pub rejected_states: u64,
     pub non_finite_outputs: u64,
+    last_out: Option<(LowCmd, f64)>,
 }
 
 impl LocomotionNode {
@@ -61,8 +68,11 @@ impl LocomotionNode {
             last_force: None,
             command_timeout_s: 0.5,
             force_timeout_s: 0.5,
+            bad_state_hold_s: 0.02,
             rejected_inputs: 0,
+            rejected_states: 0,
             non_finite_outputs: 0,
+            last_out: None,
         }
     }
 
@@ -118,6 +128,13 @@ impl LocomotionNode {
     /// The command for the newest state.
     pub fn step(&mut self, s: &LowState, dt_s: f64) -> LowCmd {
         self.t += dt_s;
+        if !state_is_finite(s) {
+            self.rejected_states += 1;
+            return match self.last_out {
+                Some((out, t)) if self.t - t <= self.bad_state_hold_s => out,
+                _ => damping(),
+            };
+        }
         if self.ramp_from.is_none() && self.phase == Phase::StandingUp && self.taking_over(s) {
             self.phase = Phase::Walking;
         }
@@ -165,13 +182,33 @@ impl LocomotionNode {
         .iter()
         .all(|a| a.iter().all(|v| v.is_finite()));
         if finite {
+            self.last_out = Some((out, self.t));
             out
         } else {
             self.non_finite_outputs += 1;
-            LowCmd {
-                motor_mode: [motor_mode::DAMPING; 12],
-                ..Default::default()
-            }
+            damping()
         }
     }
+}
+
+fn damping() -> LowCmd {
+    LowCmd {
+        motor_mode: [motor_mode::DAMPING; 12],
+        ..Default::default()
+    }
+}
+
+/// Whether every field a controller reads is finite.
+fn state_is_finite(s: &LowState) -> bool {
+    let fields: [&[f32]; 8] = [
+        &s.imu_quat_wxyz,
+        &s.imu_gyro_rad_s,
+        &s.imu_accel_m_s2,
+        &s.imu_rpy_rad,
+        &s.q_rad,
+        &s.dq_rad_s,
+        &s.tau_est_nm,
+        &s.foot_force_n,
+    ];
+    fields.iter().all(|f| f.iter().all(|v| v.is_finite()))
 }
