@@ -327,9 +327,9 @@ mod learned {
 
     /// The floor under every command, for the policy alone (no trim): it stays up on each
     /// command of the walking tests and goes the way each asks, at a quarter of the asked
-    /// speed or more (the shipped policy, learned-v15 at 5,000: 0.475 to 1.04 of it;
-    /// learned-v9 before it 0.47 to 0.95), and at 0.5 m/s forward it keeps within 25% of the
-    /// pace (0.519-0.521 m/s).
+    /// speed or more (the shipped policy, learned-v18 at 5,300: 0.53 to 1.16 of it;
+    /// learned-v15 before it 0.475 to 1.04), and at 0.5 m/s forward it keeps within 25% of the
+    /// pace (0.567-0.568 m/s).
     #[test]
     fn the_policy_alone_stays_up_on_every_walking_command_and_goes_the_way_it_is_asked() {
         for (cmd, seed) in [
@@ -402,14 +402,20 @@ mod learned {
         use super::policy_alone;
 
         #[test]
-        #[ignore = "not yet (issue 8): vy 0.238 and -0.157 of +-0.3 m/s, yawing 0.12 and -0.16 rad/s; its velocity estimate reads 0.201 and -0.200"]
+        #[ignore = "not yet (issue 8): learned-v18 alone walks 0.568 m/s when asked 0.5 (three seeds; learned-v15 0.52)"]
+        fn walks_forward_at_half_a_metre_per_second() {
+            assert_tracks_with(policy_alone, [0.5, 0.0, 0.0], &[1, 2, 3]);
+        }
+
+        #[test]
+        #[ignore = "not yet (issue 8): learned-v18 alone crabs 0.256 and -0.250 of +-0.3 m/s, yawing 0.06 and -0.12 rad/s"]
         fn walks_sideways_both_ways() {
             assert_tracks_with(policy_alone, [0.0, 0.3, 0.0], &[5]);
             assert_tracks_with(policy_alone, [0.0, -0.3, 0.0], &[6]);
         }
 
         #[test]
-        #[ignore = "not yet (issue 8): turns in place at 0.475 and -0.649 of +-1 rad/s"]
+        #[ignore = "not yet (issue 8): learned-v18 alone turns in place at 0.532 and -0.626 of +-1 rad/s"]
         fn turns_in_place_and_while_walking() {
             assert_tracks_with(policy_alone, [0.0, 0.0, 1.0], &[7]);
             assert_tracks_with(policy_alone, [0.0, 0.0, -1.0], &[8]);

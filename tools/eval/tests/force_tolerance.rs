@@ -182,11 +182,9 @@ fn the_learned_controller_fed_its_estimate_crabs_as_asked() {
     }
 }
 
-/// Turning in place it does not yet: the policy fed its estimate answers the trimmed command
-/// erratically where the trim takes it (2.5 rad/s asked for 1: 0.899 turned, seed 7; with a
-/// 3/s gain and 2 rad/s of trim it overshot to 1.194).
+/// Turning in place, fed its estimate, inside the trim (learned-v15 did not: 0.899 of 1 rad/s
+/// where the trim took its command; learned-v18 turns 0.997 and -1.000).
 #[test]
-#[ignore = "not yet (issue 8): fed its estimate, the trimmed policy turns at 0.899 of 1 rad/s (-0.990 of -1)"]
 fn the_learned_controller_fed_its_estimate_turns_in_place_as_asked() {
     for (wz_asked, seed) in [(1.0f32, 7u64), (-1.0, 8)] {
         let (_, wz) = walk_fed_its_estimate([0.0, 0.0, wz_asked], seed);
