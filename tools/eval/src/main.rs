@@ -84,8 +84,9 @@ enum Command {
         /// The tuned detector's delta on the force estimate.
         #[arg(long, default_value_t = 0.4)]
         tuned_delta: f32,
-        /// The tuned detector's refractory period after a tug, in samples (50: 1 s).
-        #[arg(long, default_value_t = 50)]
+        /// The tuned detector's refractory period after a tug, in samples (75: 1.5 s, as
+        /// config/intent.toml)
+        #[arg(long, default_value_t = 75)]
         tuned_refractory: usize,
         /// The tuned detector's least peak magnitude (0: any peak with a delta swing).
         #[arg(long, default_value_t = 0.3)]
