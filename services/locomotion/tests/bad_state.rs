@@ -2,20 +2,11 @@
 //! IMU values from a glitching bus): the node must keep them from its controller, send
 //! nothing non-finite, and the robot must walk on without falling.
 
-use std::path::Path;
-
 use ipc_types::{LowCmd, VelocityCommand};
 use locomotion::node::LocomotionNode;
-use robot_model::RobotModel;
-use sim::node::SimNode;
-use sim::scenario::Scenario;
 
-fn a1() -> RobotModel {
-    RobotModel::from_urdf_file(
-        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/robots/a1.urdf"),
-    )
-    .unwrap()
-}
+mod common;
+use common::{a1, sim_on_empty_floor};
 
 fn all_finite(c: &LowCmd) -> bool {
     [
@@ -32,12 +23,7 @@ fn all_finite(c: &LowCmd) -> bool {
 #[test]
 fn non_finite_states_mid_trot_are_kept_from_the_controller_and_the_robot_walks_on() {
     let model = a1();
-    let cfg: sim::config::SimConfig = ipc_runtime::config::load(
-        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/sim/sim.toml"),
-    )
-    .unwrap();
-    let dt = cfg.physics.dt_s;
-    let mut sim = SimNode::new(&model, cfg, Scenario::empty(), None);
+    let (mut sim, dt) = sim_on_empty_floor(&model);
     let walk = VelocityCommand {
         vx_m_s: 0.4,
         ..Default::default()

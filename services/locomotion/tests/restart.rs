@@ -2,32 +2,18 @@
 //! watchdog, like the hardware bridge's gate) until the new process stands the robot up and
 //! walks on. The robot must not fall.
 
-use std::path::Path;
-
 use ipc_types::VelocityCommand;
 use locomotion::node::LocomotionNode;
-use robot_model::RobotModel;
-use sim::node::SimNode;
-use sim::scenario::Scenario;
 
-fn a1() -> RobotModel {
-    RobotModel::from_urdf_file(
-        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/robots/a1.urdf"),
-    )
-    .unwrap()
-}
+mod common;
+use common::{a1, sim_on_empty_floor};
 
 /// Walks at 0.4 m/s, goes silent for `gap_s` (the process dead, the supervisor restarting
 /// it), then a fresh node takes over and walks again. Returns (fell, x walked after, the new
 /// node's mean forward-velocity estimate and the true mean, from 2 s after the take-over).
 fn restart_after(gap_s: f64, kill_at_s: f64) -> (bool, f64, f64, f64) {
     let model = a1();
-    let cfg: sim::config::SimConfig = ipc_runtime::config::load(
-        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/sim/sim.toml"),
-    )
-    .unwrap();
-    let dt = cfg.physics.dt_s;
-    let mut sim = SimNode::new(&model, cfg, Scenario::empty(), None);
+    let (mut sim, dt) = sim_on_empty_floor(&model);
     let walk = VelocityCommand {
         vx_m_s: 0.4,
         ..Default::default()

@@ -10,12 +10,8 @@ use robot_model::RobotModel;
 use sim::sensors::{SensorNoise, Sensors};
 use sim::{MotorCommand, PhysicsConfig, SimRobot};
 
-fn a1() -> RobotModel {
-    RobotModel::from_urdf_file(
-        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/robots/a1.urdf"),
-    )
-    .unwrap()
-}
+mod common;
+use common::a1;
 
 struct Run {
     mean_vx: f64,
