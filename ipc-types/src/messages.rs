@@ -1,4 +1,4 @@
-//! The messages of DESIGN.md's process table, one per topic family.
+//! The messages of the architecture's process table (README), one per topic family.
 //!
 //! Layouts are packed by hand so that no struct has implicit padding (the `no_padding` test
 //! checks it): every byte of a message is a field, which makes the raw bytes well defined for

@@ -1,4 +1,5 @@
-//! The paper's force estimator (REFERENCE.md): 25 steps of the 42-value state, each step
+//! The paper's force estimator (DeFazio et al., CoRL 2023, and the authors'
+//! public training code): 25 steps of the 42-value state, each step
 //! Linear(42 -> 32) + ELU, then Conv1d(32, 32, k7, s3), Conv1d(32, 32, k5, s1),
 //! Conv1d(32, 32, k3, s1), ELU after each (length 25 -> 7 -> 3 -> 1), then Linear(32 -> 3).
 //!

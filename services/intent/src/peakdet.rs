@@ -1,5 +1,5 @@
 //! Billauer's peak detection as the paper used it (the Python `peakdetect` package's
-//! `peakdetect`, REFERENCE.md): walk the signal keeping the running maximum and minimum; a
+//! `peakdetect`): walk the signal keeping the running maximum and minimum; a
 //! maximum is confirmed once the signal has fallen `delta` below it and the `lookahead`
 //! samples from there stay below it; minima likewise; after a maximum only a minimum is
 //! looked for and the other way round; the first extremum found is discarded (it is

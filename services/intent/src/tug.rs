@@ -1,6 +1,6 @@
 //! The tug detector: peak detection (see [`crate::peakdet`]) at 2 Hz over the last 200
 //! samples of a 50 Hz signal; a peak within the last 50 samples is a tug, positive LEFT,
-//! negative RIGHT (REFERENCE.md). The same detector runs on the estimated lateral force
+//! negative RIGHT (DeFazio et al., CoRL 2023). The same detector runs on the estimated lateral force
 //! and, as the paper's baseline, on the raw lateral accelerometer.
 
 use std::collections::VecDeque;

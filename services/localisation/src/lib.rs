@@ -1,10 +1,11 @@
 //! Adaptive Monte Carlo localisation on an occupancy map from a 2D lidar.
 //!
-//! The filter follows the ROS navigation stack's AMCL in its models and defaults
-//! (REFERENCE.md): an omnidirectional odometry motion model (alpha1..5), the likelihood-field
-//! sensor model over a precomputed distance field (z_hit, z_rand, sigma_hit, a subset of
-//! beams), low-variance resampling with KLD-sampling of the particle count, and recovery by
-//! injecting random particles when the short-term fit falls below the long-term fit.
+//! The filter follows the ROS navigation stack's `amcl` in its models and defaults (after
+//! Thrun, Burgard and Fox, Probabilistic Robotics): an omnidirectional odometry motion model
+//! (alpha1..5), the likelihood-field sensor model over a precomputed distance field (z_hit,
+//! z_rand, sigma_hit, a subset of beams), low-variance resampling with KLD-sampling of the
+//! particle count, and recovery by injecting random particles when the short-term fit falls
+//! below the long-term fit.
 //!
 //! Differences on purpose, each measured with `eval localisation`:
 //! - the KLD bound takes the upper standard normal quantile as a z-value (2.33 for 99%),

@@ -1,4 +1,5 @@
-//! The learned policy's runtime, as REFERENCE.md describes the paper's: the 48-value
+//! The learned policy's runtime, as the paper (DeFazio et al., CoRL 2023) and its
+//! public training code have it: the 48-value
 //! observation, the actor MLP 48-512-256-128-12 and the velocity estimator MLP 42-128-128-3
 //! (ELU between layers), actions to joint targets (0.25 * action + default pose, Kp 20,
 //! Kd 0.5), at 50 Hz. Weights load from safetensors with the layer names PyTorch gives a
@@ -396,7 +397,7 @@ impl LearnedPolicy {
         }
     }
 
-    /// The actor's layer sizes (REFERENCE.md).
+    /// The actor's layer sizes (the paper's).
     pub const ACTOR_DIMS: [usize; 5] = [48, 512, 256, 128, 12];
     /// The velocity estimator's layer sizes.
     pub const VELOCITY_ESTIMATOR_DIMS: [usize; 4] = [42, 128, 128, 3];

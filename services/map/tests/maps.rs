@@ -6,10 +6,9 @@ use std::path::{Path, PathBuf};
 
 use occupancy_map::{Cell, DistanceField, OccupancyMap};
 
-fn shared(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/maps")
-        .join(name)
+/// A ROS 2 navigation map from the public data folder, or `None` (the test skips) without it.
+fn shared(name: &str, test: &str) -> Option<PathBuf> {
+    shared_data::file_or_skip(&format!("maps/{name}"), test)
 }
 
 fn counts(m: &OccupancyMap) -> (usize, usize, usize) {
@@ -24,7 +23,10 @@ fn loads_the_public_nav2_maps() {
         ("tb3_sandbox.yaml", 384, 384, 0.05, [-10.0, -10.0, 0.0]),
         ("warehouse.yaml", 1006, 1674, 0.03, [-15.1, -25.0, 0.0]),
     ] {
-        let m = OccupancyMap::load(&shared(name)).unwrap();
+        let Some(path) = shared(name, "loads_the_public_nav2_maps") else {
+            return;
+        };
+        let m = OccupancyMap::load(&path).unwrap();
         assert_eq!((m.width, m.height), (w, h), "{name}");
         assert_eq!(m.resolution_m, res);
         assert_eq!(m.origin, origin);
@@ -40,8 +42,15 @@ fn loads_the_public_nav2_maps() {
 #[test]
 fn the_bottom_row_of_the_image_is_at_the_origin() {
     // Read the raw PGM ourselves: the first pixel in the file is the top-left corner.
-    let bytes = std::fs::read(shared("tb3_sandbox.pgm")).unwrap();
-    let m = OccupancyMap::load(&shared("tb3_sandbox.yaml")).unwrap();
+    let test = "the_bottom_row_of_the_image_is_at_the_origin";
+    let Some(yaml) = shared("tb3_sandbox.yaml", test) else {
+        return;
+    };
+    let Some(pgm) = shared("tb3_sandbox.pgm", test) else {
+        return;
+    };
+    let bytes = std::fs::read(pgm).unwrap();
+    let m = OccupancyMap::load(&yaml).unwrap();
     let data = &bytes[bytes.len() - m.width * m.height..];
     let expect = |v: u8| {
         let p = 1.0 - v as f64 / 255.0;

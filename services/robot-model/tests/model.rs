@@ -11,10 +11,6 @@ fn ours() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/robots/a1.urdf")
 }
 
-fn public_a1() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/robots/legged_gym_a1.urdf")
-}
-
 #[test]
 fn our_a1_has_the_published_masses_and_geometry() {
     let m = RobotModel::from_urdf_file(&ours()).unwrap();
@@ -60,7 +56,13 @@ fn our_a1_has_the_published_masses_and_geometry() {
 
 #[test]
 fn loads_the_public_a1_description_unchanged() {
-    let m = RobotModel::from_urdf_file(&public_a1()).unwrap();
+    let Some(public_a1) = shared_data::file_or_skip(
+        "robots/legged_gym_a1.urdf",
+        "loads_the_public_a1_description_unchanged",
+    ) else {
+        return;
+    };
+    let m = RobotModel::from_urdf_file(&public_a1).unwrap();
     assert_eq!(m.bodies.len(), 13, "fixed links merged");
     // The public description's trunk is 4.713 kg plus the 1 g IMU and the base placeholder.
     assert!(

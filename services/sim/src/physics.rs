@@ -2,7 +2,7 @@
 //! joints), foot-ground contact with friction, and joint torques computed here from the
 //! motor-level PD law at every physics step.
 //!
-//! Why these choices (measured on these machines, DESIGN.md): rapier's impulse joints drift
+//! Why these choices (measured on 2-core machines): rapier's impulse joints drift
 //! apart under load and its joint motors jitter, while a multibody with hand-computed PD
 //! torques stands the A1 and agrees with MuJoCo to millimetres. Traps handled here: user
 //! forces persist across steps (reset after each), multibodies add angular damping 0.1 to

@@ -1,4 +1,5 @@
-//! The paper's training pushes, as base-velocity overwrites (REFERENCE.md):
+//! The paper's training pushes, as base-velocity overwrites (the authors'
+//! public legged_gym configuration):
 //!
 //! - tug pushes every 3 s: an xy velocity uniform in +-0.75 m/s and z in [0, 0.1] m/s,
 //!   rotated by the robot's yaw, held for 12 to 24 policy steps (0.24 to 0.48 s at 50 Hz);

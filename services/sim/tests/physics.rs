@@ -272,11 +272,13 @@ fn in_free_fall_with_limp_motors_no_joint_moves() {
 
 #[test]
 fn the_public_a1_description_stands_too() {
-    let model = RobotModel::from_urdf_file(
-        &Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../../../shared/data/robots/legged_gym_a1.urdf"),
-    )
-    .unwrap();
+    let Some(urdf) = shared_data::file_or_skip(
+        "robots/legged_gym_a1.urdf",
+        "the_public_a1_description_stands_too",
+    ) else {
+        return;
+    };
+    let model = RobotModel::from_urdf_file(&urdf).unwrap();
     let mut robot = SimRobot::new(&model, PhysicsConfig::default());
     let cmd = hold_default(&robot);
     for _ in 0..(5.0 / robot.config().dt_s) as usize {

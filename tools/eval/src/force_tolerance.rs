@@ -1,4 +1,4 @@
-//! `eval force-tolerance`: the paper's protocol (REFERENCE.md, Table 2) in-process on the
+//! `eval force-tolerance`: the paper's protocol (DeFazio et al., CoRL 2023, Table 2) in-process on the
 //! simulation. Each trial commands 0.5 m/s forward for 5 s and pushes the trunk once: 25 to
 //! 100 N in a random horizontal direction, for 0.25 to 0.5 s, starting 1 to 2 s in. A fall is
 //! any part other than a foot touching the ground. Drift is the distance between where the

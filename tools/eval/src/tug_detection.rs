@@ -354,7 +354,7 @@ pub fn score(results: &[TrialResult], which: Which) -> (f64, f64) {
     )
 }
 
-/// The paper's simulated accuracies at 25, 30, ..., 60 N (REFERENCE.md).
+/// The paper's simulated accuracies at 25, 30, ..., 60 N (DeFazio et al., CoRL 2023).
 pub const PAPER_ACCURACY: [(f64, f64); 8] = [
     (25.0, 0.42),
     (30.0, 0.57),

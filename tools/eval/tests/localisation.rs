@@ -103,7 +103,13 @@ fn recovers_from_a_wrong_start() {
 #[test]
 fn localises_on_maps_made_by_other_tools() {
     for name in ["tb3_sandbox.yaml", "depot.yaml"] {
-        let map = OccupancyMap::load(&root().join("../shared/data/maps").join(name)).unwrap();
+        let Some(path) = shared_data::file_or_skip(
+            &format!("maps/{name}"),
+            "localises_on_maps_made_by_other_tools",
+        ) else {
+            return;
+        };
+        let map = OccupancyMap::load(&path).unwrap();
         let route = Route::random(&map, 7, 40.0, None);
         let r = track(
             &map,

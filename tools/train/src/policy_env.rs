@@ -1,7 +1,7 @@
 //! The learned controller's training environment (issue 8's first part): one simulated A1
 //! stepped at the policy's 50 Hz, with the paper's command sampling, reward terms and scales,
 //! terminations, push schedules, friction randomisation and observation noise
-//! (REFERENCE.md, "Locomotion"). Every number sits in [`PolicyEnvConfig`], a TOML table whose
+//! (DeFazio et al., CoRL 2023; the authors' public legged_gym configuration). Every number sits in [`PolicyEnvConfig`], a TOML table whose
 //! defaults are the paper's (`config/train/policy.toml` spells them out).
 //!
 //! The observation is `locomotion::policy::observation`, the one the `learned` controller

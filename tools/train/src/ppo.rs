@@ -12,7 +12,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-/// The paper's PPO settings (REFERENCE.md).
+/// The paper's PPO settings (DeFazio et al., CoRL 2023; the authors' public rsl_rl config).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PpoConfig {
