@@ -104,6 +104,13 @@ fn killed_processes_come_back_and_the_walk_goes_on() {
     };
     let log = stack.log_text();
     let status = status.unwrap_or_else(|| panic!("the walk did not end in 480 s:\n{log}"));
+    // The supervisor stopped while this observer was on the prefix, so the domain's last
+    // segment is ours to remove.
+    drop((truth, health, ipc));
+    let cleanup = ipc_runtime::clean_domain(&config).unwrap();
+    assert!(cleanup.alive_nodes.is_empty(), "{cleanup:?}");
+    let left = leftover_files(&prefix);
+    assert!(left.is_empty(), "left behind: {left:?}");
     eprintln!("came back: {came_back:?}");
     assert_eq!(
         came_back.iter().map(|c| c.0).collect::<Vec<_>>(),

@@ -8,7 +8,13 @@ use iceoryx2::config::Config;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::*;
+use iceoryx2::service::builder::event::{EventOpenError, EventOpenOrCreateError};
+use iceoryx2::service::builder::publish_subscribe::{
+    PublishSubscribeCreateError, PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
+};
 use ipc_types::{Header, Message, Topic};
+
+use crate::stale::DomainCleanup;
 
 /// Environment variable holding the iceoryx2 resource prefix of this stack instance.
 pub const IPC_PREFIX_ENV: &str = "SEEING_EYE_IPC_PREFIX";
@@ -138,12 +144,7 @@ impl Ipc {
             .max_nodes(q.max_nodes)
             .enable_safe_overflow(true)
             .open_or_create()
-            .map_err(|e| {
-                err(format!(
-                    "{e} (a process built with another layout of {}?)",
-                    M::SCHEMA.type_name
-                ))
-            })?;
+            .map_err(|e| err(format!("{e}: {}", pubsub_hint(&e, M::SCHEMA.type_name))))?;
         let event = self
             .node
             .service_builder(&name)
@@ -152,7 +153,7 @@ impl Ipc {
             .max_listeners(q.max_subscribers)
             .max_nodes(q.max_nodes)
             .open_or_create()
-            .map_err(|e| err(format!("event service: {e}")))?;
+            .map_err(|e| err(format!("event service: {e}: {}", event_hint(&e))))?;
         Ok((pubsub, event))
     }
 
@@ -214,6 +215,65 @@ impl Ipc {
             listener,
             tracker: SeqTracker::default(),
         })
+    }
+}
+
+const CLEAN_HINT: &str = "`supervisor --clean` removes what a killed stack left under the \
+     prefix (the supervisor does so at start when no process of the prefix is alive)";
+
+/// What is most likely wrong when a topic's publish-subscribe service cannot be opened, and
+/// what clears it: said in words, since iceoryx2's variant names alone send people looking
+/// in the wrong place.
+fn pubsub_hint(e: &PublishSubscribeOpenOrCreateError, type_name: &str) -> String {
+    use PublishSubscribeOpenError as O;
+    match e {
+        PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(o) => match o {
+            O::IncompatibleTypes => format!(
+                "the service carries another payload than {type_name}: a process built from \
+                 other sources (rebuild every binary, `cargo build --workspace --bins`)"
+            ),
+            O::HangsInCreation | O::ServiceInCorruptedState | O::IsMarkedForDestruction => {
+                format!("the service's files are only half there (a process killed while creating or removing it); {CLEAN_HINT}")
+            }
+            O::InsufficientPermissions => "the service's files belong to another user: run \
+                 as that user, or give this stack its own prefix (SEEING_EYE_IPC_PREFIX)"
+                .into(),
+            O::VersionMismatch => "the service was made by a process built with another \
+                 iceoryx2 version: rebuild every binary"
+                .into(),
+            O::ExceedsMaxNumberOfNodes
+            | O::DoesNotSupportRequestedAmountOfPublishers
+            | O::DoesNotSupportRequestedAmountOfSubscribers
+            | O::DoesNotSupportRequestedAmountOfNodes => format!(
+                "the topic has no room for another port: too many processes on it, or dead \
+                 ones holding slots; {CLEAN_HINT}"
+            ),
+            _ => format!(
+                "its settings differ from this build's QoS for {type_name} (a process built \
+                 from other sources?)"
+            ),
+        },
+        PublishSubscribeOpenOrCreateError::PublishSubscribeCreateError(c) => match c {
+            PublishSubscribeCreateError::InsufficientPermissions => {
+                "cannot write iceoryx2's files (/tmp/iceoryx2, /dev/shm): check their owner".into()
+            }
+            _ => format!("the service could not be created; {CLEAN_HINT}"),
+        },
+        PublishSubscribeOpenOrCreateError::SystemInFlux => {
+            "another process creates and removes it over and over".into()
+        }
+    }
+}
+
+fn event_hint(e: &EventOpenOrCreateError) -> String {
+    match e {
+        EventOpenOrCreateError::EventOpenError(
+            EventOpenError::HangsInCreation | EventOpenError::ServiceInCorruptedState,
+        ) => format!("the service's files are only half there; {CLEAN_HINT}"),
+        EventOpenOrCreateError::EventOpenError(EventOpenError::InsufficientPermissions) => {
+            "the service's files belong to another user".into()
+        }
+        _ => CLEAN_HINT.to_string(),
     }
 }
 
@@ -366,22 +426,16 @@ impl SeqTracker {
     }
 }
 
-/// What [`clean_domain`] found and did.
-#[derive(Debug, Default, Clone, PartialEq, Eq)]
-pub struct DomainCleanup {
-    /// Dead nodes whose stale resources were removed.
-    pub dead_nodes_removed: Vec<String>,
-    /// Nodes still alive (their resources are theirs to remove).
-    pub alive_nodes: Vec<String>,
-    /// Whether the domain's node-counter segment was removed (only when no node is alive).
-    pub segment_removed: bool,
-}
-
-fn node_label(view: &impl iceoryx2::node::NodeView) -> String {
-    view.details()
+pub(crate) fn node_label(view: &impl iceoryx2::node::NodeView) -> String {
+    let name = view
+        .details()
         .as_ref()
         .map(|d| d.name().as_str().to_string())
-        .unwrap_or_else(|| format!("{:?}", view.id()))
+        .unwrap_or_else(|| "(unnamed)".into());
+    match view.id().pid::<ipc::Service>() {
+        Ok(pid) => format!("{name} (pid {})", pid.value()),
+        Err(_) => name,
+    }
 }
 
 /// Removes the stale resources of every dead node under `config`'s prefix. Call it when a
@@ -410,20 +464,6 @@ pub fn clean_dead_nodes(config: &Config) -> Result<DomainCleanup, IpcError> {
                 tracing::warn!(node = %label, error = ?e, "cannot remove a dead node's resources")
             }
         }
-    }
-    Ok(out)
-}
-
-/// Cleans dead nodes and, when no node of the domain is alive any more, removes the domain's
-/// last file (iceoryx2's node-counter segment), so a finished stack leaves nothing behind.
-pub fn clean_domain(config: &Config) -> Result<DomainCleanup, IpcError> {
-    let mut out = clean_dead_nodes(config)?;
-    if out.alive_nodes.is_empty() {
-        // SAFETY: no node of this domain is alive, which is the function's precondition; a node
-        // created concurrently would recreate the segment on its own.
-        out.segment_removed =
-            unsafe { iceoryx2::testing::remove_global_mgmt_segment::<ipc::Service>(config) }
-                .unwrap_or(false);
     }
     Ok(out)
 }

@@ -19,11 +19,13 @@ mod health;
 mod ipc;
 pub mod logging;
 mod rate;
+mod stale;
 
 pub use clock::monotonic_ns;
 pub use health::HealthReporter;
 pub use ipc::{
-    clean_dead_nodes, clean_domain, ipc_config, node_name, DomainCleanup, Ipc, IpcError, Publisher,
-    SeqTracker, Subscriber, DEFAULT_PREFIX, IPC_PREFIX_ENV, NODE_NAME_ENV,
+    clean_dead_nodes, ipc_config, node_name, Ipc, IpcError, Publisher, SeqTracker, Subscriber,
+    DEFAULT_PREFIX, IPC_PREFIX_ENV, NODE_NAME_ENV,
 };
 pub use rate::{LoopStats, RateLoop};
+pub use stale::{alive_nodes, clean_domain, DomainCleanup};

@@ -7,6 +7,7 @@
 //! for SIGTERM should the supervisor die, so no process outlives it.
 
 pub mod config;
+pub mod prefix_lock;
 
 use std::collections::VecDeque;
 use std::io::{BufRead, BufReader, Write};
@@ -19,6 +20,14 @@ use config::{Policy, RestartPolicy, ServiceConfig, StackConfig};
 use tracing::{error, info, warn};
 
 pub use ipc_runtime::NODE_NAME_ENV;
+pub use prefix_lock::{PrefixLock, PrefixLockError};
+
+/// Why a supervisor could not be built from its config.
+#[derive(Debug, thiserror::Error)]
+pub enum SupervisorError {
+    #[error("service `{service}`: binary {reason}")]
+    Binary { service: String, reason: String },
+}
 
 /// Where a service stands.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -106,15 +115,18 @@ impl Supervisor {
         config: &StackConfig,
         ipc_prefix: String,
         filter: impl Fn(&str) -> bool,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, SupervisorError> {
         let mut services = Vec::new();
         for s in config
             .services
             .iter()
             .filter(|s| s.enabled && filter(&s.name))
         {
-            let binary = config::resolve_binary(&s.binary)
-                .map_err(|e| format!("service `{}`: {e}", s.name))?;
+            let binary =
+                config::resolve_binary(&s.binary).map_err(|reason| SupervisorError::Binary {
+                    service: s.name.clone(),
+                    reason,
+                })?;
             services.push(Service {
                 config: s.clone(),
                 binary,

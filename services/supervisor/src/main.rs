@@ -8,7 +8,7 @@ use anyhow::{bail, Context, Result};
 use clap::Parser;
 use ipc_runtime::{config, logging, HealthReporter, Ipc, RateLoop};
 use ipc_types::HealthState;
-use supervisor::{config::StackConfig, log_event, Event, Supervisor};
+use supervisor::{config::StackConfig, log_event, Event, PrefixLock, Supervisor};
 use tracing::{info, warn};
 
 /// Starts every process of the seeing-eye stack, each as its own OS process, restarts the
@@ -29,6 +29,11 @@ struct Cli {
     /// Check the config (keys, values, binaries) and exit.
     #[arg(long)]
     check: bool,
+    /// Remove what earlier runs left under the stack's iceoryx2 prefix (dead nodes, half
+    /// removed services, stale shared memory) and exit; refuses while another supervisor runs
+    /// on it, and lists any process of the prefix still alive. Every start does the same.
+    #[arg(long, conflicts_with = "check")]
+    clean: bool,
     /// Under `cargo run`, the supervisor first builds the workspace's other binaries with its
     /// own profile so that every service it starts is current; this skips that step.
     #[arg(long)]
@@ -86,6 +91,32 @@ fn build_services_under_cargo(cli: &Cli) -> Result<()> {
     Ok(())
 }
 
+/// Says what an earlier run left under the prefix and what was done about it.
+fn report_stale(prefix: &str, stale: &ipc_runtime::DomainCleanup) {
+    if !stale.dead_nodes_removed.is_empty() {
+        warn!(nodes = ?stale.dead_nodes_removed, "removed resources of dead nodes from an earlier run");
+    }
+    if !stale.half_removed_services.is_empty() {
+        warn!(services = ?stale.half_removed_services, "removed services an earlier run left half removed");
+    }
+    if !stale.files_removed.is_empty() {
+        warn!(
+            files = stale.files_removed.len(),
+            "removed files an earlier run left under prefix {prefix}"
+        );
+    }
+    if !stale.alive_nodes.is_empty() {
+        warn!(
+            nodes = ?stale.alive_nodes,
+            "processes of prefix {prefix} are alive without a supervisor (an earlier run's, or tools): \
+             their topics are shared with this stack; `kill PID` ends them"
+        );
+    }
+    if !stale.removed_anything() && stale.alive_nodes.is_empty() {
+        info!("prefix {prefix} is clean");
+    }
+}
+
 /// The supervisor's exit code: 0, or that of the service whose exit ended the stack.
 fn run(cli: Cli) -> Result<i32> {
     build_services_under_cargo(&cli)?;
@@ -106,7 +137,8 @@ fn run(cli: Cli) -> Result<i32> {
         (cli.only.is_empty() || cli.only.iter().any(|o| o == n))
             && !cli.without.iter().any(|w| w == n)
     };
-    let mut sup = Supervisor::new(&stack, prefix.clone(), filter).map_err(anyhow::Error::msg)?;
+    let mut sup = Supervisor::new(&stack, prefix.clone(), filter)
+        .with_context(|| format!("{}", cli.config.display()))?;
     if cli.check {
         println!(
             "{}: ok, {} service(s) would start",
@@ -116,13 +148,27 @@ fn run(cli: Cli) -> Result<i32> {
         return Ok(0);
     }
 
+    // Held until this process exits, however it exits: no second supervisor starts on the
+    // prefix meanwhile, so what the sweep below finds dead is really dead.
+    let _claim = PrefixLock::acquire(&prefix)?;
     let ipc_config = ipc_runtime::ipc_config(Some(&prefix))?;
-    let stale = ipc_runtime::clean_dead_nodes(&ipc_config)?;
-    if !stale.dead_nodes_removed.is_empty() {
-        warn!(nodes = ?stale.dead_nodes_removed, "removed resources of dead nodes from an earlier run");
-    }
-    if !stale.alive_nodes.is_empty() {
-        warn!(nodes = ?stale.alive_nodes, prefix, "nodes of another stack are alive under this prefix");
+    let stale = ipc_runtime::clean_domain(&ipc_config)
+        .with_context(|| format!("cleaning the iceoryx2 prefix {prefix}"))?;
+    report_stale(&prefix, &stale);
+    if cli.clean {
+        println!(
+            "prefix {prefix}: removed {} dead node(s), {} half-removed service(s), {} file(s); {} process(es) alive{}",
+            stale.dead_nodes_removed.len(),
+            stale.half_removed_services.len(),
+            stale.files_removed.len(),
+            stale.alive_nodes.len(),
+            if stale.alive_nodes.is_empty() {
+                String::new()
+            } else {
+                format!(": {}", stale.alive_nodes.join(", "))
+            }
+        );
+        return Ok(if stale.alive_nodes.is_empty() { 0 } else { 1 });
     }
     let ipc = Ipc::with_config("supervisor", &ipc_config).context("supervisor node")?;
     let mut health = HealthReporter::new(&ipc).context("topic system/health")?;
@@ -150,11 +196,15 @@ fn run(cli: Cli) -> Result<i32> {
         // restart, and sweep now and then for nodes that died some other way.
         if someone_died || last_sweep.elapsed() >= Duration::from_secs(1) {
             last_sweep = Instant::now();
-            match ipc_runtime::clean_dead_nodes(&ipc_config) {
-                Ok(c) if !c.dead_nodes_removed.is_empty() => {
-                    info!(nodes = ?c.dead_nodes_removed, "cleaned dead nodes")
+            match ipc_runtime::clean_domain(&ipc_config) {
+                Ok(c) => {
+                    if !c.dead_nodes_removed.is_empty() {
+                        info!(nodes = ?c.dead_nodes_removed, "cleaned dead nodes");
+                    }
+                    if !c.half_removed_services.is_empty() {
+                        warn!(services = ?c.half_removed_services, "removed half-removed services");
+                    }
                 }
-                Ok(_) => {}
                 Err(e) => health.error(format!("dead node sweep: {e}")),
             }
         }
@@ -188,6 +238,9 @@ fn run(cli: Cli) -> Result<i32> {
     let cleanup = ipc_runtime::clean_domain(&ipc_config)?;
     if !cleanup.dead_nodes_removed.is_empty() {
         info!(nodes = ?cleanup.dead_nodes_removed, "cleaned nodes that did not exit cleanly");
+    }
+    if !cleanup.half_removed_services.is_empty() {
+        warn!(services = ?cleanup.half_removed_services, "removed half-removed services");
     }
     if cleanup.alive_nodes.is_empty() {
         info!("stopped; no shared memory left under prefix {prefix}");
