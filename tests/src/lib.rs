@@ -135,6 +135,43 @@ pub fn pid_alive(pid: u32) -> bool {
         .unwrap_or(false)
 }
 
+/// Pids of the processes whose parent is `pid`, with their command names (/proc's `comm`).
+pub fn children_of(pid: u32) -> Vec<(u32, String)> {
+    let mut out = Vec::new();
+    let Ok(entries) = std::fs::read_dir("/proc") else {
+        return out;
+    };
+    for e in entries.flatten() {
+        let Ok(child) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{child}/stat")) else {
+            continue;
+        };
+        // `pid (comm) state ppid ...`; comm may hold spaces and parentheses.
+        let (Some(open), Some(close)) = (stat.find('('), stat.rfind(')')) else {
+            continue;
+        };
+        let ppid = stat[close + 1..]
+            .split_whitespace()
+            .nth(1)
+            .and_then(|p| p.parse::<u32>().ok());
+        if ppid == Some(pid) {
+            out.push((child, stat[open + 1..close].to_string()));
+        }
+    }
+    out
+}
+
+/// The pid of the child of `supervisor` running the binary `name` (comm is cut at 15 bytes).
+pub fn child_named(supervisor: u32, name: &str) -> Option<u32> {
+    let comm: String = name.chars().take(15).collect();
+    children_of(supervisor)
+        .into_iter()
+        .find(|(_, c)| *c == comm)
+        .map(|(p, _)| p)
+}
+
 pub fn send_signal(pid: u32, sig: i32) {
     // SAFETY: plain kill(2).
     unsafe { libc::kill(pid as libc::pid_t, sig) };

@@ -227,6 +227,11 @@ fn malformed_configs_are_rejected_before_anything_starts() {
         &format!("[restart]\ninitial_backoff_ms = 900\nmax_backoff_ms = 100\n{GOOD_FIRST}"),
         &["restart.max_backoff_ms"],
     );
+    check_rejected(
+        "bad-stall",
+        &format!("{GOOD_FIRST}restart = {{ stall_ms = 40 }}\n"),
+        &["service[0].restart.stall_ms", "40 ms"],
+    );
     check_rejected("not-toml", "[[service]\nname=", &["line 1"]);
 }
 

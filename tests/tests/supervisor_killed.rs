@@ -25,29 +25,6 @@ fn start(prefix: &str, dir: &TempDir) -> Stack {
     )
 }
 
-/// Pids of the processes whose parent is `pid`.
-fn children_of(pid: u32) -> Vec<u32> {
-    let mut out = Vec::new();
-    for e in std::fs::read_dir("/proc").unwrap().flatten() {
-        let Ok(child) = e.file_name().to_string_lossy().parse::<u32>() else {
-            continue;
-        };
-        let Ok(stat) = std::fs::read_to_string(format!("/proc/{child}/stat")) else {
-            continue;
-        };
-        // Fields after the command's closing parenthesis: state, ppid, ...
-        let ppid = stat
-            .rsplit(')')
-            .next()
-            .and_then(|rest| rest.split_whitespace().nth(1))
-            .and_then(|p| p.parse::<u32>().ok());
-        if ppid == Some(pid) {
-            out.push(child);
-        }
-    }
-    out
-}
-
 /// Waits until the children of a dead supervisor have gone (PDEATHSIG) and no node of the
 /// prefix is alive: the next stack must not share its topics with the last one's leftovers.
 fn wait_for_the_stack_to_die(prefix: &str, children: &[u32]) {
@@ -113,7 +90,7 @@ fn assert_walks(stack: &Stack, what: &str) {
 /// then waits for the rest of the stack to follow it.
 fn kill_outright(mut stack: Stack, everyone: bool) {
     let pid = stack.child.id();
-    let children = children_of(pid);
+    let children: Vec<u32> = children_of(pid).into_iter().map(|(p, _)| p).collect();
     send_signal(pid, libc::SIGKILL);
     if everyone {
         for c in &children {
@@ -127,7 +104,7 @@ fn kill_outright(mut stack: Stack, everyone: bool) {
 /// Ctrl-C, then SIGKILL `after` later: the supervisor dies during its own stop.
 fn kill_during_stop(mut stack: Stack, after: Duration) {
     let pid = stack.child.id();
-    let children = children_of(pid);
+    let children: Vec<u32> = children_of(pid).into_iter().map(|(p, _)| p).collect();
     send_signal(pid, libc::SIGINT);
     std::thread::sleep(after);
     send_signal(pid, libc::SIGKILL);

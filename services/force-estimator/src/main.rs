@@ -81,6 +81,8 @@ fn run(cli: Cli) -> Result<()> {
     info!("waiting for robot/low_state");
     while ipc.keep_running() {
         if !state.wait(Duration::from_millis(100))? {
+            // Waiting for input is not a stall: keep the supervisor's heartbeat.
+            health.maybe_report_stats(stats)?;
             continue;
         }
         while let Some(c) = low_cmd.try_recv()? {

@@ -157,6 +157,8 @@ fn run(cli: Cli) -> Result<()> {
     );
     while ipc.keep_running() {
         if !state.wait(Duration::from_millis(100))? {
+            // Waiting for input is not a stall: keep the supervisor's heartbeat.
+            health.maybe_report_stats(stats)?;
             continue;
         }
         let rejected_before = (node.rejected_inputs, node.rejected_states);

@@ -1,4 +1,6 @@
-//! The process's own `Health`, published on `system/health` about twice a second.
+//! The process's own `Health`, published on `system/health` about twice a second, or as
+//! often as the supervisor asks (`SEEING_EYE_HEALTH_PERIOD_MS`): it is also the heartbeat by
+//! which the supervisor tells a stalled process from a live one.
 
 use std::time::{Duration, Instant};
 
@@ -18,6 +20,25 @@ pub struct HealthReporter {
     last_error: String,
 }
 
+/// Environment variable in which the supervisor sets a child's health period (ms).
+pub const HEALTH_PERIOD_ENV: &str = "SEEING_EYE_HEALTH_PERIOD_MS";
+
+/// The health period from `value` (the environment's), within 10 ms to 60 s, else the default.
+pub fn health_period(value: Option<&str>) -> Duration {
+    match value.map(|v| v.trim().parse::<u64>()) {
+        None => HealthReporter::DEFAULT_PERIOD,
+        Some(Ok(ms)) if (10..=60_000).contains(&ms) => Duration::from_millis(ms),
+        Some(_) => {
+            tracing::warn!(
+                value = value.unwrap_or_default(),
+                "{HEALTH_PERIOD_ENV} must be 10 to 60000 ms: using the default {:?}",
+                HealthReporter::DEFAULT_PERIOD
+            );
+            HealthReporter::DEFAULT_PERIOD
+        }
+    }
+}
+
 impl HealthReporter {
     pub const DEFAULT_PERIOD: Duration = Duration::from_millis(500);
 
@@ -25,7 +46,7 @@ impl HealthReporter {
         Ok(Self {
             publisher: ipc.publisher(&topics::HEALTH)?,
             node: FixedStr::new(ipc.name()),
-            period: Self::DEFAULT_PERIOD,
+            period: health_period(std::env::var(HEALTH_PERIOD_ENV).ok().as_deref()),
             last: None,
             state: HealthState::Starting,
             errors: 0,
@@ -91,5 +112,24 @@ impl HealthReporter {
             ..Default::default()
         };
         self.publisher.send(msg)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_period_comes_from_the_environment_within_bounds() {
+        assert_eq!(health_period(None), HealthReporter::DEFAULT_PERIOD);
+        assert_eq!(health_period(Some("50")), Duration::from_millis(50));
+        assert_eq!(health_period(Some(" 2000 ")), Duration::from_secs(2));
+        for bad in ["0", "9", "60001", "-5", "fast", ""] {
+            assert_eq!(
+                health_period(Some(bad)),
+                HealthReporter::DEFAULT_PERIOD,
+                "{bad}"
+            );
+        }
     }
 }

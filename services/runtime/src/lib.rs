@@ -22,7 +22,7 @@ mod rate;
 mod stale;
 
 pub use clock::monotonic_ns;
-pub use health::HealthReporter;
+pub use health::{health_period, HealthReporter, HEALTH_PERIOD_ENV};
 pub use ipc::{
     clean_dead_nodes, ipc_config, node_name, Ipc, IpcError, Publisher, SeqTracker, Subscriber,
     DEFAULT_PREFIX, IPC_PREFIX_ENV, NODE_NAME_ENV,

@@ -11,6 +11,7 @@
 //! max_backoff_ms = 8000
 //! max_restarts = 5          # more exits than this within window_s: give up
 //! window_s = 60
+//! stall_ms = 2000           # no health for this long (or stopped): killed and restarted; 0: off
 //!
 //! [[service]]
 //! name = "sim"
@@ -56,7 +57,8 @@ impl Default for StackSection {
             name: "stack".into(),
             ipc_prefix: None,
             shutdown_grace_ms: 3000,
-            rate_hz: 10.0,
+            // Fast enough to catch a 250 ms stall within a cycle or two.
+            rate_hz: 50.0,
         }
     }
 }
@@ -80,6 +82,11 @@ pub struct RestartPolicy {
     pub max_backoff_ms: u64,
     pub max_restarts: u32,
     pub window_s: f64,
+    /// A running service that publishes no health on `system/health` for this long, or stays
+    /// stopped (SIGSTOP) for this long, is taken for dead: SIGKILLed and restarted at once.
+    /// The supervisor asks it to report five times per stall window. 0 turns the watch off.
+    /// A service is watched for silence only once it has reported health.
+    pub stall_ms: u64,
 }
 
 impl Default for RestartPolicy {
@@ -90,7 +97,19 @@ impl Default for RestartPolicy {
             max_backoff_ms: 8000,
             max_restarts: 5,
             window_s: 60.0,
+            stall_ms: 2000,
         }
+    }
+}
+
+/// The shortest stall window: health is a message, and a loaded 2-core machine delays them.
+pub const MIN_STALL_MS: u64 = 100;
+
+impl RestartPolicy {
+    /// How often a watched service is asked to publish its health: five reports per stall
+    /// window, between 20 ms and the runtime's default half second.
+    pub fn health_period_ms(&self) -> Option<u64> {
+        (self.stall_ms > 0).then(|| (self.stall_ms / 5).clamp(20, 500))
     }
 }
 
@@ -103,6 +122,7 @@ pub struct RestartOverride {
     pub max_backoff_ms: Option<u64>,
     pub max_restarts: Option<u32>,
     pub window_s: Option<f64>,
+    pub stall_ms: Option<u64>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -138,6 +158,7 @@ impl ServiceConfig {
             max_backoff_ms: o.max_backoff_ms.unwrap_or(defaults.max_backoff_ms),
             max_restarts: o.max_restarts.unwrap_or(defaults.max_restarts),
             window_s: o.window_s.unwrap_or(defaults.window_s),
+            stall_ms: o.stall_ms.unwrap_or(defaults.stall_ms),
         }
     }
 }
@@ -155,6 +176,15 @@ fn check_policy(problems: &mut Vec<Invalid>, key: &str, p: &RestartPolicy) {
             format!(
                 "{} is below initial_backoff_ms {}",
                 p.max_backoff_ms, p.initial_backoff_ms
+            ),
+        ));
+    }
+    if p.stall_ms != 0 && p.stall_ms < MIN_STALL_MS {
+        problems.push(Invalid::new(
+            format!("{key}.stall_ms"),
+            format!(
+                "{} ms is below {MIN_STALL_MS} ms (0 turns the watch off)",
+                p.stall_ms
             ),
         ));
     }

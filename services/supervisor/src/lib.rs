@@ -1,5 +1,6 @@
 //! The supervisor: starts the stack's processes in order, restarts the ones that die with
-//! capped exponential backoff, gives up on a crash loop, cleans dead iceoryx2 nodes, and
+//! capped exponential backoff, takes a stalled one (no health for `stall_ms`, or stopped) for
+//! dead and replaces it at once, gives up on a crash loop, cleans dead iceoryx2 nodes, and
 //! stops everything in reverse order.
 //!
 //! Children run in their own process group, so a Ctrl-C at the terminal reaches only the
@@ -68,6 +69,14 @@ pub struct Service {
     pub last_exit: Option<String>,
     /// The exit code of a service whose exit ends the stack, once it has exited.
     pub ended_stack: Option<i32>,
+    /// When the current process last reported health.
+    last_health: Option<Instant>,
+    /// Since when the current process has been seen stopped (SIGSTOP, a debugger).
+    stopped_since: Option<Instant>,
+    /// The current process was killed for stalling: restart it without backoff.
+    killed_for_stall: bool,
+    /// Processes killed for stalling, over the supervisor's life.
+    pub stalls: u32,
 }
 
 impl Service {
@@ -79,10 +88,28 @@ impl Service {
 /// What a change of state was, for the log and the status table.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Event {
-    Started { name: String, pid: u32 },
-    Exited { name: String, how: String },
-    GaveUp { name: String, exits: usize },
-    StartFailed { name: String, reason: String },
+    Started {
+        name: String,
+        pid: u32,
+    },
+    Exited {
+        name: String,
+        how: String,
+    },
+    GaveUp {
+        name: String,
+        exits: usize,
+    },
+    StartFailed {
+        name: String,
+        reason: String,
+    },
+    /// Taken for dead and SIGKILLed: `why` says what was seen.
+    Stalled {
+        name: String,
+        pid: u32,
+        why: String,
+    },
 }
 
 fn describe(status: ExitStatus) -> String {
@@ -136,6 +163,10 @@ impl Supervisor {
                 started: None,
                 restarts: 0,
                 ended_stack: None,
+                last_health: None,
+                stopped_since: None,
+                killed_for_stall: false,
+                stalls: 0,
                 exits: VecDeque::new(),
                 consecutive_failures: 0,
                 last_exit: None,
@@ -151,6 +182,9 @@ impl Supervisor {
     fn spawn(&mut self, i: usize) -> Event {
         let s = &mut self.services[i];
         let mut cmd = Command::new(&s.binary);
+        if let Some(ms) = s.policy.health_period_ms() {
+            cmd.env(ipc_runtime::HEALTH_PERIOD_ENV, ms.to_string());
+        }
         cmd.args(&s.config.args)
             .envs(&s.config.env)
             .env(ipc_runtime::IPC_PREFIX_ENV, &self.ipc_prefix)
@@ -179,6 +213,9 @@ impl Supervisor {
                 s.child = Some(child);
                 s.started = Some(Instant::now());
                 s.state = ServiceState::Running;
+                s.last_health = None;
+                s.stopped_since = None;
+                s.killed_for_stall = false;
                 Event::Started { name, pid }
             }
             Err(e) => {
@@ -198,8 +235,8 @@ impl Supervisor {
 
     /// One supervision cycle: reaps exits, schedules and performs restarts. Returns what changed.
     pub fn poll(&mut self) -> Vec<Event> {
-        let mut events = Vec::new();
         let now = Instant::now();
+        let mut events = self.kill_stalled(now);
         for i in 0..self.services.len() {
             let s = &mut self.services[i];
             match s.state {
@@ -216,7 +253,10 @@ impl Supervisor {
                         }
                     };
                     s.child = None;
-                    let how = describe(status);
+                    let how = match (s.killed_for_stall, s.last_exit.take()) {
+                        (true, Some(stall)) => format!("{} ({stall})", describe(status)),
+                        _ => describe(status),
+                    };
                     s.last_exit = Some(how.clone());
                     events.push(Event::Exited {
                         name: s.config.name.clone(),
@@ -249,6 +289,9 @@ impl Supervisor {
                             name: s.config.name.clone(),
                             exits: s.exits.len(),
                         });
+                    } else if s.killed_for_stall {
+                        // Killed by us for stalling: what it drove waits for its successor.
+                        s.state = ServiceState::Backoff(now);
                     } else {
                         s.consecutive_failures += 1;
                         s.state =
@@ -261,6 +304,57 @@ impl Supervisor {
                 }
                 _ => {}
             }
+        }
+        events
+    }
+
+    /// A health report from `pid` arrived at `at` (the supervisor reads `system/health`).
+    pub fn on_health(&mut self, pid: u32, at: Instant) {
+        if let Some(s) = self
+            .services
+            .iter_mut()
+            .find(|s| s.state == ServiceState::Running && s.pid() == Some(pid))
+        {
+            s.last_health = Some(at);
+        }
+    }
+
+    /// SIGKILLs every running service that has been silent or stopped for its `stall_ms`; the
+    /// next [`Supervisor::poll`] reaps it and restarts it without backoff.
+    fn kill_stalled(&mut self, now: Instant) -> Vec<Event> {
+        let mut events = Vec::new();
+        for s in &mut self.services {
+            let (ServiceState::Running, Some(pid), false) = (s.state, s.pid(), s.killed_for_stall)
+            else {
+                continue;
+            };
+            if s.policy.stall_ms == 0 {
+                continue;
+            }
+            let window = Duration::from_millis(s.policy.stall_ms);
+            if is_stopped(pid) {
+                s.stopped_since.get_or_insert(now);
+            } else {
+                s.stopped_since = None;
+            }
+            let why = if let Some(since) = s.stopped_since.filter(|t| now - *t >= window) {
+                format!("stopped for {} ms", (now - since).as_millis())
+            } else if let Some(last) = s.last_health.filter(|t| now - *t >= window) {
+                format!("no health for {} ms", (now - last).as_millis())
+            } else {
+                continue;
+            };
+            // SAFETY: signalling our own child, which we have not reaped yet. SIGKILL also
+            // ends a stopped process.
+            unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) };
+            s.killed_for_stall = true;
+            s.stalls += 1;
+            s.last_exit = Some(format!("stalled: {why}"));
+            events.push(Event::Stalled {
+                name: s.config.name.clone(),
+                pid,
+                why,
+            });
         }
         events
     }
@@ -374,7 +468,23 @@ pub fn log_event(e: &Event) {
             error!(service = %name, "CRASH LOOP: exited {exits} times within its window; not restarting it again")
         }
         Event::StartFailed { name, reason } => error!(service = %name, "cannot start: {reason}"),
+        Event::Stalled { name, pid, why } => {
+            error!(service = %name, pid, "STALLED ({why}): killed, restarting it now")
+        }
     }
+}
+
+/// Whether `pid` is stopped (state `T` or `t` in /proc: SIGSTOP, SIGTSTP, a tracer).
+fn is_stopped(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .ok()
+        .and_then(|stat| {
+            stat.rsplit(')')
+                .next()
+                .and_then(|rest| rest.split_whitespace().next())
+                .map(|state| state == "T" || state == "t")
+        })
+        .unwrap_or(false)
 }
 
 #[cfg(test)]

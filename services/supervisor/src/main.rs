@@ -172,6 +172,10 @@ fn run(cli: Cli) -> Result<i32> {
     }
     let ipc = Ipc::with_config("supervisor", &ipc_config).context("supervisor node")?;
     let mut health = HealthReporter::new(&ipc).context("topic system/health")?;
+    // Every child's health is also its heartbeat (the stall watch).
+    let mut heartbeats = ipc
+        .subscriber_with_buffer(&ipc_types::topics::HEALTH, 256)
+        .context("topic system/health")?;
 
     info!(stack = %stack.stack.name, config = %cli.config.display(), prefix, services = sup.services.len(), "starting");
     if sup.services.is_empty() {
@@ -187,6 +191,16 @@ fn run(cli: Cli) -> Result<i32> {
     let mut last_sweep = Instant::now();
     health.set_state(HealthState::Running);
     while rate.tick(&ipc) {
+        loop {
+            match heartbeats.try_recv() {
+                Ok(Some(h)) => sup.on_health(h.pid, Instant::now()),
+                Ok(None) => break,
+                Err(e) => {
+                    health.error(format!("reading system/health: {e}"));
+                    break;
+                }
+            }
+        }
         let events = sup.poll();
         let someone_died = events.iter().any(|e| matches!(e, Event::Exited { .. }));
         for e in &events {
@@ -233,6 +247,7 @@ fn run(cli: Cli) -> Result<i32> {
     health.set_state(HealthState::Stopping);
     let _ = health.report(rate.stats());
     sup.stop_all();
+    drop(heartbeats);
     drop(health);
     drop(ipc);
     let cleanup = ipc_runtime::clean_domain(&ipc_config)?;
