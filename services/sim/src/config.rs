@@ -26,6 +26,9 @@ pub struct SimConfig {
     pub noise: SensorNoise,
     #[serde(default)]
     pub lidar: crate::lidar::LidarConfig,
+    /// The joint motors: the realistic model unless `ideal = true` (see [`crate::actuator`]).
+    #[serde(default)]
+    pub actuator: crate::ActuatorConfig,
     /// The world, the start pose, the person and their script. None: an open floor.
     #[serde(default)]
     pub scenario: Option<PathBuf>,
@@ -148,6 +151,9 @@ impl Validate for SimConfig {
         check_range(p, "motors.damping_kd", self.motors.damping_kd, 0.0, 50.0);
         check_range(p, "motors.hold_kp", self.motors.hold_kp, 0.0, 500.0);
         check_range(p, "motors.hold_kd", self.motors.hold_kd, 0.0, 50.0);
+        for (key, why) in self.actuator.problems("actuator") {
+            p.push(Invalid::new(key, why));
+        }
         if let Err(e) = self.lidar.validate() {
             p.push(Invalid::new("lidar", e));
         }
@@ -173,6 +179,7 @@ impl SimConfig {
             solver_iterations: self.physics.solver_iterations,
             ground_friction: self.physics.ground_friction,
             damping_mode_kd: self.motors.damping_kd,
+            actuator: self.actuator,
             ..Default::default()
         }
     }

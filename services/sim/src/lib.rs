@@ -2,6 +2,9 @@
 //! process that stands in for the robot in the stack.
 //!
 //! - [`physics`]: the rapier3d multibody robot with motor-level PD at the physics rate.
+//! - [`actuator`]: the joint motors as the robot has them (torque-speed envelope, rotor
+//!   inertia, friction, the board's quantised gains), or the ideal motor; [`condition`]: the
+//!   named simulated robots evaluations run on.
 //! - [`sensors`]: IMU, encoders, torque estimates and foot forces with seeded noise.
 //! - [`watchdog`]: what the motors do when commands stop.
 //! - [`world`]: the map extruded into walls, and obstacles; [`lidar`]: the 2D scanner.
@@ -9,6 +12,8 @@
 //! - [`leash`]: the person on the leash and their tugs; [`scenario`]: the TOML that sets a run up.
 //! - [`node`]: the process's logic without IPC.
 
+pub mod actuator;
+pub mod condition;
 pub mod config;
 pub mod leash;
 pub mod lidar;
@@ -21,5 +26,7 @@ pub mod sensors;
 pub mod watchdog;
 pub mod world;
 
+pub use actuator::ActuatorConfig;
+pub use condition::Condition;
 pub use motor::{MotorCommand, MotorLimits};
 pub use physics::{BaseState, PhysicsConfig, SimRobot};

@@ -1,4 +1,5 @@
-//! The motor-level law the A1's motor controllers run, evaluated at the physics rate.
+//! What a motor is told ([`MotorCommand`], from a `LowCmd`) and its limits; the law that turns
+//! a command into torque is the actuator model's ([`crate::actuator`]).
 
 use ipc_types::motor_mode;
 
@@ -77,65 +78,9 @@ pub struct MotorLimits {
     pub damping_mode_kd: f64,
 }
 
-/// Torque for one physics step: PD plus feed-forward, clipped to the effort limit; above the
-/// speed limit the motor cannot push further in the direction it already turns (back-EMF).
-pub fn motor_torque(cmd: &MotorCommand, q: f64, dq: f64, limits: &MotorLimits) -> f64 {
-    let tau = if cmd.mode == motor_mode::SERVO {
-        cmd.kp * (cmd.q_rad - q) + cmd.kd * (cmd.dq_rad_s - dq) + cmd.tau_ff_nm
-    } else {
-        -limits.damping_mode_kd * dq
-    };
-    let mut tau = tau.clamp(-limits.effort_nm, limits.effort_nm);
-    if dq.abs() >= limits.velocity_rad_s && tau * dq > 0.0 {
-        tau = 0.0;
-    }
-    if tau.is_finite() {
-        tau
-    } else {
-        0.0
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    const L: MotorLimits = MotorLimits {
-        effort_nm: 33.5,
-        velocity_rad_s: 21.0,
-        damping_mode_kd: 2.0,
-    };
-
-    #[test]
-    fn pd_with_feed_forward() {
-        let c = MotorCommand {
-            mode: motor_mode::SERVO,
-            q_rad: 1.0,
-            dq_rad_s: 0.5,
-            kp: 20.0,
-            kd: 0.5,
-            tau_ff_nm: 1.0,
-        };
-        // 20 * (1.0 - 0.8) + 0.5 * (0.5 - 0.1) + 1.0 = 4.0 + 0.2 + 1.0
-        assert!((motor_torque(&c, 0.8, 0.1, &L) - 5.2).abs() < 1e-12);
-    }
-
-    #[test]
-    fn effort_and_speed_limits() {
-        let c = MotorCommand::hold(10.0, 100.0, 0.0);
-        assert_eq!(motor_torque(&c, 0.0, 0.0, &L), 33.5);
-        assert_eq!(
-            motor_torque(&c, 0.0, 25.0, &L),
-            0.0,
-            "no push beyond the speed limit"
-        );
-        assert_eq!(motor_torque(&c, 0.0, -25.0, &L), 33.5, "braking is allowed");
-    }
-
-    #[test]
-    fn damping_mode_brakes() {
-        assert_eq!(motor_torque(&MotorCommand::DAMPING, 1.0, 3.0, &L), -6.0);
-    }
 
     #[test]
     fn non_finite_commands_are_rejected() {

@@ -13,7 +13,8 @@ use nalgebra::{UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
 use robot_model::{RobotModel, Shape};
 
-use crate::motor::{motor_torque, MotorCommand, MotorLimits};
+use crate::actuator::ActuatorConfig;
+use crate::motor::{MotorCommand, MotorLimits};
 
 /// The robot's parts collide with the world, never with each other: the URDF's primitives
 /// overlap at the joints (thigh and calf boxes at the knee), and contact between them would
@@ -51,6 +52,9 @@ pub struct PhysicsConfig {
     pub gravity_m_s2: f64,
     /// Viscous coefficient of a motor in damping mode.
     pub damping_mode_kd: f64,
+    /// The joint motors. The default is the ideal motor, which the tests and tools were
+    /// written against; the `sim` process's config chooses for the stack.
+    pub actuator: ActuatorConfig,
 }
 
 impl Default for PhysicsConfig {
@@ -61,6 +65,7 @@ impl Default for PhysicsConfig {
             ground_friction: 0.8,
             gravity_m_s2: 9.81,
             damping_mode_kd: 2.0,
+            actuator: ActuatorConfig::IDEAL,
         }
     }
 }
@@ -263,10 +268,24 @@ impl SimRobot {
                 .multibody_joints
                 .get_multibody_mut(multibody)
                 .expect("multibody");
+            // Joint friction and rotor inertia act inside the solver (implicitly), where a
+            // large viscous coefficient stays stable at the physics rate.
+            let a = &config.actuator;
+            let dof = |k: usize| 6 + links[k] - 1;
             let damping = mb.damping_mut();
             damping.fill(0.0);
             for (k, j) in model.joints.iter().enumerate() {
-                damping[6 + links[k] - 1] = j.damping_nm_s_per_rad as f32;
+                damping[dof(k)] = a.viscous_friction(k, j.damping_nm_s_per_rad) as f32;
+            }
+            let armature = mb.armature_mut();
+            armature.fill(0.0);
+            for k in 0..model.joints.len() {
+                armature[dof(k)] = a.armature() as f32;
+            }
+            let frictions = mb.frictions_mut();
+            frictions.fill(0.0);
+            for (k, j) in model.joints.iter().enumerate() {
+                frictions[dof(k)] = a.coulomb_friction(j.friction_nm) as f32;
             }
         }
         let limits = model
@@ -613,7 +632,10 @@ impl SimRobot {
         let q = self.joint_positions();
         let dq = self.joint_velocities();
         for k in 0..12 {
-            self.last_torques[k] = motor_torque(&commands[k], q[k], dq[k], &self.limits[k]);
+            self.last_torques[k] =
+                self.config
+                    .actuator
+                    .torque(&commands[k], q[k], dq[k], &self.limits[k]);
         }
         for (k, j) in self.model.joints.iter().enumerate() {
             let child = self.bodies[j.child];

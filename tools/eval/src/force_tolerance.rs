@@ -136,14 +136,16 @@ pub fn learned(
     })
 }
 
-/// One trial of the controller `make` builds.
+/// One trial of the controller `make` builds, on the simulated robot `physics` describes
+/// (a [`sim::Condition`]'s, usually).
 pub fn run_trial(
     model: &RobotModel,
+    physics: PhysicsConfig,
     seed: u64,
     push: Option<Push>,
     make: &MakeController,
 ) -> Trial {
-    let mut robot = SimRobot::new(model, PhysicsConfig::default());
+    let mut robot = SimRobot::new(model, physics);
     let mut sensors = Sensors::new(SensorNoise::default(), ChaCha8Rng::seed_from_u64(seed));
     let mut ctrl = make(model);
     let dt = robot.config().dt_s;
@@ -190,10 +192,16 @@ pub struct Summary {
 
 /// Runs `n` trials of one controller from `seed` on `threads` threads, printing progress.
 /// Every controller meets the same pushes: trial k's push depends only on `seed` and k.
-pub fn evaluate(n: usize, seed: u64, threads: usize, make: &MakeController) -> Summary {
+pub fn evaluate(
+    n: usize,
+    seed: u64,
+    threads: usize,
+    physics: PhysicsConfig,
+    make: &MakeController,
+) -> Summary {
     let model = model();
     let start = Instant::now();
-    let reference = run_trial(&model, seed, None, make);
+    let reference = run_trial(&model, physics, seed, None, make);
     let model = &model;
     let trials: Vec<Trial> = crate::run_parallel(
         n,
@@ -201,7 +209,7 @@ pub fn evaluate(n: usize, seed: u64, threads: usize, make: &MakeController) -> S
         |k| {
             let s = seed + 1 + k as u64;
             let mut rng = ChaCha8Rng::seed_from_u64(s);
-            run_trial(model, s, Some(Push::draw(&mut rng)), make)
+            run_trial(model, physics, s, Some(Push::draw(&mut rng)), make)
         },
         |d, n, eta, _| {
             if d % 50 == 0 || d == n {

@@ -45,3 +45,35 @@ pub fn run_parallel<T: Send>(
     out.sort_by_key(|(k, _)| *k);
     out.into_iter().map(|(_, r)| r).collect()
 }
+
+/// The 95% Wilson score interval of `k` successes in `n` trials (falls in trials): unlike the
+/// normal approximation it stays inside [0, 1] and means something at 0 or n successes.
+pub fn wilson_interval_95(k: usize, n: usize) -> (f64, f64) {
+    if n == 0 {
+        return (0.0, 1.0);
+    }
+    let (k, n, z) = (k as f64, n as f64, 1.959_963_985);
+    let p = k / n;
+    let denom = 1.0 + z * z / n;
+    let centre = (p + z * z / (2.0 * n)) / denom;
+    let half = z / denom * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt();
+    ((centre - half).max(0.0), (centre + half).min(1.0))
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn wilson_intervals_match_worked_values() {
+        // 1 of 10: p = 0.1, z = 1.96: centre (0.1 + 0.19208) / 1.38415 = 0.21100, half
+        // 1.96 / 1.38415 * sqrt(0.009 + 0.0096040) = 0.19314.
+        let (lo, hi) = super::wilson_interval_95(1, 10);
+        assert!(
+            (lo - 0.01787).abs() < 1e-4 && (hi - 0.40415).abs() < 1e-4,
+            "{lo} {hi}"
+        );
+        // None of 100 still leaves room for falls: up to 3.7%.
+        let (lo, hi) = super::wilson_interval_95(0, 100);
+        assert!(lo == 0.0 && (hi - 0.03699).abs() < 1e-4, "{lo} {hi}");
+        assert_eq!(super::wilson_interval_95(0, 0), (0.0, 1.0));
+    }
+}

@@ -51,6 +51,11 @@ enum Command {
         /// Leave out the model-based controller.
         #[arg(long)]
         no_model_based: bool,
+        /// The simulated robot: `ideal` (the paper comparison's, and what the shipped
+        /// controllers were tuned on), `actuator` (torque-speed envelope, rotor inertia,
+        /// joint friction, quantised gains), `motor-weak` (those at 85% strength).
+        #[arg(long, value_enum, default_value_t = sim::Condition::Ideal)]
+        condition: sim::Condition,
     },
     /// Two `force-tolerance` CSVs of the same trials (one --seed and --trials), compared trial
     /// by trial: the trials each controller fell in alone, McNemar's exact two-sided p-value
@@ -212,6 +217,10 @@ enum Command {
         /// With --learned: the policy alone, without the tracking trim.
         #[arg(long, requires = "learned")]
         no_tracking_trim: bool,
+        /// The joint motors of this simulation condition instead of the sim config's
+        /// `[actuator]` table (`ideal`, `actuator`, `motor-weak`).
+        #[arg(long, value_enum)]
+        condition: Option<sim::Condition>,
     },
     /// Guided walks on the hallway: the simulated A1 under the model-based controller, the
     /// planner on the simulation's scans, the guide choosing goals from a scripted person's
@@ -348,12 +357,24 @@ fn run(cli: Cli) -> Result<()> {
             output,
             learned,
             no_tracking_trim,
+            condition,
         } => {
             anyhow::ensure!(
                 runs > 0 && threads > 0,
                 "--runs and --threads must be at least 1"
             );
-            let sim: sim::config::SimConfig = ipc_runtime::config::load(&sim_config)?;
+            let mut sim: sim::config::SimConfig = ipc_runtime::config::load(&sim_config)?;
+            if let Some(c) = condition {
+                sim.actuator = c.physics().actuator;
+            }
+            println!(
+                "eval demo: {} motors",
+                if sim.actuator.ideal {
+                    "ideal"
+                } else {
+                    "realistic"
+                }
+            );
             let scenario_path = scenario
                 .or_else(|| sim.scenario.clone())
                 .with_context(|| format!("{}: no scenario", sim_config.display()))?;
@@ -609,6 +630,7 @@ fn run(cli: Cli) -> Result<()> {
             learned,
             tracking_trim,
             no_model_based,
+            condition,
         } => {
             use eval::force_tolerance::{self as ft, MakeController};
             anyhow::ensure!(
@@ -648,16 +670,21 @@ fn run(cli: Cli) -> Result<()> {
                 }
             }
             anyhow::ensure!(!controllers.is_empty(), "no controller to evaluate");
-            println!("eval force-tolerance: {trials} trials, 0.5 m/s for 5 s, one push of 25-100 N for 0.25-0.5 s starting 1-2 s in");
+            println!("eval force-tolerance: {trials} trials on the `{}` simulation, 0.5 m/s for 5 s, one push of 25-100 N for 0.25-0.5 s starting 1-2 s in", condition.name());
             std::fs::create_dir_all(&output)
                 .with_context(|| format!("creating {}", output.display()))?;
             let mut rows = Vec::new();
             for (name, make) in &controllers {
                 println!("controller {name}:");
-                let s = ft::evaluate(trials, seed, threads, make.as_ref());
-                let csv = output.join(format!("force-tolerance-{name}.csv"));
+                let s = ft::evaluate(trials, seed, threads, condition.physics(), make.as_ref());
+                // The ideal simulation keeps the file names older runs and docs use.
+                let stem = match condition {
+                    sim::Condition::Ideal => name.clone(),
+                    c => format!("{name}-{}", c.name()),
+                };
+                let csv = output.join(format!("force-tolerance-{stem}.csv"));
                 std::fs::write(&csv, ft::csv(&s))?;
-                let svg = output.join(format!("force-tolerance-{name}.svg"));
+                let svg = output.join(format!("force-tolerance-{stem}.svg"));
                 std::fs::write(&svg, ft::svg(&s, name))?;
                 println!(
                     "{:.0} s; trials in {}, plot in {}",
@@ -675,7 +702,7 @@ fn run(cli: Cli) -> Result<()> {
                 );
             }
             for (name, s) in &rows {
-                println!("force-tolerance controller={name} trials={trials} fell={:.4} drift_mean={:.4} drift_sd={:.4}", s.fell, s.drift_mean, s.drift_sd);
+                println!("force-tolerance controller={name} condition={} trials={trials} fell={:.4} drift_mean={:.4} drift_sd={:.4}", condition.name(), s.fell, s.drift_mean, s.drift_sd);
             }
         }
         Command::TugDetection {
