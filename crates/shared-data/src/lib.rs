@@ -21,8 +21,29 @@ pub fn data_dir() -> PathBuf {
     match std::env::var_os(DATA_DIR_ENV) {
         Some(dir) if !dir.is_empty() => PathBuf::from(dir),
         // This crate sits at <checkout>/crates/shared-data.
-        _ => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"),
+        _ => lexically_normal(
+            &PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"),
+        ),
     }
+}
+
+/// `path` with `..` folded into what it climbs out of, so that messages show the folder a
+/// person would type (the folder need not exist, so this cannot ask the file system).
+fn lexically_normal(path: &std::path::Path) -> PathBuf {
+    use std::path::Component;
+    let mut out = PathBuf::new();
+    for c in path.components() {
+        match c {
+            Component::ParentDir
+                if matches!(out.components().next_back(), Some(Component::Normal(_))) =>
+            {
+                out.pop();
+            }
+            Component::CurDir => {}
+            other => out.push(other),
+        }
+    }
+    out
 }
 
 /// The file `relative` (e.g. `maps/depot.yaml`) of the data folder, or `None` after printing
@@ -62,6 +83,18 @@ fn find(dir: &std::path::Path, relative: &str) -> Result<PathBuf, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_default_folder_is_shown_without_dot_dots() {
+        let p = lexically_normal(std::path::Path::new(
+            "/a/b/crates/shared-data/../../../shared/data",
+        ));
+        assert_eq!(p, PathBuf::from("/a/shared/data"));
+        assert_eq!(
+            lexically_normal(std::path::Path::new("../x/./y")),
+            PathBuf::from("../x/y")
+        );
+    }
 
     #[test]
     fn finds_files_and_says_what_is_missing() {

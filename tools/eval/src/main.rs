@@ -123,6 +123,10 @@ enum Command {
         /// learned` runs it (the controller is then named NAME+trim).
         #[arg(long, requires = "learned")]
         tracking_trim: bool,
+        /// The simulated robot: `ideal` (what the force estimator was trained on),
+        /// `actuator` (the realistic motors), `motor-weak`.
+        #[arg(long, value_enum, default_value_t = sim::Condition::Ideal)]
+        condition: sim::Condition,
     },
     /// The tug detector over a recorded signal (a CSV: one value per line, or --column NAME
     /// with a header line), at the detector's rates unless overridden. Prints one line per
@@ -720,6 +724,7 @@ fn run(cli: Cli) -> Result<()> {
             learned,
             learned_no_force,
             tracking_trim,
+            condition,
         } => {
             use eval::tug_detection::{self as td, Which};
             anyhow::ensure!(
@@ -781,10 +786,11 @@ fn run(cli: Cli) -> Result<()> {
             // (protocol, (accuracy, fpr) per detector, share fallen)
             type Row = (String, [(f64, f64); 3], f64);
             let mut table: Vec<Row> = Vec::new();
-            println!("eval tug-detection: controller {controller}, {trials} trials per level; force-estimator: delta {delta}; force-estimator-tuned: delta {tuned_delta}, refractory {tuned_refractory} samples, min peak {tuned_min_peak}, earliest peak first; accelerometer: delta {accel_delta} m/s^2");
+            println!("eval tug-detection: controller {controller} on the `{}` simulation, {trials} trials per level; force-estimator: delta {delta}; force-estimator-tuned: delta {tuned_delta}, refractory {tuned_refractory} samples, min peak {tuned_min_peak}, earliest peak first; accelerometer: delta {accel_delta} m/s^2", condition.name());
             let mut run = |name: String, plans: Vec<td::TrialPlan>| {
                 let res = td::run_all(
                     &model,
+                    condition.physics(),
                     &cnn,
                     &plans,
                     detectors,
@@ -820,9 +826,14 @@ fn run(cli: Cli) -> Result<()> {
             }
             std::fs::create_dir_all(&output)
                 .with_context(|| format!("creating {}", output.display()))?;
-            let csv = output.join("tug-detection.csv");
+            // The ideal simulation keeps the file names older runs and docs use.
+            let suffix = match condition {
+                sim::Condition::Ideal => String::new(),
+                c => format!("-{}", c.name()),
+            };
+            let csv = output.join(format!("tug-detection{suffix}.csv"));
             std::fs::write(&csv, td::csv(&rows))?;
-            let svg = output.join("tug-detection.svg");
+            let svg = output.join(format!("tug-detection{suffix}.svg"));
             let plot: Vec<td::LevelScores> = table
                 .iter()
                 .filter_map(|(n, s, _)| n.parse::<f64>().ok().map(|fy| (fy, *s)))
@@ -854,7 +865,8 @@ fn run(cli: Cli) -> Result<()> {
             for (k, w) in Which::ALL.iter().enumerate() {
                 for (name, s, _) in &table {
                     println!(
-                        "tug-detection controller={controller} method={} fy={name} accuracy={:.3} fpr={:.3}",
+                        "tug-detection controller={controller} condition={} method={} fy={name} accuracy={:.3} fpr={:.3}",
+                        condition.name(),
                         w.name(),
                         s[k].0,
                         s[k].1

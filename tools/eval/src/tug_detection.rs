@@ -224,12 +224,13 @@ impl Which {
 /// [`crate::force_tolerance::model_based`]) walking at 0.5 m/s.
 pub fn run_trial(
     model: &RobotModel,
+    physics: PhysicsConfig,
     cnn: &ForceCnn,
     plan: &TrialPlan,
     detectors: Detectors,
     make: &MakeController,
 ) -> TrialResult {
-    let mut robot = SimRobot::new(model, PhysicsConfig::default());
+    let mut robot = SimRobot::new(model, physics);
     let mut sensors = Sensors::new(
         SensorNoise::default(),
         ChaCha8Rng::seed_from_u64(plan.seed ^ 0xACC),
@@ -307,8 +308,10 @@ pub fn run_trial(
 }
 
 /// Runs `plans` on `threads` threads, printing progress every 10%.
+#[allow(clippy::too_many_arguments)]
 pub fn run_all(
     model: &RobotModel,
+    physics: PhysicsConfig,
     cnn: &ForceCnn,
     plans: &[TrialPlan],
     detectors: Detectors,
@@ -322,7 +325,7 @@ pub fn run_all(
     crate::run_parallel(
         n,
         threads,
-        |k| run_trial(model, cnn, &plans[k], detectors, make),
+        |k| run_trial(model, physics, cnn, &plans[k], detectors, make),
         |d, n, eta, _| {
             if d.is_multiple_of(step) || d == n {
                 let el = start.elapsed().as_secs_f64();

@@ -20,7 +20,14 @@ fn the_trial_walks_with_the_controller_it_is_given() {
         accelerometer: intent::TugDetectorConfig::with_delta(2.0),
     };
     let plan = paper_trial(3, 60.0);
-    let mpc = run_trial(&model, &cnn, &plan, detectors, &model_based);
+    let mpc = run_trial(
+        &model,
+        Default::default(),
+        &cnn,
+        &plan,
+        detectors,
+        &model_based,
+    );
     assert!(!mpc.fell, "the model-based controller fell");
     assert!(
         mpc.estimator.detected[0],
@@ -35,7 +42,14 @@ fn the_trial_walks_with_the_controller_it_is_given() {
     for force in [Some(cnn.clone()), None] {
         let reads_force = force.is_some();
         let make = learned(&untrained, force, false);
-        let r = run_trial(&model, &cnn, &plan, detectors, make.as_ref());
+        let r = run_trial(
+            &model,
+            Default::default(),
+            &cnn,
+            &plan,
+            detectors,
+            make.as_ref(),
+        );
         assert!(
             r.fell,
             "an untrained policy walked (reads force: {reads_force})"
