@@ -65,6 +65,62 @@ pub fn spawn_publish(prefix: &str, args: &[&str]) -> std::process::Child {
         .expect("start publish")
 }
 
+/// `publish planner/cmd_vel` at 20 Hz asking `vx_m_s` forward, as a teleoperator (or the
+/// planner) would; kill it when done.
+pub fn spawn_teleop(prefix: &str, vx_m_s: f64) -> std::process::Child {
+    let json = format!(r#"{{"vx_m_s": {vx_m_s}}}"#);
+    spawn_publish(
+        prefix,
+        &["planner/cmd_vel", "--rate-hz", "20", "--json", &json],
+    )
+}
+
+/// What the simulated robot did on a teleoperated walk ([`teleop_walk`]).
+#[derive(Debug, Clone, Copy)]
+pub struct Walk {
+    /// Forward (world x) from the walk's start to its end.
+    pub moved_m: f64,
+    /// Simulated seconds the walk lasted.
+    pub sim_s: f64,
+    /// Whether the robot fell while standing up or walking.
+    pub fallen: bool,
+}
+
+/// On a stack with `sim` and `locomotion`: waits for locomotion's estimate (it is up), gives
+/// the stand-up ramp 2 s, then asks `vx_m_s` forward for `seconds` of wall time. Panics with
+/// the stack's log if locomotion never comes up.
+pub fn teleop_walk(stack: &Stack, vx_m_s: f64, seconds: f64) -> Walk {
+    use ipc_types::topics;
+    let config = ipc_runtime::ipc_config(Some(&stack.prefix)).unwrap();
+    let ipc = ipc_runtime::Ipc::with_config("walk-observer", &config).unwrap();
+    let mut truth = ipc.subscriber_with_buffer(&topics::SIM_TRUTH, 256).unwrap();
+    let mut velocity = ipc.subscriber(&topics::BASE_VELOCITY).unwrap();
+    wait_for(Duration::from_secs(30), || velocity.latest().unwrap()).unwrap_or_else(|| {
+        panic!(
+            "locomotion never published estimate/base_velocity:\n{}",
+            stack.log_text()
+        )
+    });
+    std::thread::sleep(Duration::from_secs(2));
+    let start = wait_for(Duration::from_secs(5), || truth.latest().unwrap())
+        .unwrap_or_else(|| panic!("no sim/truth:\n{}", stack.log_text()));
+    let mut teleop = spawn_teleop(&stack.prefix, vx_m_s);
+    std::thread::sleep(Duration::from_secs_f64(seconds));
+    let _ = teleop.kill();
+    let _ = teleop.wait();
+    let mut fallen = start.fallen != 0;
+    let mut last = start;
+    while let Some(t) = truth.try_recv().unwrap() {
+        fallen |= t.fallen != 0;
+        last = t;
+    }
+    Walk {
+        moved_m: last.position_m[0] - start.position_m[0],
+        sim_s: (last.header.sim_time_ns - start.header.sim_time_ns) as f64 / 1e9,
+        fallen,
+    }
+}
+
 /// The repository root: services find `config/` relative to it, as under the supervisor.
 pub fn workspace_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -97,16 +97,7 @@ fn a_tug_in_the_simulation_is_a_peak_of_its_sign_and_a_tug_event_of_its_side() {
     let mut fell_at: Option<f64> = None;
     wait_for(Duration::from_secs(30), || velocity.latest().unwrap())
         .unwrap_or_else(|| panic!("no estimate/base_velocity:\n{}", stack.log_text()));
-    let mut teleop = spawn_publish(
-        &prefix,
-        &[
-            "planner/cmd_vel",
-            "--rate-hz",
-            "20",
-            "--json",
-            r#"{"vx_m_s": 0.3}"#,
-        ],
-    );
+    let mut teleop = spawn_teleop(&prefix, 0.3);
     let mut samples: Vec<(f64, f32)> = Vec::new();
     let mut events = Vec::new();
     let deadline = std::time::Instant::now() + Duration::from_secs(40);

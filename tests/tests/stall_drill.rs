@@ -32,16 +32,7 @@ fn a_stopped_controller_is_replaced_before_the_robot_damps_and_a_stopped_child_d
     wait_for(Duration::from_secs(30), || velocity.latest().unwrap())
         .unwrap_or_else(|| panic!("locomotion never came up:\n{}", stack.log_text()));
     std::thread::sleep(Duration::from_secs(2));
-    let mut teleop = spawn_publish(
-        &prefix,
-        &[
-            "planner/cmd_vel",
-            "--rate-hz",
-            "20",
-            "--json",
-            r#"{"vx_m_s": 0.3}"#,
-        ],
-    );
+    let mut teleop = spawn_teleop(&prefix, 0.3);
     std::thread::sleep(Duration::from_secs(2));
     let supervisor = stack.child.id();
     let old = child_named(supervisor, "locomotion").expect("locomotion's pid");

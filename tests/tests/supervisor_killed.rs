@@ -8,8 +8,7 @@
 
 use std::time::{Duration, Instant};
 
-use ipc_runtime::{ipc_config, Ipc};
-use ipc_types::topics;
+use ipc_runtime::ipc_config;
 use stack_tests::*;
 
 /// The services of the main command that make the robot walk on a velocity command.
@@ -43,45 +42,17 @@ fn wait_for_the_stack_to_die(prefix: &str, children: &[u32]) {
 
 /// The stack walks: locomotion up, then 3 s of 0.4 m/s forward move the robot without a fall.
 fn assert_walks(stack: &Stack, what: &str) {
-    let config = ipc_config(Some(&stack.prefix)).unwrap();
-    let ipc = Ipc::with_config("killed-observer", &config).unwrap();
-    let mut truth = ipc.subscriber_with_buffer(&topics::SIM_TRUTH, 256).unwrap();
-    let mut velocity = ipc.subscriber(&topics::BASE_VELOCITY).unwrap();
-    wait_for(Duration::from_secs(30), || velocity.latest().unwrap()).unwrap_or_else(|| {
-        panic!(
-            "{what}: locomotion never published its estimate:\n{}",
-            stack.log_text()
-        )
-    });
-    // The stand-up ramp.
-    std::thread::sleep(Duration::from_secs(2));
-    let start = wait_for(Duration::from_secs(5), || truth.latest().unwrap())
-        .unwrap_or_else(|| panic!("{what}: no sim/truth:\n{}", stack.log_text()));
-    let mut teleop = spawn_publish(
-        &stack.prefix,
-        &[
-            "planner/cmd_vel",
-            "--rate-hz",
-            "20",
-            "--json",
-            r#"{"vx_m_s": 0.4}"#,
-        ],
-    );
-    std::thread::sleep(Duration::from_secs(3));
-    let _ = teleop.kill();
-    let _ = teleop.wait();
-    let mut fallen = start.fallen != 0;
-    let mut last = start;
-    while let Some(t) = truth.try_recv().unwrap() {
-        fallen |= t.fallen != 0;
-        last = t;
-    }
-    let moved = last.position_m[0] - start.position_m[0];
-    eprintln!("{what}: walked {moved:.2} m");
-    assert!(!fallen, "{what}: the robot fell:\n{}", stack.log_text());
+    let walk = teleop_walk(stack, 0.4, 3.0);
+    eprintln!("{what}: walked {:.2} m", walk.moved_m);
     assert!(
-        moved > 0.5,
-        "{what}: walked only {moved:.2} m in 3 s at 0.4 m/s:\n{}",
+        !walk.fallen,
+        "{what}: the robot fell:\n{}",
+        stack.log_text()
+    );
+    assert!(
+        walk.moved_m > 0.5,
+        "{what}: walked only {:.2} m in 3 s at 0.4 m/s:\n{}",
+        walk.moved_m,
         stack.log_text()
     );
 }
