@@ -176,9 +176,22 @@ fn supervisor_clean_empties_a_prefix_and_names_what_is_alive() {
     let _ = stray.wait();
     assert!(!leftover_files(&prefix).is_empty());
     let done = clean(&dir);
-    let said = String::from_utf8_lossy(&done.stdout);
+    let said = format!(
+        "{}{}",
+        String::from_utf8_lossy(&done.stdout),
+        String::from_utf8_lossy(&done.stderr)
+    );
     assert!(done.status.success(), "{said}");
-    assert!(said.contains("removed 1 dead node(s)"), "{said}");
+    // Whether iceoryx2 cleaned the dead node or the sweep removed its files by name (once, on
+    // a loaded machine, iceoryx2 listed no dead node and the sweep took 5 files), the prefix
+    // ends empty.
+    assert!(said.contains("0 process(es) alive"), "{said}");
+    eprintln!(
+        "{}",
+        said.lines()
+            .find(|l| l.starts_with("prefix "))
+            .unwrap_or("")
+    );
     let left = leftover_files(&prefix);
     assert!(left.is_empty(), "left behind: {left:?}");
 }

@@ -448,7 +448,16 @@ pub fn clean_dead_nodes(config: &Config) -> Result<DomainCleanup, IpcError> {
         match state {
             NodeState::Alive(view) => out.alive_nodes.push(node_label(&view)),
             NodeState::Dead(view) => dead.push(view),
-            NodeState::Inaccessible(_) | NodeState::Undefined(_) => {}
+            // Missing or inconsistent files (a kill mid-creation, or mid-cleanup): iceoryx2
+            // cannot clean it; with nothing alive, clean_domain's sweep removes its files.
+            NodeState::Undefined(id) => out.dead_nodes_failed.push(format!(
+                "node {} (pid {}): state undefined",
+                id.value(),
+                id.pid::<ipc::Service>()
+                    .map(|p| p.value().to_string())
+                    .unwrap_or_else(|_| "?".into())
+            )),
+            NodeState::Inaccessible(_) => {}
         }
         CallbackProgression::Continue
     })
@@ -461,7 +470,8 @@ pub fn clean_dead_nodes(config: &Config) -> Result<DomainCleanup, IpcError> {
         match view.blocking_remove_stale_resources(Duration::from_millis(500)) {
             Ok(()) => out.dead_nodes_removed.push(label),
             Err(e) => {
-                tracing::warn!(node = %label, error = ?e, "cannot remove a dead node's resources")
+                tracing::warn!(node = %label, error = ?e, "iceoryx2 cannot remove a dead node's resources");
+                out.dead_nodes_failed.push(format!("{label}: {e:?}"));
             }
         }
     }

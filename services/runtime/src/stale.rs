@@ -32,6 +32,9 @@ const SHM_DIR: &str = "/dev/shm";
 pub struct DomainCleanup {
     /// Dead nodes whose resources iceoryx2 removed, as `name (pid N)`.
     pub dead_nodes_removed: Vec<String>,
+    /// Dead nodes iceoryx2 could not clean, as `name (pid N): why`. With no node of the
+    /// prefix alive, [`clean_domain`] then removes their files by name.
+    pub dead_nodes_failed: Vec<String>,
     /// Nodes still alive, as `name (pid N)`: their resources are theirs.
     pub alive_nodes: Vec<String>,
     /// Services found half removed (static file, no dynamic segment) and deleted, by name.

@@ -96,6 +96,9 @@ fn report_stale(prefix: &str, stale: &ipc_runtime::DomainCleanup) {
     if !stale.dead_nodes_removed.is_empty() {
         warn!(nodes = ?stale.dead_nodes_removed, "removed resources of dead nodes from an earlier run");
     }
+    if !stale.dead_nodes_failed.is_empty() {
+        warn!(nodes = ?stale.dead_nodes_failed, "dead nodes iceoryx2 could not clean (their files go by name once nothing of the prefix is alive)");
+    }
     if !stale.half_removed_services.is_empty() {
         warn!(services = ?stale.half_removed_services, "removed services an earlier run left half removed");
     }
@@ -156,9 +159,21 @@ fn run(cli: Cli) -> Result<i32> {
         .with_context(|| format!("cleaning the iceoryx2 prefix {prefix}"))?;
     report_stale(&prefix, &stale);
     if cli.clean {
+        if !stale.dead_nodes_failed.is_empty() {
+            println!(
+                "iceoryx2 could not clean {} dead node(s) ({}); their files were removed by name{}",
+                stale.dead_nodes_failed.len(),
+                stale.dead_nodes_failed.join("; "),
+                if stale.alive_nodes.is_empty() {
+                    ""
+                } else {
+                    " once nothing is alive"
+                }
+            );
+        }
         println!(
             "prefix {prefix}: removed {} dead node(s), {} half-removed service(s), {} file(s); {} process(es) alive{}",
-            stale.dead_nodes_removed.len(),
+            stale.dead_nodes_removed.len() + stale.dead_nodes_failed.len(),
             stale.half_removed_services.len(),
             stale.files_removed.len(),
             stale.alive_nodes.len(),
