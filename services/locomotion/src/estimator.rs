@@ -12,7 +12,7 @@
 //! gains were tuned on it, and fed the contact-gated value the controller walked a different
 //! gait (flight fraction 0.27 -> 0.14) under which the force estimator lost most of its tug
 //! signal: retrained on that gait, the detector found 0.18 of the 25 N tugs of `eval
-//! tug-detection --trials 100` (see README, Locomotion).
+//! tug-detection --trials 100` (see docs/locomotion.md).
 
 use ipc_types::LowState;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};

@@ -1,13 +1,13 @@
 //! Integral action around a controller that under-tracks its commands.
 //!
 //! The learned policies answer a command with a steady fraction of it (the shipped one turns in
-//! place at 0.48 of 1 rad/s and crabs at 0.79 of 0.3 m/s, README), yet answer larger commands
+//! place at 0.48 of 1 rad/s and crabs at 0.79 of 0.3 m/s, docs/locomotion.md), yet answer larger commands
 //! with more (2 rad/s asked: 1.04 turned). [`TrackingTrim`] closes that loop the way a servo
 //! does: it adds to each axis of the command the integral of what the robot falls short by, so
 //! the command the inner controller sees settles where the robot does what was asked. Yaw rate
 //! comes from the IMU's gyroscope; planar velocity from the stance legs' kinematics
 //! ([`StateEstimator`]'s contact-gated odometry), not from the policy's own velocity
-//! estimator, which reads sideways walking 15-27% off (README). Not the paper's: its policy
+//! estimator, which reads sideways walking 15-27% off (docs/locomotion.md). Not the paper's: its policy
 //! sees the command as given.
 
 use ipc_runtime::config::{check_range, Invalid};

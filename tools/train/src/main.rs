@@ -146,7 +146,7 @@ enum Command {
         #[arg(long, default_value_t = 0.7)]
         dagger_beta_decay: f64,
         /// DAgger: when the student drives, the expert's trot clock follows the diagonal pair
-        /// it puts down (measured: no lower imitation error, see README).
+        /// it puts down (measured: no lower imitation error, see docs/locomotion.md).
         #[arg(long)]
         dagger_follow_contacts: bool,
         /// DAgger: how the expert drives its steps: held-label (its previous step's label
@@ -201,7 +201,7 @@ enum Command {
         resume_rewards: Option<PathBuf>,
         /// The first N environments act with the actor's mean action, no exploration noise,
         /// and only their windows train the co-trained force estimator (0: all explore and
-        /// train it, the paper's; under the noise the tug is blurred, README). With --resume:
+        /// train it, the paper's; under the noise the tug is blurred, docs/locomotion.md). With --resume:
         /// replaces the checkpoint's (default: keep it).
         #[arg(long)]
         force_clean_envs: Option<usize>,
@@ -222,7 +222,7 @@ enum Command {
         force_reinit: bool,
         /// Weight of a mirror-symmetry term in PPO's loss: the actor's mean on each
         /// observation mirrored left-right against the mirror of its mean (0: none, the
-        /// paper's; the learned policies were lopsided, README).
+        /// paper's; the learned policies were lopsided, docs/locomotion.md).
         /// With --resume: replaces the checkpoint's (default: keep it).
         #[arg(long)]
         symmetry_coef: Option<f64>,

@@ -58,7 +58,7 @@ pub struct RunSettings {
     /// the warm start's expert labels ([`Trainer::set_imitation`]), on a minibatch of them
     /// beside each PPO minibatch; 0: PPO alone (the paper). It keeps a warm-started gait
     /// while PPO learns from the reward (without it, learned-v3 resumed to 2,500 iterations
-    /// drifted into standing still: README).
+    /// drifted into standing still: docs/locomotion.md).
     pub imitation_coef: f64,
     /// The imitation weight's factor per PPO iteration.
     pub imitation_decay: f64,
@@ -87,7 +87,7 @@ pub struct RunSettings {
     /// the actor's mean on each minibatch observation mirrored left-right and the mirror of
     /// its mean on the observation (`locomotion::policy::mirror_observation`). The A1 is
     /// symmetric, the learned policies were not (learned-v9 to v11 crabbed and turned right
-    /// more weakly than left, v15 yaws walking straight, README). 0: none (the paper's). A
+    /// more weakly than left, v15 yaws walking straight, docs/locomotion.md). 0: none (the paper's). A
     /// resume may change it ([`Trainer::set_symmetry_coef`]).
     pub symmetry_coef: f64,
 }

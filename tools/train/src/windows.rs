@@ -1,5 +1,5 @@
 //! `train windows`: a `train policy` run's CSV summed over windows of iterations, so the
-//! figures a closing note or the README quotes (falls per simulated minute, the mean learning
+//! figures a closing note or docs/ quote (falls per simulated minute, the mean learning
 //! rate and KL) come from a command rather than a throwaway script.
 //!
 //! Falls are normalised by simulated time, not by iteration: runs resumed with another batch
