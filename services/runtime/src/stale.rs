@@ -161,6 +161,10 @@ fn files_of_prefix(root: &Path, prefix: &str) -> Vec<PathBuf> {
 /// one of them is creating at this instant has its dynamic segment within microseconds.
 pub fn clean_domain(config: &Config) -> Result<DomainCleanup, IpcError> {
     let mut out = crate::ipc::clean_dead_nodes(config)?;
+    // Listed again on purpose: removing dead nodes takes a while, and the sweep below deletes
+    // every file of the prefix when this list is empty, so it must be the freshest view (with
+    // the first listing's list instead, supervisor_killed.rs failed: a node that came up
+    // meanwhile lost its files).
     out.alive_nodes = alive_nodes(config)?;
     let root = root_dir(config);
     let prefix = prefix_of(config);
