@@ -29,6 +29,10 @@ pub struct SimConfig {
     /// The joint motors: the realistic model unless `ideal = true` (see [`crate::actuator`]).
     #[serde(default)]
     pub actuator: crate::ActuatorConfig,
+    /// The sensors' systematic errors: the realistic ones unless `ideal = true` (see
+    /// [`crate::sensors::SensorErrors`]).
+    #[serde(default)]
+    pub sensor_errors: crate::sensors::SensorErrors,
     /// The world, the start pose, the person and their script. None: an open floor.
     #[serde(default)]
     pub scenario: Option<PathBuf>,
@@ -50,6 +54,13 @@ pub struct PhysicsSection {
     /// When set, the ground friction of each run is drawn uniformly from [min, max] with the
     /// run's seed (the paper trains over [0.5, 1.25]), in place of `ground_friction`.
     pub ground_friction_range: Option<[f64; 2]>,
+    /// Extra state-to-command delay on top of the stack's own path (the processes' IPC and
+    /// compute), for a robot whose wire to the motors is slower.
+    pub latency_ms: f64,
+    /// A payload strapped to the trunk (0: none), centred at `payload_offset_m` in the
+    /// trunk's frame.
+    pub payload_kg: f64,
+    pub payload_offset_m: [f64; 3],
 }
 
 impl Default for PhysicsSection {
@@ -60,6 +71,9 @@ impl Default for PhysicsSection {
             solver_iterations: d.solver_iterations,
             ground_friction: d.ground_friction,
             ground_friction_range: None,
+            latency_ms: 0.0,
+            payload_kg: 0.0,
+            payload_offset_m: [0.0; 3],
         }
     }
 }
@@ -125,6 +139,14 @@ impl Validate for SimConfig {
             0.0,
             5.0,
         );
+        check_range(p, "physics.latency_ms", self.physics.latency_ms, 0.0, 100.0);
+        check_range(p, "physics.payload_kg", self.physics.payload_kg, 0.0, 20.0);
+        for (k, v) in self.physics.payload_offset_m.iter().enumerate() {
+            check_range(p, &format!("physics.payload_offset_m[{k}]"), *v, -0.5, 0.5);
+        }
+        for (key, why) in self.sensor_errors.problems("sensor_errors") {
+            p.push(Invalid::new(key, why));
+        }
         if self.rates.low_state_every_steps == 0 {
             p.push(Invalid::new(
                 "rates.low_state_every_steps",
@@ -173,6 +195,22 @@ impl Validate for SimConfig {
 }
 
 impl SimConfig {
+    /// This config with the simulated robot of `trial` (an evaluation condition's) in
+    /// place of its own physics and sensor errors; the rates, motors' fallbacks, noise,
+    /// lidar and scenario stay.
+    pub fn with_trial(mut self, trial: &crate::TrialSim) -> Self {
+        let p = &trial.physics;
+        self.physics.dt_s = p.dt_s;
+        self.physics.ground_friction = p.ground_friction;
+        self.physics.ground_friction_range = None;
+        self.physics.latency_ms = p.latency_ms;
+        self.physics.payload_kg = p.payload_kg;
+        self.physics.payload_offset_m = p.payload_offset_m;
+        self.actuator = p.actuator;
+        self.sensor_errors = trial.sensor_errors;
+        self
+    }
+
     pub fn physics(&self) -> crate::PhysicsConfig {
         crate::PhysicsConfig {
             dt_s: self.physics.dt_s,
@@ -180,6 +218,9 @@ impl SimConfig {
             ground_friction: self.physics.ground_friction,
             damping_mode_kd: self.motors.damping_kd,
             actuator: self.actuator,
+            latency_ms: self.physics.latency_ms,
+            payload_kg: self.physics.payload_kg,
+            payload_offset_m: self.physics.payload_offset_m,
             ..Default::default()
         }
     }

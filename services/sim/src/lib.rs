@@ -22,11 +22,12 @@ pub mod node;
 pub mod physics;
 pub mod pushes;
 pub mod scenario;
+pub mod seeds;
 pub mod sensors;
 pub mod watchdog;
 pub mod world;
 
 pub use actuator::ActuatorConfig;
-pub use condition::Condition;
+pub use condition::{Condition, TrialSim};
 pub use motor::{MotorCommand, MotorLimits};
 pub use physics::{BaseState, PhysicsConfig, SimRobot};

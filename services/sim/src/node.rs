@@ -83,7 +83,11 @@ impl SimNode {
             p
         });
         Self {
-            sensors: Sensors::new(config.noise, ChaCha8Rng::seed_from_u64(seed)),
+            sensors: Sensors::with_errors(
+                config.noise,
+                config.sensor_errors,
+                ChaCha8Rng::seed_from_u64(seed),
+            ),
             lidar: Lidar::new(
                 config.lidar,
                 ChaCha8Rng::seed_from_u64(seed.wrapping_add(1)),
@@ -130,7 +134,7 @@ impl SimNode {
         if let Some(p) = self.person.as_mut() {
             p.update(&mut self.robot, t, self.config.physics.dt_s);
         }
-        self.robot.step(&cmds);
+        self.robot.step_delayed(&cmds);
         let n = self.robot.steps();
         let sim_time_ns = self.sim_time_ns();
         let low_state = n

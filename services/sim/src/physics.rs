@@ -55,6 +55,16 @@ pub struct PhysicsConfig {
     /// The joint motors. The default is the ideal motor, which the tests and tools were
     /// written against; the `sim` process's config chooses for the stack.
     pub actuator: ActuatorConfig,
+    /// State-to-command delay of [`SimRobot::step_low_cmd`]: the command it is handed now is
+    /// applied this long later, as if the state it was computed from had been sampled this
+    /// long before it reached the motors. Fractions of a step average the two commands'
+    /// torques over the step. Zero: applied in the step it is handed over (the stack's own
+    /// processes add their path's delay on top of this).
+    pub latency_ms: f64,
+    /// A payload strapped to the trunk, as a 10 cm cube of this mass (0: none).
+    pub payload_kg: f64,
+    /// Where the payload's centre sits in the trunk's frame (x forward, y left, z up).
+    pub payload_offset_m: [f64; 3],
 }
 
 impl Default for PhysicsConfig {
@@ -66,9 +76,15 @@ impl Default for PhysicsConfig {
             gravity_m_s2: 9.81,
             damping_mode_kd: 2.0,
             actuator: ActuatorConfig::IDEAL,
+            latency_ms: 0.0,
+            payload_kg: 0.0,
+            payload_offset_m: [0.0; 3],
         }
     }
 }
+
+/// Side of the cube a payload is modelled as.
+const PAYLOAD_SIDE_M: f64 = 0.1;
 
 fn v3(v: &Vector3<f64>) -> Vector {
     Vector::new(v.x as f32, v.y as f32, v.z as f32)
@@ -125,6 +141,12 @@ pub struct SimRobot {
     prev_base_velocity: Vector3<f64>,
     accel_world: Vector3<f64>,
     steps: u64,
+    /// Commands handed to [`SimRobot::step_low_cmd`] that the latency still holds back,
+    /// oldest first.
+    delayed: std::collections::VecDeque<[MotorCommand; 12]>,
+    /// The commands of the last step: what the motors keep doing until the first delayed
+    /// command arrives.
+    last_commands: [MotorCommand; 12],
 }
 
 impl SimRobot {
@@ -181,6 +203,18 @@ impl SimRobot {
                     m[(2, 2)],
                 ]),
             );
+            let mprops = if i == 0 && config.payload_kg > 0.0 {
+                let [x, y, z] = config.payload_offset_m;
+                let inertia = config.payload_kg * 2.0 * PAYLOAD_SIDE_M * PAYLOAD_SIDE_M / 12.0;
+                mprops
+                    + MassProperties::new(
+                        Vector::new(x as f32, y as f32, z as f32),
+                        config.payload_kg as f32,
+                        Vector::splat(inertia as f32),
+                    )
+            } else {
+                mprops
+            };
             let handle = world.insert_body(
                 RigidBodyBuilder::dynamic()
                     .pose(pose(&(base_iso * p)))
@@ -316,6 +350,8 @@ impl SimRobot {
             prev_base_velocity: Vector3::zeros(),
             accel_world: Vector3::zeros(),
             steps: 0,
+            delayed: std::collections::VecDeque::new(),
+            last_commands: [MotorCommand::DAMPING; 12],
         }
     }
 
@@ -622,20 +658,73 @@ impl SimRobot {
 
     /// One physics step under a LowCmd; a command with a non-finite value damps instead, as
     /// the robot's own safety layer would.
+    ///
+    /// With [`PhysicsConfig::latency_ms`] the command waits in a queue: the step applies the
+    /// one handed over `latency / dt` steps ago (the last step's commands until then).
     pub fn step_low_cmd(&mut self, cmd: &ipc_types::LowCmd) {
         let cmds = MotorCommand::from_low_cmd(cmd).unwrap_or([MotorCommand::DAMPING; 12]);
-        self.step(&cmds);
+        self.step_delayed(&cmds);
+    }
+
+    /// One physics step under the commands handed over [`PhysicsConfig::latency_ms`] ago
+    /// (`cmds` joins the queue); with no latency, under `cmds`.
+    pub fn step_delayed(&mut self, cmds: &[MotorCommand; 12]) {
+        let cmds = *cmds;
+        let delay_steps = (self.config.latency_ms / 1000.0 / self.config.dt_s).max(0.0);
+        if delay_steps <= 0.0 {
+            self.step(&cmds);
+            return;
+        }
+        let whole = delay_steps.floor() as usize;
+        let fraction = delay_steps - whole as f64;
+        self.delayed.push_back(cmds);
+        while self.delayed.len() > whole + 2 {
+            self.delayed.pop_front();
+        }
+        // The command handed over k steps ago, or what the motors had before any arrived.
+        let ago = |k: usize| {
+            let n = self.delayed.len();
+            if k < n {
+                self.delayed[n - 1 - k]
+            } else {
+                self.last_commands
+            }
+        };
+        let (current, older) = (ago(whole), ago(whole + 1));
+        if fraction > 1e-9 {
+            self.step_blended(&current, Some((&older, fraction)));
+        } else {
+            self.step(&current);
+        }
     }
 
     /// One physics step with the motor law evaluated for `commands` (hardware order).
     pub fn step(&mut self, commands: &[MotorCommand; 12]) {
+        self.step_blended(commands, None);
+    }
+
+    /// One step under `commands`, or for a share `fraction` of the step under `older` (the
+    /// torque is the two laws' average over the step, weighted by time).
+    fn step_blended(
+        &mut self,
+        commands: &[MotorCommand; 12],
+        older: Option<(&[MotorCommand; 12], f64)>,
+    ) {
         let q = self.joint_positions();
         let dq = self.joint_velocities();
         for k in 0..12 {
-            self.last_torques[k] =
-                self.config
-                    .actuator
-                    .torque(&commands[k], q[k], dq[k], &self.limits[k]);
+            let a = &self.config.actuator;
+            let now = a.torque(&commands[k], q[k], dq[k], &self.limits[k]);
+            self.last_torques[k] = match older {
+                Some((old, f)) => {
+                    (1.0 - f) * now + f * a.torque(&old[k], q[k], dq[k], &self.limits[k])
+                }
+                None => now,
+            };
+        }
+        // What the motors do next while the delayed commands are still on the way.
+        if self.delayed.is_empty() {
+            self.last_commands = *commands;
         }
         for (k, j) in self.model.joints.iter().enumerate() {
             let child = self.bodies[j.child];

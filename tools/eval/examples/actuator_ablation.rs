@@ -61,7 +61,19 @@ fn main() {
             actuator,
             ..PhysicsConfig::default()
         };
-        let s = ft::evaluate(trials, 1, 2, physics, &ft::model_based);
+        let sim = sim::TrialSim {
+            physics,
+            sensor_errors: sim::sensors::SensorErrors::NONE,
+        };
+        let s = ft::evaluate_on(
+            trials,
+            sim::seeds::EVALUATION.start,
+            2,
+            &|_| sim,
+            false,
+            ft::PushKind::Paper,
+            &ft::model_based,
+        );
         let falls = s.trials.iter().filter(|t| t.fell).count();
         let (lo, hi) = eval::wilson_interval_95(falls, trials);
         println!(

@@ -46,6 +46,9 @@ pub struct DemoWorld<'a> {
     pub learned: Option<(&'a locomotion::policy::LearnedPolicy, bool)>,
     /// Print the referee's events as they happen.
     pub trace: bool,
+    /// Walk each run on this condition's simulated robot (drawn with the run's seed) in
+    /// place of `sim`'s physics and sensor errors.
+    pub condition: Option<sim::Condition>,
 }
 
 /// One walk's outcome.
@@ -186,6 +189,9 @@ pub fn run_demo(w: &DemoWorld, scenario: &Scenario, limit_s: f64) -> anyhow::Res
         .map_err(|e| anyhow::anyhow!("{}: {e}", scenario.source.display()))?;
     let mut sim_cfg = w.sim.clone();
     sim_cfg.seed = scenario.seed;
+    if let Some(c) = w.condition {
+        sim_cfg = sim_cfg.with_trial(&c.trial(scenario.seed));
+    }
     let mut node = SimNode::new(w.model, sim_cfg, scenario.clone(), Some(w.map));
     if let (Some(p), Some(script)) = (node.person.as_mut(), script) {
         p.route = Some(script);

@@ -1,8 +1,10 @@
 //! `eval force-tolerance`: the paper's protocol (DeFazio et al., CoRL 2023, Table 2) in-process on the
 //! simulation. Each trial commands 0.5 m/s forward for 5 s and pushes the trunk once: 25 to
 //! 100 N in a random horizontal direction, for 0.25 to 0.5 s, starting 1 to 2 s in. A fall is
-//! any part other than a foot touching the ground. Drift is the distance between where the
-//! pushed robot ends and where the same controller ends without a push.
+//! any part other than a foot touching the ground (`fell_contact`); the authors' health check
+//! (`fell_tilt`) is recorded beside it. Drift is the distance between where the pushed robot
+//! ends and where the same controller ends without a push. [`PushKind`] adds the held-out
+//! disturbances `eval robustness` judges on.
 
 use std::path::Path;
 use std::time::Instant;
@@ -15,33 +17,197 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use robot_model::RobotModel;
 use sim::sensors::{SensorNoise, Sensors};
-use sim::{MotorCommand, PhysicsConfig, SimRobot};
+use sim::{MotorCommand, PhysicsConfig, SimRobot, TrialSim};
 
-#[derive(Debug, Clone, Copy)]
+/// One push on the trunk: a force of `force_n` for `duration_s` from `start_s`, heading
+/// `direction_rad` in the world's horizontal plane and tilted up by `elevation_rad`; at the
+/// trunk's centre of mass, or with `at_handle` at the handle's attachment point (where a
+/// leash pulls, so the push also turns the trunk).
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Push {
     pub force_n: f64,
     pub direction_rad: f64,
+    pub elevation_rad: f64,
     pub duration_s: f64,
     pub start_s: f64,
+    pub at_handle: bool,
 }
 
 impl Push {
+    /// The paper's push: 25 to 100 N, any horizontal direction, 0.25 to 0.5 s, 1 to 2 s in.
     pub fn draw(rng: &mut ChaCha8Rng) -> Push {
         Push {
             force_n: rng.random_range(25.0..=100.0),
             direction_rad: rng.random_range(0.0..std::f64::consts::TAU),
+            elevation_rad: 0.0,
             duration_s: rng.random_range(0.25..=0.5),
             start_s: rng.random_range(1.0..=2.0),
+            at_handle: false,
+        }
+    }
+
+    /// The force at time `t`, if the push is on.
+    pub fn force_at(&self, t: f64) -> Option<Vector3<f64>> {
+        (t >= self.start_s && t < self.start_s + self.duration_s).then(|| {
+            let (se, ce) = self.elevation_rad.sin_cos();
+            Vector3::new(
+                ce * self.direction_rad.cos(),
+                ce * self.direction_rad.sin(),
+                se,
+            ) * self.force_n
+        })
+    }
+}
+
+/// Which disturbance a trial meets. `paper` is the paper's protocol, which the shipped
+/// controllers were tuned and trained on; the other three are held out: no training or
+/// tuning command may use them (docs/locomotion.md, "Held-out evaluation").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum)]
+pub enum PushKind {
+    /// The paper's trunk push while walking straight at 0.5 m/s.
+    Paper,
+    /// A leash pull at the handle's attachment point (behind and above the trunk's centre),
+    /// 25 to 100 N with an upward component of 10 to 35 degrees, walking straight.
+    Handle,
+    /// The paper's push while turning (0.4 m/s and +-0.6 rad/s) or walking sideways
+    /// (+-0.3 m/s), starting 1.5 to 2.5 s in, once the gait has settled into the motion.
+    Turning,
+    /// Two of the paper's pushes in independent directions, the second 0.2 to 0.6 s after
+    /// the first ends, before the robot has recovered.
+    Double,
+}
+
+/// The motions `turning` draws from: (vx, vy, yaw rate).
+const TURNING_COMMANDS: [(f32, f32, f32); 4] = [
+    (0.4, 0.0, 0.6),
+    (0.4, 0.0, -0.6),
+    (0.0, 0.3, 0.0),
+    (0.0, -0.3, 0.0),
+];
+
+impl PushKind {
+    pub const ALL: [PushKind; 4] = [
+        PushKind::Paper,
+        PushKind::Handle,
+        PushKind::Turning,
+        PushKind::Double,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            PushKind::Paper => "paper",
+            PushKind::Handle => "handle",
+            PushKind::Turning => "turning",
+            PushKind::Double => "double",
+        }
+    }
+
+    /// Every command a trial of this kind may walk with.
+    pub fn commands(self) -> Vec<VelocityCommand> {
+        match self {
+            PushKind::Turning => TURNING_COMMANDS.iter().map(|c| command(*c)).collect(),
+            _ => vec![command((0.5, 0.0, 0.0))],
+        }
+    }
+
+    /// Draws one trial's plan. The paper's kind draws exactly what it always drew, so its
+    /// trials repeat older runs push for push.
+    pub fn plan(self, rng: &mut ChaCha8Rng) -> Plan {
+        let straight = command((0.5, 0.0, 0.0));
+        match self {
+            PushKind::Paper => Plan {
+                command: straight,
+                pushes: [Some(Push::draw(rng)), None],
+            },
+            PushKind::Handle => {
+                let mut p = Push::draw(rng);
+                p.elevation_rad = rng.random_range(10f64.to_radians()..=35f64.to_radians());
+                p.at_handle = true;
+                Plan {
+                    command: straight,
+                    pushes: [Some(p), None],
+                }
+            }
+            PushKind::Turning => {
+                let mut p = Push::draw(rng);
+                p.start_s = rng.random_range(1.5..=2.5);
+                let c = TURNING_COMMANDS[rng.random_range(0..TURNING_COMMANDS.len())];
+                Plan {
+                    command: command(c),
+                    pushes: [Some(p), None],
+                }
+            }
+            PushKind::Double => {
+                let first = Push::draw(rng);
+                let mut second = Push::draw(rng);
+                second.start_s = first.start_s + first.duration_s + rng.random_range(0.2..=0.6);
+                Plan {
+                    command: straight,
+                    pushes: [Some(first), Some(second)],
+                }
+            }
         }
     }
 }
 
+fn command((vx, vy, wz): (f32, f32, f32)) -> VelocityCommand {
+    VelocityCommand {
+        vx_m_s: vx,
+        vy_m_s: vy,
+        wz_rad_s: wz,
+        ..Default::default()
+    }
+}
+
+/// What one trial does: the command it walks with and its pushes.
+#[derive(Debug, Clone, Copy)]
+pub struct Plan {
+    pub command: VelocityCommand,
+    pub pushes: [Option<Push>; 2],
+}
+
+impl Plan {
+    /// The same walk without its pushes (the drift reference).
+    pub fn unpushed(&self) -> Plan {
+        Plan {
+            command: self.command,
+            pushes: [None, None],
+        }
+    }
+
+    /// The first push (every pushed plan has one).
+    pub fn first_push(&self) -> Option<Push> {
+        self.pushes[0]
+    }
+}
+
+/// The authors' health check (their evaluation script): a trunk rolled more than 0.4 rad,
+/// pitched more than 0.2 rad, or higher than 0.35 m is not healthy.
+pub const TILT_ROLL_RAD: f64 = 0.4;
+pub const TILT_PITCH_RAD: f64 = 0.2;
+pub const TILT_HEIGHT_M: f64 = 0.35;
+
 #[derive(Debug, Clone, Copy)]
 pub struct Trial {
     pub seed: u64,
-    pub push: Option<Push>,
+    pub plan: Plan,
+    /// A part other than a foot touched the ground (the project's criterion; the trial
+    /// stops there).
     pub fell: bool,
+    /// The authors' health check failed at some step ([`TILT_ROLL_RAD`] and friends).
+    pub fell_tilt: bool,
+    pub peak_roll_rad: f64,
+    pub peak_pitch_rad: f64,
     pub end_xy: [f64; 2],
+    /// Distance from where the same walk ends unpushed (None: it fell, or the reference did).
+    pub drift_m: Option<f64>,
+}
+
+impl Trial {
+    /// The trial's (first) push.
+    pub fn push(&self) -> Option<Push> {
+        self.plan.first_push()
+    }
 }
 
 pub fn model() -> RobotModel {
@@ -136,37 +302,52 @@ pub fn learned(
     })
 }
 
-/// One trial of the controller `make` builds, on the simulated robot `physics` describes
-/// (a [`sim::Condition`]'s, usually).
+/// One trial of the controller `make` builds, on the simulated robot `sim` describes (a
+/// [`sim::Condition`]'s, usually), its sensors seeded with `seed`. `drift_m` is left for the
+/// caller, who knows the reference.
 pub fn run_trial(
     model: &RobotModel,
-    physics: PhysicsConfig,
+    sim: &TrialSim,
     seed: u64,
-    push: Option<Push>,
+    plan: &Plan,
     make: &MakeController,
 ) -> Trial {
-    let mut robot = SimRobot::new(model, physics);
-    let mut sensors = Sensors::new(SensorNoise::default(), ChaCha8Rng::seed_from_u64(seed));
+    let mut robot = SimRobot::new(model, sim.physics);
+    let mut sensors = Sensors::with_errors(
+        SensorNoise::default(),
+        sim.sensor_errors,
+        ChaCha8Rng::seed_from_u64(seed),
+    );
     let mut ctrl = make(model);
     let dt = robot.config().dt_s;
+    let handle = sim::leash::PersonConfig::default().handle_m;
+    let handle = Vector3::new(handle[0], handle[1], handle[2]);
     robot.settle_in_default_pose(0.5);
-    let command = VelocityCommand {
-        vx_m_s: 0.5,
-        ..Default::default()
-    };
-    let mut fell = false;
+    let (mut fell, mut fell_tilt) = (false, false);
+    let (mut peak_roll, mut peak_pitch) = (0.0f64, 0.0f64);
     for i in 0..(5.0 / dt) as usize {
         let t = i as f64 * dt;
-        let force = match push {
-            Some(p) if t >= p.start_s && t < p.start_s + p.duration_s => {
-                Vector3::new(p.direction_rad.cos(), p.direction_rad.sin(), 0.0) * p.force_n
+        let mut centre = Vector3::zeros();
+        for p in plan.pushes.iter().flatten() {
+            if let Some(f) = p.force_at(t) {
+                if p.at_handle {
+                    robot.add_force_at_trunk_point(f, handle);
+                } else {
+                    centre += f;
+                }
             }
-            _ => Vector3::zeros(),
-        };
-        robot.set_external_force(force);
+        }
+        robot.set_external_force(centre);
         let state = sensors.low_state(&robot);
-        let low = ctrl.step(&state, &command, None, dt);
+        let low = ctrl.step(&state, &plan.command, None, dt);
         robot.step_low_cmd(&low);
+        let base = robot.base();
+        let (roll, pitch, _) = base.orientation.euler_angles();
+        peak_roll = peak_roll.max(roll.abs());
+        peak_pitch = peak_pitch.max(pitch.abs());
+        fell_tilt |= roll.abs() > TILT_ROLL_RAD
+            || pitch.abs() > TILT_PITCH_RAD
+            || base.position_m.z > TILT_HEIGHT_M;
         if robot.non_foot_contact() {
             fell = true;
             break;
@@ -175,41 +356,120 @@ pub fn run_trial(
     let p = robot.base().position_m;
     Trial {
         seed,
-        push,
+        plan: *plan,
         fell,
+        fell_tilt: fell_tilt || fell,
+        peak_roll_rad: peak_roll,
+        peak_pitch_rad: peak_pitch,
         end_xy: [p.x, p.y],
+        drift_m: None,
     }
 }
 
 pub struct Summary {
     pub trials: Vec<Trial>,
+    /// Share of trials with a non-foot contact (`fell_contact`).
     pub fell: f64,
+    /// Share that failed the authors' health check (or fell by contact).
+    pub fell_tilt: f64,
     pub drift_mean: f64,
     pub drift_sd: f64,
-    pub reference_end: [f64; 2],
     pub wall_s: f64,
 }
 
-/// Runs `n` trials of one controller from `seed` on `threads` threads, printing progress.
-/// Every controller meets the same pushes: trial k's push depends only on `seed` and k.
+impl Summary {
+    pub fn fell_count(&self) -> usize {
+        self.trials.iter().filter(|t| t.fell).count()
+    }
+    pub fn fell_tilt_count(&self) -> usize {
+        self.trials.iter().filter(|t| t.fell_tilt).count()
+    }
+    /// Mean of the trials' peak |roll| and |pitch|.
+    pub fn peak_roll_pitch_mean(&self) -> (f64, f64) {
+        let n = self.trials.len().max(1) as f64;
+        (
+            self.trials.iter().map(|t| t.peak_roll_rad).sum::<f64>() / n,
+            self.trials.iter().map(|t| t.peak_pitch_rad).sum::<f64>() / n,
+        )
+    }
+}
+
+/// Runs `n` trials of one controller from `seed` on `threads` threads, printing progress, on
+/// the condition's simulated robot and with pushes of `kind`. Every controller meets the
+/// same pushes and robots: trial k's depend only on `seed`, k and the condition.
 pub fn evaluate(
     n: usize,
     seed: u64,
     threads: usize,
-    physics: PhysicsConfig,
+    condition: sim::Condition,
+    kind: PushKind,
+    make: &MakeController,
+) -> Summary {
+    evaluate_on(
+        n,
+        seed,
+        threads,
+        &|s| condition.trial(s),
+        condition.drawn_per_trial(),
+        kind,
+        make,
+    )
+}
+
+/// [`evaluate`] on any simulated robots: `sim_of(trial seed)`; with `drawn_per_trial` each
+/// trial's drift is measured against its own unpushed twin, else against one unpushed walk
+/// per command.
+pub fn evaluate_on(
+    n: usize,
+    seed: u64,
+    threads: usize,
+    sim_of: &(dyn Fn(u64) -> TrialSim + Sync),
+    drawn_per_trial: bool,
+    kind: PushKind,
     make: &MakeController,
 ) -> Summary {
     let model = model();
     let start = Instant::now();
-    let reference = run_trial(&model, physics, seed, None, make);
+    let references: Vec<(VelocityCommand, Trial)> = if drawn_per_trial {
+        Vec::new()
+    } else {
+        kind.commands()
+            .into_iter()
+            .map(|c| {
+                let plan = Plan {
+                    command: c,
+                    pushes: [None, None],
+                };
+                (c, run_trial(&model, &sim_of(seed), seed, &plan, make))
+            })
+            .collect()
+    };
     let model = &model;
+    let references = &references;
     let trials: Vec<Trial> = crate::run_parallel(
         n,
         threads,
         |k| {
             let s = seed + 1 + k as u64;
             let mut rng = ChaCha8Rng::seed_from_u64(s);
-            run_trial(model, physics, s, Some(Push::draw(&mut rng)), make)
+            let plan = kind.plan(&mut rng);
+            let sim = sim_of(s);
+            let mut t = run_trial(model, &sim, s, &plan, make);
+            let reference = if drawn_per_trial {
+                Some(run_trial(model, &sim, s, &plan.unpushed(), make))
+            } else {
+                references
+                    .iter()
+                    .find(|(c, _)| *c == plan.command)
+                    .map(|(_, r)| *r)
+            };
+            t.drift_m = match reference {
+                Some(r) if !t.fell && !r.fell => {
+                    Some((t.end_xy[0] - r.end_xy[0]).hypot(t.end_xy[1] - r.end_xy[1]))
+                }
+                _ => None,
+            };
+            t
         },
         |d, n, eta, _| {
             if d % 50 == 0 || d == n {
@@ -218,35 +478,35 @@ pub fn evaluate(
             }
         },
     );
-    let fell = trials.iter().filter(|t| t.fell).count() as f64 / trials.len().max(1) as f64;
-    let drifts: Vec<f64> = trials
-        .iter()
-        .filter(|t| !t.fell)
-        .map(|t| (t.end_xy[0] - reference.end_xy[0]).hypot(t.end_xy[1] - reference.end_xy[1]))
-        .collect();
-    let mean = drifts.iter().sum::<f64>() / drifts.len().max(1) as f64;
-    let sd = (drifts.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / drifts.len().max(1) as f64)
+    let share = |f: &dyn Fn(&Trial) -> bool| {
+        trials.iter().filter(|t| f(t)).count() as f64 / trials.len().max(1) as f64
+    };
+    let (fell, fell_tilt) = (share(&|t| t.fell), share(&|t| t.fell_tilt));
+    let drifts: Vec<f64> = trials.iter().filter_map(|t| t.drift_m).collect();
+    // No trial stayed up: no drift to report (NaN, not a zero that reads as "no drift").
+    let mean = drifts.iter().sum::<f64>() / drifts.len() as f64;
+    let sd = (drifts.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / drifts.len() as f64)
         .sqrt();
     Summary {
         trials,
         fell,
+        fell_tilt,
         drift_mean: mean,
         drift_sd: sd,
-        reference_end: reference.end_xy,
         wall_s: start.elapsed().as_secs_f64(),
     }
 }
 
-/// The trials as CSV.
+/// The trials as CSV (the first push's parameters; `paired` reads it by column name).
 pub fn csv(s: &Summary) -> String {
     let mut out = String::from(
-        "seed,force_n,direction_rad,duration_s,start_s,fell,end_x_m,end_y_m,drift_m\n",
+        "seed,force_n,direction_rad,duration_s,start_s,fell,end_x_m,end_y_m,drift_m,fell_tilt,peak_roll_rad,peak_pitch_rad,vx_m_s,vy_m_s,wz_rad_s,second_push\n",
     );
     for t in &s.trials {
-        let p = t.push.expect("pushed trials");
-        let drift = (t.end_xy[0] - s.reference_end[0]).hypot(t.end_xy[1] - s.reference_end[1]);
+        let p = t.push().expect("pushed trials");
+        let drift = t.drift_m.map(|d| format!("{d:.4}")).unwrap_or_default();
         out.push_str(&format!(
-            "{},{:.2},{:.4},{:.3},{:.3},{},{:.4},{:.4},{:.4}\n",
+            "{},{:.2},{:.4},{:.3},{:.3},{},{:.4},{:.4},{},{},{:.4},{:.4},{},{},{},{}\n",
             t.seed,
             p.force_n,
             p.direction_rad,
@@ -255,7 +515,14 @@ pub fn csv(s: &Summary) -> String {
             u8::from(t.fell),
             t.end_xy[0],
             t.end_xy[1],
-            drift
+            drift,
+            u8::from(t.fell_tilt),
+            t.peak_roll_rad,
+            t.peak_pitch_rad,
+            t.plan.command.vx_m_s,
+            t.plan.command.vy_m_s,
+            t.plan.command.wz_rad_s,
+            u8::from(t.plan.pushes[1].is_some()),
         ));
     }
     out
@@ -267,7 +534,7 @@ pub fn svg(s: &Summary, controller: &str) -> String {
     let mut fell = vec![0usize; bins];
     let mut total = vec![0usize; bins];
     for t in &s.trials {
-        let f = t.push.expect("pushed").force_n;
+        let f = t.push().expect("pushed").force_n;
         let b = (((f - 25.0) / 75.0) * bins as f64)
             .floor()
             .clamp(0.0, bins as f64 - 1.0) as usize;

@@ -6,6 +6,8 @@ pub mod force_tolerance;
 pub mod localisation;
 pub mod navigation;
 pub mod paired;
+pub mod robustness;
+
 pub mod tug_detection;
 pub mod tug_signal;
 

@@ -27,7 +27,8 @@ enum Command {
     ForceTolerance {
         #[arg(long, default_value_t = 1000)]
         trials: usize,
-        #[arg(long, default_value_t = 1)]
+        /// The first evaluation seed (evaluations refuse training seeds: sim::seeds).
+        #[arg(long, default_value_t = sim::seeds::EVALUATION.start)]
         seed: u64,
         /// Worlds run in parallel, one per thread.
         #[arg(long, default_value_t = 2)]
@@ -52,10 +53,53 @@ enum Command {
         #[arg(long)]
         no_model_based: bool,
         /// The simulated robot: `ideal` (the paper comparison's, and what the shipped
-        /// controllers were tuned on), `actuator` (torque-speed envelope, rotor inertia,
-        /// joint friction, quantised gains), `motor-weak` (those at 85% strength).
+        /// controllers were tuned on) or a harder one (docs/simulation.md, "Conditions").
         #[arg(long, value_enum, default_value_t = sim::Condition::Ideal)]
         condition: sim::Condition,
+        /// The disturbance: the paper's push, or a held-out kind (`handle`, `turning`,
+        /// `double`; see `eval robustness --help`).
+        #[arg(long, value_enum, default_value_t = eval::force_tolerance::PushKind::Paper)]
+        pushes: eval::force_tolerance::PushKind,
+    },
+    /// Controllers x simulation conditions x push kinds, `--trials` trials a cell: the
+    /// paper's push and three held out (`handle`: a leash pull at the handle with an upward
+    /// component; `turning`: the paper's push while turning or walking sideways; `double`:
+    /// two pushes in quick succession), on the ideal robot and the harder ones
+    /// (docs/simulation.md, "Conditions"). Per cell both fall criteria (`fell_contact`: a
+    /// non-foot part touched the ground; `fell_tilt`: the authors' health check, roll > 0.4
+    /// rad, pitch > 0.2 rad or height > 0.35 m), 95% Wilson intervals, drift and peak roll and
+    /// pitch. Writes robustness.csv, robustness.md and a heat map robustness.svg, rewritten
+    /// after every cell, and ends each cell with `robustness controller=NAME condition=COND
+    /// pushes=KIND trials=N fell_contact=X fell_tilt=Y ci95=LO..HI drift_mean=M`.
+    Robustness {
+        #[arg(long, default_value_t = 200)]
+        trials: usize,
+        /// The first evaluation seed; every cell meets the same trial seeds.
+        #[arg(long, default_value_t = sim::seeds::EVALUATION.start)]
+        seed: u64,
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// Controllers (default: all): `mpc` (model-based), `learned` (the policy reading
+        /// its co-trained force estimate), `learned-no-est` (the policy trained on zero force).
+        #[arg(long, value_delimiter = ',', value_enum)]
+        controllers: Vec<RobustnessController>,
+        /// Conditions (default: all).
+        #[arg(long, value_delimiter = ',', value_enum)]
+        conditions: Vec<sim::Condition>,
+        /// Push kinds (default: all).
+        #[arg(long, value_delimiter = ',', value_enum)]
+        pushes: Vec<eval::force_tolerance::PushKind>,
+        /// The `learned` policy and its force estimator.
+        #[arg(long, default_value = "config/models/policy.safetensors")]
+        policy: PathBuf,
+        #[arg(long, default_value = "config/models/policy_force_estimator.safetensors")]
+        policy_force: PathBuf,
+        /// The `learned-no-est` policy.
+        #[arg(long, default_value = "config/models/policy-no-est.safetensors")]
+        policy_no_est: PathBuf,
+        /// Folder for the CSV, the table and the heat map.
+        #[arg(long, default_value = "eval-results")]
+        output: PathBuf,
     },
     /// Two `force-tolerance` CSVs of the same trials (one --seed and --trials), compared trial
     /// by trial: the trials each controller fell in alone, McNemar's exact two-sided p-value
@@ -102,7 +146,8 @@ enum Command {
         /// Only these |Fy| levels (N); default 25 to 60 in steps of 5.
         #[arg(long, value_delimiter = ',')]
         levels: Vec<f64>,
-        #[arg(long, default_value_t = 1)]
+        /// The first evaluation seed (evaluations refuse training seeds: sim::seeds).
+        #[arg(long, default_value_t = sim::seeds::EVALUATION.start)]
         seed: u64,
         #[arg(long, default_value_t = 2)]
         threads: usize,
@@ -199,7 +244,8 @@ enum Command {
         localisation: PathBuf,
         #[arg(long, default_value = "config/models/force_estimator.safetensors")]
         weights: PathBuf,
-        #[arg(long, default_value_t = 1)]
+        /// The first evaluation seed (evaluations refuse training seeds: sim::seeds).
+        #[arg(long, default_value_t = sim::seeds::EVALUATION.start)]
         seed: u64,
         #[arg(long, default_value_t = 2)]
         threads: usize,
@@ -221,8 +267,9 @@ enum Command {
         /// With --learned: the policy alone, without the tracking trim.
         #[arg(long, requires = "learned")]
         no_tracking_trim: bool,
-        /// The joint motors of this simulation condition instead of the sim config's
-        /// `[actuator]` table (`ideal`, `actuator`, `motor-weak`).
+        /// Walk on this simulation condition (each run drawing its own robot where the
+        /// condition draws) instead of the sim config's physics, `[actuator]` and
+        /// `[sensor_errors]`.
         #[arg(long, value_enum)]
         condition: Option<sim::Condition>,
     },
@@ -298,6 +345,24 @@ enum Command {
     },
 }
 
+/// The controllers `eval robustness` knows by name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum RobustnessController {
+    Mpc,
+    Learned,
+    LearnedNoEst,
+}
+
+impl RobustnessController {
+    fn name(self) -> &'static str {
+        match self {
+            RobustnessController::Mpc => "mpc",
+            RobustnessController::Learned => "learned",
+            RobustnessController::LearnedNoEst => "learned-no-est",
+        }
+    }
+}
+
 fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
@@ -367,18 +432,17 @@ fn run(cli: Cli) -> Result<()> {
                 runs > 0 && threads > 0,
                 "--runs and --threads must be at least 1"
             );
-            let mut sim: sim::config::SimConfig = ipc_runtime::config::load(&sim_config)?;
-            if let Some(c) = condition {
-                sim.actuator = c.physics().actuator;
+            sim::seeds::check_evaluation(seed, runs)?;
+            let sim: sim::config::SimConfig = ipc_runtime::config::load(&sim_config)?;
+            match condition {
+                Some(c) => println!("eval demo: the `{}` simulation ({})", c.name(), c.describe()),
+                None => println!(
+                    "eval demo: {}'s simulation ({} motors, {} sensors)",
+                    sim_config.display(),
+                    if sim.actuator.ideal { "ideal" } else { "realistic" },
+                    if sim.sensor_errors.ideal { "ideal" } else { "realistic" }
+                ),
             }
-            println!(
-                "eval demo: {} motors",
-                if sim.actuator.ideal {
-                    "ideal"
-                } else {
-                    "realistic"
-                }
-            );
             let scenario_path = scenario
                 .or_else(|| sim.scenario.clone())
                 .with_context(|| format!("{}: no scenario", sim_config.display()))?;
@@ -427,6 +491,7 @@ fn run(cli: Cli) -> Result<()> {
                 amcl: &loc.amcl,
                 cnn: &cnn,
                 trace,
+                condition,
             };
             println!(
                 "eval demo: {runs} walks of {} ({}), seed {seed}, {threads} threads",
@@ -635,8 +700,10 @@ fn run(cli: Cli) -> Result<()> {
             tracking_trim,
             no_model_based,
             condition,
+            pushes,
         } => {
             use eval::force_tolerance::{self as ft, MakeController};
+            sim::seeds::check_evaluation(seed, trials)?;
             anyhow::ensure!(
                 trials > 0 && threads > 0,
                 "--trials and --threads must be at least 1"
@@ -674,17 +741,24 @@ fn run(cli: Cli) -> Result<()> {
                 }
             }
             anyhow::ensure!(!controllers.is_empty(), "no controller to evaluate");
-            println!("eval force-tolerance: {trials} trials on the `{}` simulation, 0.5 m/s for 5 s, one push of 25-100 N for 0.25-0.5 s starting 1-2 s in", condition.name());
+            println!(
+                "eval force-tolerance: {trials} trials on the `{}` simulation ({}), pushes `{}`, seed {seed}",
+                condition.name(),
+                condition.describe(),
+                pushes.name()
+            );
             std::fs::create_dir_all(&output)
                 .with_context(|| format!("creating {}", output.display()))?;
             let mut rows = Vec::new();
             for (name, make) in &controllers {
                 println!("controller {name}:");
-                let s = ft::evaluate(trials, seed, threads, condition.physics(), make.as_ref());
-                // The ideal simulation keeps the file names older runs and docs use.
-                let stem = match condition {
-                    sim::Condition::Ideal => name.clone(),
-                    c => format!("{name}-{}", c.name()),
+                let s = ft::evaluate(trials, seed, threads, condition, pushes, make.as_ref());
+                // The paper's push on the ideal simulation keeps the file names older runs
+                // and docs use.
+                let stem = match (condition, pushes) {
+                    (sim::Condition::Ideal, ft::PushKind::Paper) => name.clone(),
+                    (c, ft::PushKind::Paper) => format!("{name}-{}", c.name()),
+                    (c, k) => format!("{name}-{}-{}", c.name(), k.name()),
                 };
                 let csv = output.join(format!("force-tolerance-{stem}.csv"));
                 std::fs::write(&csv, ft::csv(&s))?;
@@ -698,16 +772,124 @@ fn run(cli: Cli) -> Result<()> {
                 );
                 rows.push((name.clone(), s));
             }
-            println!("| controller | proportion fell | drift (m), trials that stayed up |");
+            println!("| controller | proportion fell (contact) | fell (authors' tilt check) | drift (m), trials that stayed up |");
             for (name, s) in &rows {
                 println!(
-                    "| {name} (ours) | {:.4} | {:.4} +- {:.4} |",
-                    s.fell, s.drift_mean, s.drift_sd
+                    "| {name} (ours) | {:.4} | {:.4} | {:.4} +- {:.4} |",
+                    s.fell, s.fell_tilt, s.drift_mean, s.drift_sd
                 );
             }
             for (name, s) in &rows {
-                println!("force-tolerance controller={name} condition={} trials={trials} fell={:.4} drift_mean={:.4} drift_sd={:.4}", condition.name(), s.fell, s.drift_mean, s.drift_sd);
+                println!("force-tolerance controller={name} condition={} pushes={} trials={trials} fell={:.4} fell_tilt={:.4} drift_mean={:.4} drift_sd={:.4}", condition.name(), pushes.name(), s.fell, s.fell_tilt, s.drift_mean, s.drift_sd);
             }
+        }
+        Command::Robustness {
+            trials,
+            seed,
+            threads,
+            controllers,
+            conditions,
+            pushes,
+            policy,
+            policy_force,
+            policy_no_est,
+            output,
+        } => {
+            use eval::force_tolerance::{self as ft, MakeController, PushKind};
+            use eval::robustness::{self as rb, Cell};
+            anyhow::ensure!(
+                trials > 0 && threads > 0,
+                "--trials and --threads must be at least 1"
+            );
+            sim::seeds::check_evaluation(seed, trials)?;
+            let controllers = if controllers.is_empty() {
+                vec![
+                    RobustnessController::Mpc,
+                    RobustnessController::Learned,
+                    RobustnessController::LearnedNoEst,
+                ]
+            } else {
+                controllers
+            };
+            let conditions = if conditions.is_empty() {
+                sim::Condition::ALL.to_vec()
+            } else {
+                conditions
+            };
+            let pushes = if pushes.is_empty() {
+                PushKind::ALL.to_vec()
+            } else {
+                pushes
+            };
+            let model = ft::model();
+            let mut makers: Vec<(&str, Box<MakeController>)> = Vec::new();
+            for c in &controllers {
+                let make: Box<MakeController> = match c {
+                    RobustnessController::Mpc => Box::new(ft::model_based),
+                    RobustnessController::Learned => {
+                        let p = read_policy(&policy, &model)?;
+                        let bytes = std::fs::read(&policy_force)
+                            .with_context(|| format!("reading {}", policy_force.display()))?;
+                        let cnn = force_estimator::ForceCnn::from_safetensors(&bytes)
+                            .with_context(|| policy_force.display().to_string())?;
+                        ft::learned(&p, Some(cnn), false)
+                    }
+                    RobustnessController::LearnedNoEst => {
+                        ft::learned(&read_policy(&policy_no_est, &model)?, None, false)
+                    }
+                };
+                makers.push((c.name(), make));
+            }
+            std::fs::create_dir_all(&output)
+                .with_context(|| format!("creating {}", output.display()))?;
+            let n_cells = makers.len() * conditions.len() * pushes.len();
+            println!(
+                "eval robustness: {} controllers x {} conditions x {} push kinds = {n_cells} cells of {trials} trials, seed {seed}, {threads} threads",
+                makers.len(),
+                conditions.len(),
+                pushes.len()
+            );
+            for c in &conditions {
+                println!("  condition {}: {}", c.name(), c.describe());
+            }
+            let start = std::time::Instant::now();
+            let mut cells: Vec<Cell> = Vec::new();
+            let (csv_path, md_path, svg_path) = (
+                output.join("robustness.csv"),
+                output.join("robustness.md"),
+                output.join("robustness.svg"),
+            );
+            for (name, make) in &makers {
+                for &condition in &conditions {
+                    for &kind in &pushes {
+                        eprintln!(
+                            "cell {}/{n_cells}: {name} on {} with {} pushes ({:.0} s so far)",
+                            cells.len() + 1,
+                            condition.name(),
+                            kind.name(),
+                            start.elapsed().as_secs_f64()
+                        );
+                        let s = ft::evaluate(trials, seed, threads, condition, kind, make.as_ref());
+                        let cell = Cell::from_summary(name, condition, kind, &s);
+                        println!("{}", cell.line());
+                        cells.push(cell);
+                        std::fs::write(&csv_path, rb::csv(&cells))
+                            .with_context(|| csv_path.display().to_string())?;
+                        std::fs::write(&md_path, rb::markdown(&cells))
+                            .with_context(|| md_path.display().to_string())?;
+                        std::fs::write(&svg_path, rb::heat_map_svg(&cells)?)
+                            .with_context(|| svg_path.display().to_string())?;
+                    }
+                }
+            }
+            println!("{}", rb::markdown(&cells));
+            println!(
+                "{:.0} s; cells in {}, table in {}, heat map in {}",
+                start.elapsed().as_secs_f64(),
+                csv_path.display(),
+                md_path.display(),
+                svg_path.display()
+            );
         }
         Command::TugDetection {
             trials,
@@ -776,11 +958,12 @@ fn run(cli: Cli) -> Result<()> {
                 c.check()
                     .map_err(|e| anyhow::anyhow!("detector settings: {e}"))?;
             }
-            let levels = if levels.is_empty() {
+            let levels: Vec<f64> = if levels.is_empty() {
                 td::PAPER_ACCURACY.iter().map(|l| l.0).collect()
             } else {
                 levels
             };
+            sim::seeds::check_evaluation(seed, (levels.len() + 2) * trials)?;
             let start = std::time::Instant::now();
             let mut rows: Vec<(String, td::TrialResult)> = Vec::new();
             // (protocol, (accuracy, fpr) per detector, share fallen)
@@ -790,7 +973,7 @@ fn run(cli: Cli) -> Result<()> {
             let mut run = |name: String, plans: Vec<td::TrialPlan>| {
                 let res = td::run_all(
                     &model,
-                    condition.physics(),
+                    condition,
                     &cnn,
                     &plans,
                     detectors,
@@ -812,15 +995,17 @@ fn run(cli: Cli) -> Result<()> {
                 table.push((name.clone(), scores, fell));
                 rows.extend(res.into_iter().map(|r| (name.clone(), r)));
             };
+            // Trial seeds seed + 1, seed + 2, ...: levels first, then the participants.
             for (li, &fy) in levels.iter().enumerate() {
                 let plans = (0..trials)
-                    .map(|k| td::paper_trial(seed * 1_000_003 + (li * trials + k) as u64, fy))
+                    .map(|k| td::paper_trial(seed + 1 + (li * trials + k) as u64, fy))
                     .collect();
                 run(format!("{fy:.0}"), plans);
             }
+            let first_participant = seed + 1 + (levels.len() * trials) as u64;
             for (pi, p) in [td::EXPERT, td::BEGINNER].iter().enumerate() {
                 let plans = (0..trials)
-                    .map(|k| td::participant_trial(seed * 2_000_003 + (pi * trials + k) as u64, p))
+                    .map(|k| td::participant_trial(first_participant + (pi * trials + k) as u64, p))
                     .collect();
                 run(p.name.to_string(), plans);
             }

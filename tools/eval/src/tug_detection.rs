@@ -24,7 +24,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use robot_model::RobotModel;
 use sim::sensors::{SensorNoise, Sensors};
-use sim::{PhysicsConfig, SimRobot};
+use sim::{Condition, SimRobot, TrialSim};
 
 /// How a tug's force rises and falls.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -224,15 +224,16 @@ impl Which {
 /// [`crate::force_tolerance::model_based`]) walking at 0.5 m/s.
 pub fn run_trial(
     model: &RobotModel,
-    physics: PhysicsConfig,
+    sim: &TrialSim,
     cnn: &ForceCnn,
     plan: &TrialPlan,
     detectors: Detectors,
     make: &MakeController,
 ) -> TrialResult {
-    let mut robot = SimRobot::new(model, physics);
-    let mut sensors = Sensors::new(
+    let mut robot = SimRobot::new(model, sim.physics);
+    let mut sensors = Sensors::with_errors(
         SensorNoise::default(),
+        sim.sensor_errors,
         ChaCha8Rng::seed_from_u64(plan.seed ^ 0xACC),
     );
     let mut ctrl = make(model);
@@ -307,11 +308,12 @@ pub fn run_trial(
     }
 }
 
-/// Runs `plans` on `threads` threads, printing progress every 10%.
+/// Runs `plans` on `threads` threads, printing progress every 10%, each on the condition's
+/// simulated robot for the plan's seed.
 #[allow(clippy::too_many_arguments)]
 pub fn run_all(
     model: &RobotModel,
-    physics: PhysicsConfig,
+    condition: Condition,
     cnn: &ForceCnn,
     plans: &[TrialPlan],
     detectors: Detectors,
@@ -325,7 +327,10 @@ pub fn run_all(
     crate::run_parallel(
         n,
         threads,
-        |k| run_trial(model, physics, cnn, &plans[k], detectors, make),
+        |k| {
+            let sim = condition.trial(plans[k].seed);
+            run_trial(model, &sim, cnn, &plans[k], detectors, make)
+        },
         |d, n, eta, _| {
             if d.is_multiple_of(step) || d == n {
                 let el = start.elapsed().as_secs_f64();

@@ -30,6 +30,7 @@ fn the_shortened_demo_walks_to_its_destination_headless() {
     let cnn = force_estimator::ForceCnn::from_safetensors(&bytes).unwrap();
     let model = eval::force_tolerance::model();
     let world = DemoWorld {
+        condition: None,
         learned: None,
         model: &model,
         map: &map,

@@ -108,20 +108,16 @@ fn the_shipped_policy_fed_its_estimate_walks_like_it_does_fed_zero() {
     let with_estimate = eval::force_tolerance::learned(&policy, Some(cnn), false);
     let fed_zero = eval::force_tolerance::learned(&policy, None, false);
     for seed in [1, 2, 3] {
-        let a = eval::force_tolerance::run_trial(
-            &model,
-            sim::Condition::Ideal.physics(),
-            seed,
-            None,
-            &*with_estimate,
-        );
-        let b = eval::force_tolerance::run_trial(
-            &model,
-            sim::Condition::Ideal.physics(),
-            seed,
-            None,
-            &*fed_zero,
-        );
+        let walk = eval::force_tolerance::Plan {
+            command: ipc_types::VelocityCommand {
+                vx_m_s: 0.5,
+                ..Default::default()
+            },
+            pushes: [None, None],
+        };
+        let ideal = sim::Condition::Ideal.trial(seed);
+        let a = eval::force_tolerance::run_trial(&model, &ideal, seed, &walk, &*with_estimate);
+        let b = eval::force_tolerance::run_trial(&model, &ideal, seed, &walk, &*fed_zero);
         eprintln!(
             "seed {seed}: with the estimate ends at {:.2?}, fed zero at {:.2?}",
             a.end_xy, b.end_xy

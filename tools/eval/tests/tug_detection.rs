@@ -22,7 +22,7 @@ fn the_trial_walks_with_the_controller_it_is_given() {
     let plan = paper_trial(3, 60.0);
     let mpc = run_trial(
         &model,
-        Default::default(),
+        &sim::Condition::Ideal.trial(0),
         &cnn,
         &plan,
         detectors,
@@ -44,7 +44,7 @@ fn the_trial_walks_with_the_controller_it_is_given() {
         let make = learned(&untrained, force, false);
         let r = run_trial(
             &model,
-            Default::default(),
+            &sim::Condition::Ideal.trial(0),
             &cnn,
             &plan,
             detectors,
