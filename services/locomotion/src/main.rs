@@ -174,7 +174,9 @@ fn run(cli: Cli) -> Result<()> {
             .map(|t| (now_ns.saturating_sub(t) as f64 / 1e9).clamp(1e-4, 0.02))
             .unwrap_or(0.002);
         last_stamp = Some(now_ns);
-        let out = node.step(&s, dt);
+        let mut out = node.step(&s, dt);
+        // Which state this answers, so that the simulation can measure the path's delay.
+        out.header.sim_time_ns = s.header.sim_time_ns;
         low_cmd.send(out)?;
         if node.rejected_states != rejected_before.1 {
             health.rejected("robot/low_state: a non-finite field (state kept from the controller)");

@@ -10,11 +10,13 @@ use rand_chacha::ChaCha8Rng;
 use crate::sensors::SensorErrors;
 use crate::{ActuatorConfig, PhysicsConfig};
 
-/// The state-to-command delay of the stack's own path, from the sample of a state to the
-/// physics step that applies the command computed from it: the `sim` process's
-/// `state-to-command latency` log line over a walk of the main command (docs/simulation.md,
-/// "Latency"). The robot adds its own wire (UDP to the motor board and back), which
-/// `latency-5ms` and `latency-10ms` bound from above.
+/// The state-to-command delay the conditions default to: the p99 of the stack's own path
+/// (`sim` -> `locomotion` -> `sim` over iceoryx2, model-based controller, release build, 2
+/// cores): over a 24 s teleoperated walk 12,629 commands came back before the next 2 ms step
+/// in 97% of cycles and one step late in the rest (mean 0.06 ms, median 0, p99 2 ms; the
+/// `sim` process's `state-to-command latency` line at its stop). 2 ms is also one cycle of the
+/// A1's 500 Hz board loop, which applies a command at its next cycle; the robot's UDP wire
+/// adds to it, which `latency-5ms` and `latency-10ms` bound from above.
 pub const NOMINAL_LATENCY_MS: f64 = 2.0;
 
 /// Where the `payload` condition straps its 2 kg: forward, left and on top of the trunk's

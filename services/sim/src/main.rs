@@ -123,6 +123,21 @@ fn run(cli: Cli) -> Result<()> {
         });
         health.maybe_report(&mut rate)?;
     }
+    let dt_ms = dt * 1e3;
+    if let (Some(p50), Some(p99)) = (
+        node.latency.percentile_steps(50.0),
+        node.latency.percentile_steps(99.0),
+    ) {
+        // The figure behind sim::condition::NOMINAL_LATENCY_MS: from the state's sample to
+        // the step that applies the answer, through the processes.
+        info!(
+            commands = node.latency.total(),
+            mean_ms = node.latency.mean_steps() * dt_ms,
+            median_ms = p50 as f64 * dt_ms,
+            p99_ms = p99 as f64 * dt_ms,
+            "state-to-command latency (applied from the start of a step: add one step for the hold until the next)"
+        );
+    }
     info!(
         sim_time_s = node.robot.time_s(),
         rejected = node.rejected_commands,

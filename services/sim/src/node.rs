@@ -37,6 +37,49 @@ pub struct SimNode {
     /// Commands refused (non-finite values, negative gains).
     pub rejected_commands: u64,
     pub accepted_commands: u64,
+    /// The state-to-command delay of the commands that said which state they answer.
+    pub latency: LatencyCount,
+}
+
+/// How late commands came, counted by whole physics steps between the state they answer
+/// (its `sim_time_ns`, which the locomotion process copies into the command) and the step
+/// that first applies them: 0 when the answer arrives before the next step, as in the
+/// in-process evaluations.
+#[derive(Debug, Clone, Default)]
+pub struct LatencyCount {
+    /// `steps_late[k]`: commands applied k steps after their state (the last slot: or later).
+    pub steps_late: [u64; 32],
+}
+
+impl LatencyCount {
+    pub fn total(&self) -> u64 {
+        self.steps_late.iter().sum()
+    }
+
+    /// The `p`-th percentile in steps (None before any count).
+    pub fn percentile_steps(&self, p: f64) -> Option<usize> {
+        let n = self.total();
+        if n == 0 {
+            return None;
+        }
+        let rank = ((p / 100.0) * n as f64).ceil().max(1.0) as u64;
+        let mut seen = 0;
+        self.steps_late.iter().position(|c| {
+            seen += c;
+            seen >= rank
+        })
+    }
+
+    /// Mean in steps.
+    pub fn mean_steps(&self) -> f64 {
+        let n = self.total().max(1) as f64;
+        self.steps_late
+            .iter()
+            .enumerate()
+            .map(|(k, c)| k as f64 * *c as f64)
+            .sum::<f64>()
+            / n
+    }
 }
 
 impl SimNode {
@@ -101,6 +144,7 @@ impl SimNode {
             lidar_every_steps,
             rejected_commands: 0,
             accepted_commands: 0,
+            latency: LatencyCount::default(),
         }
     }
 
@@ -114,6 +158,12 @@ impl SimNode {
             Some(c) => {
                 self.watchdog.command(c, self.robot.time_s());
                 self.accepted_commands += 1;
+                if cmd.header.sim_time_ns >= 0 {
+                    let late_ns = self.sim_time_ns() - cmd.header.sim_time_ns;
+                    let step_ns = self.config.physics.dt_s * 1e9;
+                    let k = (late_ns as f64 / step_ns).round().max(0.0) as usize;
+                    self.latency.steps_late[k.min(31)] += 1;
+                }
                 true
             }
             None => {

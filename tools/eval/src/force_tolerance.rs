@@ -634,3 +634,41 @@ pub fn bench_policy_step() -> (f64, f64) {
         crate::localisation::percentile(&us, 99.0),
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn push_kinds_draw_what_they_say() {
+        for seed in 0..200u64 {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let paper = PushKind::Paper.plan(&mut rng);
+            // The paper's kind draws exactly Push::draw's sequence (older runs repeat).
+            let mut again = ChaCha8Rng::seed_from_u64(seed);
+            assert_eq!(paper.pushes[0], Some(Push::draw(&mut again)));
+            assert!(paper.pushes[1].is_none() && paper.command.vx_m_s == 0.5);
+
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let h = PushKind::Handle.plan(&mut rng).pushes[0].unwrap();
+            assert!(h.at_handle);
+            assert!((10f64.to_radians()..=35f64.to_radians()).contains(&h.elevation_rad));
+            let f = h.force_at(h.start_s).unwrap();
+            assert!(f.z > 0.0 && (f.norm() - h.force_n).abs() < 1e-9);
+
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let d = PushKind::Double.plan(&mut rng);
+            let (a, b) = (d.pushes[0].unwrap(), d.pushes[1].unwrap());
+            let gap = b.start_s - (a.start_s + a.duration_s);
+            assert!((0.2..=0.6).contains(&gap), "gap {gap}");
+            // Never both at once: the second is a second push, not a bigger one.
+            assert!(a.force_at(b.start_s).is_none());
+
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let t = PushKind::Turning.plan(&mut rng);
+            assert!(PushKind::Turning.commands().contains(&t.command));
+            assert!(t.command.wz_rad_s != 0.0 || t.command.vy_m_s != 0.0);
+            assert!((1.5..=2.5).contains(&t.pushes[0].unwrap().start_s));
+        }
+    }
+}

@@ -265,10 +265,12 @@ impl Samples {
 }
 
 fn seed_for(seed: u64, iteration: usize, env: usize, episode: u64) -> u64 {
-    seed.wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        ^ (iteration as u64).wrapping_mul(0xBF58_476D_1CE4_E5B9)
-        ^ (env as u64).wrapping_mul(0x94D0_49BB_1331_11EB)
-        ^ episode.wrapping_add(0xDA66)
+    sim::seeds::training_stream(
+        seed.wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            ^ (iteration as u64).wrapping_mul(0xBF58_476D_1CE4_E5B9)
+            ^ (env as u64).wrapping_mul(0x94D0_49BB_1331_11EB)
+            ^ episode.wrapping_add(0xDA66),
+    )
 }
 
 fn rows(t: &Tensor) -> candle_core::Result<Vec<Vec<f32>>> {

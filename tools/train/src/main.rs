@@ -71,6 +71,8 @@ enum Command {
         /// Share of the episodes held out for validation.
         #[arg(long, default_value_t = 0.1)]
         validation_fraction: f64,
+        /// A training seed, below 1000000000 (sim::seeds: the seeds from there on are the
+        /// evaluations').
         #[arg(long, default_value_t = 1)]
         seed: u64,
         /// Simulation threads, one world each.
@@ -116,6 +118,8 @@ enum Command {
         force_input: ForceInput,
         #[arg(long, default_value_t = 50)]
         checkpoint_every: usize,
+        /// A training seed, below 1000000000 (sim::seeds: the seeds from there on are the
+        /// evaluations').
         #[arg(long, default_value_t = 1)]
         seed: u64,
         /// Threads stepping the environments.
@@ -362,6 +366,13 @@ fn model() -> Result<robot_model::RobotModel> {
 }
 
 fn run(cli: Cli) -> Result<()> {
+    // Training and tuning draw from their own seeds; evaluations judge on the others.
+    match &cli.command {
+        Command::Policy { seed, .. } | Command::ForceEstimator { seed, .. } => {
+            sim::seeds::check_training(*seed).context("--seed")?
+        }
+        _ => {}
+    }
     match cli.command {
         Command::Policy {
             env_config,
@@ -618,7 +629,9 @@ fn run(cli: Cli) -> Result<()> {
                                 .map(|k| {
                                     let ep = run_episode(
                                         model,
-                                        seed.wrapping_mul(1_000_003).wrapping_add(k as u64),
+                                        sim::seeds::training_stream(
+                                            seed.wrapping_mul(1_000_003).wrapping_add(k as u64),
+                                        ),
                                         &EpisodeConfig {
                                             duration_s: episode_s,
                                             push_kind,

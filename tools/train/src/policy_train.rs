@@ -461,7 +461,7 @@ fn seed_for(seed: u64, iteration: usize, env: usize, episode: u64) -> u64 {
         ^ episode.wrapping_mul(0x94D0_49BB_1331_11EB);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+    sim::seeds::training_stream(z ^ (z >> 31))
 }
 
 /// Rows `index` of a flat buffer of `width`-value rows, in that order.
