@@ -342,37 +342,66 @@ pub struct FileInfo {
     pub error: Option<String>,
 }
 
+/// The longest record `read_info` accepts, inside chunks too: far beyond any message the
+/// stack records (a 720-beam scan is 3 KB), and small enough to allocate.
+pub const MAX_RECORD_BYTES: usize = 64 << 20;
+
 pub fn read_info(bytes: &[u8]) -> FileInfo {
     let mut info = FileInfo::default();
-    let stream = match mcap::MessageStream::new_with_options(
-        bytes,
-        mcap::read::Options::IgnoreEndMagic.into(),
-    ) {
-        Ok(s) => s,
-        Err(e) => {
-            info.error = Some(e.to_string());
-            return info;
-        }
-    };
-    for m in stream {
-        match m {
-            Ok(m) if m.channel.message_encoding == RAW_ENCODING => {
-                let type_name = m
-                    .channel
-                    .schema
-                    .as_ref()
-                    .map(|s| s.name.clone())
-                    .unwrap_or_default();
-                let e = info.topics.entry(m.channel.topic.clone()).or_insert((
-                    type_name,
-                    0,
-                    u64::MAX,
-                    0,
-                ));
-                e.1 += 1;
-                e.2 = e.2.min(m.log_time);
-                e.3 = e.3.max(m.log_time);
+    // The mcap crate's MessageStream sets no record length limit inside chunks: a corrupted
+    // length there (found by tests/tests/fuzz_inputs.rs) asked for 2^58 bytes and aborted the
+    // process. The sans-io reader with a limit unpacks chunks the same way and says
+    // RecordTooLarge instead.
+    let mut reader = mcap::sans_io::LinearReader::new_with_options(
+        mcap::sans_io::LinearReaderOptions::default()
+            .with_skip_end_magic(true)
+            .with_record_length_limit(MAX_RECORD_BYTES.max(bytes.len())),
+    );
+    let mut rest = bytes;
+    let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
+    let mut channels: BTreeMap<u16, (String, String, u16)> = BTreeMap::new();
+    while let Some(event) = reader.next_event() {
+        let record = match event {
+            Ok(mcap::sans_io::LinearReadEvent::ReadRequest(need)) => {
+                let n = need.min(rest.len());
+                reader.insert(n).copy_from_slice(&rest[..n]);
+                reader.notify_read(n);
+                rest = &rest[n..];
+                continue;
             }
+            Ok(mcap::sans_io::LinearReadEvent::Record { data, opcode }) => {
+                mcap::parse_record(opcode, data)
+            }
+            Err(e) => Err(e),
+        };
+        match record {
+            Ok(mcap::records::Record::Schema { header, .. }) => {
+                schemas.insert(header.id, header.name);
+            }
+            Ok(mcap::records::Record::Channel(c)) => {
+                channels.insert(c.id, (c.topic, c.message_encoding, c.schema_id));
+            }
+            Ok(mcap::records::Record::Message { header, .. }) => {
+                let Some((topic, encoding, schema_id)) = channels.get(&header.channel_id) else {
+                    info.error = Some(format!(
+                        "a message on channel {} before the channel's record",
+                        header.channel_id
+                    ));
+                    break;
+                };
+                if encoding != RAW_ENCODING {
+                    continue;
+                }
+                let type_name = schemas.get(schema_id).cloned().unwrap_or_default();
+                let e = info
+                    .topics
+                    .entry(topic.clone())
+                    .or_insert((type_name, 0, u64::MAX, 0));
+                e.1 += 1;
+                e.2 = e.2.min(header.log_time);
+                e.3 = e.3.max(header.log_time);
+            }
+            Ok(mcap::records::Record::DataEnd(_)) => break,
             Ok(_) => {}
             Err(e) => {
                 info.error = Some(e.to_string());
