@@ -90,11 +90,17 @@ impl Ipc {
             reason,
         };
         let node_name = NodeName::new(name).map_err(|e| node_err(format!("{e:?}")))?;
-        let node = NodeBuilder::new()
+        let created = NodeBuilder::new()
             .name(&node_name)
             .config(config)
-            .create::<ipc::Service>()
-            .map_err(|e| node_err(e.to_string()))?;
+            .create::<ipc::Service>();
+        let node = created
+            .map_err(|e| match permission_problem(config) {
+                // iceoryx2 says InternalError when another user owns its folders: say so.
+                Some(why) => node_err(format!("{e}: {why}")),
+                None => node_err(e.to_string()),
+            })?;
+        owner_only_global_segment(config);
         Ok(Self {
             node,
             name: name.to_string(),
@@ -476,4 +482,61 @@ pub fn clean_dead_nodes(config: &Config) -> Result<DomainCleanup, IpcError> {
         }
     }
     Ok(out)
+}
+
+/// Why this user may not use the iceoryx2 folders of `config`, if that is the problem: the
+/// first folder on the way it cannot read, write and enter, with its owner and mode. A run's
+/// resources belong to the user who started it (iceoryx2 makes its folders 0750 and its
+/// segments 0600), so nobody else can command its motors; this names the refusal.
+pub fn permission_problem(config: &Config) -> Option<String> {
+    use std::os::unix::ffi::OsStrExt;
+    use std::os::unix::fs::MetadataExt;
+    let root = crate::stale::root_dir(config);
+    for dir in [root.clone(), root.join("nodes"), root.join("services")] {
+        let Ok(meta) = std::fs::metadata(&dir) else {
+            continue;
+        };
+        let Ok(c) = std::ffi::CString::new(dir.as_os_str().as_bytes()) else {
+            continue;
+        };
+        // SAFETY: access(2) reads a NUL-terminated path and nothing else.
+        let ok = unsafe { libc::access(c.as_ptr(), libc::R_OK | libc::W_OK | libc::X_OK) } == 0;
+        if !ok {
+            // SAFETY: geteuid cannot fail.
+            let me = unsafe { libc::geteuid() };
+            return Some(format!(
+                "permission denied on {} (owner uid {}, mode {:04o}; this process runs as uid {me}): the stack's shared memory belongs to another user. Run as that user, or give this user its own iceoryx2 root",
+                dir.display(),
+                meta.uid(),
+                meta.mode() & 0o7777
+            ));
+        }
+    }
+    None
+}
+
+/// iceoryx2 0.10 creates each prefix's node-counter segment (`/dev/shm/<prefix>...
+/// .global_mgmt`, 16 bytes) with global access, 0666, on purpose for domains shared between
+/// users. Ours are not: any user could write the counter the run's node ids come from. Made
+/// owner-only as soon as the node exists (the file outlives nodes, so this usually finds it
+/// done).
+fn owner_only_global_segment(config: &Config) {
+    use std::os::unix::fs::{MetadataExt, PermissionsExt};
+    let prefix = String::from_utf8_lossy(config.global.prefix.as_bytes()).into_owned();
+    let Ok(entries) = std::fs::read_dir("/dev/shm") else {
+        return;
+    };
+    // SAFETY: geteuid cannot fail.
+    let me = unsafe { libc::geteuid() };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if !(name.starts_with(&prefix) && name.ends_with(".global_mgmt")) {
+            continue;
+        }
+        if let Ok(meta) = e.metadata() {
+            if meta.uid() == me && meta.mode() & 0o077 != 0 {
+                let _ = std::fs::set_permissions(e.path(), std::fs::Permissions::from_mode(0o600));
+            }
+        }
+    }
 }

@@ -62,7 +62,7 @@ fn list_error(what: &str, e: impl std::fmt::Debug) -> IpcError {
     }
 }
 
-fn root_dir(config: &Config) -> PathBuf {
+pub(crate) fn root_dir(config: &Config) -> PathBuf {
     PathBuf::from(String::from_utf8_lossy(config.global.root_path().as_bytes()).into_owned())
 }
 
