@@ -90,6 +90,7 @@ impl Ipc {
             reason,
         };
         let node_name = NodeName::new(name).map_err(|e| node_err(format!("{e:?}")))?;
+        catch_termination_signals();
         let created = NodeBuilder::new()
             .name(&node_name)
             .config(config)
@@ -122,6 +123,12 @@ impl Ipc {
     /// False once SIGINT or SIGTERM arrived.
     pub fn keep_running(&self) -> bool {
         self.node.wait(Duration::ZERO).is_ok()
+    }
+
+    /// Whether a termination signal arrived since the last look (which this is: the next
+    /// [`keep_running`](Self::keep_running) will not see the same signal).
+    pub fn termination_requested(&self) -> bool {
+        !self.keep_running()
     }
 
     /// Sleeps up to `d`; false if a termination signal arrived.
@@ -539,4 +546,22 @@ fn owner_only_global_segment(config: &Config) {
             }
         }
     }
+}
+
+/// Installs iceoryx2's SIGINT/SIGTERM handler now. iceoryx2 installs it lazily, at the first
+/// [`Ipc::keep_running`] or sleep: a Ctrl-C between a node's creation and its loop's first
+/// tick took the default action and killed the process mid-start, with its node and services
+/// half made (a supervisor killed so left its children's files behind:
+/// tests/tests/shutdown.rs). Once installed, such a signal waits for the loop, which stops.
+pub fn catch_termination_signals() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        // The first query registers the handler. It also reads (and clears) the last signal;
+        // none can be pending before the handler exists, but should one be, raise it again so
+        // that the loop still sees it.
+        if iceoryx2_bb_posix::signal::SignalHandler::termination_requested() {
+            // SAFETY: raise(3) on our own process; the handler now catches it.
+            unsafe { libc::raise(libc::SIGTERM) };
+        }
+    });
 }

@@ -151,6 +151,9 @@ fn run(cli: Cli) -> Result<i32> {
         return Ok(0);
     }
 
+    // From here a Ctrl-C or SIGTERM is noted and acted on in order (nothing started yet is
+    // started; what runs is stopped and swept), never the default death mid-start.
+    ipc_runtime::catch_termination_signals();
     // Held until this process exits, however it exits: no second supervisor starts on the
     // prefix meanwhile, so what the sweep below finds dead is really dead.
     let _claim = PrefixLock::acquire(&prefix)?;
@@ -195,6 +198,14 @@ fn run(cli: Cli) -> Result<i32> {
     info!(stack = %stack.stack.name, config = %cli.config.display(), prefix, services = sup.services.len(), "starting");
     if sup.services.is_empty() {
         warn!("no services to start: the config lists none that are enabled");
+    }
+    if ipc.termination_requested() {
+        info!("stopped by a signal before any service started");
+        drop(heartbeats);
+        drop(health);
+        drop(ipc);
+        ipc_runtime::clean_domain(&ipc_config)?;
+        return Ok(0);
     }
     for e in sup.start_all() {
         log_event(&e);
