@@ -75,6 +75,9 @@ pub enum PushKind {
     /// Two of the paper's pushes in independent directions, the second 0.2 to 0.6 s after
     /// the first ends, before the robot has recovered.
     Double,
+    /// No push: the paper's 5 s walk alone, the baseline that says whether a controller
+    /// walks on a condition at all (not among the default kinds).
+    None,
 }
 
 /// The motions `turning` draws from: (vx, vy, yaw rate).
@@ -99,6 +102,7 @@ impl PushKind {
             PushKind::Handle => "handle",
             PushKind::Turning => "turning",
             PushKind::Double => "double",
+            PushKind::None => "none",
         }
     }
 
@@ -137,6 +141,10 @@ impl PushKind {
                     pushes: [Some(p), None],
                 }
             }
+            PushKind::None => Plan {
+                command: straight,
+                pushes: [None, None],
+            },
             PushKind::Double => {
                 let first = Push::draw(rng);
                 let mut second = Push::draw(rng);
@@ -503,15 +511,17 @@ pub fn csv(s: &Summary) -> String {
         "seed,force_n,direction_rad,duration_s,start_s,fell,end_x_m,end_y_m,drift_m,fell_tilt,peak_roll_rad,peak_pitch_rad,vx_m_s,vy_m_s,wz_rad_s,second_push\n",
     );
     for t in &s.trials {
-        let p = t.push().expect("pushed trials");
+        // An unpushed trial (`none`) has no push columns.
+        let p = t.push();
+        let field = |f: &dyn Fn(&Push) -> String| p.as_ref().map(f).unwrap_or_default();
         let drift = t.drift_m.map(|d| format!("{d:.4}")).unwrap_or_default();
         out.push_str(&format!(
-            "{},{:.2},{:.4},{:.3},{:.3},{},{:.4},{:.4},{},{},{:.4},{:.4},{},{},{},{}\n",
+            "{},{},{},{},{},{},{:.4},{:.4},{},{},{:.4},{:.4},{},{},{},{}\n",
             t.seed,
-            p.force_n,
-            p.direction_rad,
-            p.duration_s,
-            p.start_s,
+            field(&|p| format!("{:.2}", p.force_n)),
+            field(&|p| format!("{:.4}", p.direction_rad)),
+            field(&|p| format!("{:.3}", p.duration_s)),
+            field(&|p| format!("{:.3}", p.start_s)),
             u8::from(t.fell),
             t.end_xy[0],
             t.end_xy[1],
@@ -533,7 +543,7 @@ pub fn svg(s: &Summary, controller: &str) -> String {
     let bins = 6;
     let mut fell = vec![0usize; bins];
     let mut total = vec![0usize; bins];
-    for t in &s.trials {
+    for t in s.trials.iter().filter(|t| t.push().is_some()) {
         let f = t.push().expect("pushed").force_n;
         let b = (((f - 25.0) / 75.0) * bins as f64)
             .floor()
