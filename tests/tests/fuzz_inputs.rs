@@ -212,11 +212,9 @@ fn a1_packets_never_panic() {
             (&|b: &[u8]| LowState::decode(b).map(|_| ()).map_err(|e| e.to_string()))
                 as &dyn Fn(&[u8]) -> Result<(), String>,
         ),
-        (
-            "a1 LowCmd",
-            cmd,
-            &|b: &[u8]| LowCmd::decode(b).map(|_| ()).map_err(|e| e.to_string()),
-        ),
+        ("a1 LowCmd", cmd, &|b: &[u8]| {
+            LowCmd::decode(b).map(|_| ()).map_err(|e| e.to_string())
+        }),
     ] {
         check(name, &[seed.clone()], &mut binary, decode, &any_error);
         check(
@@ -277,7 +275,11 @@ fn recordings_never_panic_record_info() {
         rec.finish().unwrap();
     }
     let complete = record::read_info(&bytes);
-    assert!(complete.error.is_none() && complete.complete, "{:?}", complete.error);
+    assert!(
+        complete.error.is_none() && complete.complete,
+        "{:?}",
+        complete.error
+    );
     check(
         "record info",
         &[bytes],

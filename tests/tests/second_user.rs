@@ -52,11 +52,26 @@ fn a_second_user_cannot_command_the_motors_and_is_told_why() {
     assert!(!ours.is_empty(), "no file of the run found");
     for p in &ours {
         let mode = std::fs::metadata(p).map(|m| m.mode() & 0o777).unwrap_or(0);
-        assert_eq!(mode & 0o077, 0, "{} is mode {mode:o}: open to others", p.display());
+        assert_eq!(
+            mode & 0o077,
+            0,
+            "{} is mode {mode:o}: open to others",
+            p.display()
+        );
     }
-    for root in ["/tmp/iceoryx2", "/tmp/iceoryx2/nodes", "/tmp/iceoryx2/services"] {
-        let mode = std::fs::metadata(root).map(|m| m.mode() & 0o777).unwrap_or(0);
-        assert_eq!(mode & 0o002, 0, "{root} is mode {mode:o}: writable by others");
+    for root in [
+        "/tmp/iceoryx2",
+        "/tmp/iceoryx2/nodes",
+        "/tmp/iceoryx2/services",
+    ] {
+        let mode = std::fs::metadata(root)
+            .map(|m| m.mode() & 0o777)
+            .unwrap_or(0);
+        assert_eq!(
+            mode & 0o002,
+            0,
+            "{root} is mode {mode:o}: writable by others"
+        );
     }
 
     // The second user tries to command the motors.
@@ -70,7 +85,10 @@ fn a_second_user_cannot_command_the_motors_and_is_told_why() {
         .expect("run publish as nobody");
     let stderr = String::from_utf8_lossy(&out.stderr);
     eprintln!("publish as uid {NOBODY}: {}", stderr.trim());
-    assert!(!out.status.success(), "a second user published robot/low_cmd");
+    assert!(
+        !out.status.success(),
+        "a second user published robot/low_cmd"
+    );
     assert!(
         stderr.contains("permission denied") && stderr.contains("owner uid 0"),
         "the refusal does not say why: {stderr}"

@@ -59,7 +59,11 @@ fn a_signal_storm_during_start_up_stops_the_stack() {
         std::thread::sleep(Duration::from_millis(first_ms));
         // SIGINT and SIGTERM, 20 of them 10 ms apart, from wherever start-up has got to.
         for i in 0..20 {
-            let sig = if i % 2 == 0 { libc::SIGINT } else { libc::SIGTERM };
+            let sig = if i % 2 == 0 {
+                libc::SIGINT
+            } else {
+                libc::SIGTERM
+            };
             send_signal(pid, sig);
             std::thread::sleep(Duration::from_millis(10));
         }
@@ -74,7 +78,10 @@ fn a_signal_storm_during_start_up_stops_the_stack() {
         );
         // No child outlives it (PDEATHSIG; a child not yet started never starts).
         assert!(
-            wait_for(Duration::from_secs(3), || children_of(pid).is_empty().then_some(())).is_some(),
+            wait_for(Duration::from_secs(3), || children_of(pid)
+                .is_empty()
+                .then_some(()))
+            .is_some(),
             "children of {pid} left: {:?}",
             children_of(pid)
         );
@@ -110,7 +117,10 @@ args = ["planner/cmd_vel", "--rate-hz", "50"]
     let pid = stack.child.id();
     assert!(
         wait_for(Duration::from_secs(10), || {
-            stack.log_text().contains("started service=talker").then_some(())
+            stack
+                .log_text()
+                .contains("started service=talker")
+                .then_some(())
         })
         .is_some(),
         "the stack did not start:\n{}",
@@ -126,7 +136,10 @@ args = ["planner/cmd_vel", "--rate-hz", "50"]
     let (status, took) = exits_within(&mut stack, Duration::from_secs(10));
     let log = stack.log_text();
     eprintln!("stopped in {took:?} ({status})");
-    assert!(log.contains("did not stop within"), "no SIGKILL of the deaf child:\n{log}");
+    assert!(
+        log.contains("did not stop within"),
+        "no SIGKILL of the deaf child:\n{log}"
+    );
     // One grace period for the deaf child, the talker's prompt exit, and the sweep.
     assert!(took < Duration::from_secs(5), "took {took:?}:\n{log}");
     assert!(leftover_files(&prefix).is_empty());

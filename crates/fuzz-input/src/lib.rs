@@ -191,7 +191,11 @@ fn replace_a_number(line: &str, r: &mut ChaCha8Rng) -> Option<String> {
     let mut i = 0;
     while i < bytes.len() {
         if bytes[i].is_ascii_digit() {
-            let start = if i > 0 && bytes[i - 1] == b'-' { i - 1 } else { i };
+            let start = if i > 0 && bytes[i - 1] == b'-' {
+                i - 1
+            } else {
+                i
+            };
             while i < bytes.len()
                 && (bytes[i].is_ascii_digit() || matches!(bytes[i], b'.' | b'e' | b'E'))
             {
@@ -348,13 +352,20 @@ mod tests {
         let input = b"resolution: 0.05\norigin: [-1.0, 2.5, 0.0]\n".to_vec();
         let run = |seed| {
             let mut m = Mutator::new(seed);
-            (0..50).map(|_| m.text(std::str::from_utf8(&input).unwrap())).collect::<Vec<_>>()
+            (0..50)
+                .map(|_| m.text(std::str::from_utf8(&input).unwrap()))
+                .collect::<Vec<_>>()
         };
         assert_eq!(run(1), run(1));
         let variants = run(1);
-        let changed = variants.iter().filter(|v| v.as_bytes() != input.as_slice()).count();
+        let changed = variants
+            .iter()
+            .filter(|v| v.as_bytes() != input.as_slice())
+            .count();
         assert!(changed > 40, "{changed} of 50 changed");
-        assert!(variants.iter().any(|v| EXTREME_NUMBERS.iter().any(|n| v.contains(n))));
+        assert!(variants
+            .iter()
+            .any(|v| EXTREME_NUMBERS.iter().any(|n| v.contains(n))));
     }
 
     #[test]
@@ -375,6 +386,9 @@ mod tests {
             )
         });
         let msg = *r.expect_err("must fail").downcast::<String>().unwrap();
-        assert!(msg.contains("panicked: length") && msg.contains("fuzz-crashes"), "{msg}");
+        assert!(
+            msg.contains("panicked: length") && msg.contains("fuzz-crashes"),
+            "{msg}"
+        );
     }
 }

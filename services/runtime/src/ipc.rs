@@ -95,12 +95,11 @@ impl Ipc {
             .name(&node_name)
             .config(config)
             .create::<ipc::Service>();
-        let node = created
-            .map_err(|e| match permission_problem(config) {
-                // iceoryx2 says InternalError when another user owns its folders: say so.
-                Some(why) => node_err(format!("{e}: {why}")),
-                None => node_err(e.to_string()),
-            })?;
+        let node = created.map_err(|e| match permission_problem(config) {
+            // iceoryx2 says InternalError when another user owns its folders: say so.
+            Some(why) => node_err(format!("{e}: {why}")),
+            None => node_err(e.to_string()),
+        })?;
         owner_only_global_segment(config);
         Ok(Self {
             node,

@@ -50,7 +50,10 @@ fn the_delay_holds_a_command_back_by_its_length() {
     eprintln!("torque on joint 0 after the step: {applied:?}");
     let expected = [0.0, 0.0, 1.0, 2.0, 2.0];
     for (got, want) in applied.iter().zip(expected) {
-        assert!((got - want).abs() < 1e-9, "{applied:?} against {expected:?}");
+        assert!(
+            (got - want).abs() < 1e-9,
+            "{applied:?} against {expected:?}"
+        );
     }
     // No delay: the same step applies it.
     let mut robot = SimRobot::new(&a1(), PhysicsConfig::default());
@@ -97,7 +100,10 @@ fn a_payload_weighs_what_it_masses() {
     );
     assert!((weight(bare) - expected_bare).abs() < 0.03 * expected_bare);
     let extra = weight(loaded) - weight(bare);
-    assert!((extra - 2.0 * g).abs() < 0.2 * 2.0 * g, "extra {extra:.1} N");
+    assert!(
+        (extra - 2.0 * g).abs() < 0.2 * 2.0 * g,
+        "extra {extra:.1} N"
+    );
     assert!(
         (loaded[0] + loaded[1]) / weight(loaded) > (bare[0] + bare[1]) / weight(bare) + 0.02,
         "a forward payload must load the front feet"
@@ -126,12 +132,19 @@ fn encoders_read_in_steps_and_foot_sensors_saturate() {
     let s = sensors.low_state(&robot);
     for q in s.q_rad {
         let k = q as f64 / step;
-        assert!((k - k.round()).abs() < 0.01, "{q} is not a multiple of {step}");
+        assert!(
+            (k - k.round()).abs() < 0.01,
+            "{q} is not a multiple of {step}"
+        );
     }
     // About 30 N per foot at rest: every reading stops at 20.
     let truth = robot.foot_forces_n();
     assert!(truth.iter().all(|f| *f > 22.0), "{truth:?}");
-    assert!(s.foot_force_n.iter().all(|f| *f == 20.0), "{:?}", s.foot_force_n);
+    assert!(
+        s.foot_force_n.iter().all(|f| *f == 20.0),
+        "{:?}",
+        s.foot_force_n
+    );
 }
 
 /// The filter's roll and pitch carry a run's constant bias (spread as stated over runs), and
@@ -158,8 +171,15 @@ fn orientation_errors_are_biased_per_run_and_yaw_drifts() {
         let [w, x, y, z] = s.imu_quat_wxyz.map(|v| v as f64);
         let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
         let (r, p, yaw) = q.euler_angles();
-        for (a, b) in [(r, s.imu_rpy_rad[0]), (p, s.imu_rpy_rad[1]), (yaw, s.imu_rpy_rad[2])] {
-            assert!((a - b as f64).abs() < 1e-5, "quaternion and angles disagree");
+        for (a, b) in [
+            (r, s.imu_rpy_rad[0]),
+            (p, s.imu_rpy_rad[1]),
+            (yaw, s.imu_rpy_rad[2]),
+        ] {
+            assert!(
+                (a - b as f64).abs() < 1e-5,
+                "quaternion and angles disagree"
+            );
         }
     }
     // E|N(0, sigma)| = sigma sqrt(2 / pi) = 0.040 for sigma 0.05.
@@ -197,10 +217,12 @@ fn hard_draws_inside_its_ranges_and_repeats_with_its_seed() {
         assert!(!p.actuator.ideal && !d.sensor_errors.ideal);
     }
     // The draws spread over the ranges rather than sitting at one value.
-    let (lo, hi) = draws.iter().map(|d| d.physics.ground_friction).fold(
-        (f64::INFINITY, f64::NEG_INFINITY),
-        |(a, b), f| (a.min(f), b.max(f)),
-    );
+    let (lo, hi) = draws
+        .iter()
+        .map(|d| d.physics.ground_friction)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), f| {
+            (a.min(f), b.max(f))
+        });
     assert!(lo < 0.6 && hi > 1.15, "friction {lo}..{hi}");
     assert_eq!(Condition::Hard.trial(17), Condition::Hard.trial(17));
     // A condition that draws nothing gives every trial the same robot.

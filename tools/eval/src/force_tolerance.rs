@@ -493,8 +493,7 @@ pub fn evaluate_on(
     let drifts: Vec<f64> = trials.iter().filter_map(|t| t.drift_m).collect();
     // No trial stayed up: no drift to report (NaN, not a zero that reads as "no drift").
     let mean = drifts.iter().sum::<f64>() / drifts.len() as f64;
-    let sd = (drifts.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / drifts.len() as f64)
-        .sqrt();
+    let sd = (drifts.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / drifts.len() as f64).sqrt();
     Summary {
         trials,
         fell,

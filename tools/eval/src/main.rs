@@ -92,7 +92,10 @@ enum Command {
         /// The `learned` policy and its force estimator.
         #[arg(long, default_value = "config/models/policy.safetensors")]
         policy: PathBuf,
-        #[arg(long, default_value = "config/models/policy_force_estimator.safetensors")]
+        #[arg(
+            long,
+            default_value = "config/models/policy_force_estimator.safetensors"
+        )]
         policy_force: PathBuf,
         /// The `learned-no-est` policy.
         #[arg(long, default_value = "config/models/policy-no-est.safetensors")]
@@ -435,12 +438,24 @@ fn run(cli: Cli) -> Result<()> {
             sim::seeds::check_evaluation(seed, runs)?;
             let sim: sim::config::SimConfig = ipc_runtime::config::load(&sim_config)?;
             match condition {
-                Some(c) => println!("eval demo: the `{}` simulation ({})", c.name(), c.describe()),
+                Some(c) => println!(
+                    "eval demo: the `{}` simulation ({})",
+                    c.name(),
+                    c.describe()
+                ),
                 None => println!(
                     "eval demo: {}'s simulation ({} motors, {} sensors)",
                     sim_config.display(),
-                    if sim.actuator.ideal { "ideal" } else { "realistic" },
-                    if sim.sensor_errors.ideal { "ideal" } else { "realistic" }
+                    if sim.actuator.ideal {
+                        "ideal"
+                    } else {
+                        "realistic"
+                    },
+                    if sim.sensor_errors.ideal {
+                        "ideal"
+                    } else {
+                        "realistic"
+                    }
                 ),
             }
             let scenario_path = scenario

@@ -195,7 +195,9 @@ pub fn heat_map_svg(cells: &[Cell]) -> Result<String, PlotError> {
             format!("{tmin}-{tmax}")
         };
         root.draw(&Text::new(
-            format!("eval robustness: share that failed the authors' tilt check ({n} trials a cell)"),
+            format!(
+                "eval robustness: share that failed the authors' tilt check ({n} trials a cell)"
+            ),
             (10, 10),
             ("sans-serif", 15).into_font(),
         ))
@@ -281,10 +283,7 @@ mod tests {
         let c = cell("mpc", sim::Condition::Hard, PushKind::Double, 10);
         let line = c.line();
         // 10 of 100: Wilson 0.0552..0.1744.
-        assert!(
-            line.contains("fell_tilt=0.100 ci95=0.055..0.174"),
-            "{line}"
-        );
+        assert!(line.contains("fell_tilt=0.100 ci95=0.055..0.174"), "{line}");
         assert!(line.contains("condition=hard pushes=double"), "{line}");
         assert!(line.contains("fell_contact=0.050"), "{line}");
     }
@@ -301,11 +300,18 @@ mod tests {
         assert_eq!(md.lines().count(), 2 + 3, "{md}");
         assert!(md.contains("| learned | hard | 0.600"), "{md}");
         // A cell that was not run stays empty rather than borrowing another's figure.
-        assert!(md.lines().any(|l| l.starts_with("| mpc | hard | 0.300") && l.ends_with("| |")), "{md}");
+        assert!(
+            md.lines()
+                .any(|l| l.starts_with("| mpc | hard | 0.300") && l.ends_with("| |")),
+            "{md}"
+        );
         let svg = heat_map_svg(&cells).expect("svg");
         assert!(svg.starts_with("<svg"), "{}", &svg[..80.min(svg.len())]);
         assert!(svg.contains("learned / hard") && svg.contains("pushes: handle"));
         // The worst cell is the darkest.
-        assert!(svg.contains("#B4141E") || svg.to_lowercase().contains("#b4141e"), "no darkest fill");
+        assert!(
+            svg.contains("#B4141E") || svg.to_lowercase().contains("#b4141e"),
+            "no darkest fill"
+        );
     }
 }

@@ -12,9 +12,16 @@ fn recording(n: u64) -> (Vec<u8>, Vec<usize>) {
             .compression(None)
             .create(Cursor::new(&mut bytes))
             .unwrap();
-        let schema = w.add_schema("seeing_eye::LowState.v1", "raw", b"{}").unwrap();
+        let schema = w
+            .add_schema("seeing_eye::LowState.v1", "raw", b"{}")
+            .unwrap();
         let channel = w
-            .add_channel(schema, "robot/low_state", record::RAW_ENCODING, &BTreeMap::new())
+            .add_channel(
+                schema,
+                "robot/low_state",
+                record::RAW_ENCODING,
+                &BTreeMap::new(),
+            )
             .unwrap();
         for i in 0..n {
             w.write_to_known_channel(
@@ -46,7 +53,10 @@ fn an_intact_recording_is_counted() {
     let info = record::read_info(&bytes);
     assert!(info.error.is_none(), "{:?}", info.error);
     let (ty, count, first, last) = &info.topics["robot/low_state"];
-    assert_eq!((ty.as_str(), *count, *first, *last), ("seeing_eye::LowState.v1", 5, 1_000, 1_004));
+    assert_eq!(
+        (ty.as_str(), *count, *first, *last),
+        ("seeing_eye::LowState.v1", 5, 1_000, 1_004)
+    );
 }
 
 /// Found by tests/tests/fuzz_inputs.rs: a record length inside a chunk of 2^58 made the mcap
