@@ -38,7 +38,7 @@ pub enum Condition {
     /// tuning used.
     Ideal,
     /// The realistic actuators alone: torque-speed envelope, rotor inertia, joint friction,
-    /// the board's quantised gains ([`ActuatorConfig::default`]); no delay.
+    /// the board's quantised gains (`ActuatorConfig::default`); no delay.
     Actuator,
     /// The actuators with a 2 ms state-to-command delay.
     #[value(name = "latency-2ms")]
@@ -54,7 +54,7 @@ pub enum Condition {
     /// The actuators, the nominal delay, and 2 kg strapped off-centre on the trunk.
     Payload,
     /// The actuators, the nominal delay, and the sensors' systematic errors
-    /// ([`SensorErrors::default`]).
+    /// (`SensorErrors::default`).
     Sensors,
     /// The actuators at 85% strength (weak or hot motors), with the nominal delay.
     MotorWeak,

@@ -53,7 +53,7 @@ enum Command {
         #[arg(long)]
         no_model_based: bool,
         /// The simulated robot: `ideal` (the paper comparison's, and what the shipped
-        /// controllers were tuned on) or a harder one (docs/simulation.md, "Conditions").
+        /// controllers were tuned on) or a harder one (docs/robustness.md, "Conditions").
         #[arg(long, value_enum, default_value_t = sim::Condition::Ideal)]
         condition: sim::Condition,
         /// The disturbance: the paper's push, or a held-out kind (`handle`, `turning`,
@@ -65,7 +65,7 @@ enum Command {
     /// paper's push and three held out (`handle`: a leash pull at the handle with an upward
     /// component; `turning`: the paper's push while turning or walking sideways; `double`:
     /// two pushes in quick succession), on the ideal robot and the harder ones
-    /// (docs/simulation.md, "Conditions"). Per cell both fall criteria (`fell_contact`: a
+    /// (docs/robustness.md, "Conditions"). Per cell both fall criteria (`fell_contact`: a
     /// non-foot part touched the ground; `fell_tilt`: the authors' health check, roll > 0.4
     /// rad, pitch > 0.2 rad or height > 0.35 m), 95% Wilson intervals, drift and peak roll and
     /// pitch. Writes robustness.csv, robustness.md and a heat map robustness.svg, rewritten
