@@ -61,7 +61,7 @@ impl Push {
 
 /// Which disturbance a trial meets. `paper` is the paper's protocol, which the shipped
 /// controllers were tuned and trained on; the other three are held out: no training or
-/// tuning command may use them (docs/locomotion.md, "Held-out evaluation").
+/// tuning command may use them (docs/robustness.md, "Push kinds").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum)]
 pub enum PushKind {
     /// The paper's trunk push while walking straight at 0.5 m/s.

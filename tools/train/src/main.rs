@@ -150,7 +150,7 @@ enum Command {
         #[arg(long, default_value_t = 0.7)]
         dagger_beta_decay: f64,
         /// DAgger: when the student drives, the expert's trot clock follows the diagonal pair
-        /// it puts down (measured: no lower imitation error, see docs/locomotion.md).
+        /// it puts down (measured: no lower imitation error, see docs/locomotion-history.md).
         #[arg(long)]
         dagger_follow_contacts: bool,
         /// DAgger: how the expert drives its steps: held-label (its previous step's label
@@ -205,7 +205,7 @@ enum Command {
         resume_rewards: Option<PathBuf>,
         /// The first N environments act with the actor's mean action, no exploration noise,
         /// and only their windows train the co-trained force estimator (0: all explore and
-        /// train it, the paper's; under the noise the tug is blurred, docs/locomotion.md). With --resume:
+        /// train it, the paper's; under the noise the tug is blurred, docs/locomotion-history.md). With --resume:
         /// replaces the checkpoint's (default: keep it).
         #[arg(long)]
         force_clean_envs: Option<usize>,

@@ -87,7 +87,7 @@ pub struct RunSettings {
     /// the actor's mean on each minibatch observation mirrored left-right and the mirror of
     /// its mean on the observation (`locomotion::policy::mirror_observation`). The A1 is
     /// symmetric, the learned policies were not (learned-v9 to v11 crabbed and turned right
-    /// more weakly than left, v15 yaws walking straight, docs/locomotion.md). 0: none (the paper's). A
+    /// more weakly than left, v15 yaws walking straight, docs/locomotion-history.md). 0: none (the paper's). A
     /// resume may change it ([`Trainer::set_symmetry_coef`]).
     pub symmetry_coef: f64,
 }
