@@ -74,8 +74,17 @@ fn a_second_user_cannot_command_the_motors_and_is_told_why() {
         );
     }
 
-    // The second user tries to command the motors.
-    let out = Command::new(bin("publish"))
+    // The second user tries to command the motors, with a copy of `publish` it can run (the
+    // checkout may sit under a folder only its owner can enter, as /root is).
+    use std::os::unix::fs::PermissionsExt;
+    let exe_dir = std::env::temp_dir().join(format!("{prefix}bin"));
+    std::fs::create_dir_all(&exe_dir).unwrap();
+    std::fs::set_permissions(&exe_dir, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let exe = exe_dir.join("publish");
+    std::fs::copy(bin("publish"), &exe).unwrap();
+    std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let out = Command::new(&exe)
+        .current_dir("/")
         .args(["robot/low_cmd", "--rate-hz", "50", "-n", "5"])
         .env(ipc_runtime::IPC_PREFIX_ENV, &prefix)
         .uid(NOBODY)
@@ -93,6 +102,7 @@ fn a_second_user_cannot_command_the_motors_and_is_told_why() {
         stderr.contains("permission denied") && stderr.contains("owner uid 0"),
         "the refusal does not say why: {stderr}"
     );
+    let _ = std::fs::remove_dir_all(&exe_dir);
     drop((_cmd, _state, ipc));
     std::thread::sleep(Duration::from_millis(50));
     // Nothing of the run stays behind (the node counter segment outlives nodes).
