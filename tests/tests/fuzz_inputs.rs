@@ -8,6 +8,7 @@ use std::io::Cursor;
 use std::path::{Path, PathBuf};
 
 use fuzz_input::{any_error, binary, check, textual};
+use stack_tests::TempDir;
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -44,7 +45,8 @@ fn config_files_never_panic_and_errors_name_the_file() {
     }
     // The stack configs name binaries, which validation looks for: stand-ins on PATH, so
     // that the seeds validate whether or not the workspace's binaries are built.
-    let bin = tempdir("bin");
+    let bin_dir = TempDir::new("fuzz-bin");
+    let bin = bin_dir.0.clone();
     for rel in ["config/sim.toml", "config/hardware.toml"] {
         let text = String::from_utf8(read(rel)).unwrap();
         for line in text.lines() {
@@ -76,7 +78,6 @@ fn config_files_never_panic_and_errors_name_the_file() {
     target::<sim::scenario::Scenario>("config/scenarios/hallway-demo.toml");
     target::<train::policy_env::PolicyEnvConfig>("config/train/policy.toml");
     target::<train::ppo::PpoConfig>("config/train/ppo.toml");
-    let _ = std::fs::remove_dir_all(&bin);
 }
 
 #[test]
@@ -100,7 +101,8 @@ fn urdf_never_panics_and_errors_name_the_file() {
 /// and PNG, each file mutated in turn.
 #[test]
 fn maps_never_panic_and_errors_name_the_file() {
-    let dir = tempdir("maps");
+    let dir_guard = TempDir::new("fuzz-maps");
+    let dir = dir_guard.0.clone();
     let (w, h) = (24usize, 16usize);
     let pixels: Vec<u8> = (0..w * h)
         .map(|i| if i % w == 0 || i / w == 0 { 0 } else { 254 })
@@ -168,7 +170,6 @@ fn maps_never_panic_and_errors_name_the_file() {
             },
         );
     }
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -293,10 +294,4 @@ fn recordings_never_panic_record_info() {
         },
         &any_error,
     );
-}
-
-fn tempdir(what: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("seeing-eye-fuzz-{what}-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
 }

@@ -528,8 +528,8 @@ pub fn permission_problem(config: &Config) -> Option<String> {
 /// done).
 fn owner_only_global_segment(config: &Config) {
     use std::os::unix::fs::{MetadataExt, PermissionsExt};
-    let prefix = String::from_utf8_lossy(config.global.prefix.as_bytes()).into_owned();
-    let Ok(entries) = std::fs::read_dir("/dev/shm") else {
+    let prefix = crate::stale::prefix_of(config);
+    let Ok(entries) = std::fs::read_dir(crate::stale::SHM_DIR) else {
         return;
     };
     // SAFETY: geteuid cannot fail.

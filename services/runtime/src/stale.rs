@@ -25,7 +25,7 @@ use iceoryx2::prelude::*;
 use crate::ipc::IpcError;
 
 /// Where POSIX shared memory lives on Linux.
-const SHM_DIR: &str = "/dev/shm";
+pub(crate) const SHM_DIR: &str = "/dev/shm";
 
 /// What [`clean_domain`] (or [`clean_dead_nodes`](crate::clean_dead_nodes)) found and did.
 #[derive(Debug, Default, Clone, PartialEq, Eq)]
@@ -66,7 +66,7 @@ pub(crate) fn root_dir(config: &Config) -> PathBuf {
     PathBuf::from(String::from_utf8_lossy(config.global.root_path().as_bytes()).into_owned())
 }
 
-fn prefix_of(config: &Config) -> String {
+pub(crate) fn prefix_of(config: &Config) -> String {
     String::from_utf8_lossy(config.global.prefix.as_bytes()).into_owned()
 }
 
