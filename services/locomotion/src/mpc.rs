@@ -33,6 +33,22 @@ pub struct ModelBasedConfig {
     pub step_when_pushed_m_s: f64,
     /// ...or tilts more than this.
     pub step_when_tilted_rad: f64,
+    /// Integral gains on the height, roll and pitch errors (1/s): what joint friction, a
+    /// payload, weak motors or a tilted orientation estimate leave after the proportional
+    /// loops. On the realistic actuators the joints' friction alone had pitched the trunk
+    /// 0.085 rad nose-down in every trot (tools/eval/examples/pitch_trace.rs); compensating
+    /// the friction's nominal values instead made the ideal motors unstable (negative net
+    /// damping). The height's is off by default: raising the sagging trunk to its height made
+    /// the trot overshoot a sideways command by 12% (locomotion's walk tests). The integrals
+    /// are clamped at `integral_limit` (m, rad, rad).
+    pub ki_height_roll_pitch: [f64; 3],
+    pub integral_limit: [f64; 3],
+    /// Most horizontal acceleration the velocity loop asks of the stance feet (m/s^2). A push
+    /// leaves velocity errors of a metre a second, which the loop's gain turns into hundreds
+    /// of newtons no friction cone gives: asked for them, the QP traded the trunk's pitch
+    /// for a little more braking (a forward push of 67 N pitched it 0.28 rad). The footholds
+    /// take the rest of the velocity back.
+    pub max_horizontal_accel_m_s2: f64,
     pub qp: ForceQpConfig,
 }
 
@@ -48,8 +64,13 @@ impl Default for ModelBasedConfig {
             body_height_m: 0.28,
             kp_height: 300.0,
             kd_velocity: [40.0, 40.0, 40.0],
-            kp_orientation: [1500.0, 300.0, 80.0],
-            kd_angular: [60.0, 25.0, 20.0],
+            // Roll, pitch and the footholds' gain retuned on the realistic simulation (`hard`,
+            // the paper's push, tuning seeds 1 to 1300: tools/eval/examples/hard_failures.rs
+            // and docs/robustness.md, "Tuning the model-based controller"): pitch 300 -> 1000
+            // and roll 1500 -> 2000 held the trunk through forward pushes that had pitched it
+            // past the health check.
+            kp_orientation: [2000.0, 1000.0, 80.0],
+            kd_angular: [70.0, 45.0, 20.0],
             swing_kp: 600.0,
             swing_kd: 12.0,
             raibert_gain: 0.3,
@@ -58,6 +79,9 @@ impl Default for ModelBasedConfig {
             max_command_rate: [1.5, 1.0, 3.0],
             step_when_pushed_m_s: 0.15,
             step_when_tilted_rad: 0.12,
+            ki_height_roll_pitch: [0.0, 2.0, 2.0],
+            integral_limit: [0.03, 0.1, 0.1],
+            max_horizontal_accel_m_s2: 10.0,
             qp: ForceQpConfig::default(),
         }
     }
@@ -79,6 +103,8 @@ pub struct ModelBased {
     followed: [f64; 3],
     mass: f64,
     inertia_body: Matrix3<f64>,
+    /// Integrated height, roll and pitch errors (m s, rad s, rad s), scaled by the gains.
+    integral: [f64; 3],
 }
 
 fn yaw_rot(yaw: f64) -> UnitQuaternion<f64> {
@@ -102,6 +128,7 @@ impl ModelBased {
             mass: model.total_mass_kg(),
             // The trunk dominates; the legs add to roll and yaw (rough single-rigid-body values).
             inertia_body: Matrix3::from_diagonal(&Vector3::new(0.07, 0.26, 0.27)),
+            integral: [0.0; 3],
         }
     }
 
@@ -218,10 +245,26 @@ impl Controller for ModelBased {
 
         // The wrench the stance feet should produce.
         let v = est.velocity_world;
-        let a_des = Vector3::new(
+        let r_des = yaw_rot(yaw + yaw_err);
+        let e = h.inverse() * (r_des * r.inverse()).scaled_axis();
+        let errors = [c.body_height_m - est.height_m, e.x, e.y];
+        for k in 0..3 {
+            let limit = c.integral_limit[k];
+            self.integral[k] = (self.integral[k] + c.ki_height_roll_pitch[k] * errors[k] * dt)
+                .clamp(-limit, limit);
+        }
+        let mut a_xy = nalgebra::Vector2::new(
             c.kd_velocity[0] * (v_des.x - v.x),
             c.kd_velocity[1] * (v_des.y - v.y),
-            c.kp_height * (c.body_height_m - est.height_m) + c.kd_velocity[2] * (0.0 - v.z),
+        );
+        let a_norm = a_xy.norm();
+        if a_norm > c.max_horizontal_accel_m_s2 {
+            a_xy *= c.max_horizontal_accel_m_s2 / a_norm;
+        }
+        let a_des = Vector3::new(
+            a_xy.x,
+            a_xy.y,
+            c.kp_height * (errors[0] + self.integral[0]) + c.kd_velocity[2] * (0.0 - v.z),
         );
         let force = (a_des + Vector3::new(0.0, 0.0, 9.81)) * self.mass;
         let w = est.angular_velocity_world;
@@ -231,12 +274,10 @@ impl Controller for ModelBased {
         // trunk's heading): applied about the world's x and y they swapped once the robot
         // faced north, and the weak pitch gain on the roll axis let it rock (0.44 rad of roll
         // turning at 0.3 rad/s, a fall in the navigation evaluation).
-        let r_des = yaw_rot(yaw + yaw_err);
-        let e = h.inverse() * (r_des * r.inverse()).scaled_axis();
         let w_h = h.inverse() * w;
         let alpha = h * Vector3::new(
-            c.kp_orientation[0] * e.x + c.kd_angular[0] * (0.0 - w_h.x),
-            c.kp_orientation[1] * e.y + c.kd_angular[1] * (0.0 - w_h.y),
+            c.kp_orientation[0] * (e.x + self.integral[1]) + c.kd_angular[0] * (0.0 - w_h.x),
+            c.kp_orientation[1] * (e.y + self.integral[2]) + c.kd_angular[1] * (0.0 - w_h.y),
             c.kp_orientation[2] * e.z + c.kd_angular[2] * (cmd[2] - w_h.z),
         );
         let rm = r.to_rotation_matrix();

@@ -1,0 +1,131 @@
+//! Why the model-based controller fails the authors' health check on the `hard` condition:
+//! for the paper's push on tuning seeds (the training range, never the evaluation's), which
+//! criterion trips first (roll, pitch, height, contact) and how the falls spread over the
+//! push's force.
+//!
+//!     cargo run --release -p eval --example hard_failures -- [TRIALS] [FIRST_SEED] [paper|none]
+
+use eval::force_tolerance::{self, PushKind, TILT_PITCH_RAD, TILT_ROLL_RAD};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let trials: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(100);
+    let first: u64 = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(1);
+    sim::seeds::check_training(first + trials as u64).expect("tuning seeds only");
+    let model = force_tolerance::model();
+    // Gains to try, from the environment (MB_<FIELD>=value): the tuning probe's knobs.
+    let config = tuned(locomotion::mpc::ModelBasedConfig::default());
+    println!("{config:?}");
+    let make = move |m: &robot_model::RobotModel| -> Box<dyn locomotion::Controller> {
+        Box::new(locomotion::mpc::ModelBased::new(m, config))
+    };
+    let condition = sim::Condition::Hard;
+    let kind = match args.get(3).map(String::as_str) {
+        Some("none") => PushKind::None,
+        _ => PushKind::Paper,
+    };
+    let results = eval::run_parallel(
+        trials,
+        2,
+        |k| {
+            let s = first + k as u64;
+            let mut rng = ChaCha8Rng::seed_from_u64(s);
+            let plan = kind.plan(&mut rng);
+            let t = force_tolerance::run_trial(&model, &condition.trial(s), s, &plan, &make);
+            (
+                plan.first_push().unwrap_or(force_tolerance::Push {
+                    force_n: 0.0,
+                    direction_rad: 0.0,
+                    elevation_rad: 0.0,
+                    duration_s: 0.0,
+                    start_s: 0.0,
+                    at_handle: false,
+                }),
+                t,
+            )
+        },
+        |_, _, _, _| {},
+    );
+    let mut by_force = [[0usize; 3]; 4];
+    let (mut roll, mut pitch, mut both, mut contact) = (0, 0, 0, 0);
+    for (push, t) in &results {
+        let bin = (((push.force_n - 25.0) / 18.75) as usize).min(3);
+        by_force[bin][0] += 1;
+        by_force[bin][1] += t.fell_tilt as usize;
+        by_force[bin][2] += t.fell as usize;
+        let r = t.peak_roll_rad > TILT_ROLL_RAD;
+        let p = t.peak_pitch_rad > TILT_PITCH_RAD;
+        roll += (r && !p) as usize;
+        pitch += (p && !r) as usize;
+        both += (p && r) as usize;
+        contact += t.fell as usize;
+        println!(
+            "seed {} force {:5.1} N dir {:4.0} deg dur {:.2} s  peak roll {:.3} pitch {:.3}  tilt {} contact {}",
+            t.seed,
+            push.force_n,
+            push.direction_rad.to_degrees(),
+            push.duration_s,
+            t.peak_roll_rad,
+            t.peak_pitch_rad,
+            t.fell_tilt,
+            t.fell
+        );
+    }
+    println!(
+        "trials {trials}: roll only {roll}, pitch only {pitch}, both {both}, contact {contact}"
+    );
+    for (b, [n, tilt, fell]) in by_force.iter().enumerate() {
+        println!(
+            "force {:.0}-{:.0} N: {n} trials, tilt {tilt}, contact {fell}",
+            25.0 + 18.75 * b as f64,
+            25.0 + 18.75 * (b + 1) as f64
+        );
+    }
+}
+
+fn tuned(mut c: locomotion::mpc::ModelBasedConfig) -> locomotion::mpc::ModelBasedConfig {
+    let get = |k: &str| {
+        std::env::var(format!("MB_{k}"))
+            .ok()
+            .map(|v| v.parse::<f64>().expect(k))
+    };
+    let triple = |k: &str| {
+        std::env::var(format!("MB_{k}")).ok().map(|v| {
+            let x: Vec<f64> = v.split(',').map(|p| p.parse().expect(k)).collect();
+            [x[0], x[1], x[2]]
+        })
+    };
+    if let Some(v) = get("MAX_ACCEL") {
+        c.max_horizontal_accel_m_s2 = v;
+    }
+    if let Some(v) = get("RAIBERT") {
+        c.raibert_gain = v;
+    }
+    if let Some(v) = get("PERIOD") {
+        c.gait_period_s = v;
+    }
+    if let Some(v) = get("SWING_HEIGHT") {
+        c.swing_height_m = v;
+    }
+    if let Some(v) = get("HEIGHT") {
+        c.body_height_m = v;
+    }
+    if let Some(v) = triple("KP_ORI") {
+        c.kp_orientation = v;
+    }
+    if let Some(v) = triple("KD_ANG") {
+        c.kd_angular = v;
+    }
+    if let Some(v) = triple("KD_VEL") {
+        c.kd_velocity = v;
+    }
+    if let Some(v) = triple("KI") {
+        c.ki_height_roll_pitch = v;
+    }
+    if let Some(v) = get("MU") {
+        c.qp.mu = v;
+    }
+    c
+}
