@@ -30,6 +30,14 @@ pub struct Manifest {
     pub wall_s: f64,
     /// The tensors' file, relative to the manifest.
     pub weights: String,
+    /// The simulated robot the data was walked on (`sim::Condition`'s name), each episode its
+    /// own draw from its training seed; absent in manifests from before conditions: `ideal`.
+    #[serde(default = "ideal")]
+    pub condition: String,
+}
+
+fn ideal() -> String {
+    "ideal".into()
 }
 
 #[derive(Debug, thiserror::Error)]

@@ -43,12 +43,6 @@ pub struct ModelBasedConfig {
     /// are clamped at `integral_limit` (m, rad, rad).
     pub ki_height_roll_pitch: [f64; 3],
     pub integral_limit: [f64; 3],
-    /// Most horizontal acceleration the velocity loop asks of the stance feet (m/s^2). A push
-    /// leaves velocity errors of a metre a second, which the loop's gain turns into hundreds
-    /// of newtons no friction cone gives: asked for them, the QP traded the trunk's pitch
-    /// for a little more braking (a forward push of 67 N pitched it 0.28 rad). The footholds
-    /// take the rest of the velocity back.
-    pub max_horizontal_accel_m_s2: f64,
     pub qp: ForceQpConfig,
 }
 
@@ -64,13 +58,12 @@ impl Default for ModelBasedConfig {
             body_height_m: 0.28,
             kp_height: 300.0,
             kd_velocity: [40.0, 40.0, 40.0],
-            // Roll, pitch and the footholds' gain retuned on the realistic simulation (`hard`,
-            // the paper's push, tuning seeds 1 to 1300: tools/eval/examples/hard_failures.rs
-            // and docs/robustness.md, "Tuning the model-based controller"): pitch 300 -> 1000
-            // and roll 1500 -> 2000 held the trunk through forward pushes that had pitched it
-            // past the health check.
-            kp_orientation: [2000.0, 1000.0, 80.0],
-            kd_angular: [70.0, 45.0, 20.0],
+            // Stiffer pitch (1000/45) held the trunk through the paper's pushes on the
+            // realistic simulation far better, but fell in the guided walks' turns (tuning
+            // seeds; docs/robustness.md, "Tuning the model-based controller"): kept as tuned
+            // on the ideal motors.
+            kp_orientation: [1500.0, 300.0, 80.0],
+            kd_angular: [60.0, 25.0, 20.0],
             swing_kp: 600.0,
             swing_kd: 12.0,
             raibert_gain: 0.3,
@@ -81,7 +74,6 @@ impl Default for ModelBasedConfig {
             step_when_tilted_rad: 0.12,
             ki_height_roll_pitch: [0.0, 2.0, 2.0],
             integral_limit: [0.03, 0.1, 0.1],
-            max_horizontal_accel_m_s2: 10.0,
             qp: ForceQpConfig::default(),
         }
     }
@@ -253,17 +245,9 @@ impl Controller for ModelBased {
             self.integral[k] = (self.integral[k] + c.ki_height_roll_pitch[k] * errors[k] * dt)
                 .clamp(-limit, limit);
         }
-        let mut a_xy = nalgebra::Vector2::new(
+        let a_des = Vector3::new(
             c.kd_velocity[0] * (v_des.x - v.x),
             c.kd_velocity[1] * (v_des.y - v.y),
-        );
-        let a_norm = a_xy.norm();
-        if a_norm > c.max_horizontal_accel_m_s2 {
-            a_xy *= c.max_horizontal_accel_m_s2 / a_norm;
-        }
-        let a_des = Vector3::new(
-            a_xy.x,
-            a_xy.y,
             c.kp_height * (errors[0] + self.integral[0]) + c.kd_velocity[2] * (0.0 - v.z),
         );
         let force = (a_des + Vector3::new(0.0, 0.0, 9.81)) * self.mass;

@@ -97,9 +97,6 @@ fn tuned(mut c: locomotion::mpc::ModelBasedConfig) -> locomotion::mpc::ModelBase
             [x[0], x[1], x[2]]
         })
     };
-    if let Some(v) = get("MAX_ACCEL") {
-        c.max_horizontal_accel_m_s2 = v;
-    }
     if let Some(v) = get("RAIBERT") {
         c.raibert_gain = v;
     }

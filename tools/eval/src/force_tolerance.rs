@@ -464,7 +464,8 @@ pub fn evaluate_on(
             let sim = sim_of(s);
             let mut t = run_trial(model, &sim, s, &plan, make);
             let reference = if drawn_per_trial {
-                Some(run_trial(model, &sim, s, &plan.unpushed(), make))
+                // A trial that fell has no drift: its twin would be walked for nothing.
+                (!t.fell).then(|| run_trial(model, &sim, s, &plan.unpushed(), make))
             } else {
                 references
                     .iter()

@@ -258,6 +258,11 @@ enum Command {
         /// Print every walk's events (use with --runs 1 or --threads 1).
         #[arg(long)]
         trace: bool,
+        /// Walk tuning seeds instead (the training range of sim::seeds, with an explicit
+        /// --seed): for choosing a controller's gains or the detector's settings on walks no
+        /// evaluation judges. Refuses evaluation seeds; its figures are not results.
+        #[arg(long)]
+        tuning: bool,
         /// Folder for the CSV.
         #[arg(long, default_value = "eval-results")]
         output: PathBuf,
@@ -426,6 +431,7 @@ fn run(cli: Cli) -> Result<()> {
             threads,
             limit_s,
             trace,
+            tuning,
             output,
             learned,
             no_tracking_trim,
@@ -435,7 +441,13 @@ fn run(cli: Cli) -> Result<()> {
                 runs > 0 && threads > 0,
                 "--runs and --threads must be at least 1"
             );
-            sim::seeds::check_evaluation(seed, runs)?;
+            if tuning {
+                sim::seeds::check_training(seed)?;
+                sim::seeds::check_training(seed.saturating_add(runs as u64))?;
+                println!("eval demo --tuning: walks on tuning seeds; not an evaluation figure");
+            } else {
+                sim::seeds::check_evaluation(seed, runs)?;
+            }
             let sim: sim::config::SimConfig = ipc_runtime::config::load(&sim_config)?;
             match condition {
                 Some(c) => println!(

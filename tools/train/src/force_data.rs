@@ -110,6 +110,9 @@ pub struct EpisodeConfig {
     /// rather than at the centre of mass: a tug on the handle also yaws the trunk, and an
     /// estimator that never saw that misreads the side (measured on the demo's walks).
     pub handle_fraction: f64,
+    /// Walk on this condition's simulated robot, drawn from the episode's seed (its friction
+    /// in place of `friction`), with its sensor errors; None: the ideal robot.
+    pub condition: Option<sim::Condition>,
 }
 
 impl Default for EpisodeConfig {
@@ -123,6 +126,7 @@ impl Default for EpisodeConfig {
             friction: (0.5, 1.25),
             command: None,
             handle_fraction: 0.0,
+            condition: None,
         }
     }
 }
@@ -131,13 +135,22 @@ impl Default for EpisodeConfig {
 pub fn run_episode(model: &RobotModel, seed: u64, config: &EpisodeConfig) -> Episode {
     let duration_s = config.duration_s;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let physics = PhysicsConfig {
-        ground_friction: rng.random_range(config.friction.0..=config.friction.1),
-        ..PhysicsConfig::default()
+    // Drawn first in every case, so ideal episodes keep their old draws.
+    let friction = rng.random_range(config.friction.0..=config.friction.1);
+    let trial = match config.condition {
+        Some(c) => c.trial(seed),
+        None => sim::TrialSim {
+            physics: PhysicsConfig {
+                ground_friction: friction,
+                ..PhysicsConfig::default()
+            },
+            sensor_errors: sim::sensors::SensorErrors::NONE,
+        },
     };
-    let mut robot = SimRobot::new(model, physics);
-    let mut sensors = Sensors::new(
+    let mut robot = SimRobot::new(model, trial.physics);
+    let mut sensors = Sensors::with_errors(
         SensorNoise::default(),
+        trial.sensor_errors,
         ChaCha8Rng::seed_from_u64(seed ^ 0x5EED),
     );
     let mut ctrl = ModelBased::new(model, ModelBasedConfig::default());

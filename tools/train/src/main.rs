@@ -62,6 +62,11 @@ enum Command {
         /// of mass (with --push-kind force): a tug on the handle also yaws the trunk.
         #[arg(long, default_value_t = 0.5)]
         handle_fraction: f64,
+        /// The simulated robot the episodes walk on (`sim::Condition`; `hard` draws each
+        /// episode's friction, payload, motors, delay and sensor errors from its training
+        /// seed). `ideal` keeps the friction draw of --episode's default (0.5 to 1.25).
+        #[arg(long, value_enum, default_value_t = sim::Condition::Ideal)]
+        condition: sim::Condition,
         /// Gradients are scaled down to this global norm.
         #[arg(long, default_value_t = 1.0)]
         max_grad_norm: f64,
@@ -591,6 +596,7 @@ fn run(cli: Cli) -> Result<()> {
             threads,
             output,
             name,
+            condition,
         } => {
             anyhow::ensure!(
                 sim_seconds > 0.0 && episode_s >= 1.0 && threads > 0 && batch_size > 0,
@@ -636,6 +642,8 @@ fn run(cli: Cli) -> Result<()> {
                                             duration_s: episode_s,
                                             push_kind,
                                             handle_fraction,
+                                            condition: (condition != sim::Condition::Ideal)
+                                                .then_some(condition),
                                             ..EpisodeConfig::default()
                                         },
                                     );
@@ -766,6 +774,7 @@ fn run(cli: Cli) -> Result<()> {
                 validation_loss_zero: zero_loss,
                 wall_s: start.elapsed().as_secs_f64(),
                 weights: format!("{name}.safetensors"),
+                condition: condition.name().to_string(),
             };
             let mpath = output.join(format!("{name}.json"));
             manifest.save(&mpath)?;
