@@ -33,7 +33,15 @@ fn main() {
             let s = first + k as u64;
             let mut rng = ChaCha8Rng::seed_from_u64(s);
             let plan = kind.plan(&mut rng);
-            let t = force_tolerance::run_trial(&model, &condition.trial(s), s, &plan, &make);
+            let mut sim = condition.trial(s);
+            // The physics' solver iterations (MB_SOLVER_ITERATIONS): what accuracy the walk needs.
+            if let Some(n) = std::env::var("MB_SOLVER_ITERATIONS")
+                .ok()
+                .and_then(|v| v.parse().ok())
+            {
+                sim.physics.solver_iterations = n;
+            }
+            let t = force_tolerance::run_trial(&model, &sim, s, &plan, &make);
             (
                 plan.first_push().unwrap_or(force_tolerance::Push {
                     force_n: 0.0,
