@@ -240,10 +240,14 @@ impl Controller for ModelBased {
         let r_des = yaw_rot(yaw + yaw_err);
         let e = h.inverse() * (r_des * r.inverse()).scaled_axis();
         let errors = [c.body_height_m - est.height_m, e.x, e.y];
-        for k in 0..3 {
-            let limit = c.integral_limit[k];
-            self.integral[k] = (self.integral[k] + c.ki_height_roll_pitch[k] * errors[k] * dt)
-                .clamp(-limit, limit);
+        for (((integral, error), ki), limit) in self
+            .integral
+            .iter_mut()
+            .zip(errors)
+            .zip(c.ki_height_roll_pitch)
+            .zip(c.integral_limit)
+        {
+            *integral = (*integral + ki * error * dt).clamp(-limit, limit);
         }
         let a_des = Vector3::new(
             c.kd_velocity[0] * (v_des.x - v.x),

@@ -194,6 +194,54 @@ fn walks_forward_at_one_metre_per_second() {
     assert_tracks([1.0, 0.0, 0.0], &[4]);
 }
 
+/// Mean and largest |pitch| of a 6 s trot at 0.5 m/s on the realistic actuators (joint
+/// friction, the torque-speed envelope, the rotor), measured after the first 3 s.
+fn pitch_on_realistic_actuators(config: ModelBasedConfig) -> (f64, f64) {
+    let model = a1();
+    let trial = sim::Condition::Actuator.trial(1);
+    let mut robot = SimRobot::new(&model, trial.physics);
+    let mut sensors = Sensors::new(
+        SensorNoise::default(),
+        rand_chacha::ChaCha8Rng::seed_from_u64(1),
+    );
+    let mut ctrl = ModelBased::new(&model, config);
+    let dt = robot.config().dt_s;
+    robot.settle_in_default_pose(0.5);
+    let command = VelocityCommand {
+        vx_m_s: 0.5,
+        ..Default::default()
+    };
+    let (mut sum, mut n, mut peak) = (0.0, 0, 0.0f64);
+    for i in 0..(6.0 / dt) as usize {
+        let s = sensors.low_state(&robot);
+        let cmd = ctrl.step(&s, &command, None, dt);
+        robot.step_low_cmd(&cmd);
+        assert!(!robot.non_foot_contact(), "fell at {:.2} s", i as f64 * dt);
+        if i as f64 * dt > 3.0 {
+            let (_, pitch, _) = robot.base().orientation.euler_angles();
+            sum += pitch;
+            n += 1;
+            peak = peak.max(pitch.abs());
+        }
+    }
+    (sum / n as f64, peak)
+}
+
+#[test]
+fn walks_level_on_the_realistic_actuators() {
+    // The joints' friction leaves the stance legs short of the QP's forces; without the roll
+    // and pitch integral the trunk walked 0.085 rad nose-down.
+    let (mean, peak) = pitch_on_realistic_actuators(ModelBasedConfig::default());
+    let (mean_without, _) = pitch_on_realistic_actuators(ModelBasedConfig {
+        ki_height_roll_pitch: [0.0; 3],
+        ..ModelBasedConfig::default()
+    });
+    eprintln!("pitch on the realistic actuators: mean {mean:+.3} rad (peak {peak:.3}); without the integral {mean_without:+.3}");
+    assert!(mean.abs() < 0.02, "mean pitch {mean:+.3} rad");
+    assert!(peak < 0.06, "peak pitch {peak:.3} rad");
+    assert!(mean_without > 0.05, "the friction no longer pitches the trot ({mean_without:+.3}): the test no longer shows the integral's work");
+}
+
 #[test]
 fn walks_sideways_both_ways() {
     assert_tracks([0.0, 0.3, 0.0], &[5]);
