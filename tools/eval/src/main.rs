@@ -154,6 +154,12 @@ enum Command {
         seed: u64,
         #[arg(long, default_value_t = 2)]
         threads: usize,
+        /// Walk tuning seeds instead (the training range of sim::seeds, with an explicit
+        /// --seed): for choosing the detector's settings (--tuned-delta, --tuned-refractory,
+        /// --tuned-min-peak) on trials no evaluation judges. Refuses evaluation seeds; its
+        /// figures are not results.
+        #[arg(long)]
+        tuning: bool,
         /// Folder for the CSV and the plot.
         #[arg(long, default_value = "eval-results")]
         output: PathBuf,
@@ -929,6 +935,7 @@ fn run(cli: Cli) -> Result<()> {
             levels,
             seed,
             threads,
+            tuning,
             output,
             learned,
             learned_no_force,
@@ -990,7 +997,16 @@ fn run(cli: Cli) -> Result<()> {
             } else {
                 levels
             };
-            sim::seeds::check_evaluation(seed, (levels.len() + 2) * trials)?;
+            let seeds_used = (levels.len() + 2) * trials;
+            if tuning {
+                sim::seeds::check_training(seed)?;
+                sim::seeds::check_training(seed.saturating_add(seeds_used as u64 + 1))?;
+                println!(
+                    "eval tug-detection --tuning: trials on tuning seeds; not an evaluation figure"
+                );
+            } else {
+                sim::seeds::check_evaluation(seed, seeds_used)?;
+            }
             let start = std::time::Instant::now();
             let mut rows: Vec<(String, td::TrialResult)> = Vec::new();
             // (protocol, (accuracy, fpr) per detector, share fallen)

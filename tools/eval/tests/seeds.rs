@@ -38,4 +38,7 @@ fn tuning_walks_refuse_evaluation_seeds() {
     let (ok, stderr) = eval(&["demo", "--tuning", "--runs", "10", "--seed", "999999995"]);
     assert!(!ok, "a tuning walk ran into the evaluation seeds");
     assert!(stderr.contains("outside the training range"), "{stderr}");
+    let (ok, stderr) = eval(&["tug-detection", "--tuning", "--trials", "1"]);
+    assert!(!ok, "tuning tug trials ran on an evaluation seed");
+    assert!(stderr.contains("outside the training range"), "{stderr}");
 }
