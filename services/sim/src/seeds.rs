@@ -60,6 +60,15 @@ pub fn check_training(seed: u64) -> Result<(), SeedError> {
     }
 }
 
+/// Checks that a tuning run from `seed` with `trials` trials (seeds `seed` to
+/// `seed + trials + 1`, counted as [`check_evaluation`] counts them) stays in [`TRAINING`]:
+/// the tuning walks and trials (`eval demo --tuning`, `eval tug-detection --tuning`) judge
+/// nothing an evaluation will.
+pub fn check_tuning(seed: u64, trials: usize) -> Result<(), SeedError> {
+    check_training(seed)?;
+    check_training(seed.saturating_add(trials as u64 + 1))
+}
+
 /// A seed a training command derived (by hashing or arithmetic), moved out of
 /// [`EVALUATION`] if it fell in: unchanged otherwise, so that runs from before the split
 /// repeat exactly unless they drew an evaluation seed.
@@ -88,6 +97,9 @@ mod tests {
         assert!(check_evaluation(EVALUATION.end - 5, 10).is_err());
         assert!(check_training(5).is_ok());
         assert!(check_training(EVALUATION.start).is_err());
+        assert!(check_tuning(5, 100).is_ok());
+        // A tuning run may not walk into the evaluation seeds.
+        assert!(check_tuning(TRAINING.end - 5, 10).is_err());
     }
 
     #[test]

@@ -13,7 +13,7 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let trials: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(100);
     let first: u64 = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(1);
-    sim::seeds::check_training(first + trials as u64).expect("tuning seeds only");
+    sim::seeds::check_tuning(first, trials).expect("tuning seeds only");
     let model = force_tolerance::model();
     // Gains to try, from the environment (MB_<FIELD>=value): the tuning probe's knobs.
     let config = tuned(locomotion::mpc::ModelBasedConfig::default());
@@ -94,43 +94,34 @@ fn main() {
 }
 
 fn tuned(mut c: locomotion::mpc::ModelBasedConfig) -> locomotion::mpc::ModelBasedConfig {
-    let get = |k: &str| {
-        std::env::var(format!("MB_{k}"))
-            .ok()
-            .map(|v| v.parse::<f64>().expect(k))
+    let values = |k: &str| -> Option<Vec<f64>> {
+        let v = std::env::var(format!("MB_{k}")).ok()?;
+        Some(v.split(',').map(|p| p.parse().expect(k)).collect())
     };
-    let triple = |k: &str| {
-        std::env::var(format!("MB_{k}")).ok().map(|v| {
-            let x: Vec<f64> = v.split(',').map(|p| p.parse().expect(k)).collect();
-            [x[0], x[1], x[2]]
-        })
-    };
-    if let Some(v) = get("RAIBERT") {
-        c.raibert_gain = v;
+    for (k, field) in [
+        ("RAIBERT", &mut c.raibert_gain),
+        ("PERIOD", &mut c.gait_period_s),
+        ("SWING_HEIGHT", &mut c.swing_height_m),
+        ("HEIGHT", &mut c.body_height_m),
+        ("MU", &mut c.qp.mu),
+    ] {
+        if let Some(v) = values(k) {
+            *field = v[0];
+        }
     }
-    if let Some(v) = get("PERIOD") {
-        c.gait_period_s = v;
+    for (k, field) in [
+        ("KP_ORI", &mut c.kp_orientation),
+        ("KD_ANG", &mut c.kd_angular),
+        ("KD_VEL", &mut c.kd_velocity),
+        ("KI", &mut c.ki_height_roll_pitch),
+    ] {
+        if let Some(v) = values(k) {
+            *field = [v[0], v[1], v[2]];
+        }
     }
-    if let Some(v) = get("SWING_HEIGHT") {
-        c.swing_height_m = v;
-    }
-    if let Some(v) = get("HEIGHT") {
-        c.body_height_m = v;
-    }
-    if let Some(v) = triple("KP_ORI") {
-        c.kp_orientation = v;
-    }
-    if let Some(v) = triple("KD_ANG") {
-        c.kd_angular = v;
-    }
-    if let Some(v) = triple("KD_VEL") {
-        c.kd_velocity = v;
-    }
-    if let Some(v) = triple("KI") {
-        c.ki_height_roll_pitch = v;
-    }
-    if let Some(v) = get("MU") {
-        c.qp.mu = v;
+    if let Some(v) = values("W_TORQUE") {
+        c.qp.weights[3] = v[0];
+        c.qp.weights[4] = v[0];
     }
     c
 }

@@ -377,6 +377,18 @@ impl RobustnessController {
     }
 }
 
+/// The seed check of an evaluation that can also run as a tuning run (`--tuning`): evaluation
+/// seeds only, or with `tuning` training seeds only, said on the way in.
+fn check_seeds(what: &str, tuning: bool, seed: u64, trials: usize) -> anyhow::Result<()> {
+    if tuning {
+        sim::seeds::check_tuning(seed, trials)?;
+        println!("eval {what} --tuning: on tuning seeds; not an evaluation figure");
+    } else {
+        sim::seeds::check_evaluation(seed, trials)?;
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
@@ -447,13 +459,7 @@ fn run(cli: Cli) -> Result<()> {
                 runs > 0 && threads > 0,
                 "--runs and --threads must be at least 1"
             );
-            if tuning {
-                sim::seeds::check_training(seed)?;
-                sim::seeds::check_training(seed.saturating_add(runs as u64))?;
-                println!("eval demo --tuning: walks on tuning seeds; not an evaluation figure");
-            } else {
-                sim::seeds::check_evaluation(seed, runs)?;
-            }
+            check_seeds("demo", tuning, seed, runs)?;
             let sim: sim::config::SimConfig = ipc_runtime::config::load(&sim_config)?;
             match condition {
                 Some(c) => println!(
@@ -997,16 +1003,7 @@ fn run(cli: Cli) -> Result<()> {
             } else {
                 levels
             };
-            let seeds_used = (levels.len() + 2) * trials;
-            if tuning {
-                sim::seeds::check_training(seed)?;
-                sim::seeds::check_training(seed.saturating_add(seeds_used as u64 + 1))?;
-                println!(
-                    "eval tug-detection --tuning: trials on tuning seeds; not an evaluation figure"
-                );
-            } else {
-                sim::seeds::check_evaluation(seed, seeds_used)?;
-            }
+            check_seeds("tug-detection", tuning, seed, (levels.len() + 2) * trials)?;
             let start = std::time::Instant::now();
             let mut rows: Vec<(String, td::TrialResult)> = Vec::new();
             // (protocol, (accuracy, fpr) per detector, share fallen)
