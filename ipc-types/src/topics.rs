@@ -38,9 +38,11 @@ impl Qos {
         history_size: 8,
         ..Qos::STREAM
     };
-    /// Many publishers, one message each every half second.
+    /// Many publishers, one message each every half second. A late joiner (the recorder,
+    /// which starts beside the first services, or `tail`) gets each publisher's last report:
+    /// without it a process's first health went out before the recorder had subscribed.
     pub const HEALTH: Qos = Qos {
-        history_size: 0,
+        history_size: 1,
         max_publishers: 32,
         max_nodes: 48,
         ..Qos::STREAM

@@ -174,58 +174,20 @@ pub fn wait_for<T>(timeout: Duration, mut f: impl FnMut() -> Option<T>) -> Optio
 
 /// Whether a process with this pid exists (and is not a zombie of ours).
 pub fn pid_alive(pid: u32) -> bool {
-    // SAFETY: signal 0 only checks for existence.
-    let exists = unsafe { libc::kill(pid as libc::pid_t, 0) } == 0;
-    if !exists {
-        return false;
-    }
-    // A zombie still "exists"; read its state.
-    std::fs::read_to_string(format!("/proc/{pid}/stat"))
-        .map(|s| {
-            !s.rsplit(')')
-                .next()
-                .unwrap_or("")
-                .trim_start()
-                .starts_with('Z')
-        })
-        .unwrap_or(false)
+    ipc_runtime::procfs::is_alive(pid)
 }
 
 /// Pids of the processes whose parent is `pid`, with their command names (/proc's `comm`).
 pub fn children_of(pid: u32) -> Vec<(u32, String)> {
-    let mut out = Vec::new();
-    let Ok(entries) = std::fs::read_dir("/proc") else {
-        return out;
-    };
-    for e in entries.flatten() {
-        let Ok(child) = e.file_name().to_string_lossy().parse::<u32>() else {
-            continue;
-        };
-        let Ok(stat) = std::fs::read_to_string(format!("/proc/{child}/stat")) else {
-            continue;
-        };
-        // `pid (comm) state ppid ...`; comm may hold spaces and parentheses.
-        let (Some(open), Some(close)) = (stat.find('('), stat.rfind(')')) else {
-            continue;
-        };
-        let ppid = stat[close + 1..]
-            .split_whitespace()
-            .nth(1)
-            .and_then(|p| p.parse::<u32>().ok());
-        if ppid == Some(pid) {
-            out.push((child, stat[open + 1..close].to_string()));
-        }
-    }
-    out
+    ipc_runtime::procfs::children_of(pid)
+        .into_iter()
+        .map(|s| (s.pid, s.comm))
+        .collect()
 }
 
 /// The pid of the child of `supervisor` running the binary `name` (comm is cut at 15 bytes).
 pub fn child_named(supervisor: u32, name: &str) -> Option<u32> {
-    let comm: String = name.chars().take(15).collect();
-    children_of(supervisor)
-        .into_iter()
-        .find(|(_, c)| *c == comm)
-        .map(|(p, _)| p)
+    ipc_runtime::procfs::child_named(supervisor, name).map(|s| s.pid)
 }
 
 pub fn send_signal(pid: u32, sig: i32) {

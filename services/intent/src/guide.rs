@@ -88,7 +88,7 @@ impl GuideConfig {
 }
 
 /// Where the guide is in the walk.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum Phase {
     /// No pose yet.
     Starting,
@@ -105,6 +105,26 @@ pub enum Phase {
     ToGoal { x_m: f64, y_m: f64, name: String },
     /// There (or nowhere to go): holding.
     Holding { x_m: f64, y_m: f64, why: String },
+}
+
+/// What [`Guide::snapshot`] keeps.
+#[derive(serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Snapshot {
+    goal_id: u32,
+    phase: Phase,
+    goal: Option<SavedGoal>,
+}
+
+#[derive(serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SavedGoal {
+    x_m: f64,
+    y_m: f64,
+    yaw_rad: f64,
+    tolerance_m: f64,
+    point: Option<u32>,
+    stop: bool,
 }
 
 /// What a tug became.
@@ -172,6 +192,52 @@ impl Guide {
 
     pub fn phase(&self) -> &Phase {
         &self.phase
+    }
+
+    /// Where the walk stands, for a guide that replaces this one ([`Guide::resume`]): the
+    /// phase, the goal last published and its id. What it leaves out: a tug accepted for the
+    /// point ahead is kept as the phase's choice, but not the tug event itself (so a way found
+    /// closed on arrival after a restart is not reported as that tug's late refusal).
+    pub fn snapshot(&self) -> String {
+        let goal = self.goal.map(|g| SavedGoal {
+            x_m: g.x_m,
+            y_m: g.y_m,
+            yaw_rad: g.yaw_rad as f64,
+            tolerance_m: g.tolerance_m as f64,
+            point: (g.decision_point_id != u32::MAX).then_some(g.decision_point_id),
+            stop: g.kind == 1,
+        });
+        toml::to_string(&Snapshot {
+            goal_id: self.goal_id,
+            phase: self.phase.clone(),
+            goal,
+        })
+        .unwrap_or_default()
+    }
+
+    /// Takes up a walk where a [`Guide::snapshot`] left it: the same phase, and its goal
+    /// published again (with the next id, so the planner takes it as new). Refuses a
+    /// snapshot that names a point this map does not have.
+    pub fn resume(&mut self, snapshot: &str) -> Result<(), String> {
+        let s: Snapshot = toml::from_str(snapshot).map_err(|e| e.to_string())?;
+        let known = |id: u32| self.decisions.point(id).is_some();
+        match &s.phase {
+            Phase::ToPoint { id, .. } | Phase::Waiting { id, .. } if !known(*id) => {
+                return Err(format!("decision point {id} is not on this map"));
+            }
+            _ => {}
+        }
+        if let Some(p) = s.goal.as_ref().and_then(|g| g.point) {
+            if !known(p) {
+                return Err(format!("decision point {p} is not on this map"));
+            }
+        }
+        self.phase = s.phase;
+        self.goal_id = s.goal_id;
+        if let Some(g) = s.goal {
+            self.publish(g.x_m, g.y_m, g.yaw_rad, g.tolerance_m, g.point, g.stop);
+        }
+        Ok(())
     }
 
     /// The goal last published.

@@ -45,6 +45,8 @@ fn main() -> ExitCode {
 
 /// The current goal is sent again this often, for a planner that restarted.
 const GOAL_REPEAT: Duration = Duration::from_secs(2);
+/// The walk is saved this often (and on every new goal), for an intent that replaces this one.
+const SAVE_EVERY: Duration = Duration::from_secs(1);
 
 fn side_name(code: u8) -> &'static str {
     if code == tug::LEFT {
@@ -57,6 +59,7 @@ fn side_name(code: u8) -> &'static str {
 fn run(cli: Cli) -> Result<()> {
     let config: IntentConfig = ipc_runtime::config::load(&cli.config)?;
     let mut monitor = TugMonitor::new(config.tug);
+    let saved = ipc_runtime::StateFile::for_this_stack("intent");
     let mut guide = match &config.map {
         Some(map_path) => {
             let map = OccupancyMap::load(map_path)
@@ -68,7 +71,17 @@ fn run(cli: Cli) -> Result<()> {
             let decisions = DecisionMap::load(&path, &map)
                 .with_context(|| format!("{}: `decisions`", cli.config.display()))?;
             info!(decisions = %path.display(), points = decisions.points.len(), "decision points loaded");
-            Some(Guide::new(map, decisions, config.guide))
+            let mut guide = Guide::new(map, decisions, config.guide);
+            let resumed = (config.resume_within_s > 0.0)
+                .then(|| saved.load_fresh(config.resume_within_s))
+                .flatten();
+            if let Some(text) = resumed {
+                match guide.resume(&text) {
+                    Ok(()) => info!(file = %saved.path.display(), phase = ?guide.phase(), "restarted: resuming the walk"),
+                    Err(e) => warn!(file = %saved.path.display(), "cannot resume from the saved walk ({e}): starting afresh"),
+                }
+            }
+            Some(guide)
         }
         None => {
             info!("no map: tugs are logged, not acted on");
@@ -92,6 +105,7 @@ fn run(cli: Cli) -> Result<()> {
         ..Default::default()
     };
     let mut last_goal_sent = Instant::now();
+    let mut last_save: Option<Instant> = None;
     info!(delta = config.tug.delta, "waiting for estimate/force");
     while ipc.keep_running() {
         force.wait(Duration::from_millis(100))?;
@@ -177,6 +191,12 @@ fn run(cli: Cli) -> Result<()> {
                 goals.send(*goal)?;
                 last_goal_sent = Instant::now();
             }
+            if !new.is_empty() || last_save.is_none_or(|t| t.elapsed() >= SAVE_EVERY) {
+                if let Err(e) = saved.save(&g.snapshot()) {
+                    health.error(format!("{}: {e}", saved.path.display()));
+                }
+                last_save = Some(Instant::now());
+            }
             if new.is_empty() && last_goal_sent.elapsed() >= GOAL_REPEAT {
                 if let Some(goal) = g.goal() {
                     goals.send(*goal)?;
@@ -186,5 +206,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         health.maybe_report_stats(stats)?;
     }
+    // The file stays: a SIGTERM is also how a stalled or misbehaving process is replaced
+    // mid-walk. The supervisor removes it when the stack starts and stops.
     Ok(())
 }

@@ -22,6 +22,17 @@ pub struct IntentConfig {
     pub decisions: Option<std::path::PathBuf>,
     #[serde(default)]
     pub guide: crate::guide::GuideConfig,
+    /// A process that restarts within this long of the last save (a crash, a `kill -9`, a
+    /// stall) takes up the walk where the dead one was: its phase and goal (0: never; it
+    /// would start the route again from the first point ahead). Saved every second and on
+    /// every new goal, in a file per IPC prefix in the temp folder that the supervisor removes when a stack
+    /// starts and stops.
+    #[serde(default = "default_resume")]
+    pub resume_within_s: f64,
+}
+
+fn default_resume() -> f64 {
+    5.0
 }
 
 impl ipc_runtime::config::Validate for IntentConfig {
@@ -31,6 +42,12 @@ impl ipc_runtime::config::Validate for IntentConfig {
         }
         if let Err(e) = self.guide.check() {
             problems.push(ipc_runtime::config::Invalid::new("guide", e));
+        }
+        if !(self.resume_within_s >= 0.0 && self.resume_within_s.is_finite()) {
+            problems.push(ipc_runtime::config::Invalid::new(
+                "resume_within_s",
+                "must be >= 0 (s)",
+            ));
         }
     }
 }

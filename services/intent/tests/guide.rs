@@ -217,3 +217,41 @@ fn a_box_that_leaves_room_to_pass_does_not_block_a_way() {
     let out = g.on_tug(Side::Left, tug_event());
     assert_eq!(out.event.disposition, tug::ACTED, "{:?}", out.refusal);
 }
+
+/// A guide killed mid-walk and replaced: the successor, given the dead one's snapshot and no
+/// history, takes up the same phase and publishes the same goal (a fresh guide would send
+/// the robot back to the first point ahead of where it stands), and walks on the same way.
+#[test]
+fn a_replaced_guide_takes_up_the_walk_where_the_dead_one_was() {
+    // A LEFT tug chose the north exit of point 1; the robot walks on toward it.
+    let (mut old, _) = tug_at_west_junction(Some(Side::Left));
+    old.on_pose(pose(5.0, 12.0, 90.0));
+    let phase = old.phase().clone();
+    let (x, y, kind) = goal_xy(&old);
+    let snapshot = old.snapshot();
+
+    let mut fresh = guide(GuideConfig::default());
+    fresh.on_pose(pose(5.0, 12.5, 90.0));
+    let mut replaced = guide(GuideConfig::default());
+    replaced.resume(&snapshot).expect("resumes");
+    assert_eq!(replaced.phase(), &phase);
+    assert_eq!(goal_xy(&replaced), (x, y, kind));
+    let goals = replaced.take_goals();
+    assert_eq!(goals.len(), 1, "the goal goes out again for the planner");
+    assert!(goals[0].goal_id > old.goal().unwrap().goal_id, "as a new goal");
+    replaced.on_pose(pose(5.0, 12.5, 90.0));
+    assert_eq!(replaced.phase(), &phase, "the same way on");
+    assert_ne!(fresh.phase(), &phase, "a fresh guide would not know the route");
+
+    // A snapshot from another floor, or garbage, is refused and leaves the guide fresh.
+    let mut other = guide(GuideConfig::default());
+    let foreign = "goal_id = 3\n[phase.ToPoint]\nid = 99\nheading_rad = 0.0\n";
+    let e = other.resume(foreign).unwrap_err();
+    assert!(e.contains("99"), "{e}");
+    // The same form with a point this map has is taken.
+    let ours = foreign.replace("id = 99", "id = 2");
+    guide(GuideConfig::default()).resume(&ours).expect("point 2 exists");
+    assert!(other.resume("phase = 3").is_err());
+    assert_eq!(other.phase(), &Phase::Starting);
+    assert!(other.goal().is_none());
+}

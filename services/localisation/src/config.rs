@@ -18,7 +18,8 @@ pub struct LocalisationConfig {
     pub amcl: AmclConfig,
     /// A process that restarts within this long of its last pose (a crash, a `kill -9`)
     /// starts from that pose, not from `initial_pose` (0: never). The pose is kept in a file
-    /// per IPC prefix in the temp folder, removed on a clean exit.
+    /// per IPC prefix in the temp folder, removed by the supervisor when a stack
+    /// starts and stops (not by a clean exit: SIGTERM also replaces a process mid-walk).
     #[serde(default = "default_resume")]
     pub resume_within_s: f64,
 }
@@ -43,39 +44,33 @@ impl Validate for LocalisationConfig {
     }
 }
 
-/// The last pose, kept on disk so that a restarted process picks up where the killed one was.
+/// The last pose, kept on disk (an [`ipc_runtime::StateFile`]) so that a restarted process
+/// picks up where the killed one was.
 pub struct PoseFile {
-    pub path: PathBuf,
+    file: ipc_runtime::StateFile,
 }
 
 impl PoseFile {
     /// The file of the stack under this IPC prefix.
     pub fn for_prefix(prefix: &str) -> Self {
         Self {
-            path: std::env::temp_dir().join(format!("{prefix}localisation.pose")),
+            file: ipc_runtime::StateFile::for_prefix(prefix, "localisation"),
         }
     }
 
-    /// Writes the pose (to a temporary file renamed over the old one: never half a pose).
+    pub fn path(&self) -> &std::path::Path {
+        &self.file.path
+    }
+
     pub fn save(&self, pose: [f64; 3]) -> std::io::Result<()> {
-        let tmp = self.path.with_extension("pose.tmp");
-        std::fs::write(&tmp, format!("{} {} {}\n", pose[0], pose[1], pose[2]))?;
-        std::fs::rename(&tmp, &self.path)
+        self.file
+            .save(&format!("{} {} {}\n", pose[0], pose[1], pose[2]))
     }
 
     /// The saved pose if the file was written within `max_age_s` and holds three finite
     /// numbers.
     pub fn load_fresh(&self, max_age_s: f64) -> Option<[f64; 3]> {
-        let age = std::fs::metadata(&self.path)
-            .ok()?
-            .modified()
-            .ok()?
-            .elapsed()
-            .ok()?;
-        if age.as_secs_f64() > max_age_s {
-            return None;
-        }
-        let text = std::fs::read_to_string(&self.path).ok()?;
+        let text = self.file.load_fresh(max_age_s)?;
         let v: Vec<f64> = text
             .split_whitespace()
             .map(str::parse)
@@ -88,7 +83,7 @@ impl PoseFile {
     }
 
     pub fn remove(&self) {
-        let _ = std::fs::remove_file(&self.path);
+        self.file.remove();
     }
 }
 
@@ -103,9 +98,9 @@ mod tests {
         assert_eq!(f.load_fresh(5.0), Some([1.5, -2.0, 0.25]));
         std::thread::sleep(std::time::Duration::from_millis(30));
         assert_eq!(f.load_fresh(0.01), None, "too old");
-        std::fs::write(&f.path, "1.0 NaN 2.0").unwrap();
+        std::fs::write(f.path(), "1.0 NaN 2.0").unwrap();
         assert_eq!(f.load_fresh(5.0), None);
-        std::fs::write(&f.path, "1.0 2.0").unwrap();
+        std::fs::write(f.path(), "1.0 2.0").unwrap();
         assert_eq!(f.load_fresh(5.0), None);
         f.remove();
         assert_eq!(f.load_fresh(5.0), None);

@@ -48,7 +48,7 @@ fn run(cli: Cli) -> Result<()> {
         .flatten();
     match (resumed, cfg.initial_pose) {
         (Some([x, y, yaw]), _) => {
-            info!(x, y, yaw, file = %last_pose.path.display(), "restarted: resuming from the last pose");
+            info!(x, y, yaw, file = %last_pose.path().display(), "restarted: resuming from the last pose");
             amcl.init_pose(x, y, yaw)
         }
         (None, Some([x, y, yaw])) => amcl.init_pose(x, y, yaw),
@@ -142,7 +142,7 @@ fn run(cli: Cli) -> Result<()> {
                 poses.send(m)?;
                 if e.converged() && cfg.resume_within_s > 0.0 {
                     if let Err(err) = last_pose.save([e.x, e.y, e.yaw]) {
-                        health.error(format!("{}: {err}", last_pose.path.display()));
+                        health.error(format!("{}: {err}", last_pose.path().display()));
                     }
                 }
                 health.set_state(if e.converged() {
@@ -159,7 +159,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         health.maybe_report_stats(stats)?;
     }
-    // A clean stop: the next start is a new walk, not a restart.
-    last_pose.remove();
+    // The pose stays: a SIGTERM is also how a stalled process is replaced mid-walk. The
+    // supervisor removes it when the stack starts and stops.
     Ok(())
 }

@@ -80,7 +80,7 @@ pub struct Arrival {
 }
 
 /// Which exit a choice names.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Choice {
     Left,
     Right,

@@ -8,6 +8,8 @@
 //! - [`HealthReporter`]: the process's `Health` on `system/health`.
 //! - [`logging`]: tracing setup (`RUST_LOG`, plain or JSON).
 //! - [`config`]: TOML loading whose errors name the file and the key.
+//! - [`StateFile`]: a process's working state on disk, for the process that replaces it.
+//! - [`procfs`]: a process's state, parent, CPU time and memory from /proc.
 //!
 //! Isolation: every process reads its iceoryx2 resource prefix from `SEEING_EYE_IPC_PREFIX`
 //! (see [`IPC_PREFIX_ENV`]), which the supervisor sets for its children and tests set to a
@@ -18,8 +20,10 @@ pub mod config;
 mod health;
 mod ipc;
 pub mod logging;
+pub mod procfs;
 mod rate;
 mod stale;
+pub mod state_file;
 
 pub use clock::monotonic_ns;
 pub use health::{health_period, HealthReporter, HEALTH_PERIOD_ENV};
@@ -28,4 +32,5 @@ pub use ipc::{
     SeqTracker, Subscriber, DEFAULT_PREFIX, IPC_PREFIX_ENV, NODE_NAME_ENV,
 };
 pub use rate::{LoopStats, RateLoop};
-pub use stale::{alive_nodes, clean_domain, DomainCleanup};
+pub use stale::{alive_nodes, clean_domain, prefix_files, DomainCleanup};
+pub use state_file::StateFile;

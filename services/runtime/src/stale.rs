@@ -149,6 +149,12 @@ fn files_of_prefix(root: &Path, prefix: &str) -> Vec<PathBuf> {
     found
 }
 
+/// Every file of `config`'s prefix that exists now (iceoryx2's root and shared memory): after
+/// a stack stopped, and after any kill once the next start cleaned, this should be empty.
+pub fn prefix_files(config: &Config) -> Vec<PathBuf> {
+    files_of_prefix(&root_dir(config), &prefix_of(config))
+}
+
 /// Removes what dead runs left under `config`'s prefix, so that the next stack starts clean,
 /// and returns what it found:
 /// - the resources of dead nodes, through iceoryx2;

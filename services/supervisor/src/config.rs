@@ -143,6 +143,11 @@ pub struct ServiceConfig {
     /// code (a walk's referee, a test driver). It is never restarted.
     #[serde(default)]
     pub ends_stack: bool,
+    /// The services after this one start once it has reported health on `system/health`, or
+    /// after this many milliseconds (0: at once). The recorder's, so that it has subscribed
+    /// before anyone publishes.
+    #[serde(default)]
+    pub ready_timeout_ms: u64,
 }
 
 fn yes() -> bool {

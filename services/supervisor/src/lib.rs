@@ -233,6 +233,27 @@ impl Supervisor {
         (0..self.services.len()).map(|i| self.spawn(i)).collect()
     }
 
+    /// Starts the services in order; after one with a `ready_timeout_ms`, `ready(pid,
+    /// timeout)` is asked to wait for its first health report before the next starts (it
+    /// returns false to stop starting: a signal came). Returns the events and whether every
+    /// service was started.
+    pub fn start_in_order(
+        &mut self,
+        mut ready: impl FnMut(u32, Duration) -> bool,
+    ) -> (Vec<Event>, bool) {
+        let mut events = Vec::new();
+        for i in 0..self.services.len() {
+            events.push(self.spawn(i));
+            let wait = Duration::from_millis(self.services[i].config.ready_timeout_ms);
+            if let (false, Some(pid)) = (wait.is_zero(), self.services[i].pid()) {
+                if !ready(pid, wait) {
+                    return (events, false);
+                }
+            }
+        }
+        (events, true)
+    }
+
     /// One supervision cycle: reaps exits, schedules and performs restarts. Returns what changed.
     pub fn poll(&mut self) -> Vec<Event> {
         let now = Instant::now();
@@ -332,7 +353,7 @@ impl Supervisor {
                 continue;
             }
             let window = Duration::from_millis(s.policy.stall_ms);
-            if is_stopped(pid) {
+            if ipc_runtime::procfs::stat(pid).is_some_and(|s| s.is_stopped()) {
                 s.stopped_since.get_or_insert(now);
             } else {
                 s.stopped_since = None;
@@ -472,19 +493,6 @@ pub fn log_event(e: &Event) {
             error!(service = %name, pid, "STALLED ({why}): killed, restarting it now")
         }
     }
-}
-
-/// Whether `pid` is stopped (state `T` or `t` in /proc: SIGSTOP, SIGTSTP, a tracer).
-fn is_stopped(pid: u32) -> bool {
-    std::fs::read_to_string(format!("/proc/{pid}/stat"))
-        .ok()
-        .and_then(|stat| {
-            stat.rsplit(')')
-                .next()
-                .and_then(|rest| rest.split_whitespace().next())
-                .map(|state| state == "T" || state == "t")
-        })
-        .unwrap_or(false)
 }
 
 #[cfg(test)]

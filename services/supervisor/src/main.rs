@@ -161,6 +161,11 @@ fn run(cli: Cli) -> Result<i32> {
     let stale = ipc_runtime::clean_domain(&ipc_config)
         .with_context(|| format!("cleaning the iceoryx2 prefix {prefix}"))?;
     report_stale(&prefix, &stale);
+    // What a dead run's processes saved for their successors is not this run's.
+    let old_state = ipc_runtime::StateFile::remove_all(&prefix);
+    if old_state > 0 {
+        info!(files = old_state, "removed the saved state of an earlier run");
+    }
     if cli.clean {
         if !stale.dead_nodes_failed.is_empty() {
             println!(
@@ -207,7 +212,20 @@ fn run(cli: Cli) -> Result<i32> {
         ipc_runtime::clean_domain(&ipc_config)?;
         return Ok(0);
     }
-    for e in sup.start_all() {
+    let (events, _) = sup.start_in_order(|pid, timeout| {
+        let until = Instant::now() + timeout;
+        while Instant::now() < until && !ipc.termination_requested() {
+            while let Ok(Some(h)) = heartbeats.try_recv() {
+                if h.pid == pid {
+                    return true;
+                }
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        warn!(pid, "no health within {} ms: starting the next services anyway", timeout.as_millis());
+        !ipc.termination_requested()
+    });
+    for e in events {
         log_event(&e);
     }
     info!("status\n{}", sup.status_table());
@@ -277,6 +295,7 @@ fn run(cli: Cli) -> Result<i32> {
     drop(health);
     drop(ipc);
     let cleanup = ipc_runtime::clean_domain(&ipc_config)?;
+    ipc_runtime::StateFile::remove_all(&prefix);
     if !cleanup.dead_nodes_removed.is_empty() {
         info!(nodes = ?cleanup.dead_nodes_removed, "cleaned nodes that did not exit cleanly");
     }

@@ -1,6 +1,7 @@
 //! Evaluations that drive the stack's libraries in-process, so that what is measured is
 //! what runs. The `eval` binary's subcommands are thin shells over these.
 
+pub mod chaos;
 pub mod demo;
 pub mod force_tolerance;
 pub mod localisation;

@@ -104,6 +104,51 @@ enum Command {
         #[arg(long, default_value = "eval-results")]
         output: PathBuf,
     },
+    /// The reliability drill on the real stack: the README's main command (the supervisor
+    /// and every process, in real time) walks the demo again and again for `--minutes`, one
+    /// supervisor run per walk on one iceoryx2 prefix, while a seeded schedule hits random
+    /// services at random moments (every `--every-s` on average: SIGKILL half the time,
+    /// SIGTERM a quarter, SIGSTOP for 0.3 to 5 s then SIGCONT a quarter). The simulation (the
+    /// robot) and the referee (the judge) are never hit. Reports per walk, from outside the
+    /// stack: falls (sim/truth), restarts (new pids), the longest silence of robot/low_cmd at
+    /// the robot, every recorded publisher's sequence read back from the MCAP files (a gap is
+    /// lost unless the recorder itself was dead or stopped), and each service's memory growth
+    /// (/proc). Writes chaos.csv, faults.csv, the walks' logs and a memory table into
+    /// --output, and ends with `chaos minutes=N kills=K walks=W falls=F lost_sequences=L
+    /// rss_growth_mb=M hangs=H`. Needs the release binaries (cargo build --release
+    /// --workspace --bins); run it from the repository root.
+    Chaos {
+        #[arg(long, default_value_t = 30.0)]
+        minutes: f64,
+        /// The fault schedule's seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Mean seconds between faults (uniform in 0.5 to 1.5 times this). With six targets
+        /// each service is hit about once a minute at the default; at 5 s some service
+        /// meets six exits within a minute now and then, and the supervisor gives up on it
+        /// as a crash loop (`max_restarts`, as configured).
+        #[arg(long, default_value_t = 10.0)]
+        every_s: f64,
+        /// The services hit (comma-separated; names as the config's binaries).
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "record,locomotion,force-estimator,localisation,planner,intent"
+        )]
+        targets: Vec<String>,
+        /// The stack config the walks run.
+        #[arg(long, default_value = "config/sim.toml")]
+        config: PathBuf,
+        /// A walk that has not ended after this long is interrupted (and counted as not
+        /// reached).
+        #[arg(long, default_value_t = 300.0)]
+        walk_timeout_s: f64,
+        /// Keep the walks' recordings (else each is deleted once audited; about 20 MB a walk).
+        #[arg(long)]
+        keep_recordings: bool,
+        #[arg(long, default_value = "eval-results/chaos")]
+        output: PathBuf,
+    },
     /// Two `force-tolerance` CSVs of the same trials (one --seed and --trials), compared trial
     /// by trial: the trials each controller fell in alone, McNemar's exact two-sided p-value
     /// on them, and the share that fell per push-force bin. Rows a few hundredths apart over
@@ -399,6 +444,47 @@ fn main() -> ExitCode {
     }
 }
 
+fn run_chaos(opts: eval::chaos::ChaosOptions) -> Result<()> {
+    for t in &opts.targets {
+        anyhow::ensure!(
+            !matches!(t.as_str(), "sim" | "demo" | "supervisor"),
+            "--targets {t}: the simulation is the robot and the referee the judge; neither is a target"
+        );
+    }
+    anyhow::ensure!(
+        opts.minutes > 0.0 && opts.mean_interval_s > 0.0,
+        "--minutes and --every-s must be positive"
+    );
+    std::fs::create_dir_all(&opts.output)
+        .with_context(|| format!("creating {}", opts.output.display()))?;
+    eprintln!(
+        "chaos: {:.0} min of walks on prefix {}, a fault every {:.1} s on average among {}; logs in {}",
+        opts.minutes,
+        opts.prefix,
+        opts.mean_interval_s,
+        opts.targets.join(", "),
+        opts.output.display()
+    );
+    let start = std::time::Instant::now();
+    let report = eval::chaos::run(&opts, |line| {
+        eprintln!("[{:>6.1} min] {line}", start.elapsed().as_secs_f64() / 60.0)
+    })
+    .map_err(anyhow::Error::msg)?;
+    let files = eval::chaos::write_report(&report, &opts.output).map_err(anyhow::Error::msg)?;
+    println!("{}", eval::chaos::memory_table(&report));
+    for f in files {
+        println!("wrote {}", f.display());
+    }
+    if !report.leftovers.is_empty() {
+        println!("left behind under the prefix after the last stop:");
+        for f in &report.leftovers {
+            println!("  {}", f.display());
+        }
+    }
+    println!("{}", report.summary_line());
+    Ok(())
+}
+
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Paired { a, b, bins } => {
@@ -419,6 +505,30 @@ fn run(cli: Cli) -> Result<()> {
                 .with_context(|| format!("{} against {}", a.display(), b.display()))?;
             println!("{}", eval::paired::report(&paired, &name(&a), &name(&b)));
         }
+        Command::Chaos {
+            minutes,
+            seed,
+            every_s,
+            targets,
+            config,
+            walk_timeout_s,
+            keep_recordings,
+            output,
+        } => run_chaos(eval::chaos::ChaosOptions {
+            minutes,
+            seed,
+            config,
+            output,
+            mean_interval_s: every_s,
+            targets,
+            walk_timeout_s,
+            keep_recordings,
+            prefix: format!("se_chaos{}_", std::process::id()),
+            bin_dir: std::env::current_exe()?
+                .parent()
+                .context("the eval binary's folder")?
+                .to_path_buf(),
+        })?,
         Command::LocomotionBench => {
             let ((c50, c99), (p50, p99)) = eval::force_tolerance::bench_controller_step();
             println!("model-based controller step: median {c50:.1} us, p99 {c99:.1} us");

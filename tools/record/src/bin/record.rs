@@ -204,11 +204,23 @@ fn run(cli: &Cli) -> Result<()> {
             drains.insert(t.name.to_string(), (drain, schema));
         }
     }
+    // Reported once every stack topic is subscribed: the supervisor starts the services after
+    // this one only then (`ready_timeout_ms` in the stack config), so their first messages
+    // are heard; and the stall watch covers the recorder like any service.
+    let mut health = ipc_runtime::HealthReporter::new(&ipc)?;
+    health.set_state(ipc_types::HealthState::Running);
+    let mut cycles = 0u64;
     let mut last_discovery = Instant::now();
     let mut last_flush = Instant::now();
     let mut file_start = Instant::now();
     let mut buf = Vec::new();
     while ipc.sleep(Duration::from_millis(10)) {
+        cycles += 1;
+        health.maybe_report_stats(ipc_runtime::LoopStats {
+            iterations: cycles,
+            target_rate_hz: 100.0,
+            ..Default::default()
+        })?;
         if last_discovery.elapsed() >= Duration::from_millis(500) {
             last_discovery = Instant::now();
             for t in tail::discover(&ipc)? {
