@@ -209,8 +209,34 @@ impl Stack {
     }
 
     /// As [`Stack::start`], with extra environment for the supervisor and its children and
-    /// extra supervisor arguments (`--without record`).
+    /// extra supervisor arguments (`--without record`). Returns once the supervisor has swept
+    /// the prefix (its `starting` line), so that a test's own node created next is not taken
+    /// for a dead run's leftovers and removed under it (seen: a health subscriber that never
+    /// heard anything, under load).
     pub fn start_with(
+        config: &Path,
+        prefix: &str,
+        dir: &Path,
+        env: &[(&str, String)],
+        args: &[&str],
+    ) -> Stack {
+        let mut stack = Self::launch(config, prefix, dir, env, args);
+        let swept = wait_for(Duration::from_secs(30), || {
+            (stack.log_text().contains("starting stack=")
+                || stack.child.try_wait().ok().flatten().is_some())
+            .then_some(())
+        });
+        assert!(
+            swept.is_some(),
+            "the supervisor did not start in 30 s:\n{}",
+            stack.log_text()
+        );
+        stack
+    }
+
+    /// Starts the supervisor and returns at once, wherever its start-up has got to (for the
+    /// drills that signal or kill it during start-up).
+    pub fn launch(
         config: &Path,
         prefix: &str,
         dir: &Path,

@@ -24,14 +24,21 @@ fn hardware_stack(
     double: &a1_double::DoubleHandle,
     args: &[&str],
 ) -> (TempDir, String, Stack) {
+    hardware_stack_on(tag, double, args, "127.0.0.1:0")
+}
+
+/// As [`hardware_stack`], the bridge bound to `local`.
+fn hardware_stack_on(
+    tag: &str,
+    double: &a1_double::DoubleHandle,
+    args: &[&str],
+    local: &str,
+) -> (TempDir, String, Stack) {
     let dir = TempDir::new(tag);
     let prefix = unique_prefix(tag);
     let env = [
         (hardware_a1::config::ROBOT_ADDR_ENV, double.addr.to_string()),
-        (
-            hardware_a1::config::LOCAL_ADDR_ENV,
-            "127.0.0.1:0".to_string(),
-        ),
+        (hardware_a1::config::LOCAL_ADDR_ENV, local.to_string()),
     ];
     let stack = Stack::start_with(
         &workspace_root().join("config/hardware.toml"),
@@ -238,7 +245,7 @@ fn locomotion_output_reaches_the_double_and_its_death_is_caught() {
         }
         pid
     })
-    .expect("locomotion's health");
+    .unwrap_or_else(|| panic!("no health from locomotion:\n{}", stack.log_text()));
     send_signal(pid, libc::SIGKILL);
     let killed = Instant::now();
     let held = wait_for(Duration::from_secs(5), || {
@@ -281,4 +288,83 @@ fn locomotion_output_reaches_the_double_and_its_death_is_caught() {
     drop((health, ipc));
     assert!(stack.interrupt().success(), "{}", stack.log_text());
     assert!(leftover_files(&prefix).is_empty());
+}
+
+/// Nobody but the robot speaks for it: well-formed state packets (right length, right CRC)
+/// sent to the bridge from another port of the robot's own address (loopback here, as the
+/// double runs there) are dropped and counted in the bridge's health, never published on
+/// robot/low_state, while the double's keep flowing.
+#[test]
+fn state_packets_from_anyone_but_the_robot_are_dropped_and_counted() {
+    let double = RobotDouble::bind("127.0.0.1:0".parse().unwrap(), None, DoubleConfig::default())
+        .unwrap()
+        .spawn();
+    // A port for the bridge that the spoofer can aim at.
+    let port = std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let bridge_addr = format!("127.0.0.1:{port}");
+    let (_dir, prefix, mut stack) =
+        hardware_stack_on("spoof", &double, &["--without", "locomotion"], &bridge_addr);
+    let config = ipc_config(Some(&prefix)).unwrap();
+    let ipc = Ipc::with_config("spoof-observer", &config).unwrap();
+    let mut state = ipc.subscriber_with_buffer(&topics::LOW_STATE, 256).unwrap();
+    let mut health = ipc.subscriber_with_buffer(&topics::HEALTH, 64).unwrap();
+    wait_for(Duration::from_secs(30), || state.latest().unwrap())
+        .unwrap_or_else(|| panic!("no robot/low_state:\n{}", stack.log_text()));
+
+    // The stranger's state: a marked hip angle and a tilt that would latch the safety gate.
+    let mut spoofed = hardware_a1::wire::LowState::default();
+    spoofed.imu.quaternion_wxyz = [1.0, 0.0, 0.0, 0.0];
+    spoofed.imu.rpy = [1.2, 0.0, 0.0];
+    spoofed.motors[0].q = 2.5;
+    let bytes = spoofed.encode();
+    let stranger = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    assert_ne!(stranger.local_addr().unwrap(), double.addr);
+    while state.try_recv().unwrap().is_some() {}
+    let (mut published, mut marked) = (0, 0);
+    let t0 = Instant::now();
+    let mut sent = 0;
+    while t0.elapsed() < Duration::from_secs(1) {
+        if sent < 200 {
+            stranger.send_to(&bytes, &bridge_addr).unwrap();
+            sent += 1;
+        }
+        while let Some(s) = state.try_recv().unwrap() {
+            published += 1;
+            if s.q_rad[0] > 2.0 || s.imu_rpy_rad[0] > 1.0 {
+                marked += 1;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(4));
+    }
+    assert_eq!(marked, 0, "a stranger's state reached robot/low_state");
+    assert!(
+        published > 200,
+        "the robot's own state stopped flowing: {published} in 1 s"
+    );
+    let counted = wait_for(Duration::from_secs(5), || {
+        let mut best = None;
+        while let Some(h) = health.try_recv().unwrap() {
+            if h.node.as_str() == "hardware-a1" && h.rejected_inputs >= sent {
+                best = Some(h.rejected_inputs);
+            }
+        }
+        best
+    });
+    assert!(
+        counted.is_some(),
+        "{sent} strangers' packets not counted in hardware-a1's health:\n{}",
+        stack.log_text()
+    );
+    assert!(
+        stack.log_text().contains("not the robot: dropped"),
+        "the bridge did not say so"
+    );
+    drop((state, health, ipc));
+    assert!(stack.interrupt().success());
+    let left = leftover_files(&prefix);
+    assert!(left.is_empty(), "left behind: {left:?}");
 }

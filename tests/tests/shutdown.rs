@@ -54,7 +54,7 @@ fn a_signal_storm_during_start_up_stops_the_stack() {
     for (k, first_ms) in [0u64, 30, 120, 400].into_iter().enumerate() {
         let dir = TempDir::new(&format!("storm{k}"));
         let prefix = unique_prefix(&format!("storm{k}"));
-        let mut stack = Stack::start(&talkers(&dir, 1000), &prefix, &dir.0);
+        let mut stack = Stack::launch(&talkers(&dir, 1000), &prefix, &dir.0, &[], &[]);
         let pid = stack.child.id();
         std::thread::sleep(Duration::from_millis(first_ms));
         // SIGINT and SIGTERM, 20 of them 10 ms apart, from wherever start-up has got to.

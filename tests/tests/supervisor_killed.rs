@@ -89,7 +89,13 @@ fn a_supervisor_killed_at_any_moment_leaves_nothing_the_next_start_trips_on() {
     let prefix = unique_prefix("supkilled");
 
     // 1. Killed during start-up: children spawned, services half made.
-    let first = start(&prefix, &dir);
+    let first = Stack::launch(
+        &workspace_root().join("config/sim.toml"),
+        &prefix,
+        &dir.0,
+        &[],
+        &["--only", ONLY],
+    );
     std::thread::sleep(Duration::from_millis(400));
     kill_outright(first, false);
 
