@@ -138,20 +138,35 @@ pub trait Message: Layout {
     fn header_mut(&mut self) -> &mut Header;
 }
 
-/// Every message type, for generic tools that look one up by type name.
-pub const ALL_SCHEMAS: &[&Schema] = &[
-    LowState::SCHEMA,
-    LowCmd::SCHEMA,
-    LidarScan::SCHEMA,
-    SimTruth::SCHEMA,
-    BaseVelocity::SCHEMA,
-    ForceEstimate::SCHEMA,
-    Pose2D::SCHEMA,
-    NavGoal::SCHEMA,
-    VelocityCommand::SCHEMA,
-    TugEvent::SCHEMA,
-    Health::SCHEMA,
-];
+/// The one list of message types. Everything that enumerates them is generated from it: the
+/// [`Message`] impls (so a type left out cannot travel on a topic at all), [`ALL_SCHEMAS`]
+/// (which the layout tests walk) and [`visit_type_name`]. Add a new message here.
+#[macro_export]
+macro_rules! for_each_message {
+    ($then:ident) => {
+        $then!(
+            LowState,
+            LowCmd,
+            LidarScan,
+            SimTruth,
+            BaseVelocity,
+            ForceEstimate,
+            Pose2D,
+            NavGoal,
+            VelocityCommand,
+            TugEvent,
+            Health
+        );
+    };
+}
+
+macro_rules! all_schemas {
+    ($($t:ty),*) => {
+        /// Every message type, for generic tools that look one up by type name.
+        pub const ALL_SCHEMAS: &[&Schema] = &[$(<$t as Layout>::SCHEMA),*];
+    };
+}
+for_each_message!(all_schemas);
 
 /// The schema of a message type by its iceoryx2 type name.
 pub fn schema_by_type_name(type_name: &str) -> Option<&'static Schema> {
@@ -175,18 +190,6 @@ pub fn visit_type_name<V: MessageVisitor>(type_name: &str, visitor: V) -> Option
             $( if type_name == <$t as Layout>::SCHEMA.type_name { return Some(visitor.visit::<$t>()); } )*
         };
     }
-    dispatch!(
-        LowState,
-        LowCmd,
-        LidarScan,
-        SimTruth,
-        BaseVelocity,
-        ForceEstimate,
-        Pose2D,
-        NavGoal,
-        VelocityCommand,
-        TugEvent,
-        Health
-    );
+    for_each_message!(dispatch);
     None
 }

@@ -22,19 +22,7 @@ macro_rules! impl_message {
     )*};
 }
 
-impl_message!(
-    LowState,
-    LowCmd,
-    LidarScan,
-    SimTruth,
-    BaseVelocity,
-    ForceEstimate,
-    Pose2D,
-    NavGoal,
-    VelocityCommand,
-    TugEvent,
-    Health
-);
+crate::for_each_message!(impl_message);
 
 message! {
     /// What the robot (or the simulation) measures, at 500 Hz.

@@ -288,3 +288,31 @@ fn the_robot_clock_is_the_simulations_where_there_is_one() {
     h.sim_time_ns = 0;
     assert_eq!(h.robot_time_ns(), 5_000);
 }
+
+/// Every message declared in the source is in the one list (`for_each_message!`), so none
+/// escapes the layout tests above, the recorder or the generic tools: the list and the
+/// declarations are compared here, the declarations read from the source text.
+#[test]
+fn every_declared_message_is_in_the_one_list() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut declared = Vec::new();
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        let text = std::fs::read_to_string(&path).unwrap();
+        for line in text.lines() {
+            let line = line.trim();
+            if let Some(rest) = line.strip_prefix("pub struct ") {
+                if let Some((name, tail)) = rest.split_once(' ') {
+                    if tail.starts_with("as \"") && name != "Header" {
+                        declared.push(name.to_string());
+                    }
+                }
+            }
+        }
+    }
+    declared.sort();
+    let mut listed: Vec<String> = ALL_SCHEMAS.iter().map(|s| s.name.to_string()).collect();
+    listed.sort();
+    assert!(declared.len() >= 11, "found only {declared:?} in {}", dir.display());
+    assert_eq!(declared, listed, "declared messages against for_each_message!");
+}
