@@ -313,6 +313,13 @@ fn every_declared_message_is_in_the_one_list() {
     declared.sort();
     let mut listed: Vec<String> = ALL_SCHEMAS.iter().map(|s| s.name.to_string()).collect();
     listed.sort();
-    assert!(declared.len() >= 11, "found only {declared:?} in {}", dir.display());
-    assert_eq!(declared, listed, "declared messages against for_each_message!");
+    assert!(
+        declared.len() >= 11,
+        "found only {declared:?} in {}",
+        dir.display()
+    );
+    assert_eq!(
+        declared, listed,
+        "declared messages against for_each_message!"
+    );
 }

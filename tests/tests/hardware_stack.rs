@@ -296,9 +296,13 @@ fn locomotion_output_reaches_the_double_and_its_death_is_caught() {
 /// robot/low_state, while the double's keep flowing.
 #[test]
 fn state_packets_from_anyone_but_the_robot_are_dropped_and_counted() {
-    let double = RobotDouble::bind("127.0.0.1:0".parse().unwrap(), None, DoubleConfig::default())
-        .unwrap()
-        .spawn();
+    let double = RobotDouble::bind(
+        "127.0.0.1:0".parse().unwrap(),
+        None,
+        DoubleConfig::default(),
+    )
+    .unwrap()
+    .spawn();
     // A port for the bridge that the spoofer can aim at.
     let port = std::net::UdpSocket::bind("127.0.0.1:0")
         .unwrap()

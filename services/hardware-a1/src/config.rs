@@ -71,9 +71,7 @@ impl Validate for HardwareConfig {
                 "must be a positive number",
             ));
         }
-        for (k, why) in self.safety.validate() {
-            p.push(Invalid::new(format!("safety.{k}"), why));
-        }
+        ipc_runtime::config::validate_table(p, "safety", &self.safety);
     }
 }
 

@@ -82,7 +82,8 @@ fn run(cli: Cli) -> Result<()> {
                         // Only the robot speaks for the robot: another port on its address
                         // counts as a stranger too.
                         foreign += 1;
-                        health.rejected(format!("state packet from {from}, not the robot: dropped"));
+                        health
+                            .rejected(format!("state packet from {from}, not the robot: dropped"));
                         if foreign.is_power_of_two() {
                             warn!(%from, count = foreign, "packet from an address that is not the robot: dropped");
                         }

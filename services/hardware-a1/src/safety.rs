@@ -56,28 +56,31 @@ impl Default for SafetyConfig {
     }
 }
 
-impl SafetyConfig {
-    pub fn validate(&self) -> Vec<(&'static str, String)> {
-        let mut bad = Vec::new();
-        let mut pos = |k: &'static str, v: f64| {
+impl ipc_runtime::config::Validate for SafetyConfig {
+    fn validate(&self, p: &mut Vec<ipc_runtime::config::Invalid>) {
+        use ipc_runtime::config::Invalid;
+        for (k, v) in [
+            ("hold_after_ms", self.hold_after_ms),
+            ("damping_after_ms", self.damping_after_ms),
+            ("hold_kp", self.hold_kp),
+            ("stand_kp", self.stand_kp),
+            ("ramp_rad_per_s", self.ramp_rad_per_s),
+            ("max_kp", self.max_kp),
+            ("max_kd", self.max_kd),
+            ("power_limit_w", self.power_limit_w),
+            ("tilt_limit_rad", self.tilt_limit_rad),
+            ("max_target_rate_rad_s", self.max_target_rate_rad_s),
+        ] {
             if !(v > 0.0 && v.is_finite()) {
-                bad.push((k, format!("{v} must be a positive number")));
+                p.push(Invalid::new(k, format!("{v} must be a positive number")));
             }
-        };
-        pos("hold_after_ms", self.hold_after_ms);
-        pos("damping_after_ms", self.damping_after_ms);
-        pos("hold_kp", self.hold_kp);
-        pos("stand_kp", self.stand_kp);
-        pos("ramp_rad_per_s", self.ramp_rad_per_s);
-        pos("max_kp", self.max_kp);
-        pos("max_kd", self.max_kd);
-        pos("power_limit_w", self.power_limit_w);
-        pos("tilt_limit_rad", self.tilt_limit_rad);
-        pos("max_target_rate_rad_s", self.max_target_rate_rad_s);
-        if self.damping_after_ms < self.hold_after_ms {
-            bad.push(("damping_after_ms", "must not be below hold_after_ms".into()));
         }
-        bad
+        if self.damping_after_ms < self.hold_after_ms {
+            p.push(Invalid::new(
+                "damping_after_ms",
+                "must not be below hold_after_ms",
+            ));
+        }
     }
 }
 

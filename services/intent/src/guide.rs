@@ -59,31 +59,29 @@ impl Default for GuideConfig {
     }
 }
 
-impl GuideConfig {
-    pub fn check(&self) -> Result<(), String> {
-        let pos = |v: f64| v > 0.0 && v.is_finite();
-        if !(pos(self.reach_m)
-            && pos(self.point_tolerance_m)
-            && pos(self.goal_tolerance_m)
-            && pos(self.half_width_m)
-            && pos(self.scan_range_m))
-        {
-            return Err(
-                "reach_m, point_tolerance_m, goal_tolerance_m, half_width_m and scan_range_m must be positive"
-                    .into(),
-            );
+impl ipc_runtime::config::Validate for GuideConfig {
+    fn validate(&self, p: &mut Vec<ipc_runtime::config::Invalid>) {
+        use ipc_runtime::config::Invalid;
+        for (k, v) in [
+            ("reach_m", self.reach_m),
+            ("point_tolerance_m", self.point_tolerance_m),
+            ("goal_tolerance_m", self.goal_tolerance_m),
+            ("half_width_m", self.half_width_m),
+            ("scan_range_m", self.scan_range_m),
+        ] {
+            if !(v > 0.0 && v.is_finite()) {
+                p.push(Invalid::new(k, format!("{v} must be positive")));
+            }
         }
-        let detour_ok = self.detour_factor >= 1.0
-            && self.detour_factor.is_finite()
-            && self.detour_slack_m >= 0.0
-            && self.detour_slack_m.is_finite();
-        if !detour_ok {
-            return Err("detour_factor must be at least 1 and detour_slack_m at least 0".into());
+        if !(self.detour_factor >= 1.0 && self.detour_factor.is_finite()) {
+            p.push(Invalid::new("detour_factor", "must be at least 1"));
+        }
+        if !(self.detour_slack_m >= 0.0 && self.detour_slack_m.is_finite()) {
+            p.push(Invalid::new("detour_slack_m", "must be at least 0"));
         }
         if self.laser_pose.iter().any(|v| !v.is_finite()) {
-            return Err("laser_pose must be finite".into());
+            p.push(Invalid::new("laser_pose", "must be finite"));
         }
-        Ok(())
     }
 }
 

@@ -77,8 +77,12 @@ fn run(cli: Cli) -> Result<()> {
                 .flatten();
             if let Some(text) = resumed {
                 match guide.resume(&text) {
-                    Ok(()) => info!(file = %saved.path.display(), phase = ?guide.phase(), "restarted: resuming the walk"),
-                    Err(e) => warn!(file = %saved.path.display(), "cannot resume from the saved walk ({e}): starting afresh"),
+                    Ok(()) => {
+                        info!(file = %saved.path.display(), phase = ?guide.phase(), "restarted: resuming the walk")
+                    }
+                    Err(e) => {
+                        warn!(file = %saved.path.display(), "cannot resume from the saved walk ({e}): starting afresh")
+                    }
                 }
             }
             Some(guide)

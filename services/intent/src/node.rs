@@ -37,12 +37,8 @@ fn default_resume() -> f64 {
 
 impl ipc_runtime::config::Validate for IntentConfig {
     fn validate(&self, problems: &mut Vec<ipc_runtime::config::Invalid>) {
-        if let Err(e) = self.tug.check() {
-            problems.push(ipc_runtime::config::Invalid::new("tug", e));
-        }
-        if let Err(e) = self.guide.check() {
-            problems.push(ipc_runtime::config::Invalid::new("guide", e));
-        }
+        ipc_runtime::config::validate_table(problems, "tug", &self.tug);
+        ipc_runtime::config::validate_table(problems, "guide", &self.guide);
         if !(self.resume_within_s >= 0.0 && self.resume_within_s.is_finite()) {
             problems.push(ipc_runtime::config::Invalid::new(
                 "resume_within_s",

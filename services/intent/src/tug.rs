@@ -83,24 +83,38 @@ impl TugDetectorConfig {
             ..Self::default()
         }
     }
+}
 
-    pub fn check(&self) -> Result<(), String> {
+impl ipc_runtime::config::Validate for TugDetectorConfig {
+    fn validate(&self, p: &mut Vec<ipc_runtime::config::Invalid>) {
+        use ipc_runtime::config::Invalid;
         if !(self.delta.is_finite() && self.delta > 0.0) {
-            return Err(format!("delta must be positive, got {}", self.delta));
-        }
-        if !(self.min_peak.is_finite() && self.min_peak >= 0.0) {
-            return Err(format!("min_peak must be 0 or more, got {}", self.min_peak));
-        }
-        if self.lookahead == 0 || self.window == 0 || self.every == 0 {
-            return Err("lookahead, window and every must be at least 1".into());
-        }
-        if self.recent == 0 || self.recent > self.window {
-            return Err(format!(
-                "recent must be 1 to window ({}), got {}",
-                self.window, self.recent
+            p.push(Invalid::new(
+                "delta",
+                format!("must be positive, got {}", self.delta),
             ));
         }
-        Ok(())
+        if !(self.min_peak.is_finite() && self.min_peak >= 0.0) {
+            p.push(Invalid::new(
+                "min_peak",
+                format!("must be 0 or more, got {}", self.min_peak),
+            ));
+        }
+        for (k, v) in [
+            ("lookahead", self.lookahead),
+            ("window", self.window),
+            ("every", self.every),
+        ] {
+            if v == 0 {
+                p.push(Invalid::new(k, "must be at least 1"));
+            }
+        }
+        if self.recent == 0 || self.recent > self.window {
+            p.push(Invalid::new(
+                "recent",
+                format!("must be 1 to window ({}), got {}", self.window, self.recent),
+            ));
+        }
     }
 }
 

@@ -238,10 +238,17 @@ fn a_replaced_guide_takes_up_the_walk_where_the_dead_one_was() {
     assert_eq!(goal_xy(&replaced), (x, y, kind));
     let goals = replaced.take_goals();
     assert_eq!(goals.len(), 1, "the goal goes out again for the planner");
-    assert!(goals[0].goal_id > old.goal().unwrap().goal_id, "as a new goal");
+    assert!(
+        goals[0].goal_id > old.goal().unwrap().goal_id,
+        "as a new goal"
+    );
     replaced.on_pose(pose(5.0, 12.5, 90.0));
     assert_eq!(replaced.phase(), &phase, "the same way on");
-    assert_ne!(fresh.phase(), &phase, "a fresh guide would not know the route");
+    assert_ne!(
+        fresh.phase(),
+        &phase,
+        "a fresh guide would not know the route"
+    );
 
     // A snapshot from another floor, or garbage, is refused and leaves the guide fresh.
     let mut other = guide(GuideConfig::default());
@@ -250,7 +257,9 @@ fn a_replaced_guide_takes_up_the_walk_where_the_dead_one_was() {
     assert!(e.contains("99"), "{e}");
     // The same form with a point this map has is taken.
     let ours = foreign.replace("id = 99", "id = 2");
-    guide(GuideConfig::default()).resume(&ours).expect("point 2 exists");
+    guide(GuideConfig::default())
+        .resume(&ours)
+        .expect("point 2 exists");
     assert!(other.resume("phase = 3").is_err());
     assert_eq!(other.phase(), &Phase::Starting);
     assert!(other.goal().is_none());

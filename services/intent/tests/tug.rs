@@ -121,13 +121,15 @@ fn a_peak_outside_the_recent_samples_is_not_a_tug() {
 
 #[test]
 fn bad_configs_are_refused() {
-    assert!(TugDetectorConfig::default().check().is_ok());
-    assert!(TugDetectorConfig::with_delta(0.0).check().is_err());
+    use ipc_runtime::config::check;
+    assert!(check(&TugDetectorConfig::default()).is_ok());
+    let e = check(&TugDetectorConfig::with_delta(0.0)).unwrap_err();
+    assert!(e.starts_with("delta:"), "{e}");
     let cfg = TugDetectorConfig {
         recent: 300,
         ..TugDetectorConfig::default()
     };
-    assert!(cfg.check().is_err());
+    assert!(check(&cfg).unwrap_err().contains("recent"));
 }
 
 #[test]
@@ -184,12 +186,12 @@ fn a_swing_with_a_small_peak_is_not_a_tug_with_min_peak() {
     assert_eq!(tugs.len(), 1, "{tugs:?}");
     assert_eq!(tugs[0].side, Side::Left);
     assert!(tugs[0].peak > 0.5);
-    assert!(TugDetectorConfig {
+    assert!(ipc_runtime::config::check(&TugDetectorConfig {
         min_peak: -1.0,
         ..TugDetectorConfig::default()
-    }
-    .check()
-    .is_err());
+    })
+    .unwrap_err()
+    .contains("min_peak"));
 }
 
 #[test]

@@ -38,9 +38,7 @@ impl Validate for LocalisationConfig {
         if !(self.resume_within_s >= 0.0 && self.resume_within_s.is_finite()) {
             p.push(Invalid::new("resume_within_s", "must be >= 0 (s)"));
         }
-        for (k, why) in self.amcl.validate() {
-            p.push(Invalid::new(format!("amcl.{k}"), why));
-        }
+        ipc_runtime::config::validate_table(p, "amcl", &self.amcl);
     }
 }
 

@@ -74,11 +74,11 @@ impl Default for AmclConfig {
     }
 }
 
-impl AmclConfig {
-    pub fn validate(&self) -> Vec<(&'static str, String)> {
-        let mut bad = Vec::new();
+impl ipc_runtime::config::Validate for AmclConfig {
+    fn validate(&self, bad: &mut Vec<ipc_runtime::config::Invalid>) {
+        use ipc_runtime::config::Invalid;
         if self.min_particles == 0 || self.max_particles < self.min_particles {
-            bad.push((
+            bad.push(Invalid::new(
                 "max_particles",
                 format!(
                     "need 0 < min_particles ({}) <= max_particles ({})",
@@ -93,11 +93,11 @@ impl AmclConfig {
             ("bin_yaw_rad", self.bin_yaw_rad),
         ] {
             if !(v > 0.0 && v.is_finite()) {
-                bad.push((k, format!("{v} must be positive")));
+                bad.push(Invalid::new(k, format!("{v} must be positive")));
             }
         }
         if self.kld_z < 0.5 {
-            bad.push((
+            bad.push(Invalid::new(
                 "kld_z",
                 format!(
                     "{} looks like a probability: give the z-value (2.33 for 99%)",
@@ -110,12 +110,11 @@ impl AmclConfig {
             && self.sensor.z_rand > 0.0
             && self.sensor.max_beams > 0)
         {
-            bad.push((
+            bad.push(Invalid::new(
                 "sensor",
-                "needs sigma_hit_m > 0, z_hit >= 0, z_rand > 0, max_beams > 0".into(),
+                "needs sigma_hit_m > 0, z_hit >= 0, z_rand > 0, max_beams > 0",
             ));
         }
-        bad
     }
 }
 

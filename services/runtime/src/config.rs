@@ -56,9 +56,47 @@ impl Invalid {
     }
 }
 
-/// Semantic checks run after parsing. Report every problem at once, not just the first.
+/// Semantic checks run after parsing. Report every problem at once, not just the first, each
+/// under its key in the file (dotted for nested tables: [`validate_table`]). The one shape of
+/// validation in the stack: configs, their tables, and values built in code ([`check`]).
 pub trait Validate {
     fn validate(&self, problems: &mut Vec<Invalid>);
+}
+
+/// Checks `inner` as the table `key` of the file: its problems come out as `key.field` (or as
+/// `key` for a problem of the table as a whole, reported with an empty key).
+pub fn validate_table(problems: &mut Vec<Invalid>, key: &str, inner: &impl Validate) {
+    let mut own = Vec::new();
+    inner.validate(&mut own);
+    problems.extend(own.into_iter().map(|i| Invalid {
+        key: if i.key.is_empty() {
+            key.to_string()
+        } else {
+            format!("{key}.{}", i.key)
+        },
+        reason: i.reason,
+    }));
+}
+
+/// The problems of a value built in code (a command line's, a test's), as one message:
+/// `key: reason; key: reason`.
+pub fn check(value: &impl Validate) -> Result<(), String> {
+    let mut problems = Vec::new();
+    value.validate(&mut problems);
+    if problems.is_empty() {
+        return Ok(());
+    }
+    Err(problems
+        .iter()
+        .map(|i| {
+            if i.key.is_empty() {
+                i.reason.clone()
+            } else {
+                format!("{}: {}", i.key, i.reason)
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("; "))
 }
 
 /// Reads, parses and validates a TOML file.

@@ -24,8 +24,8 @@ impl StateFile {
     /// The file `name` of the stack this process belongs to (its prefix from the
     /// environment, as every process of the stack reads it).
     pub fn for_this_stack(name: &str) -> Self {
-        let prefix = std::env::var(crate::IPC_PREFIX_ENV)
-            .unwrap_or_else(|_| crate::DEFAULT_PREFIX.into());
+        let prefix =
+            std::env::var(crate::IPC_PREFIX_ENV).unwrap_or_else(|_| crate::DEFAULT_PREFIX.into());
         Self::for_prefix(&prefix, name)
     }
 
@@ -95,10 +95,16 @@ mod tests {
         assert_eq!(f.load_fresh(0.01), None, "too old");
         let other = StateFile::for_prefix(&format!("{prefix}b_"), "guide");
         other.save("x").unwrap();
-        StateFile::for_prefix(&prefix, "pose").save("1 2 3").unwrap();
+        StateFile::for_prefix(&prefix, "pose")
+            .save("1 2 3")
+            .unwrap();
         assert_eq!(StateFile::remove_all(&prefix), 2);
         assert_eq!(f.load_fresh(5.0), None);
-        assert_eq!(other.load_fresh(5.0).as_deref(), Some("x"), "a longer prefix's file");
+        assert_eq!(
+            other.load_fresh(5.0).as_deref(),
+            Some("x"),
+            "a longer prefix's file"
+        );
         other.remove();
         assert_eq!(other.load_fresh(5.0), None);
     }

@@ -91,42 +91,6 @@ impl ActuatorConfig {
         }
     }
 
-    /// Problems as (dotted key, reason), keys under `prefix` (e.g. `actuator`).
-    pub fn problems(&self, prefix: &str) -> Vec<(String, String)> {
-        let mut out = Vec::new();
-        let mut check = |key: &str, v: f64, lo: f64, hi: f64| {
-            if !(v >= lo && v <= hi) {
-                out.push((
-                    format!("{prefix}.{key}"),
-                    format!("{v} is outside {lo} to {hi}"),
-                ));
-            }
-        };
-        check(
-            "saturation_torque_nm",
-            self.saturation_torque_nm,
-            0.1,
-            500.0,
-        );
-        check("no_load_speed_rad_s", self.no_load_speed_rad_s, 0.1, 1000.0);
-        check("armature_kg_m2", self.armature_kg_m2, 0.0, 1.0);
-        check("coulomb_friction_nm", self.coulomb_friction_nm, 0.0, 50.0);
-        check(
-            "viscous_friction_nm_s_per_rad",
-            self.viscous_friction_nm_s_per_rad,
-            0.0,
-            50.0,
-        );
-        check(
-            "hip_viscous_friction_nm_s_per_rad",
-            self.hip_viscous_friction_nm_s_per_rad,
-            0.0,
-            50.0,
-        );
-        check("strength", self.strength, 0.05, 2.0);
-        out
-    }
-
     /// The torque range the motor can give at joint speed `dq`: `(min, max)`.
     pub fn torque_range(&self, dq_rad_s: f64, limits: &MotorLimits) -> (f64, f64) {
         // A speed that is no number gives no torque (and no NaN bounds, on which clamp panics).
@@ -206,6 +170,49 @@ impl ActuatorConfig {
         } else {
             0.0
         }
+    }
+}
+
+impl ipc_runtime::config::Validate for ActuatorConfig {
+    fn validate(&self, p: &mut Vec<ipc_runtime::config::Invalid>) {
+        use ipc_runtime::config::check_range;
+        check_range(
+            p,
+            "saturation_torque_nm",
+            self.saturation_torque_nm,
+            0.1,
+            500.0,
+        );
+        check_range(
+            p,
+            "no_load_speed_rad_s",
+            self.no_load_speed_rad_s,
+            0.1,
+            1000.0,
+        );
+        check_range(p, "armature_kg_m2", self.armature_kg_m2, 0.0, 1.0);
+        check_range(
+            p,
+            "coulomb_friction_nm",
+            self.coulomb_friction_nm,
+            0.0,
+            50.0,
+        );
+        check_range(
+            p,
+            "viscous_friction_nm_s_per_rad",
+            self.viscous_friction_nm_s_per_rad,
+            0.0,
+            50.0,
+        );
+        check_range(
+            p,
+            "hip_viscous_friction_nm_s_per_rad",
+            self.hip_viscous_friction_nm_s_per_rad,
+            0.0,
+            50.0,
+        );
+        check_range(p, "strength", self.strength, 0.05, 2.0);
     }
 }
 
@@ -328,13 +335,18 @@ mod tests {
         assert_eq!(a.viscous_friction(5, 0.7), 0.7, "the URDF's damping");
         assert_eq!(a.coulomb_friction(0.0), 0.2);
         assert_eq!(a.coulomb_friction(0.05), 0.05);
-        assert!(ActuatorConfig::default().problems("actuator").is_empty());
+        let problems = |a: &ActuatorConfig| {
+            let mut p = Vec::new();
+            ipc_runtime::config::validate_table(&mut p, "actuator", a);
+            p.into_iter().map(|i| i.key).collect::<Vec<String>>()
+        };
+        assert!(problems(&ActuatorConfig::default()).is_empty());
         let bad = ActuatorConfig {
             strength: f64::NAN,
             armature_kg_m2: -1.0,
             ..Default::default()
         };
-        let keys: Vec<String> = bad.problems("actuator").into_iter().map(|p| p.0).collect();
+        let keys = problems(&bad);
         assert_eq!(keys, ["actuator.armature_kg_m2", "actuator.strength"]);
     }
 }

@@ -144,9 +144,7 @@ impl Validate for SimConfig {
         for (k, v) in self.physics.payload_offset_m.iter().enumerate() {
             check_range(p, &format!("physics.payload_offset_m[{k}]"), *v, -0.5, 0.5);
         }
-        for (key, why) in self.sensor_errors.problems("sensor_errors") {
-            p.push(Invalid::new(key, why));
-        }
+        ipc_runtime::config::validate_table(p, "sensor_errors", &self.sensor_errors);
         if self.rates.low_state_every_steps == 0 {
             p.push(Invalid::new(
                 "rates.low_state_every_steps",
@@ -173,12 +171,8 @@ impl Validate for SimConfig {
         check_range(p, "motors.damping_kd", self.motors.damping_kd, 0.0, 50.0);
         check_range(p, "motors.hold_kp", self.motors.hold_kp, 0.0, 500.0);
         check_range(p, "motors.hold_kd", self.motors.hold_kd, 0.0, 50.0);
-        for (key, why) in self.actuator.problems("actuator") {
-            p.push(Invalid::new(key, why));
-        }
-        if let Err(e) = self.lidar.validate() {
-            p.push(Invalid::new("lidar", e));
-        }
+        ipc_runtime::config::validate_table(p, "actuator", &self.actuator);
+        ipc_runtime::config::validate_table(p, "lidar", &self.lidar);
         for (k, v) in [
             ("noise.gyro_rad_s", self.noise.gyro_rad_s),
             ("noise.accel_m_s2", self.noise.accel_m_s2),

@@ -39,25 +39,30 @@ impl Default for PersonConfig {
     }
 }
 
-impl PersonConfig {
-    pub fn validate(&self) -> Result<(), String> {
-        let pos = |v: f64| v > 0.0 && v.is_finite();
-        if !(pos(self.leash_length_m)
-            && pos(self.walking_speed_m_s)
-            && pos(self.max_force_n)
-            && pos(self.hand_height_m))
-        {
-            return Err(
-                "leash_length_m, walking_speed_m_s, max_force_n, hand_height_m must be positive"
-                    .into(),
-            );
+impl ipc_runtime::config::Validate for PersonConfig {
+    fn validate(&self, p: &mut Vec<ipc_runtime::config::Invalid>) {
+        use ipc_runtime::config::Invalid;
+        for (k, v) in [
+            ("leash_length_m", self.leash_length_m),
+            ("walking_speed_m_s", self.walking_speed_m_s),
+            ("max_force_n", self.max_force_n),
+            ("hand_height_m", self.hand_height_m),
+        ] {
+            if !(v > 0.0 && v.is_finite()) {
+                p.push(Invalid::new(k, format!("{v} must be positive")));
+            }
         }
-        if !(self.stiffness_n_per_m >= 0.0 && self.damping_n_s_per_m >= 0.0)
-            || self.handle_m.iter().any(|v| !v.is_finite())
-        {
-            return Err("stiffness, damping must be non-negative and handle_m finite".into());
+        for (k, v) in [
+            ("stiffness_n_per_m", self.stiffness_n_per_m),
+            ("damping_n_s_per_m", self.damping_n_s_per_m),
+        ] {
+            if !(v >= 0.0) {
+                p.push(Invalid::new(k, format!("{v} must not be negative")));
+            }
         }
-        Ok(())
+        if self.handle_m.iter().any(|v| !v.is_finite()) {
+            p.push(Invalid::new("handle_m", "must be finite"));
+        }
     }
 }
 
@@ -79,17 +84,18 @@ pub struct Tug {
     pub duration_s: f64,
 }
 
-impl Tug {
-    pub fn validate(&self) -> Result<(), String> {
-        if !(self.at_s >= 0.0
-            && self.force_n > 0.0
-            && self.force_n <= 500.0
-            && self.duration_s > 0.0
-            && self.duration_s <= 10.0)
-        {
-            return Err("needs at_s >= 0, force_n in (0, 500], duration_s in (0, 10]".into());
+impl ipc_runtime::config::Validate for Tug {
+    fn validate(&self, p: &mut Vec<ipc_runtime::config::Invalid>) {
+        use ipc_runtime::config::Invalid;
+        if !(self.at_s >= 0.0) {
+            p.push(Invalid::new("at_s", "must be >= 0"));
         }
-        Ok(())
+        if !(self.force_n > 0.0 && self.force_n <= 500.0) {
+            p.push(Invalid::new("force_n", "must be in (0, 500]"));
+        }
+        if !(self.duration_s > 0.0 && self.duration_s <= 10.0) {
+            p.push(Invalid::new("duration_s", "must be in (0, 10]"));
+        }
     }
 }
 

@@ -34,26 +34,33 @@ impl Default for LidarConfig {
     }
 }
 
-impl LidarConfig {
-    pub fn validate(&self) -> Result<(), String> {
+impl ipc_runtime::config::Validate for LidarConfig {
+    fn validate(&self, p: &mut Vec<ipc_runtime::config::Invalid>) {
+        use ipc_runtime::config::Invalid;
         if !(1..=LIDAR_MAX_BEAMS).contains(&self.beams) {
-            return Err(format!("beams must be 1 to {LIDAR_MAX_BEAMS}"));
+            p.push(Invalid::new(
+                "beams",
+                format!("must be 1 to {LIDAR_MAX_BEAMS}"),
+            ));
         }
         if !(self.rate_hz > 0.0 && self.rate_hz <= 100.0) {
-            return Err("rate_hz must be in (0, 100]".into());
+            p.push(Invalid::new("rate_hz", "must be in (0, 100]"));
         }
         if !(self.range_min_m >= 0.0
             && self.range_max_m > self.range_min_m
             && self.range_max_m.is_finite())
         {
-            return Err("needs 0 <= range_min_m < range_max_m".into());
+            p.push(Invalid::new(
+                "range_max_m",
+                "needs 0 <= range_min_m < range_max_m",
+            ));
         }
-        if !(self.noise_m >= 0.0 && self.noise_m.is_finite())
-            || self.mount_m.iter().any(|v| !v.is_finite())
-        {
-            return Err("noise_m and mount_m must be finite".into());
+        if !(self.noise_m >= 0.0 && self.noise_m.is_finite()) {
+            p.push(Invalid::new("noise_m", "must be finite and >= 0"));
         }
-        Ok(())
+        if self.mount_m.iter().any(|v| !v.is_finite()) {
+            p.push(Invalid::new("mount_m", "must be finite"));
+        }
     }
 }
 

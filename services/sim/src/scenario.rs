@@ -146,17 +146,11 @@ impl Validate for Scenario {
             p.push(Invalid::new("start", "x, y and yaw_rad must be finite"));
         }
         for (i, o) in self.obstacles.iter().enumerate() {
-            if let Err(e) = o.validate() {
-                p.push(Invalid::new(format!("obstacle[{i}]"), e));
-            }
+            ipc_runtime::config::validate_table(p, &format!("obstacle[{i}]"), o);
         }
-        if let Err(e) = self.person.validate() {
-            p.push(Invalid::new("person", e));
-        }
+        ipc_runtime::config::validate_table(p, "person", &self.person);
         for (i, t) in self.tugs.iter().enumerate() {
-            if let Err(e) = t.validate() {
-                p.push(Invalid::new(format!("tug[{i}]"), e));
-            }
+            ipc_runtime::config::validate_table(p, &format!("tug[{i}]"), t);
         }
         if let Some(r) = &self.route {
             if !(r.tug_force_n > 0.0 && r.tug_force_n <= 500.0) {

@@ -135,10 +135,11 @@ impl SensorErrors {
         tau_noise_nm: 0.0,
         tau_step_nm: 0.0,
     };
+}
 
-    /// Keys whose values cannot be used, with why (`table` prefixes the key names).
-    pub fn problems(&self, table: &str) -> Vec<(String, &'static str)> {
-        let mut out = Vec::new();
+impl ipc_runtime::config::Validate for SensorErrors {
+    fn validate(&self, p: &mut Vec<ipc_runtime::config::Invalid>) {
+        use ipc_runtime::config::Invalid;
         for (key, v) in [
             ("roll_pitch_bias_rad", self.roll_pitch_bias_rad),
             ("roll_pitch_wander_rad", self.roll_pitch_wander_rad),
@@ -154,16 +155,15 @@ impl SensorErrors {
             ("tau_step_nm", self.tau_step_nm),
         ] {
             if !(v.is_finite() && v >= 0.0) {
-                out.push((format!("{table}.{key}"), "must be a finite number >= 0"));
+                p.push(Invalid::new(key, "must be a finite number >= 0"));
             }
         }
         if !(self.wander_time_constant_s.is_finite() && self.wander_time_constant_s > 0.0) {
-            out.push((
-                format!("{table}.wander_time_constant_s"),
+            p.push(Invalid::new(
+                "wander_time_constant_s",
                 "must be a finite number > 0",
             ));
         }
-        out
     }
 }
 

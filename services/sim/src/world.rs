@@ -40,8 +40,9 @@ fn person_height() -> f64 {
     1.7
 }
 
-impl Obstacle {
-    pub fn validate(&self) -> Result<(), String> {
+impl ipc_runtime::config::Validate for Obstacle {
+    fn validate(&self, p: &mut Vec<ipc_runtime::config::Invalid>) {
+        use ipc_runtime::config::Invalid;
         let ok = |v: f64| v.is_finite();
         match *self {
             Obstacle::Box {
@@ -56,9 +57,10 @@ impl Obstacle {
                 // Written so that NaN sizes fail too.
                 let positive = size_x > 0.0 && size_y > 0.0 && height > 0.0;
                 if !(finite && positive) {
-                    return Err(
-                        "box needs finite x, y, yaw_rad and positive size_x, size_y, height".into(),
-                    );
+                    p.push(Invalid::new(
+                        "",
+                        "a box needs finite x, y, yaw_rad and positive size_x, size_y, height",
+                    ));
                 }
             }
             Obstacle::Cylinder {
@@ -68,11 +70,13 @@ impl Obstacle {
                 height,
             } => {
                 if !(ok(x) && ok(y) && radius > 0.0 && height > 0.0) {
-                    return Err("cylinder needs finite x, y and positive radius, height".into());
+                    p.push(Invalid::new(
+                        "",
+                        "a cylinder needs finite x, y and positive radius, height",
+                    ));
                 }
             }
         }
-        Ok(())
     }
 }
 

@@ -164,7 +164,10 @@ fn run(cli: Cli) -> Result<i32> {
     // What a dead run's processes saved for their successors is not this run's.
     let old_state = ipc_runtime::StateFile::remove_all(&prefix);
     if old_state > 0 {
-        info!(files = old_state, "removed the saved state of an earlier run");
+        info!(
+            files = old_state,
+            "removed the saved state of an earlier run"
+        );
     }
     if cli.clean {
         if !stale.dead_nodes_failed.is_empty() {
@@ -222,7 +225,11 @@ fn run(cli: Cli) -> Result<i32> {
             }
             std::thread::sleep(Duration::from_millis(2));
         }
-        warn!(pid, "no health within {} ms: starting the next services anyway", timeout.as_millis());
+        warn!(
+            pid,
+            "no health within {} ms: starting the next services anyway",
+            timeout.as_millis()
+        );
         !ipc.termination_requested()
     });
     for e in events {

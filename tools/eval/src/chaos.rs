@@ -41,7 +41,9 @@ pub enum FaultKind {
     Term,
     /// SIGSTOP, then SIGCONT after this long (if the process is still there: the supervisor
     /// kills a stalled service after its `stall_ms`).
-    Stop { for_s: f64 },
+    Stop {
+        for_s: f64,
+    },
 }
 
 impl FaultKind {
@@ -237,8 +239,7 @@ pub fn audit_recordings(
         let (first_file, first) = stream[0];
         if first.seq > 0 {
             let late_start = first_file > 0
-                && first.log_time_ns
-                    < file_start_ns[first_file] + (RECORDER_START_S * 1e9) as u64;
+                && first.log_time_ns < file_start_ns[first_file] + (RECORDER_START_S * 1e9) as u64;
             if late_start || stopped_between(0, first.log_time_ns) {
                 audit.recorder_outage += first.seq;
             } else {
@@ -287,8 +288,7 @@ pub fn referee_figures(log: &str) -> Option<BTreeMap<String, f64>> {
 /// A copy of the stack config with the recorder writing into `recordings`: the same stack,
 /// its files kept apart from the user's own recordings. Errors name the file.
 pub fn stack_config_recording_into(config: &Path, recordings: &Path) -> Result<String, String> {
-    let text =
-        std::fs::read_to_string(config).map_err(|e| format!("{}: {e}", config.display()))?;
+    let text = std::fs::read_to_string(config).map_err(|e| format!("{}: {e}", config.display()))?;
     let mut table: toml::Table =
         toml::from_str(&text).map_err(|e| format!("{}: {e}", config.display()))?;
     let services = table
@@ -305,7 +305,11 @@ pub fn stack_config_recording_into(config: &Path, recordings: &Path) -> Result<S
         let mut args: Vec<String> = t
             .get("args")
             .and_then(|a| a.as_array())
-            .map(|a| a.iter().filter_map(|v| v.as_str().map(String::from)).collect())
+            .map(|a| {
+                a.iter()
+                    .filter_map(|v| v.as_str().map(String::from))
+                    .collect()
+            })
             .unwrap_or_default();
         match args.iter().position(|a| a == "--output") {
             Some(i) if i + 1 < args.len() => args[i + 1] = recordings.display().to_string(),
@@ -390,7 +394,10 @@ pub struct ChaosReport {
 
 impl ChaosReport {
     pub fn kills(&self) -> usize {
-        self.faults.iter().filter(|(_, _, applied)| *applied).count()
+        self.faults
+            .iter()
+            .filter(|(_, _, applied)| *applied)
+            .count()
     }
     pub fn walks_completed(&self) -> usize {
         self.walks.iter().filter(|w| w.reached).count()
@@ -504,8 +511,7 @@ fn signal(pid: u32, sig: i32) {
 /// Runs the drill. `progress` gets one line per event worth a person's attention.
 pub fn run(opts: &ChaosOptions, mut progress: impl FnMut(&str)) -> Result<ChaosReport, String> {
     let recordings = opts.output.join("recordings");
-    std::fs::create_dir_all(&recordings)
-        .map_err(|e| format!("{}: {e}", recordings.display()))?;
+    std::fs::create_dir_all(&recordings).map_err(|e| format!("{}: {e}", recordings.display()))?;
     let stack_config = opts.output.join("stack.toml");
     let text = stack_config_recording_into(&opts.config, &recordings)?;
     std::fs::write(&stack_config, text).map_err(|e| format!("{}: {e}", stack_config.display()))?;
@@ -568,7 +574,10 @@ pub fn run(opts: &ChaosOptions, mut progress: impl FnMut(&str)) -> Result<ChaosR
             if walk.hung { ", HUNG on stop" } else { "" },
         ));
         if !walk.gave_up.is_empty() {
-            progress(&format!("  the supervisor gave up on {}", walk.gave_up.join(", ")));
+            progress(&format!(
+                "  the supervisor gave up on {}",
+                walk.gave_up.join(", ")
+            ));
         }
         for e in &walk.audit.examples {
             progress(&format!("  unexplained gap: {e}"));
@@ -610,7 +619,8 @@ fn run_walk(
 ) -> Result<WalkReport, String> {
     let files_before = list_recordings(recordings);
     let log_path = opts.output.join(format!("walk-{index:03}.log"));
-    let log = std::fs::File::create(&log_path).map_err(|e| format!("{}: {e}", log_path.display()))?;
+    let log =
+        std::fs::File::create(&log_path).map_err(|e| format!("{}: {e}", log_path.display()))?;
     let log_err = log.try_clone().map_err(|e| e.to_string())?;
     let walk_start = Instant::now();
     let mut child: Child = Command::new(supervisor_bin)
@@ -888,7 +898,11 @@ mod tests {
         let a = audit_recordings(&[one.clone()], &[]);
         assert_eq!((a.lost, a.recorder_outage), (2, 0));
         assert_eq!(a.examples.len(), 1);
-        assert!(a.examples[0].contains("after=2 missing=2"), "{:?}", a.examples);
+        assert!(
+            a.examples[0].contains("after=2 missing=2"),
+            "{:?}",
+            a.examples
+        );
 
         // The same publisher's messages split over two recorders: the gap between files is
         // the recorder's.
@@ -911,7 +925,10 @@ mod tests {
     #[test]
     fn a_stream_starting_late_is_explained_only_at_a_later_recorders_start() {
         // A publisher whose first recorded message is seq 5, in the first recorder: lost.
-        let a = audit_recordings(&[file("estimate/force", messages(9 << 8, &[5, 6], 10.0))], &[]);
+        let a = audit_recordings(
+            &[file("estimate/force", messages(9 << 8, &[5, 6], 10.0))],
+            &[],
+        );
         assert_eq!(a.lost, 5);
         // In a restarted recorder's first seconds: the recorder's outage.
         let before = file("robot/low_state", messages(1 << 8, &[0, 1], 5.0));
@@ -932,7 +949,10 @@ mod tests {
             .unwrap()
             .extend(messages(2 << 8, &[0, 1], 1.05));
         let a = audit_recordings(&[f], &[]);
-        assert_eq!((a.lost, a.duplicates, a.publishers, a.messages), (0, 1, 2, 6));
+        assert_eq!(
+            (a.lost, a.duplicates, a.publishers, a.messages),
+            (0, 1, 2, 6)
+        );
     }
 
     #[test]
@@ -956,8 +976,14 @@ mod tests {
             }
         }
         let kills = a.iter().filter(|f| f.kind == FaultKind::Kill).count();
-        let stops = a.iter().filter(|f| matches!(f.kind, FaultKind::Stop { .. })).count();
-        assert!((70..130).contains(&kills) && (25..75).contains(&stops), "{kills} {stops}");
+        let stops = a
+            .iter()
+            .filter(|f| matches!(f.kind, FaultKind::Stop { .. }))
+            .count();
+        assert!(
+            (70..130).contains(&kills) && (25..75).contains(&stops),
+            "{kills} {stops}"
+        );
     }
 
     #[test]

@@ -1105,7 +1105,7 @@ fn run(cli: Cli) -> Result<()> {
                 detectors.tuned,
                 detectors.accelerometer,
             ] {
-                c.check()
+                ipc_runtime::config::check(&c)
                     .map_err(|e| anyhow::anyhow!("detector settings: {e}"))?;
             }
             let levels: Vec<f64> = if levels.is_empty() {
@@ -1231,8 +1231,7 @@ fn run(cli: Cli) -> Result<()> {
                 min_peak,
                 first_peak,
             };
-            config
-                .check()
+            ipc_runtime::config::check(&config)
                 .map_err(|e| anyhow::anyhow!("detector settings: {e}"))?;
             let signal = eval::tug_signal::read_signal(&file, column.as_deref())?;
             let tugs = intent::tug::detect_all(&signal, config);

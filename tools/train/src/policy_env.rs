@@ -293,20 +293,7 @@ impl Default for PolicyEnvConfig {
     }
 }
 
-/// A table that validates itself (and is a file of its own for a resume), its problems named
-/// under the table's key.
-fn validate_table(
-    p: &mut Vec<ipc_runtime::config::Invalid>,
-    table: &str,
-    value: &impl ipc_runtime::config::Validate,
-) {
-    let mut own = Vec::new();
-    value.validate(&mut own);
-    p.extend(
-        own.into_iter()
-            .map(|i| ipc_runtime::config::Invalid::new(format!("{table}.{}", i.key), i.reason)),
-    );
-}
+use ipc_runtime::config::validate_table;
 
 impl ipc_runtime::config::Validate for PolicyEnvConfig {
     fn validate(&self, p: &mut Vec<ipc_runtime::config::Invalid>) {
