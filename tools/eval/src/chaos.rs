@@ -531,7 +531,8 @@ pub fn run(opts: &ChaosOptions, mut progress: impl FnMut(&str)) -> Result<ChaosR
         minutes: opts.minutes,
         ..Default::default()
     };
-    let mut instances: HashMap<u32, Instance> = HashMap::new();
+    // By walk and pid: pids come round again within an hour, processes never outlive a walk.
+    let mut instances: HashMap<(usize, u32), Instance> = HashMap::new();
     let mut index = 0;
     while Instant::now() < run_end {
         index += 1;
@@ -614,7 +615,7 @@ fn run_walk(
     run_start: Instant,
     run_end: Instant,
     faults: &mut Vec<(Fault, u32, bool)>,
-    instances: &mut HashMap<u32, Instance>,
+    instances: &mut HashMap<(usize, u32), Instance>,
     progress: &mut impl FnMut(&str),
 ) -> Result<WalkReport, String> {
     let files_before = list_recordings(recordings);
@@ -661,7 +662,7 @@ fn run_walk(
         }
         if now - last_sample >= Duration::from_secs(1) {
             last_sample = now;
-            sample_children(supervisor, &mut pids, instances, now);
+            sample_children(supervisor, index, &mut pids, instances, now);
         }
         // Continue the stopped ones whose time is up, unless the supervisor replaced them.
         stopped.retain(|s| {
@@ -794,8 +795,9 @@ fn list_recordings(dir: &Path) -> Vec<PathBuf> {
 
 fn sample_children(
     supervisor: u32,
+    walk: usize,
     pids: &mut BTreeMap<String, Vec<u32>>,
-    instances: &mut HashMap<u32, Instance>,
+    instances: &mut HashMap<(usize, u32), Instance>,
     now: Instant,
 ) {
     for child in procfs::children_of(supervisor) {
@@ -807,13 +809,15 @@ fn sample_children(
             seen.push(child.pid);
         }
         let rss = child.rss_bytes();
-        let inst = instances.entry(child.pid).or_insert_with(|| Instance {
-            service: child.comm.clone(),
-            first_seen: now,
-            settled_rss: None,
-            last_rss: rss,
-            last_seen: now,
-        });
+        let inst = instances
+            .entry((walk, child.pid))
+            .or_insert_with(|| Instance {
+                service: child.comm.clone(),
+                first_seen: now,
+                settled_rss: None,
+                last_rss: rss,
+                last_seen: now,
+            });
         inst.last_rss = rss;
         inst.last_seen = now;
         if inst.settled_rss.is_none() && now - inst.first_seen >= SETTLE {

@@ -137,24 +137,142 @@ fn info_cmd(file: &Path) -> Result<()> {
 
 type Drain = Box<dyn FnMut(&mut Vec<Vec<u8>>) -> Result<()>>;
 
-/// Moves whatever arrived on every topic into the file, warning about sequence gaps.
+/// Most messages waiting for the writer (about 0.3 GB of 1.5 KB messages, at the stack's
+/// ~2,000 messages/s some 100 s of a stalled disk); beyond it messages are dropped, counted
+/// and show as sequence gaps in the file.
+const MAX_QUEUED: usize = 200_000;
+
+/// Per topic: type, messages, losses, publishers (what the file's summary says).
+type Summary = std::collections::BTreeMap<String, record::TopicSummary>;
+
+/// What the IPC side hands the writer thread.
+enum ToWriter {
+    Topic(String, &'static ipc_types::Schema),
+    Message(String, Vec<u8>, u64),
+}
+
+/// Moves whatever arrived on every topic to the writer, stamped with the time it was taken.
 fn drain_all(
     drains: &mut HashMap<String, (Drain, &'static ipc_types::Schema)>,
-    rec: &mut Recorder<BufWriter<File>>,
+    writer: &Writer,
     buf: &mut Vec<Vec<u8>>,
 ) -> Result<()> {
     for (topic, (drain, _)) in drains.iter_mut() {
         buf.clear();
         drain(buf)?;
         let now = monotonic_ns();
-        for bytes in buf.iter() {
-            let gap = rec.record(topic, bytes, now)?;
-            if gap > 0 {
-                warn!(topic = %topic, missing = gap, "messages lost before this one (sequence gap)");
-            }
+        for bytes in buf.drain(..) {
+            writer.send(ToWriter::Message(topic.clone(), bytes, now))?;
         }
     }
     Ok(())
+}
+
+/// The file side, on a thread of its own: a disk that stalls (seen: a build linking beside
+/// the stack held the recorder's writes for half a second, and the IPC buffers of the 500 Hz
+/// topics, 256 samples, overflowed) delays the file, not the draining.
+struct Writer {
+    tx: Option<std::sync::mpsc::Sender<ToWriter>>,
+    queued: std::sync::Arc<std::sync::atomic::AtomicUsize>,
+    dropped: u64,
+    thread: Option<std::thread::JoinHandle<Result<(PathBuf, Summary)>>>,
+}
+
+impl Writer {
+    fn start(cli: &Cli) -> Result<Self> {
+        let (tx, rx) = std::sync::mpsc::channel::<ToWriter>();
+        let queued = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
+        let dir = cli.output.clone();
+        let (flush_ms, split_mb, split_s) = (cli.flush_ms, cli.split_mb, cli.split_s);
+        let mut part = 0;
+        let (mut rec, mut path) = new_file(&dir, part)?;
+        info!(file = %path.display(), "recording");
+        let count = queued.clone();
+        let thread = std::thread::Builder::new()
+            .name("record-writer".into())
+            .spawn(move || -> Result<(PathBuf, Summary)> {
+                let mut topics: Vec<(String, &'static ipc_types::Schema)> = Vec::new();
+                let mut last_flush = Instant::now();
+                let mut file_start = Instant::now();
+                let flush_every = Duration::from_millis(flush_ms);
+                loop {
+                    let wait = flush_every.saturating_sub(last_flush.elapsed());
+                    match rx.recv_timeout(wait) {
+                        Ok(ToWriter::Topic(topic, schema)) => {
+                            rec.add_topic(&topic, schema)?;
+                            topics.push((topic, schema));
+                        }
+                        Ok(ToWriter::Message(topic, bytes, at_ns)) => {
+                            count.fetch_sub(1, std::sync::atomic::Ordering::Relaxed);
+                            let gap = rec.record(&topic, &bytes, at_ns)?;
+                            if gap > 0 {
+                                warn!(topic = %topic, missing = gap, "messages lost before this one (sequence gap)");
+                            }
+                        }
+                        Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
+                        Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
+                    }
+                    if last_flush.elapsed() < flush_every {
+                        continue;
+                    }
+                    last_flush = Instant::now();
+                    rec.flush()?;
+                    let size_mb = std::fs::metadata(&path)
+                        .map(|m| m.len() / 1_000_000)
+                        .unwrap_or(0);
+                    let split = (split_mb > 0 && size_mb >= split_mb)
+                        || (split_s > 0 && file_start.elapsed().as_secs() >= split_s);
+                    if split {
+                        // The next file starts before this one closes: no message falls
+                        // between them.
+                        part += 1;
+                        let (next, next_path) = new_file(&dir, part)?;
+                        let done = std::mem::replace(&mut rec, next);
+                        for (topic, schema) in &topics {
+                            rec.add_topic(topic, schema)?;
+                        }
+                        done.finish()?;
+                        info!(closed = %path.display(), next = %next_path.display(), "split");
+                        path = next_path;
+                        file_start = Instant::now();
+                    }
+                }
+                let summary = rec.finish()?;
+                Ok((path, summary))
+            })
+            .context("starting the writer thread")?;
+        Ok(Writer {
+            tx: Some(tx),
+            queued,
+            dropped: 0,
+            thread: Some(thread),
+        })
+    }
+
+    fn send(&self, m: ToWriter) -> Result<()> {
+        let tx = self.tx.as_ref().context("the writer has stopped")?;
+        if matches!(m, ToWriter::Message(..)) {
+            self.queued
+                .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        }
+        tx.send(m)
+            .map_err(|_| anyhow::anyhow!("the writer thread has stopped"))
+    }
+
+    /// Messages waiting for the disk.
+    fn backlog(&self) -> usize {
+        self.queued.load(std::sync::atomic::Ordering::Relaxed)
+    }
+
+    /// Closes the file once everything sent is written; the writer's own error if it failed.
+    fn finish(mut self) -> Result<(PathBuf, Summary)> {
+        drop(self.tx.take());
+        self.thread
+            .take()
+            .context("no writer thread")?
+            .join()
+            .map_err(|_| anyhow::anyhow!("the writer thread panicked"))?
+    }
 }
 
 struct Open<'a>(&'a Ipc);
@@ -189,9 +307,7 @@ fn new_file(dir: &Path, part: u32) -> Result<(Recorder<BufWriter<File>>, PathBuf
 
 fn run(cli: &Cli) -> Result<()> {
     let ipc = Ipc::new(&tail::node_name("record"))?;
-    let mut part = 0;
-    let (mut rec, mut path) = new_file(&cli.output, part)?;
-    info!(file = %path.display(), "recording");
+    let mut writer = Writer::start(cli)?;
     let mut drains: HashMap<String, (Drain, &'static ipc_types::Schema)> = HashMap::new();
     // The stack's own topics are subscribed at once, so that nothing published after the
     // recorder started is missed; others are found by discovery every half second.
@@ -200,7 +316,7 @@ fn run(cli: &Cli) -> Result<()> {
             continue;
         }
         if let Ok(Ok((drain, schema))) = tail::with_topic(&ipc, t.name, Open(&ipc)) {
-            rec.add_topic(t.name, schema)?;
+            writer.send(ToWriter::Topic(t.name.to_string(), schema))?;
             drains.insert(t.name.to_string(), (drain, schema));
         }
     }
@@ -211,9 +327,8 @@ fn run(cli: &Cli) -> Result<()> {
     health.set_state(ipc_types::HealthState::Running);
     let mut cycles = 0u64;
     let mut last_discovery = Instant::now();
-    let mut last_flush = Instant::now();
-    let mut file_start = Instant::now();
     let mut buf = Vec::new();
+    let mut held_back = Vec::new();
     while ipc.sleep(Duration::from_millis(10)) {
         cycles += 1;
         health.maybe_report_stats(ipc_runtime::LoopStats {
@@ -231,7 +346,7 @@ fn run(cli: &Cli) -> Result<()> {
                 }
                 match tail::with_topic(&ipc, &t.name, Open(&ipc)) {
                     Ok(Ok((drain, schema))) => {
-                        rec.add_topic(&t.name, schema)?;
+                        writer.send(ToWriter::Topic(t.name.clone(), schema))?;
                         info!(topic = %t.name, type_name = schema.type_name, "recording topic");
                         drains.insert(t.name.clone(), (drain, schema));
                     }
@@ -239,33 +354,32 @@ fn run(cli: &Cli) -> Result<()> {
                 }
             }
         }
-        drain_all(&mut drains, &mut rec, &mut buf)?;
-        if last_flush.elapsed() >= Duration::from_millis(cli.flush_ms) {
-            last_flush = Instant::now();
-            rec.flush()?;
-            let size_mb = std::fs::metadata(&path)
-                .map(|m| m.len() / 1_000_000)
-                .unwrap_or(0);
-            let split = (cli.split_mb > 0 && size_mb >= cli.split_mb)
-                || (cli.split_s > 0 && file_start.elapsed().as_secs() >= cli.split_s);
-            if split {
-                // The next file starts before this one closes: no message falls between them.
-                part += 1;
-                let (next, next_path) = new_file(&cli.output, part)?;
-                let done = std::mem::replace(&mut rec, next);
-                for (topic, (_, schema)) in &drains {
-                    rec.add_topic(topic, schema)?;
-                }
-                done.finish()?;
-                info!(closed = %path.display(), next = %next_path.display(), "split");
-                path = next_path;
-                file_start = Instant::now();
+        if writer.backlog() >= MAX_QUEUED {
+            // The disk has not kept up for a long while: what arrives now is dropped (the
+            // file shows the gaps), the samples taken out of shared memory so that the
+            // publishers' buffers do not fill.
+            for (drain, _) in drains.values_mut() {
+                held_back.clear();
+                drain(&mut held_back)?;
+                writer.dropped += held_back.len() as u64;
             }
+            if writer.dropped.is_power_of_two() {
+                warn!(
+                    dropped = writer.dropped,
+                    "the disk is not keeping up: messages dropped"
+                );
+                health.error(format!(
+                    "{} messages dropped: the disk is not keeping up",
+                    writer.dropped
+                ));
+            }
+            continue;
         }
+        drain_all(&mut drains, &writer, &mut buf)?;
     }
     // What arrived since the last cycle.
-    drain_all(&mut drains, &mut rec, &mut buf)?;
-    let summary = rec.finish()?;
+    drain_all(&mut drains, &writer, &mut buf)?;
+    let (path, summary) = writer.finish()?;
     println!("record: {} closed", path.display());
     for (topic, s) in summary.into_iter().filter(|(_, s)| s.messages > 0) {
         println!(
