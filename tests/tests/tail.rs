@@ -34,11 +34,15 @@ args = ["planner/cmd_vel", "--rate-hz", "40", "--json", '{"vx_m_s": 0.25, "wz_ra
         String::from_utf8(out.stdout).unwrap()
     };
 
-    // Wait until the publisher is up (the list shows it).
+    // Wait until the publisher is up (the list shows it with a publisher: the service is
+    // listed from its creation on, a moment before its creator's publisher port exists).
     let list = wait_for(Duration::from_secs(20), || {
         let l = tail(&["--list", "--window-s", "0.5"]);
         l.lines()
-            .any(|line| line.starts_with("planner/cmd_vel"))
+            .any(|line| {
+                line.starts_with("planner/cmd_vel")
+                    && line.split_whitespace().nth(2).is_some_and(|p| p != "0")
+            })
             .then_some(l)
     })
     .unwrap_or_else(|| panic!("cmd_vel never listed:\n{}", stack.log_text()));
