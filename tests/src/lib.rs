@@ -284,10 +284,22 @@ impl Stack {
 }
 
 impl Drop for Stack {
+    /// A test that failed (or never stopped its stack) kills the supervisor, whose children
+    /// follow it (PDEATHSIG); then the prefix is swept as the next supervisor would sweep it,
+    /// so that a failed test leaves nothing in /dev/shm or the temp folder either.
     fn drop(&mut self) {
         if self.child.try_wait().ok().flatten().is_none() {
             let _ = self.child.kill();
             let _ = self.child.wait();
+            if let Ok(config) = ipc_runtime::ipc_config(Some(&self.prefix)) {
+                wait_for(Duration::from_secs(2), || {
+                    ipc_runtime::alive_nodes(&config)
+                        .is_ok_and(|a| a.is_empty())
+                        .then_some(())
+                });
+                let _ = ipc_runtime::clean_domain(&config);
+            }
+            ipc_runtime::StateFile::remove_all(&self.prefix);
         }
     }
 }
