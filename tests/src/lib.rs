@@ -330,15 +330,5 @@ impl Drop for TempDir {
 
 /// The figures of the referee's last line, `demo reached=1 time_s=... falls=0 ...`.
 pub fn demo_figures(log: &str) -> Option<Vec<(String, f64)>> {
-    let line = log.lines().rev().find(|l| l.contains("demo reached="))?;
-    let from = line.find("demo reached=")? + "demo ".len();
-    Some(
-        line[from..]
-            .split_whitespace()
-            .filter_map(|kv| {
-                let (k, v) = kv.split_once('=')?;
-                Some((k.to_string(), v.parse().ok()?))
-            })
-            .collect(),
-    )
+    Some(demo::summary_figures(log)?.into_iter().collect())
 }

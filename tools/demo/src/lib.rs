@@ -492,3 +492,32 @@ impl Referee {
         s
     }
 }
+
+/// The figures of the last summary line (`demo reached=1 time_s=... falls=0 ...`, as the
+/// binary prints it) in a log that holds it, as key -> value; None without one. For the tools
+/// and tests that judge a walk from its log.
+pub fn summary_figures(log: &str) -> Option<std::collections::BTreeMap<String, f64>> {
+    let line = log.lines().rev().find(|l| l.contains("demo reached="))?;
+    let from = line.find("demo reached=")? + "demo ".len();
+    Some(
+        line[from..]
+            .split_whitespace()
+            .filter_map(|kv| {
+                let (k, v) = kv.split_once('=')?;
+                Some((k.to_string(), v.parse().ok()?))
+            })
+            .collect(),
+    )
+}
+
+#[cfg(test)]
+mod summary_tests {
+    #[test]
+    fn reads_the_last_summary_line() {
+        let log = "demo | something\n          demo | demo reached=1 time_s=95.6 falls=0 wrong_turns=2 restarts=3\n";
+        let f = super::summary_figures(log).unwrap();
+        assert_eq!(f["reached"], 1.0);
+        assert_eq!(f["wrong_turns"], 2.0);
+        assert!(super::summary_figures("nothing").is_none());
+    }
+}

@@ -270,21 +270,6 @@ pub fn audit_recordings(
     audit
 }
 
-/// The `demo ...` summary line the referee prints at the end of a walk, as key -> value.
-pub fn referee_figures(log: &str) -> Option<BTreeMap<String, f64>> {
-    let line = log.lines().rev().find(|l| l.contains("demo reached="))?;
-    let from = line.find("demo reached=")? + "demo ".len();
-    Some(
-        line[from..]
-            .split_whitespace()
-            .filter_map(|kv| {
-                let (k, v) = kv.split_once('=')?;
-                Some((k.to_string(), v.parse().ok()?))
-            })
-            .collect(),
-    )
-}
-
 /// A copy of the stack config with the recorder writing into `recordings`: the same stack,
 /// its files kept apart from the user's own recordings. Errors name the file.
 pub fn stack_config_recording_into(config: &Path, recordings: &Path) -> Result<String, String> {
@@ -743,7 +728,7 @@ fn run_walk(
     walk.wall_s = walk_start.elapsed().as_secs_f64();
     walk.restarts = pids.values().map(|p| p.len().saturating_sub(1)).sum();
     let log_text = std::fs::read_to_string(&log_path).unwrap_or_default();
-    if let Some(fig) = referee_figures(&log_text) {
+    if let Some(fig) = demo::summary_figures(&log_text) {
         walk.reached = fig.get("reached").copied() == Some(1.0) && !walk.cut;
         walk.wrong_turns = fig.get("wrong_turns").copied().unwrap_or(0.0);
         walk.collisions = fig.get("collisions").copied().unwrap_or(0.0);
@@ -1018,14 +1003,5 @@ mod tests {
         let e = stack_config_recording_into(&path, Path::new("/x")).unwrap_err();
         assert!(e.contains("stack.toml") && e.contains("[[service]]"), "{e}");
         let _ = std::fs::remove_dir_all(&dir);
-    }
-
-    #[test]
-    fn reads_the_referees_summary() {
-        let log = "demo | something\n          demo | demo reached=1 time_s=95.6 falls=0 wrong_turns=2 restarts=3\n";
-        let f = referee_figures(log).unwrap();
-        assert_eq!(f["reached"], 1.0);
-        assert_eq!(f["wrong_turns"], 2.0);
-        assert!(referee_figures("nothing").is_none());
     }
 }
