@@ -30,8 +30,11 @@ pub const HARD_PAYLOAD_KG: (f64, f64) = (0.0, 2.0);
 pub const HARD_STRENGTH: (f64, f64) = (0.85, 1.0);
 pub const HARD_LATENCY_MS: (f64, f64) = (1.0, 5.0);
 
-/// A simulated robot to evaluate on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum)]
+/// A simulated robot to evaluate on (or train on: `train policy`'s `condition`).
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, serde::Deserialize, serde::Serialize,
+)]
+#[serde(rename_all = "kebab-case")]
 pub enum Condition {
     /// The ideal motor (full effort up to the speed limit, no rotor, no friction), no delay,
     /// exact orientation: the simulation the paper comparison and the shipped controllers'
@@ -42,12 +45,15 @@ pub enum Condition {
     Actuator,
     /// The actuators with a 2 ms state-to-command delay.
     #[value(name = "latency-2ms")]
+    #[serde(rename = "latency-2ms")]
     Latency2ms,
     /// The actuators with a 5 ms delay.
     #[value(name = "latency-5ms")]
+    #[serde(rename = "latency-5ms")]
     Latency5ms,
     /// The actuators with a 10 ms delay.
     #[value(name = "latency-10ms")]
+    #[serde(rename = "latency-10ms")]
     Latency10ms,
     /// The actuators, the nominal delay, and a ground friction of 0.5 (0.8 elsewhere).
     FrictionLow,
@@ -226,5 +232,26 @@ impl Condition {
                 HARD_FRICTION, HARD_PAYLOAD_KG, HARD_STRENGTH, HARD_LATENCY_MS
             ),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde::de::value::{Error, StrDeserializer};
+    use serde::de::IntoDeserializer;
+    use serde::Deserialize;
+
+    /// A config names a condition as the command line does: one spelling, both ways in.
+    #[test]
+    fn configs_and_the_command_line_spell_every_condition_alike() {
+        for c in Condition::ALL {
+            let d: StrDeserializer<'_, Error> = c.name().into_deserializer();
+            assert_eq!(Condition::deserialize(d).unwrap(), c, "{}", c.name());
+            let v = <Condition as clap::ValueEnum>::from_str(c.name(), false).unwrap();
+            assert_eq!(v, c);
+        }
+        let d: StrDeserializer<'_, Error> = "latency2ms".into_deserializer();
+        assert!(Condition::deserialize(d).is_err());
     }
 }

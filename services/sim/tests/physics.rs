@@ -295,3 +295,57 @@ fn the_public_a1_description_stands_too() {
         robot.ground_contacts()
     );
 }
+
+/// The trunk's path (position, roll) standing under PD on the realistic actuators while a
+/// 55 N side push acts for 0.2 s (60 N tips it over), every 10 ms over 1.5 s.
+fn pushed_path(solver_iterations: usize) -> Vec<(nalgebra::Vector3<f64>, f64)> {
+    let physics = PhysicsConfig {
+        solver_iterations,
+        ..sim::condition::Condition::Actuator.physics()
+    };
+    let mut robot = SimRobot::new(&a1(), physics);
+    let cmd = hold_default(&robot);
+    let dt = robot.config().dt_s;
+    let mut path = Vec::new();
+    for i in 0..(2.0 / dt) as usize {
+        let t = i as f64 * dt;
+        let push = if (0.5..0.7).contains(&t) { 55.0 } else { 0.0 };
+        robot.set_external_force(nalgebra::Vector3::new(0.0, push, 0.0));
+        robot.step(&cmd);
+        if t >= 0.5 && i % 5 == 0 {
+            let b = robot.base();
+            path.push((b.position_m, b.orientation.euler_angles().0));
+        }
+    }
+    path
+}
+
+/// Training steps the physics with one solver iteration where the stack uses two: the
+/// contact and joint solution must not need more. A pushed, standing robot follows the
+/// path eight iterations give (the converged answer) to within a few millimetres, as two
+/// iterations do.
+#[test]
+fn one_solver_iteration_follows_the_converged_solution_under_a_push() {
+    let converged = pushed_path(8);
+    for iterations in [1, 2] {
+        let path = pushed_path(iterations);
+        let (mut dp, mut droll): (f64, f64) = (0.0, 0.0);
+        for ((p, r), (p8, r8)) in path.iter().zip(&converged) {
+            dp = dp.max((p - p8).norm());
+            droll = droll.max((r - r8).abs());
+        }
+        let moved = (converged.last().unwrap().0 - converged[0].0).norm();
+        eprintln!(
+            "{iterations} iteration(s): {dp:.4} m and {droll:.4} rad from 8 at most (the push moves the trunk {moved:.3} m)"
+        );
+        assert!(moved > 0.02, "the push barely moved the robot: {moved} m");
+        assert!(
+            dp < 0.005,
+            "{iterations} iteration(s): {dp} m off the converged path"
+        );
+        assert!(
+            droll < 0.01,
+            "{iterations} iteration(s): roll {droll} rad off"
+        );
+    }
+}

@@ -174,8 +174,12 @@ impl Default for DaggerConfig {
 }
 
 /// The environment the expert can be asked to walk: commands within its limits, no
-/// velocity-overwrite pushes (which it does not survive).
+/// velocity-overwrite pushes (which it does not survive), and the stack's physics, the
+/// one its controller was tuned on and steps at (at 5 ms it falls on the ideal robot).
 pub fn expert_env(mut env: PolicyEnvConfig) -> PolicyEnvConfig {
+    let stack = sim::PhysicsConfig::default();
+    env.physics_dt_s = stack.dt_s;
+    env.solver_iterations = stack.solver_iterations;
     let m = ModelBasedConfig::default().max_command;
     let clip = |r: [f64; 2], lo: f64, hi: f64| [r[0].max(lo), r[1].min(hi)];
     env.command.vx_m_s = clip(env.command.vx_m_s, -0.5, m[0]);

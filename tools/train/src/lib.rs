@@ -1,5 +1,6 @@
 //! Training from the project's own simulation, in-process, so what is trained is what runs.
 //!
+//! - [`bench`]: `train bench-env`, the training environment's steps per second.
 //! - [`dagger`]: the warm start by imitation of the model-based controller, and the rollout
 //!   that measures a policy.
 //! - [`force_data`]: the force estimator's data (model-based walking under the paper's pushes).
@@ -15,6 +16,7 @@
 //! - [`policy_train`]: `train policy`'s loop: rollouts on threads, PPO, both estimators,
 //!   checkpoints that resume exactly.
 
+pub mod bench;
 pub mod dagger;
 pub mod force_data;
 pub mod force_train;

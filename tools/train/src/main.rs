@@ -184,6 +184,20 @@ enum Command {
         /// as forces, `pushes.newtons_per_m_s` per m/s, like the eval's pushes).
         #[arg(long, value_enum)]
         push_kind: Option<train::policy_env::PushMedium>,
+        /// The simulated robot the episodes walk (overrides the env table's `condition`, and
+        /// a resumed checkpoint's): `hard` draws friction, payload, motor strength, delay and
+        /// sensor errors per episode from the training seeds, as `eval --condition hard`
+        /// draws them per trial from the evaluation's.
+        #[arg(long, value_enum)]
+        condition: Option<sim::condition::Condition>,
+        /// The physics step, s (overrides the env table's `physics_dt_s`, and a resumed
+        /// checkpoint's; the paper's 0.005).
+        #[arg(long)]
+        physics_dt_s: Option<f64>,
+        /// The physics solver's iterations (overrides `solver_iterations`, and a resumed
+        /// checkpoint's).
+        #[arg(long)]
+        solver_iterations: Option<usize>,
         /// Keep the warm start in PPO: add this weight times the actor's mean squared error
         /// against the DAgger data's expert labels to PPO's loss (0: PPO alone, the paper).
         /// The data travel in the checkpoints.
@@ -287,6 +301,35 @@ enum Command {
         #[arg(long)]
         output: Option<PathBuf>,
     },
+    /// Measures the training environment's throughput: environment steps per second on
+    /// worker threads as `train policy` steps them, driven by a walking policy (its own
+    /// velocity estimate, no force input) so that episodes last as they do once training
+    /// walks. Runs the baseline (the environment before the throughput work: the ideal robot,
+    /// two solver iterations, 2 ms physics) and the config's settings in the same process, and prints each
+    /// one's policy-step time over all envs (median, p99), steps/s, falls and tracking error,
+    /// and the ratio. The figure leaves out the networks' passes and PPO's update, which
+    /// `train policy` reports per iteration (env, nets, update).
+    BenchEnv {
+        /// The environment's table whose settings are measured against the baseline.
+        #[arg(long, default_value = "config/train/policy.toml")]
+        env_config: PathBuf,
+        /// The walking policy that drives the environments.
+        #[arg(long, default_value = "config/models/policy.safetensors")]
+        policy: PathBuf,
+        #[arg(long, default_value_t = 96)]
+        envs: usize,
+        /// Policy steps (50 Hz) per measurement.
+        #[arg(long, default_value_t = 250)]
+        steps: usize,
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// Seed of the episodes (a training seed).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// The simulated robot measured (overrides the table's `condition`).
+        #[arg(long, value_enum)]
+        condition: Option<sim::condition::Condition>,
+    },
     /// Prints a `train policy` run's CSV summed over windows of iterations: falls per
     /// simulated minute (comparable across runs with different batches), and the window's
     /// mean return, tracking error, KL, learning rate and steps/s.
@@ -365,6 +408,65 @@ fn say(pb: &ProgressBar, line: String) {
     }
 }
 
+fn bench_env(
+    env_config: &Path,
+    policy: &Path,
+    envs: usize,
+    steps: usize,
+    threads: usize,
+    seed: u64,
+    condition: Option<sim::condition::Condition>,
+) -> Result<()> {
+    use train::bench::bench_env;
+    if envs == 0 || steps == 0 || threads == 0 {
+        anyhow::bail!("--envs, --steps and --threads must be at least 1");
+    }
+    let model = model()?;
+    let mut configured: PolicyEnvConfig = ipc_runtime::config::load(env_config)?;
+    if let Some(c) = condition {
+        configured.condition = c;
+    }
+    let bytes = std::fs::read(policy).with_context(|| format!("reading {}", policy.display()))?;
+    let policy = locomotion::policy::LearnedPolicy::from_safetensors(&bytes, model.default_pose)
+        .with_context(|| format!("{}", policy.display()))?;
+    let baseline = PolicyEnvConfig {
+        condition: sim::condition::Condition::Ideal,
+        solver_iterations: 2,
+        physics_dt_s: 0.002,
+        ..configured
+    };
+    println!(
+        "bench-env: {envs} envs x {steps} policy steps on {threads} threads, seed {seed}, driven by the policy; \
+         baseline: ideal robot, 2 solver iterations, 2 ms physics; configured ({}): {}, {} solver iteration(s), {} ms physics",
+        env_config.display(),
+        configured.condition.name(),
+        configured.solver_iterations,
+        configured.physics_dt_s * 1e3
+    );
+    let mut figures = Vec::new();
+    for (name, config) in [("baseline", baseline), ("configured", configured)] {
+        let b = bench_env(&model, config, &policy, envs, steps, threads, seed);
+        println!(
+            "bench-env {name:10} condition={} solver_iterations={} physics_dt_ms={} step_ms median={:.2} p99={:.2} env_steps_per_s={:.0} falls={} tracking_error_m_s={:.3}",
+            config.condition.name(),
+            config.solver_iterations,
+            config.physics_dt_s * 1e3,
+            b.step_quantile_s(0.5) * 1e3,
+            b.step_quantile_s(0.99) * 1e3,
+            b.env_steps_per_s(),
+            b.falls,
+            b.tracking_error_m_s
+        );
+        figures.push(b);
+    }
+    println!(
+        "ratio configured/baseline env_steps_per_s={:.2} median_step={:.2}",
+        figures[1].env_steps_per_s() / figures[0].env_steps_per_s(),
+        figures[1].step_quantile_s(0.5) / figures[0].step_quantile_s(0.5)
+    );
+    Ok(())
+}
+
 fn model() -> Result<robot_model::RobotModel> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/robots/a1.urdf");
     robot_model::RobotModel::from_urdf_file(&path).with_context(|| format!("{}", path.display()))
@@ -373,12 +475,21 @@ fn model() -> Result<robot_model::RobotModel> {
 fn run(cli: Cli) -> Result<()> {
     // Training and tuning draw from their own seeds; evaluations judge on the others.
     match &cli.command {
-        Command::Policy { seed, .. } | Command::ForceEstimator { seed, .. } => {
-            sim::seeds::check_training(*seed).context("--seed")?
-        }
+        Command::Policy { seed, .. }
+        | Command::ForceEstimator { seed, .. }
+        | Command::BenchEnv { seed, .. } => sim::seeds::check_training(*seed).context("--seed")?,
         _ => {}
     }
     match cli.command {
+        Command::BenchEnv {
+            env_config,
+            policy,
+            envs,
+            steps,
+            threads,
+            seed,
+            condition,
+        } => bench_env(&env_config, &policy, envs, steps, threads, seed, condition)?,
         Command::Policy {
             env_config,
             ppo_config,
@@ -404,6 +515,9 @@ fn run(cli: Cli) -> Result<()> {
             dagger_standing_share,
             dagger_force_pushes,
             push_kind,
+            condition,
+            physics_dt_s,
+            solver_iterations,
             imitation_coef,
             imitation_decay,
             retune_imitation,
@@ -421,6 +535,15 @@ fn run(cli: Cli) -> Result<()> {
             if let Some(k) = push_kind {
                 env.pushes.kind = k;
             }
+            let simulation = train::policy_env::Simulation {
+                condition,
+                physics_dt_s,
+                solver_iterations,
+            };
+            simulation.apply(&mut env);
+            ipc_runtime::config::check(&env).map_err(|e| {
+                anyhow::anyhow!("{} with this command line: {e}", env_config.display())
+            })?;
             let resume_command: Option<train::policy_env::CommandConfig> = resume_command
                 .map(|path| ipc_runtime::config::load(&path))
                 .transpose()?;
@@ -519,6 +642,7 @@ fn run(cli: Cli) -> Result<()> {
                 force_replay_batches,
                 force_reinit,
                 symmetry_coef,
+                simulation,
                 &command_line,
             )?;
         }
@@ -918,6 +1042,7 @@ fn train_policy(
     force_replay_batches: Option<usize>,
     force_reinit: bool,
     symmetry_coef: Option<f64>,
+    simulation: train::policy_env::Simulation,
     command_line: &str,
 ) -> Result<()> {
     use std::io::Write;
@@ -940,6 +1065,7 @@ fn train_policy(
         if let Some(k) = push_kind {
             trainer.set_push_medium(k);
         }
+        trainer.set_simulation(simulation);
         if let Some(c) = resume_command {
             trainer.set_command(c);
         }
@@ -1095,11 +1221,11 @@ fn train_policy(
         pb.inc(per_iteration);
         steps_done += per_iteration;
         say(&pb, format!(
-            "iteration {:5}: return {:8.3} episode {:5.1} s falls {:3} tracking {:.3} m/s | value {:.4} velocity {:.4} force {:.4}{} kl {:.4} lr {:.1e} std {:.3} | {:.0} steps/s",
+            "iteration {:5}: return {:8.3} episode {:5.1} s falls {:3} tracking {:.3} m/s | value {:.4} velocity {:.4} force {:.4}{} kl {:.4} lr {:.1e} std {:.3} | {:.0} steps/s (env {:.1} s, nets {:.1} s), update {:.1} s",
             s.iteration, s.mean_return, s.mean_episode_s, s.falls, s.tracking_error_m_s,
             s.value_loss, s.velocity_loss, s.force_loss,
             if s.symmetry_loss.is_nan() { String::new() } else { format!(" symmetry {:.4}", s.symmetry_loss) },
-            s.kl, s.learning_rate, s.action_std, s.steps_per_s
+            s.kl, s.learning_rate, s.action_std, s.steps_per_s, s.rollout_env_s, s.rollout_nets_s, s.update_s
         ));
         if trainer.iteration.is_multiple_of(settings.checkpoint_every) {
             let p = trainer.save_checkpoint(&run_dir.join("checkpoints"))?;

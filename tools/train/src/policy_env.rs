@@ -17,6 +17,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use robot_model::RobotModel;
 use serde::{Deserialize, Serialize};
+use sim::condition::Condition;
 use sim::pushes::{PushSchedule, PushScheduleConfig};
 use sim::sensors::{SensorNoise, Sensors};
 use sim::{PhysicsConfig, SimRobot};
@@ -275,6 +276,20 @@ pub struct PolicyEnvConfig {
     pub rewards: RewardConfig,
     pub noise: NoiseConfig,
     pub pushes: PushConfig,
+    /// The simulated robot each episode walks (`sim::condition`): `ideal` (the paper's
+    /// comparison, what every shipped policy so far trained on) or any other condition, whose
+    /// draws (`hard`: actuators' strength, payload and its place, delay, sensor biases) are
+    /// made per episode from the episode's seed. The ground friction is always `friction`'s
+    /// draw (for `hard` the same range).
+    pub condition: Condition,
+    /// The physics solver's iterations (substeps) per step: 1 walks and takes pushes as 2,
+    /// 4 and 8 do, at a third of 2's cost (docs/benchmarks.md, "Training throughput"); the
+    /// evaluations and the stack keep `sim`'s own setting (2).
+    pub solver_iterations: usize,
+    /// The physics (and motor PD) step inside each policy step: the paper's 5 ms
+    /// (decimation 4), where the stack's `sim` runs 2 ms as the robot's 500 Hz board does; a
+    /// policy trained on the coarser PD walks on the finer (docs/benchmarks.md).
+    pub physics_dt_s: f64,
 }
 
 impl Default for PolicyEnvConfig {
@@ -289,6 +304,32 @@ impl Default for PolicyEnvConfig {
             rewards: RewardConfig::default(),
             noise: NoiseConfig::default(),
             pushes: PushConfig::default(),
+            condition: Condition::Ideal,
+            solver_iterations: 1,
+            physics_dt_s: 0.005,
+        }
+    }
+}
+
+/// The command line's overrides of the simulated robot and its physics (each unset one
+/// leaves the table's, or a resumed checkpoint's, as it is).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Simulation {
+    pub condition: Option<Condition>,
+    pub physics_dt_s: Option<f64>,
+    pub solver_iterations: Option<usize>,
+}
+
+impl Simulation {
+    pub fn apply(&self, env: &mut PolicyEnvConfig) {
+        if let Some(c) = self.condition {
+            env.condition = c;
+        }
+        if let Some(dt) = self.physics_dt_s {
+            env.physics_dt_s = dt;
+        }
+        if let Some(n) = self.solver_iterations {
+            env.solver_iterations = n;
         }
     }
 }
@@ -323,6 +364,15 @@ impl ipc_runtime::config::Validate for PolicyEnvConfig {
         }
         if self.pushes.tug_hold_steps[0] > self.pushes.tug_hold_steps[1] {
             p.push(Invalid::new("pushes.tug_hold_steps", "needs [low, high]"));
+        }
+        if !(self.physics_dt_s > 0.0 && self.physics_dt_s <= self.policy_dt_s) {
+            p.push(Invalid::new(
+                "physics_dt_s",
+                "must be positive and no longer than policy_dt_s",
+            ));
+        }
+        if !(1..=50).contains(&self.solver_iterations) {
+            p.push(Invalid::new("solver_iterations", "must be 1 to 50"));
         }
     }
 }
@@ -414,15 +464,19 @@ impl PolicyEnv {
     /// An environment standing at the start of an episode.
     pub fn new(model: &RobotModel, config: PolicyEnvConfig, seed: u64) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let trial = config.condition.trial(seed);
         let physics = PhysicsConfig {
             ground_friction: rng.random_range(config.friction[0]..=config.friction[1]),
-            ..PhysicsConfig::default()
+            solver_iterations: config.solver_iterations,
+            dt_s: config.physics_dt_s,
+            ..trial.physics
         };
         let physics_per_step = (config.policy_dt_s / physics.dt_s).round().max(1.0) as usize;
         let mut robot = SimRobot::new(model, physics);
         robot.settle_in_default_pose(0.2);
-        let mut sensors = Sensors::new(
+        let mut sensors = Sensors::with_errors(
             SensorNoise::default(),
+            trial.sensor_errors,
             ChaCha8Rng::seed_from_u64(seed ^ 0x5eed),
         );
         let state = sensors.low_state(&robot);

@@ -15,6 +15,7 @@ use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::VarMap;
 use force_estimator::cnn::{HISTORY, OUTPUTS};
 use force_estimator::History;
+use ipc_types::VelocityCommand;
 use locomotion::policy::STATE_LEN;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -254,6 +255,12 @@ pub struct IterationStats {
     pub imitation_coef: f64,
     /// The symmetry term's mean squared error, before its weight (NaN when the run has none).
     pub symmetry_loss: f64,
+    /// Where the iteration's time went (not in the CSV, whose columns resumed runs share):
+    /// the rollout's environment steps on the worker threads, its network passes on the
+    /// main thread (`steps_per_s` counts the whole rollout), and the updates after it.
+    pub rollout_env_s: f64,
+    pub rollout_nets_s: f64,
+    pub update_s: f64,
 }
 
 impl IterationStats {
@@ -413,6 +420,16 @@ struct Slot {
     episodes_begun: u64,
 }
 
+/// One environment's step, as the worker thread that took it hands it back.
+struct Stepped {
+    step: crate::policy_env::Step,
+    command: VelocityCommand,
+    /// The estimators' state after the step (the ended episode's last, when it ended).
+    after: [f32; STATE_LEN],
+    /// When the step ended the episode: the next episode's first state.
+    next_episode: Option<[f32; STATE_LEN]>,
+}
+
 /// One rollout's samples, flat: index `t * envs + e`.
 #[derive(Default)]
 struct Rollout {
@@ -477,6 +494,24 @@ pub fn shuffle<T>(v: &mut [T], rng: &mut ChaCha8Rng) {
     for k in (1..v.len()).rev() {
         let j = rng.random_range(0..=k);
         v.swap(k, j);
+    }
+}
+
+/// A checkpoint written before the environment named its simulated robot and physics ran
+/// on the ideal robot at 2 ms with two solver iterations: an exact resume keeps them, where
+/// the missing fields would otherwise take today's defaults.
+fn with_physics_of_older_checkpoints(info: &mut serde_json::Value) {
+    if let Some(env) = info
+        .get_mut("env_config")
+        .and_then(serde_json::Value::as_object_mut)
+    {
+        for (key, before) in [
+            ("condition", serde_json::json!("ideal")),
+            ("solver_iterations", serde_json::json!(2)),
+            ("physics_dt_s", serde_json::json!(0.002)),
+        ] {
+            env.entry(key).or_insert(before);
+        }
     }
 }
 
@@ -673,6 +708,12 @@ impl Trainer {
 
     /// Replaces the command draws (after a resume: a new stage, not an exact continuation).
     /// The environments draw from it at their next command; the checkpoints keep it.
+    /// The simulated robot and physics from here on (a resume's new stage: the shipped
+    /// policy continued on the `hard` robot, say); what `simulation` leaves unset stays.
+    pub fn set_simulation(&mut self, simulation: crate::policy_env::Simulation) {
+        simulation.apply(&mut self.env_config);
+    }
+
     pub fn set_command(&mut self, command: crate::policy_env::CommandConfig) {
         self.env_config.command = command;
     }
@@ -835,7 +876,9 @@ impl Trainer {
         let use_force = self.settings.force_input == ForceInput::Estimate;
         let clean = self.settings.force_clean_envs.min(n);
         let force_net = ForceNet::new(&self.force_varmap)?;
+        let (mut nets_s, mut env_s) = (0.0, 0.0);
         for _t in 0..steps {
+            let nets_started = std::time::Instant::now();
             let (obs, est_flat) = self.observe(&force_net)?;
             let obs_t = self.tensor(obs.clone(), n, 48)?;
             let mean_t = self.net.actor.forward(&obs_t)?;
@@ -853,20 +896,43 @@ impl Trainer {
             }
             let act_t = self.tensor(actions.clone(), n, 12)?;
             let logp: Vec<f32> = gaussian_log_prob(&act_t, &mean_t, &log_std)?.to_vec1()?;
+            nets_s += nets_started.elapsed().as_secs_f64();
+            let env_started = std::time::Instant::now();
+            let (model, env_config) = (&self.model, self.env_config);
+            let (seed, iteration) = (self.settings.seed, self.iteration);
+            // The next episode starts on the worker too: a new robot settles for 0.2 s,
+            // which on the main thread cost as much as stepping while a young policy fell
+            // every half second.
             let results = map_parallel(&mut self.slots, self.settings.threads, |e, s| {
                 let a: [f32; 12] = actions[e * 12..(e + 1) * 12]
                     .try_into()
                     .expect("12 actions");
-                s.env.step(&a)
+                let step = s.env.step(&a);
+                let command = s.env.command;
+                let after = s.env.estimator_state();
+                let next_episode = (step.terminated || step.truncated).then(|| {
+                    let k = s.episodes_begun;
+                    s.episodes_begun += 1;
+                    s.env = PolicyEnv::new(model, env_config, seed_for(seed, iteration, e, k));
+                    s.env.estimator_state()
+                });
+                Stepped {
+                    step,
+                    command,
+                    after,
+                    next_episode,
+                }
             });
-            for (e, r) in results.iter().enumerate() {
+            env_s += env_started.elapsed().as_secs_f64();
+            for (e, stepped) in results.iter().enumerate() {
+                let r = &stepped.step;
                 let slot = &mut self.slots[e];
                 let mut reward = r.reward;
                 // A time-out is not a failure: bootstrap it with the state's value.
                 if r.truncated && !r.terminated {
                     reward += self.ppo.gamma * value[e] as f64;
                 }
-                let c = slot.env.command;
+                let c = stepped.command;
                 let vb = r.velocity_label;
                 tracking_sum +=
                     ((c.vx_m_s - vb[0]).powi(2) + (c.vy_m_s - vb[1]).powi(2)).sqrt() as f64;
@@ -877,7 +943,7 @@ impl Trainer {
                 slot.episode_steps += 1;
                 // The window ending at the state after the step, labelled with that step's
                 // push: the force estimator's data (`force_data`) is laid out the same way.
-                slot.history.push(slot.env.estimator_state());
+                slot.history.push(stepped.after);
                 if use_force && (clean == 0 || e < clean) {
                     if let Some(w) = slot.history.window() {
                         for s in w {
@@ -900,18 +966,12 @@ impl Trainer {
                     for (a, b) in ended_terms.iter_mut().zip(slot.episode_terms) {
                         *a += b;
                     }
-                    let k = slot.episodes_begun;
-                    slot.episodes_begun += 1;
-                    slot.env = PolicyEnv::new(
-                        &self.model,
-                        self.env_config,
-                        seed_for(self.settings.seed, self.iteration, e, k),
-                    );
                     slot.episode_return = 0.0;
                     slot.episode_terms = [0.0; 9];
                     slot.episode_steps = 0;
                     slot.history.clear();
-                    slot.history.push(slot.env.estimator_state());
+                    slot.history
+                        .push(stepped.next_episode.expect("a new episode"));
                 }
             }
             ro.obs.extend_from_slice(&obs);
@@ -930,6 +990,8 @@ impl Trainer {
             .squeeze(1)?
             .to_vec1()?;
         let rollout_s = started.elapsed().as_secs_f64();
+        stats.rollout_env_s = env_s;
+        stats.rollout_nets_s = nets_s;
         let batch = n * steps;
         self.env_steps += batch as u64;
         stats.env_steps = self.env_steps;
@@ -972,6 +1034,7 @@ impl Trainer {
             *a = (*a - mean_adv) / std_adv;
         }
 
+        let update_started = std::time::Instant::now();
         let updates = self.ppo_update(&mut rng, &ro, &advantages, &returns)?;
         stats.surrogate_loss = updates.surrogate;
         stats.value_loss = updates.value;
@@ -984,6 +1047,7 @@ impl Trainer {
         if use_force {
             stats.force_loss = self.force_update(&mut rng, &ro)?;
         }
+        stats.update_s = update_started.elapsed().as_secs_f64();
         stats.learning_rate = self.adam.learning_rate;
         stats.action_std = {
             let s: Vec<f32> = self.net.log_std.exp()?.to_vec1()?;
@@ -1305,7 +1369,10 @@ impl Trainer {
     fn load(&mut self, path: &Path, retune_imitation: bool) -> Result<(), TrainError> {
         let info: CheckpointInfo = {
             let json = std::fs::read_to_string(path.with_extension("json"))?;
-            serde_json::from_str(&json)
+            let mut value: serde_json::Value = serde_json::from_str(&json)
+                .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", path.display())))?;
+            with_physics_of_older_checkpoints(&mut value);
+            serde_json::from_value(value)
                 .map_err(|e| TrainError::Checkpoint(format!("{}: {e}", path.display())))?
         };
         // The clean envs are the checkpoint's unless the caller sets them anew afterwards.
@@ -1516,6 +1583,36 @@ fn settings_differences(checkpoint: &RunSettings, this_run: &RunSettings) -> Str
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A checkpoint from before the environment named its robot and physics resumes on what
+    /// it was trained on (the ideal robot, 2 ms, two iterations), not on today's defaults;
+    /// one that names them keeps its own.
+    #[test]
+    fn older_checkpoints_resume_on_the_physics_they_were_written_with() {
+        let env_of = |info: serde_json::Value| -> PolicyEnvConfig {
+            let mut info = info;
+            with_physics_of_older_checkpoints(&mut info);
+            serde_json::from_value(info["env_config"].clone()).unwrap()
+        };
+        let mut before = serde_json::to_value(PolicyEnvConfig::default()).unwrap();
+        for key in ["condition", "solver_iterations", "physics_dt_s"] {
+            before.as_object_mut().unwrap().remove(key);
+        }
+        let old = env_of(serde_json::json!({ "env_config": before }));
+        assert_eq!(old.condition, sim::condition::Condition::Ideal);
+        assert_eq!((old.solver_iterations, old.physics_dt_s), (2, 0.002));
+        let now = PolicyEnvConfig {
+            condition: sim::condition::Condition::Hard,
+            ..PolicyEnvConfig::default()
+        };
+        let kept = env_of(serde_json::json!({ "env_config": now }));
+        assert_eq!(kept, now);
+        assert_ne!(
+            (now.solver_iterations, now.physics_dt_s),
+            (2, 0.002),
+            "the defaults moved on; else this test shows nothing"
+        );
+    }
 
     /// The moments Adam keeps are plain values: were they built from the gradient as candle
     /// hands it over (still linked to the forward pass), each step's moments would hold the

@@ -73,7 +73,9 @@ fn standing_still_on_a_zero_command_earns_the_tracking_rewards_and_nothing_ends(
     let zero = [0.0f32; 12];
     let dt = env.config.policy_dt_s;
     let mut last = None;
-    for _ in 0..100 {
+    // 6 s: under Kp 20 the ideal robot sags for its first 4 s or so, the feet sliding apart
+    // at a few cm/s (at 2 ms physics as at the training's 5 ms).
+    for _ in 0..300 {
         let s = env.step(&zero);
         assert!(!s.terminated, "standing in the default pose is not a fall");
         last = Some(s);
@@ -299,4 +301,82 @@ fn force_pushes_push_the_trunk_with_the_drawn_numbers_and_keep_them_as_labels() 
         .to_string();
     assert!(e.contains("kind") || e.contains("shove"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Mean forward speed over the last 6 of 8 s of the shipped policy asked for 0.5 m/s, and
+/// whether it fell, in the training environment at `physics_dt_s` and `solver_iterations`.
+fn shipped_policy_walks(physics_dt_s: f64, solver_iterations: usize) -> (f64, bool) {
+    let model = a1();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let bytes = std::fs::read(root.join("config/models/policy.safetensors")).unwrap();
+    let policy =
+        locomotion::policy::LearnedPolicy::from_safetensors(&bytes, model.default_pose).unwrap();
+    let mut c = still();
+    c.command.vx_m_s = [0.5, 0.5];
+    c.physics_dt_s = physics_dt_s;
+    c.solver_iterations = solver_iterations;
+    let mut env = PolicyEnv::new(&model, c, 3);
+    let mut velocity = [0.0; 3];
+    let (mut sum, mut n) = (0.0, 0);
+    for k in 0..400 {
+        let step = train::bench::policy_step(&mut env, &policy, &mut velocity);
+        if step.terminated {
+            return (f64::NAN, true);
+        }
+        if k >= 100 {
+            sum += step.velocity_label[0] as f64;
+            n += 1;
+        }
+    }
+    (sum / n as f64, false)
+}
+
+/// Training runs the physics at the paper's 5 ms with one solver iteration, where the stack
+/// runs 2 ms with two: the shipped policy (trained at 2 ms) must walk on the training
+/// physics as it does on the stack's, or policies trained on it would learn another robot.
+#[test]
+fn the_shipped_policy_walks_on_the_training_physics_as_on_the_stacks() {
+    let (stack_vx, stack_fell) = shipped_policy_walks(0.002, 2);
+    let (train_vx, train_fell) = shipped_policy_walks(0.005, 1);
+    eprintln!("asked 0.5 m/s: {stack_vx:.3} m/s at 2 ms, 2 iterations; {train_vx:.3} at 5 ms, 1");
+    assert!(
+        !stack_fell && !train_fell,
+        "fell: stack {stack_fell}, training {train_fell}"
+    );
+    assert!(
+        stack_vx > 0.3,
+        "the shipped policy walks {stack_vx} m/s on the stack's physics"
+    );
+    let err = (train_vx - stack_vx).abs() / stack_vx;
+    assert!(
+        err < 0.10,
+        "{train_vx:.3} against {stack_vx:.3} m/s: {:.0}% apart",
+        err * 100.0
+    );
+}
+
+/// `condition = "hard"` draws the robot per episode from the episode's seed: one seed one
+/// robot, another seed another; `ideal` is the ideal robot whatever the seed.
+#[test]
+fn the_hard_condition_draws_a_robot_per_episode() {
+    let model = a1();
+    let hard = PolicyEnvConfig {
+        condition: sim::condition::Condition::Hard,
+        ..still()
+    };
+    let physics =
+        |config: PolicyEnvConfig, seed: u64| *PolicyEnv::new(&model, config, seed).robot().config();
+    let (a, a_again, b) = (physics(hard, 11), physics(hard, 11), physics(hard, 12));
+    assert_eq!(a, a_again);
+    assert_ne!(a.payload_kg, b.payload_kg);
+    assert_ne!(a.latency_ms, b.latency_ms);
+    for p in [a, b] {
+        assert!((0.0..=2.0).contains(&p.payload_kg) && (1.0..=5.0).contains(&p.latency_ms));
+        assert!((0.85..=1.0).contains(&p.actuator.strength));
+        assert_eq!(p.dt_s, hard.physics_dt_s);
+        assert_eq!(p.solver_iterations, hard.solver_iterations);
+    }
+    let ideal = physics(still(), 12);
+    assert_eq!((ideal.payload_kg, ideal.latency_ms), (0.0, 0.0));
+    assert_eq!(ideal.actuator, sim::ActuatorConfig::IDEAL);
 }
