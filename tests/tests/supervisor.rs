@@ -261,3 +261,62 @@ fn only_and_without_select_services() {
     let (ok, text) = run(&["--only", "talker-z"]);
     assert!(!ok && text.contains("talker-z"), "{text}");
 }
+
+/// The paper's system in the stack (`config/sim-learned.toml`, extending sim.toml): the
+/// learned controller walks, the force estimator is the one trained with it, everything else
+/// is the main command's.
+#[test]
+fn the_learned_stack_runs_the_policy_with_its_own_estimator() {
+    let root = workspace_root();
+    let check = |config: &str| {
+        let out = Command::new(bin("supervisor"))
+            .current_dir(&root)
+            .args(["--no-build", "--check", "--config", config])
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&out.stdout).to_string();
+        assert!(
+            out.status.success(),
+            "{config}: {text}{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        // The listing: "  NAME: BINARY ARGS" under the summary line.
+        text.lines()
+            .filter(|l| l.starts_with("  "))
+            .filter_map(|l| l.trim().split_once(": "))
+            .map(|(name, command)| (name.to_string(), command.to_string()))
+            .collect::<HashMap<String, String>>()
+    };
+    let learned = check("config/sim-learned.toml");
+    let main = check("config/sim.toml");
+    let policy_of = |command: &str| -> Option<String> {
+        let words: Vec<&str> = command.split_whitespace().collect();
+        let i = words.iter().position(|w| *w == "--policy")?;
+        words.get(i + 1).map(|p| p.to_string())
+    };
+    let locomotion = &learned["locomotion"];
+    assert!(locomotion.contains("--controller learned"), "{locomotion}");
+    let policy = policy_of(locomotion).expect("locomotion names its policy");
+    assert_eq!(
+        policy_of(&learned["force-estimator"]).as_deref(),
+        Some(policy.as_str()),
+        "the estimator is chosen by the same policy: {}",
+        learned["force-estimator"]
+    );
+    match force_estimator::pairing::policy_estimator(&root.join(&policy)).unwrap() {
+        force_estimator::pairing::PolicyEstimator::CoTrained(own) => {
+            assert!(own.is_file(), "{} names {}", policy, own.display())
+        }
+        other => panic!("{policy} reads no estimate: {other:?}"),
+    }
+    for (name, command) in &main {
+        if name != "locomotion" && name != "force-estimator" {
+            assert_eq!(
+                learned.get(name),
+                Some(command),
+                "{name} differs from sim.toml's"
+            );
+        }
+    }
+    assert_eq!(learned.len(), main.len());
+}

@@ -8,9 +8,11 @@
 //!   is trained is what runs.
 //! - [`Estimator`]: sampler + history + network: the process's logic without IPC.
 //! - [`manifest::Manifest`]: what the training tool writes beside the weights.
+//! - [`pairing`]: which estimator a learned policy was trained with, and the refusal of any other.
 
 pub mod cnn;
 pub mod manifest;
+pub mod pairing;
 
 use std::collections::VecDeque;
 

@@ -20,8 +20,16 @@ use tracing::{info, warn};
 #[command(version, about)]
 struct Cli {
     /// The trained weights (`train force-estimator` writes them, with a manifest beside).
-    #[arg(long, default_value = "config/models/force_estimator.safetensors")]
-    weights: PathBuf,
+    /// Default: --policy's co-trained estimator, else
+    /// config/models/force_estimator.safetensors (the model-based controller's gait).
+    #[arg(long)]
+    weights: Option<PathBuf>,
+    /// The learned policy that walks the robot (what `locomotion --controller learned
+    /// --policy` runs): its manifest names the estimator trained with it, which is then the
+    /// default --weights, and any other --weights is refused (an estimator reads the gait it
+    /// was trained on).
+    #[arg(long)]
+    policy: Option<PathBuf>,
     /// The robot description (its default pose is the state's reference).
     #[arg(long, default_value = "config/robots/a1.urdf")]
     urdf: PathBuf,
@@ -41,21 +49,50 @@ fn main() -> ExitCode {
     }
 }
 
+/// The weights to run: the command line's, checked against --policy, or --policy's own.
+fn weights_for(cli: &Cli) -> Result<PathBuf> {
+    use force_estimator::pairing::{check_pair, policy_estimator, PolicyEstimator};
+    let Some(policy) = &cli.policy else {
+        return Ok(cli
+            .weights
+            .clone()
+            .unwrap_or_else(|| "config/models/force_estimator.safetensors".into()));
+    };
+    if let Some(w) = &cli.weights {
+        check_pair(policy, w)?;
+        return Ok(w.clone());
+    }
+    match policy_estimator(policy)? {
+        PolicyEstimator::CoTrained(own) => Ok(own),
+        PolicyEstimator::None => anyhow::bail!(
+            "{} reads no force estimate (trained on zero force), so no estimator is its own: \
+             name the tug detector's with --weights",
+            policy.display()
+        ),
+    }
+}
+
 fn run(cli: Cli) -> Result<()> {
     let model = RobotModel::from_urdf_file(&cli.urdf)?;
-    let bytes = std::fs::read(&cli.weights)
-        .with_context(|| format!("reading {}", cli.weights.display()))?;
+    let weights = weights_for(&cli)?;
+    let bytes =
+        std::fs::read(&weights).with_context(|| format!("reading {}", weights.display()))?;
     let cnn =
-        ForceCnn::from_safetensors(&bytes).with_context(|| format!("{}", cli.weights.display()))?;
-    let manifest_path = cli.weights.with_extension("json");
-    match Manifest::load(&manifest_path) {
-        Ok(m) => info!(
-            weights = %cli.weights.display(),
+        ForceCnn::from_safetensors(&bytes).with_context(|| format!("{}", weights.display()))?;
+    let manifest_path = weights.with_extension("json");
+    match (&cli.policy, Manifest::load(&manifest_path)) {
+        (Some(policy), _) => info!(
+            weights = %weights.display(),
+            policy = %policy.display(),
+            "loaded the force estimator co-trained with the policy"
+        ),
+        (None, Ok(m)) => info!(
+            weights = %weights.display(),
             validation_loss = m.validation_loss,
             seed = m.seed,
             "loaded the force estimator"
         ),
-        Err(e) => warn!("no readable manifest beside the weights: {e}"),
+        (None, Err(e)) => warn!("no readable manifest beside the weights: {e}"),
     }
     let mut est = Estimator::new(cnn, model.default_pose);
     let ipc = Ipc::new(&ipc_runtime::node_name("force-estimator"))?;

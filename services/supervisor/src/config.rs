@@ -21,11 +21,17 @@
 //! restart = { policy = "on-failure" }   # overrides the defaults key by key
 //! ends_stack = false        # true: its exit stops the stack, with its exit code
 //! ```
+//!
+//! A config may extend another ([`load_stack`]): `extends = "sim.toml"` (a path beside the
+//! file) takes that config, and this file's keys replace its keys, table by table; a
+//! `[[service]]` named like one of the base's changes that service key by key (`args`
+//! whole), any other is added after the base's, and `enabled = false` drops one. So a
+//! variant of the stack says only how it differs (`config/sim-learned.toml`).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use ipc_runtime::config::{Invalid, Validate};
+use ipc_runtime::config::{ConfigError, Invalid, Validate};
 use serde::Deserialize;
 
 #[derive(Debug, Clone, Deserialize)]
@@ -255,6 +261,170 @@ impl Validate for StackConfig {
     }
 }
 
+/// How deep `extends` may chain.
+const MAX_EXTENDS: usize = 8;
+
+/// Loads a stack config, following `extends` (see the module's comment); errors name the
+/// file and the key, and for an extended config the base it extends.
+pub fn load_stack(path: &Path) -> Result<StackConfig, ConfigError> {
+    let read = |p: &Path| {
+        std::fs::read_to_string(p).map_err(|source| ConfigError::Read {
+            path: p.into(),
+            source,
+        })
+    };
+    let text = read(path)?;
+    let table = parse_table(path, &text)?;
+    if !table.contains_key("extends") {
+        // Plain: parsed from the text, so that errors carry their line.
+        return ipc_runtime::config::parse(path, &text);
+    }
+    let mut chain = vec![path.to_path_buf()];
+    let merged = extend(path, table, &mut chain, &read)?;
+    let bases = chain[1..]
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect::<Vec<_>>()
+        .join(", extending ");
+    let config =
+        StackConfig::deserialize(toml::Value::Table(merged)).map_err(|e| ConfigError::Parse {
+            path: path.into(),
+            line: None,
+            message: format!("{} (extending {bases})", e.to_string().trim_end()),
+        })?;
+    let mut problems = Vec::new();
+    config.validate(&mut problems);
+    if problems.is_empty() {
+        Ok(config)
+    } else {
+        Err(ConfigError::Invalid {
+            path: path.into(),
+            problems,
+        })
+    }
+}
+
+fn parse_table(path: &Path, text: &str) -> Result<toml::Table, ConfigError> {
+    text.parse::<toml::Table>().map_err(|e| ConfigError::Parse {
+        path: path.into(),
+        line: e
+            .span()
+            .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1),
+        message: e.to_string().trim_end().to_string(),
+    })
+}
+
+/// `table` (read from `path`) over the config it extends, recursively.
+fn extend(
+    path: &Path,
+    mut table: toml::Table,
+    chain: &mut Vec<PathBuf>,
+    read: &dyn Fn(&Path) -> Result<String, ConfigError>,
+) -> Result<toml::Table, ConfigError> {
+    let invalid = |key: &str, reason: String| ConfigError::Invalid {
+        path: path.into(),
+        problems: vec![Invalid::new(key, reason)],
+    };
+    let Some(extends) = table.remove("extends") else {
+        return Ok(table);
+    };
+    let Some(name) = extends.as_str() else {
+        return Err(invalid("extends", format!("{extends} is not a file name")));
+    };
+    let base_path = path.parent().unwrap_or(Path::new(".")).join(name);
+    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => a == b,
+    };
+    if chain.iter().any(|p| same(p, &base_path)) {
+        return Err(invalid(
+            "extends",
+            format!("{} extends itself through the chain", base_path.display()),
+        ));
+    }
+    if chain.len() > MAX_EXTENDS {
+        return Err(invalid(
+            "extends",
+            format!("more than {MAX_EXTENDS} configs deep"),
+        ));
+    }
+    chain.push(base_path.clone());
+    let base_text = read(&base_path)?;
+    let base = parse_table(&base_path, &base_text)?;
+    let mut merged = extend(&base_path, base, chain, read)?;
+    for (key, value) in table {
+        if key == "service" {
+            merge_services(path, &mut merged, value)?;
+        } else {
+            merge_value(
+                merged.entry(key).or_insert(toml::Value::Boolean(false)),
+                value,
+            );
+        }
+    }
+    Ok(merged)
+}
+
+/// Tables merge key by key; anything else replaces.
+fn merge_value(into: &mut toml::Value, value: toml::Value) {
+    match (into, value) {
+        (toml::Value::Table(into), toml::Value::Table(value)) => {
+            for (k, v) in value {
+                match into.get_mut(&k) {
+                    Some(slot) => merge_value(slot, v),
+                    None => {
+                        into.insert(k, v);
+                    }
+                }
+            }
+        }
+        (into, value) => *into = value,
+    }
+}
+
+fn merge_services(
+    path: &Path,
+    merged: &mut toml::Table,
+    services: toml::Value,
+) -> Result<(), ConfigError> {
+    let invalid = |key: String, reason: &str| ConfigError::Invalid {
+        path: path.into(),
+        problems: vec![Invalid::new(key, reason)],
+    };
+    let toml::Value::Array(services) = services else {
+        return Err(invalid("service".into(), "must be [[service]] tables"));
+    };
+    let base = merged
+        .entry("service")
+        .or_insert_with(|| toml::Value::Array(Vec::new()));
+    let toml::Value::Array(base) = base else {
+        return Err(invalid(
+            "service".into(),
+            "the base's is not [[service]] tables",
+        ));
+    };
+    for (i, service) in services.into_iter().enumerate() {
+        let Some(name) = service
+            .get("name")
+            .and_then(|n| n.as_str())
+            .map(String::from)
+        else {
+            return Err(invalid(
+                format!("service[{i}].name"),
+                "is needed: it says which of the base's services this changes, or names a new one",
+            ));
+        };
+        match base
+            .iter_mut()
+            .find(|b| b.get("name").and_then(|n| n.as_str()) == Some(name.as_str()))
+        {
+            Some(existing) => merge_value(existing, service),
+            None => base.push(service),
+        }
+    }
+    Ok(())
+}
+
 /// Finds a service's executable: a path if it contains `/`, else next to the supervisor's
 /// own executable (so `cargo run --release` finds the workspace's binaries), else on PATH.
 pub fn resolve_binary(binary: &str) -> Result<PathBuf, String> {
@@ -302,7 +472,7 @@ pub fn resolve_binary(binary: &str) -> Result<PathBuf, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use ipc_runtime::config::{parse, ConfigError};
+    use ipc_runtime::config::parse;
 
     fn parse_str(text: &str) -> Result<StackConfig, ConfigError> {
         parse(Path::new("config/test.toml"), text)
@@ -357,6 +527,89 @@ mod tests {
             (p.policy, p.max_restarts, p.initial_backoff_ms),
             (Policy::Never, 9, 250)
         );
+    }
+
+    fn scratch(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("se-extends-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    const BASE: &str = "[stack]\nname = 'base'\nshutdown_grace_ms = 1500\n[restart]\nmax_restarts = 3\n\
+        [[service]]\nname = 'a'\nbinary = 'sh'\nargs = ['-c', 'one']\nrestart = { stall_ms = 500, max_backoff_ms = 900 }\n\
+        [[service]]\nname = 'b'\nbinary = 'sh'\n";
+
+    #[test]
+    fn an_extending_config_changes_what_it_names_and_keeps_the_rest() {
+        let d = scratch("merge");
+        std::fs::write(d.join("base.toml"), BASE).unwrap();
+        std::fs::write(
+            d.join("variant.toml"),
+            "extends = 'base.toml'\n[stack]\nname = 'variant'\n\
+             [[service]]\nname = 'a'\nargs = ['-c', 'two']\nrestart = { stall_ms = 300 }\n\
+             [[service]]\nname = 'b'\nenabled = false\n\
+             [[service]]\nname = 'c'\nbinary = 'sh'\n",
+        )
+        .unwrap();
+        let c = load_stack(&d.join("variant.toml")).unwrap();
+        assert_eq!(c.stack.name, "variant");
+        assert_eq!(c.stack.shutdown_grace_ms, 1500, "the base's, untouched");
+        assert_eq!(c.restart.max_restarts, 3);
+        let names: Vec<&str> = c.services.iter().map(|s| s.name.as_str()).collect();
+        assert_eq!(names, ["a", "b", "c"], "the base's order, new ones after");
+        let a = &c.services[0];
+        assert_eq!(
+            (a.binary.as_str(), a.args.clone()),
+            ("sh", vec!["-c".into(), "two".into()])
+        );
+        let p = a.restart_policy(&c.restart);
+        assert_eq!(
+            (p.stall_ms, p.max_backoff_ms),
+            (300, 900),
+            "merged key by key"
+        );
+        assert!(!c.services[1].enabled);
+        // The base read alone is as written.
+        let base = load_stack(&d.join("base.toml")).unwrap();
+        assert_eq!(base.services[0].args, ["-c", "one"]);
+        let _ = std::fs::remove_dir_all(d);
+    }
+
+    #[test]
+    fn extending_errors_name_the_file_the_key_and_the_base() {
+        let d = scratch("errors");
+        std::fs::write(d.join("base.toml"), BASE).unwrap();
+        let write = |text: &str| std::fs::write(d.join("v.toml"), text).unwrap();
+        let load = || load_stack(&d.join("v.toml")).unwrap_err().to_string();
+
+        write("extends = 'base.toml'\n[[service]]\nname = 'a'\nargz = []\n");
+        let msg = load();
+        assert!(
+            msg.contains("v.toml") && msg.contains("argz") && msg.contains("base.toml"),
+            "{msg}"
+        );
+
+        write("extends = 'missing.toml'\n");
+        let msg = load();
+        assert!(
+            msg.contains("missing.toml") && msg.contains("cannot read"),
+            "{msg}"
+        );
+
+        write("extends = 'v.toml'\n");
+        assert!(load().contains("extends itself"), "{}", load());
+
+        write("extends = 'base.toml'\n[[service]]\nbinary = 'sh'\n");
+        assert!(load().contains("service[0].name"), "{}", load());
+
+        write("extends = 'base.toml'\n[[service]]\nname = 'a'\nrestart = { max_backoff_ms = 100, initial_backoff_ms = 400 }\n");
+        assert!(
+            load().contains("service[0].restart.max_backoff_ms"),
+            "{}",
+            load()
+        );
+        let _ = std::fs::remove_dir_all(d);
     }
 
     #[test]

@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
-use ipc_runtime::{config, logging, HealthReporter, Ipc, RateLoop};
+use ipc_runtime::{logging, HealthReporter, Ipc, RateLoop};
 use ipc_types::HealthState;
 use supervisor::{config::StackConfig, log_event, Event, PrefixLock, Supervisor};
 use tracing::{info, warn};
@@ -123,7 +123,7 @@ fn report_stale(prefix: &str, stale: &ipc_runtime::DomainCleanup) {
 /// The supervisor's exit code: 0, or that of the service whose exit ended the stack.
 fn run(cli: Cli) -> Result<i32> {
     build_services_under_cargo(&cli)?;
-    let stack: StackConfig = config::load(&cli.config)?;
+    let stack: StackConfig = supervisor::config::load_stack(&cli.config)?;
     for name in cli.only.iter().chain(&cli.without) {
         if !stack.services.iter().any(|s| &s.name == name) {
             bail!(
@@ -144,10 +144,18 @@ fn run(cli: Cli) -> Result<i32> {
         .with_context(|| format!("{}", cli.config.display()))?;
     if cli.check {
         println!(
-            "{}: ok, {} service(s) would start",
+            "{}: ok, {} service(s) would start, in this order:",
             cli.config.display(),
             sup.services.len()
         );
+        // What would run, spelled out: with `extends` the file alone does not say.
+        for s in stack
+            .services
+            .iter()
+            .filter(|s| s.enabled && filter(&s.name))
+        {
+            println!("  {}: {} {}", s.name, s.binary, s.args.join(" "));
+        }
         return Ok(0);
     }
 

@@ -89,14 +89,13 @@ enum Command {
         /// Push kinds (default: all).
         #[arg(long, value_delimiter = ',', value_enum)]
         pushes: Vec<eval::force_tolerance::PushKind>,
-        /// The `learned` policy and its force estimator.
+        /// The `learned` policy.
         #[arg(long, default_value = "config/models/policy.safetensors")]
         policy: PathBuf,
-        #[arg(
-            long,
-            default_value = "config/models/policy_force_estimator.safetensors"
-        )]
-        policy_force: PathBuf,
+        /// Its force estimator. Default: the one its manifest names (co-trained with it; any
+        /// other is refused).
+        #[arg(long)]
+        policy_force: Option<PathBuf>,
         /// The `learned-no-est` policy.
         #[arg(long, default_value = "config/models/policy-no-est.safetensors")]
         policy_no_est: PathBuf,
@@ -172,9 +171,11 @@ enum Command {
         /// Trials per force level (and per participant profile).
         #[arg(long, default_value_t = 1000)]
         trials: usize,
-        /// The force estimator's weights.
-        #[arg(long, default_value = "config/models/force_estimator.safetensors")]
-        weights: PathBuf,
+        /// The force estimator's weights. Default: with --learned, the estimator its manifest
+        /// names (co-trained with it; any other is refused unless --learned-no-force), else
+        /// config/models/force_estimator.safetensors (the model-based controller's gait).
+        #[arg(long)]
+        weights: Option<PathBuf>,
         /// The detector's delta on the force estimate (m/s).
         #[arg(long, default_value_t = 0.25)]
         delta: f32,
@@ -209,8 +210,8 @@ enum Command {
         #[arg(long, default_value = "eval-results")]
         output: PathBuf,
         /// Walk with a learned controller instead of the model-based one: a `train policy`
-        /// policy.safetensors. It reads the estimate of --weights (the paper's `learned`;
-        /// pass the run's co-trained force_estimator.safetensors as --weights), or zero force
+        /// policy.safetensors. It reads the estimate of its co-trained estimator (the
+        /// paper's `learned`: its manifest names it, the default --weights), or zero force
         /// with --learned-no-force (`learned-no-est`).
         #[arg(long)]
         learned: Option<PathBuf>,
@@ -296,8 +297,11 @@ enum Command {
         intent: PathBuf,
         #[arg(long, default_value = "config/localisation.toml")]
         localisation: PathBuf,
-        #[arg(long, default_value = "config/models/force_estimator.safetensors")]
-        weights: PathBuf,
+        /// The force estimator (the tug detector's, and the learned policy's input). Default:
+        /// with --learned, the estimator the policy's manifest names (co-trained with it; any
+        /// other is refused), else config/models/force_estimator.safetensors.
+        #[arg(long)]
+        weights: Option<PathBuf>,
         /// The first evaluation seed (evaluations refuse training seeds: sim::seeds).
         #[arg(long, default_value_t = sim::seeds::EVALUATION.start)]
         seed: u64,
@@ -319,8 +323,8 @@ enum Command {
         output: PathBuf,
         /// Walk with a learned controller instead of the model-based one: a `train policy`
         /// policy.safetensors, inside the tracking trim as `locomotion --controller learned`
-        /// runs it. It reads the estimate of --weights, which should then be that run's
-        /// co-trained force_estimator.safetensors (the tug detector reads it too).
+        /// runs it. It and the tug detector read the estimate of its co-trained estimator
+        /// (its manifest names it; --weights may only name the same).
         #[arg(long)]
         learned: Option<PathBuf>,
         /// With --learned: the policy alone, without the tracking trim.
@@ -610,6 +614,7 @@ fn run(cli: Cli) -> Result<()> {
             let intent_cfg: intent::node::IntentConfig = ipc_runtime::config::load(&intent)?;
             let loc: localisation::config::LocalisationConfig =
                 ipc_runtime::config::load(&localisation)?;
+            let weights = estimator_for(weights, learned.as_deref(), true)?;
             let bytes = std::fs::read(&weights)
                 .with_context(|| format!("reading {}", weights.display()))?;
             let cnn = force_estimator::ForceCnn::from_safetensors(&bytes)
@@ -871,6 +876,15 @@ fn run(cli: Cli) -> Result<()> {
                     None => (files, None),
                 };
                 let policy = read_policy(Path::new(file), &model)?;
+                if let Some(f) = force_file {
+                    // A policy without a manifest is a hand-made pair: the caller's word.
+                    match force_estimator::pairing::check_pair(Path::new(file), Path::new(f)) {
+                        Err(e @ force_estimator::pairing::PairingError::NoManifest { .. }) => {
+                            println!("--learned {name}: {e}; taking {f} as its estimator")
+                        }
+                        other => other.with_context(|| format!("--learned {spec}"))?,
+                    }
+                }
                 let cnn = match force_file {
                     Some(f) => {
                         let b =
@@ -977,6 +991,8 @@ fn run(cli: Cli) -> Result<()> {
                     RobustnessController::Mpc => Box::new(ft::model_based),
                     RobustnessController::Learned => {
                         let p = read_policy(&policy, &model)?;
+                        let policy_force =
+                            estimator_for(policy_force.clone(), Some(&policy), true)?;
                         let bytes = std::fs::read(&policy_force)
                             .with_context(|| format!("reading {}", policy_force.display()))?;
                         let cnn = force_estimator::ForceCnn::from_safetensors(&bytes)
@@ -1063,6 +1079,7 @@ fn run(cli: Cli) -> Result<()> {
                 trials > 0 && threads > 0,
                 "--trials and --threads must be at least 1"
             );
+            let weights = estimator_for(weights, learned.as_deref(), !learned_no_force)?;
             let bytes = std::fs::read(&weights)
                 .with_context(|| format!("reading {}", weights.display()))?;
             let cnn = force_estimator::ForceCnn::from_safetensors(&bytes)
@@ -1350,6 +1367,45 @@ enum TrimRows {
     Off,
     On,
     Both,
+}
+
+/// The force estimator a run reads: with a learned policy that reads the estimate, its own
+/// (from its manifest; `weights` must name the same), else `weights` or the model-based
+/// walk's (`force_estimator::pairing`).
+fn estimator_for(
+    weights: Option<PathBuf>,
+    learned: Option<&Path>,
+    policy_reads_force: bool,
+) -> Result<PathBuf> {
+    use force_estimator::pairing::{check_pair, policy_estimator, PolicyEstimator};
+    let default = || PathBuf::from("config/models/force_estimator.safetensors");
+    let Some(policy) = learned.filter(|_| policy_reads_force) else {
+        return Ok(weights.unwrap_or_else(default));
+    };
+    if let Some(w) = weights {
+        check_pair(policy, &w)?;
+        return Ok(w);
+    }
+    match policy_estimator(policy)? {
+        PolicyEstimator::CoTrained(own) => {
+            println!(
+                "{}: its co-trained estimator {}",
+                policy.display(),
+                own.display()
+            );
+            Ok(own)
+        }
+        // Trained on zero force, the policy reads none; the detector still needs one.
+        PolicyEstimator::None => {
+            let w = default();
+            println!(
+                "{} reads no force; the tug detector reads {} (the model-based walk's)",
+                policy.display(),
+                w.display()
+            );
+            Ok(w)
+        }
+    }
 }
 
 /// A `train policy` policy.safetensors for `--learned`, errors naming the file.
