@@ -51,12 +51,28 @@ impl History {
     }
 }
 
+/// A longer silence of robot/low_state (500 Hz) breaks the window: the states on either side
+/// are not one history (an estimator stopped and continued, a robot side that paused).
+pub const MAX_STATE_GAP_NS: u64 = 100_000_000;
+/// A longer silence of robot/low_cmd is a controller that died or stalled: the robot side
+/// held its pose meanwhile (after 20 ms), and the commands that follow are a replacement's
+/// take-over, neither of them the gait the network was trained on.
+pub const MAX_COMMAND_GAP_NS: u64 = 50_000_000;
+
 /// Sampler, history and network: a ForceEstimate at 50 Hz.
 pub struct Estimator {
     pub cnn: ForceCnn,
     sampler: StateSampler,
     history: History,
     pub rejected_inputs: u64,
+    /// After commands resume from a gap, estimates stay invalid this long past the window's
+    /// refill (0: only the refill).
+    pub settle_after_command_gap_ns: u64,
+    last_state_ns: Option<u64>,
+    last_command_ns: Option<u64>,
+    invalid_until_ns: u64,
+    /// Windows started afresh for a gap in the states or the commands.
+    pub restarts: u64,
 }
 
 impl Estimator {
@@ -66,11 +82,31 @@ impl Estimator {
             sampler: StateSampler::new(default_pose),
             history: History::default(),
             rejected_inputs: 0,
+            settle_after_command_gap_ns: 1_000_000_000,
+            last_state_ns: None,
+            last_command_ns: None,
+            invalid_until_ns: 0,
+            restarts: 0,
         }
     }
 
     pub fn on_low_cmd(&mut self, cmd: &LowCmd) {
         self.sampler.on_low_cmd(cmd);
+    }
+
+    /// A LowCmd that arrived by robot time `now_ns` (the process drains them as each state
+    /// comes). After a silence of [`MAX_COMMAND_GAP_NS`] the window starts afresh and the
+    /// estimates stay invalid for the settle time past its refill.
+    pub fn on_low_cmd_at(&mut self, cmd: &LowCmd, now_ns: u64) {
+        if let Some(last) = self.last_command_ns {
+            if now_ns.saturating_sub(last) > MAX_COMMAND_GAP_NS {
+                self.history.clear();
+                self.restarts += 1;
+                self.invalid_until_ns = now_ns + self.settle_after_command_gap_ns;
+            }
+        }
+        self.last_command_ns = Some(now_ns);
+        self.on_low_cmd(cmd);
     }
 
     /// One LowState; at 50 Hz the estimate (valid once 25 states are in). A state with a
@@ -81,6 +117,13 @@ impl Estimator {
         command: &VelocityCommand,
         dt_s: f64,
     ) -> Option<ForceEstimate> {
+        let now_ns = s.header.robot_time_ns();
+        if let Some(last) = self.last_state_ns.replace(now_ns) {
+            if now_ns.saturating_sub(last) > MAX_STATE_GAP_NS {
+                self.history.clear();
+                self.restarts += 1;
+            }
+        }
         let st = self.sampler.on_low_state(s, command, dt_s)?;
         if st.iter().any(|v| !v.is_finite()) {
             self.rejected_inputs += 1;
@@ -95,7 +138,7 @@ impl Estimator {
         out.header.sim_time_ns = s.header.sim_time_ns;
         if let Some(w) = self.history.window() {
             out.value = self.cnn.forward(&w);
-            out.valid = 1;
+            out.valid = u8::from(now_ns >= self.invalid_until_ns);
         }
         Some(out)
     }

@@ -36,6 +36,11 @@ struct Cli {
     /// Without planner/cmd_vel for this long, the state's command is zero (as locomotion's).
     #[arg(long, default_value_t = 500)]
     command_timeout_ms: u64,
+    /// When robot/low_cmd resumes after a silence (its controller replaced), the window
+    /// starts afresh and the estimate stays invalid this long past its 0.5 s refill: the
+    /// take-over shakes the trunk in ways no tug training showed the network.
+    #[arg(long, default_value_t = 1000)]
+    settle_after_command_gap_ms: u64,
 }
 
 fn main() -> ExitCode {
@@ -95,6 +100,7 @@ fn run(cli: Cli) -> Result<()> {
         (None, Err(e)) => warn!("no readable manifest beside the weights: {e}"),
     }
     let mut est = Estimator::new(cnn, model.default_pose);
+    est.settle_after_command_gap_ns = cli.settle_after_command_gap_ms * 1_000_000;
     let ipc = Ipc::new(&ipc_runtime::node_name("force-estimator"))?;
     let mut state = ipc
         .subscriber(&topics::LOW_STATE)
@@ -122,10 +128,11 @@ fn run(cli: Cli) -> Result<()> {
             health.maybe_report_stats(stats)?;
             continue;
         }
-        while let Some(c) = low_cmd.try_recv()? {
-            est.on_low_cmd(&c);
-        }
         let Some(s) = state.latest()? else { continue };
+        let restarts_before = est.restarts;
+        while let Some(c) = low_cmd.try_recv()? {
+            est.on_low_cmd_at(&c, s.header.robot_time_ns());
+        }
         while let Some(c) = cmd_vel.try_recv()? {
             if [c.vx_m_s, c.vy_m_s, c.wz_rad_s]
                 .iter()
@@ -161,6 +168,13 @@ fn run(cli: Cli) -> Result<()> {
         }
         if est.rejected_inputs != rejected_before {
             health.rejected("robot/low_state: a non-finite state (history restarted)");
+        }
+        if est.restarts != restarts_before {
+            info!(
+                settle_ms = cli.settle_after_command_gap_ms,
+                "a gap in robot/low_state or robot/low_cmd (a controller replaced, a process \
+                 paused): the window starts afresh"
+            );
         }
         let elapsed = window.0.elapsed().as_secs_f64();
         if elapsed >= 1.0 {

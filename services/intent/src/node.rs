@@ -54,7 +54,13 @@ pub struct TugMonitor {
     /// (sample number, stamp) of the samples in the detector's window.
     stamps: VecDeque<(u64, u64)>,
     pub tugs: u64,
+    last_stamp_ns: Option<u64>,
+    /// Times the window was started afresh (an invalid estimate or a gap in the stream).
+    pub restarts: u64,
 }
+
+/// Estimates come every 20 ms; a longer silence is a stopped or restarted estimator.
+const MAX_ESTIMATE_GAP_NS: u64 = 100_000_000;
 
 impl TugMonitor {
     pub fn new(config: TugDetectorConfig) -> Self {
@@ -62,14 +68,37 @@ impl TugMonitor {
             detector: TugDetector::new(config),
             stamps: VecDeque::with_capacity(config.window),
             tugs: 0,
+            last_stamp_ns: None,
+            restarts: 0,
         }
     }
 
-    /// One estimate; a TugEvent when a query finds a new tug.
+    /// The window starts afresh: the samples in it and the ones to come are not one signal.
+    fn restart(&mut self) {
+        if self.detector.samples() > 0 {
+            self.restarts += 1;
+        }
+        self.detector = TugDetector::new(self.detector.config);
+        self.stamps.clear();
+        self.last_stamp_ns = None;
+    }
+
+    /// One estimate; a TugEvent when a query finds a new tug. An invalid estimate (the
+    /// estimator refilling its window, or settling after the controller was replaced) or a
+    /// gap in the stream (an estimator stopped or restarted) starts the detector's window
+    /// afresh: joined across it, the values before and after made peaks of their own
+    /// (`eval chaos`: tugs detected where nobody tugged, right after restarts).
     pub fn on_force(&mut self, f: &ForceEstimate) -> Option<TugEvent> {
         if f.valid != 1 {
+            self.restart();
             return None;
         }
+        if let Some(last) = self.last_stamp_ns {
+            if f.header.stamp_ns.saturating_sub(last) > MAX_ESTIMATE_GAP_NS {
+                self.restart();
+            }
+        }
+        self.last_stamp_ns = Some(f.header.stamp_ns);
         let sample = self.detector.samples();
         if self.stamps.len() == self.detector.config.window {
             self.stamps.pop_front();

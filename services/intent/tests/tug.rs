@@ -225,3 +225,66 @@ fn with_first_peak_a_rebound_larger_than_the_tug_does_not_name_the_side() {
         "the rebound is not a tug: {first:?}"
     );
 }
+
+mod monitor {
+    use intent::node::TugMonitor;
+    use intent::tug::TugDetectorConfig;
+    use ipc_types::ForceEstimate;
+
+    fn estimate(value: f32, stamp_ns: u64, valid: bool) -> ForceEstimate {
+        let mut f = ForceEstimate {
+            value: [0.0, value, 0.0],
+            valid: u8::from(valid),
+            ..Default::default()
+        };
+        f.header.stamp_ns = stamp_ns;
+        f
+    }
+
+    /// A signal at zero that rises to `before` in its last 0.2 s before the break and is at
+    /// `after` for 4 s after it, every 20 ms; `between` says what the break is (nothing,
+    /// invalid estimates, a silence).
+    fn tugs_across(before: f32, after: f32, between: &str) -> (usize, u64) {
+        let mut m = TugMonitor::new(TugDetectorConfig::default());
+        let mut t = 0u64;
+        let mut tugs = 0;
+        let mut feed = |m: &mut TugMonitor, v: f32, t: u64, valid: bool| {
+            tugs += usize::from(m.on_force(&estimate(v, t, valid)).is_some());
+        };
+        for k in 0..100 {
+            let v = before * (k as f32 - 89.0).clamp(0.0, 10.0) / 10.0;
+            feed(&mut m, v, t, true);
+            t += 20_000_000;
+        }
+        match between {
+            "invalid" => {
+                for _ in 0..25 {
+                    feed(&mut m, 0.0, t, false);
+                    t += 20_000_000;
+                }
+            }
+            "silence" => t += 1_500_000_000,
+            _ => {}
+        }
+        for _ in 0..200 {
+            feed(&mut m, after, t, true);
+            t += 20_000_000;
+        }
+        (tugs, m.restarts)
+    }
+
+    /// The values before and after a restart are not one signal: joined, a rise cut off by
+    /// the break and the level after it read as a peak.
+    #[test]
+    fn a_restart_of_the_estimate_does_not_join_the_values_on_either_side() {
+        let (joined, _) = tugs_across(0.6, 0.0, "");
+        assert_eq!(
+            joined, 1,
+            "a rise to 0.6 and back is a LEFT peak when the signal is one"
+        );
+        for between in ["invalid", "silence"] {
+            let (tugs, restarts) = tugs_across(0.6, 0.0, between);
+            assert_eq!((tugs, restarts), (0, 1), "across {between}");
+        }
+    }
+}
