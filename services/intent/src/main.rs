@@ -135,7 +135,12 @@ fn run(cli: Cli) -> Result<()> {
                 health.rejected("estimate/force: a non-finite estimate");
                 continue;
             }
-            let Some(ev) = monitor.on_force(&f) else {
+            let restarts = monitor.restarts;
+            let tug = monitor.on_force(&f);
+            if monitor.restarts != restarts {
+                info!("the estimate broke off (invalid, or a gap): the tug window starts afresh");
+            }
+            let Some(ev) = tug else {
                 continue;
             };
             let Some(g) = guide.as_mut() else {

@@ -57,8 +57,6 @@ pub struct TugMonitor {
     last_stamp_ns: Option<u64>,
     /// Times the window was started afresh (an invalid estimate or a gap in the stream).
     pub restarts: u64,
-    /// Peaks dropped for coming in a fresh window's first `refractory` samples.
-    pub suppressed: u64,
 }
 
 /// Estimates come every 20 ms; a longer silence is a stopped or restarted estimator.
@@ -72,7 +70,6 @@ impl TugMonitor {
             tugs: 0,
             last_stamp_ns: None,
             restarts: 0,
-            suppressed: 0,
         }
     }
 
@@ -108,14 +105,6 @@ impl TugMonitor {
         }
         self.stamps.push_back((sample, f.header.stamp_ns));
         let t = self.detector.push(f.value[1])?;
-        // A fresh window does not know what came before it: a tug may have peaked just
-        // before, and its rebound, the other way, is what the window sees first (`eval
-        // chaos`: a LEFT tug read as RIGHT 1.5 s after the estimator restarted). Within the
-        // refractory period of the window's start, as within that of a tug, no peak is one.
-        if t.sample < self.detector.config.refractory as u64 {
-            self.suppressed += 1;
-            return None;
-        }
         self.tugs += 1;
         let peak_stamp_ns = self
             .stamps

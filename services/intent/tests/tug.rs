@@ -287,26 +287,4 @@ mod monitor {
             assert_eq!((tugs, restarts), (0, 1), "across {between}");
         }
     }
-
-    /// A fresh window (a start, a restart) reports no peak within its first `refractory`
-    /// samples: it cannot tell a tug's rebound from a tug.
-    #[test]
-    fn a_fresh_window_reports_no_peak_within_its_refractory_period() {
-        let config = TugDetectorConfig {
-            refractory: 75,
-            ..TugDetectorConfig::default()
-        };
-        let run = |peak_at: usize| {
-            let mut m = TugMonitor::new(config);
-            let mut tugs = 0;
-            for k in 0..400 {
-                let d = (k as f32 - peak_at as f32) / 5.0;
-                let f = estimate(-0.6 * (-d * d).exp(), k as u64 * 20_000_000, true);
-                tugs += usize::from(m.on_force(&f).is_some());
-            }
-            (tugs, m.suppressed)
-        };
-        assert_eq!(run(40), (0, 1), "a trough 0.8 s into the window");
-        assert_eq!(run(150), (1, 0), "the same trough 3 s in");
-    }
 }
