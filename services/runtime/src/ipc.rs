@@ -547,6 +547,21 @@ fn owner_only_global_segment(config: &Config) {
     }
 }
 
+/// Whether SIGINT or SIGTERM has arrived, once and for all (the first yes stays yes), for a
+/// program without a node loop of its own to ask (a tool that drives stacks: `eval chaos`).
+/// Call [`catch_termination_signals`] first.
+pub fn termination_signalled() -> bool {
+    static SEEN: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+    if SEEN.load(std::sync::atomic::Ordering::Relaxed) {
+        return true;
+    }
+    let now = iceoryx2_bb_posix::signal::SignalHandler::termination_requested();
+    if now {
+        SEEN.store(true, std::sync::atomic::Ordering::Relaxed);
+    }
+    now
+}
+
 /// Installs iceoryx2's SIGINT/SIGTERM handler now. iceoryx2 installs it lazily, at the first
 /// [`Ipc::keep_running`] or sleep: a Ctrl-C between a node's creation and its loop's first
 /// tick took the default action and killed the process mid-start, with its node and services

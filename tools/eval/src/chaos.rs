@@ -519,7 +519,10 @@ pub fn run(opts: &ChaosOptions, mut progress: impl FnMut(&str)) -> Result<ChaosR
     // By walk and pid: pids come round again within an hour, processes never outlive a walk.
     let mut instances: HashMap<(usize, u32), Instance> = HashMap::new();
     let mut index = 0;
-    while Instant::now() < run_end {
+    // Ctrl-C ends the run as its time would: the walk under way is cut, the stack stopped,
+    // and what was measured reported.
+    ipc_runtime::catch_termination_signals();
+    while Instant::now() < run_end && !ipc_runtime::termination_signalled() {
         index += 1;
         let walk = run_walk(
             opts,
@@ -569,6 +572,11 @@ pub fn run(opts: &ChaosOptions, mut progress: impl FnMut(&str)) -> Result<ChaosR
             progress(&format!("  unexplained gap: {e}"));
         }
         report.walks.push(walk);
+    }
+    if ipc_runtime::termination_signalled() {
+        // Interrupted: the figures cover the minutes that ran.
+        report.minutes = run_start.elapsed().as_secs_f64() / 60.0;
+        progress("interrupted: the run's figures cover the minutes before the signal");
     }
     for inst in instances.values() {
         let life_s = (inst.last_seen - inst.first_seen).as_secs_f64();
@@ -688,8 +696,9 @@ fn run_walk(
             faults.push((fault, target.unwrap_or(0), target.is_some()));
         }
         let timed_out = (now - walk_start).as_secs_f64() > opts.walk_timeout_s;
-        if interrupted_at.is_none() && (now >= run_end || timed_out) {
-            walk.cut = now >= run_end && !timed_out;
+        let ended = now >= run_end || ipc_runtime::termination_signalled();
+        if interrupted_at.is_none() && (ended || timed_out) {
+            walk.cut = ended && !timed_out;
             walk.timed_out = timed_out;
             if timed_out {
                 progress(&format!(
