@@ -17,7 +17,8 @@ use tracing::{info, warn};
 #[derive(Debug, Parser)]
 #[command(version, about, long_about = None)]
 struct Cli {
-    /// The stack config (TOML): services, their order, arguments and restart policies.
+    /// The stack config (TOML): services, their order, arguments and restart policies; one
+    /// may extend another (`extends = "sim.toml"`) and list only what differs (docs/supervisor.md).
     #[arg(long, short, default_value = "config/sim.toml")]
     config: PathBuf,
     /// Run only these services (comma-separated names).
