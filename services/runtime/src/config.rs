@@ -11,10 +11,11 @@ use serde::de::DeserializeOwned;
 /// Why a config file could not be used.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    #[error("{}: cannot read: {source}", path.display())]
+    // The cause is in the message and not a `source`: anyhow's chain printed it twice.
+    #[error("{}: cannot read: {error}", path.display())]
     Read {
         path: PathBuf,
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// Syntax errors, unknown keys, wrong types: `message` carries the line, column and key.
     #[error("{}: {message}", path.display())]
@@ -101,9 +102,9 @@ pub fn check(value: &impl Validate) -> Result<(), String> {
 
 /// Reads, parses and validates a TOML file.
 pub fn load<T: DeserializeOwned + Validate>(path: &Path) -> Result<T, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+    let text = std::fs::read_to_string(path).map_err(|error| ConfigError::Read {
         path: path.into(),
-        source,
+        error,
     })?;
     parse(path, &text)
 }

@@ -268,9 +268,9 @@ const MAX_EXTENDS: usize = 8;
 /// file and the key, and for an extended config the base it extends.
 pub fn load_stack(path: &Path) -> Result<StackConfig, ConfigError> {
     let read = |p: &Path| {
-        std::fs::read_to_string(p).map_err(|source| ConfigError::Read {
+        std::fs::read_to_string(p).map_err(|error| ConfigError::Read {
             path: p.into(),
-            source,
+            error,
         })
     };
     let text = read(path)?;
