@@ -61,7 +61,7 @@ fn weights_for(cli: &Cli) -> Result<PathBuf> {
         return Ok(cli
             .weights
             .clone()
-            .unwrap_or_else(|| "config/models/force_estimator.safetensors".into()));
+            .unwrap_or_else(|| force_estimator::pairing::MODEL_BASED_WEIGHTS.into()));
     };
     if let Some(w) = &cli.weights {
         check_pair(policy, w)?;

@@ -12,6 +12,10 @@
 
 use std::path::{Path, PathBuf};
 
+/// The shipped estimator trained on the model-based controller's gait (`train
+/// force-estimator`): the default wherever no learned policy names its own.
+pub const MODEL_BASED_WEIGHTS: &str = "config/models/force_estimator.safetensors";
+
 /// What a policy's manifest says of the estimator it reads.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum PolicyEstimator {

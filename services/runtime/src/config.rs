@@ -102,25 +102,30 @@ pub fn check(value: &impl Validate) -> Result<(), String> {
 
 /// Reads, parses and validates a TOML file.
 pub fn load<T: DeserializeOwned + Validate>(path: &Path) -> Result<T, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|error| ConfigError::Read {
-        path: path.into(),
-        error,
-    })?;
-    parse(path, &text)
+    parse(path, &read(path)?)
 }
 
-/// Parses and validates TOML text that came from `path` (named in errors).
-pub fn parse<T: DeserializeOwned + Validate>(path: &Path, text: &str) -> Result<T, ConfigError> {
-    let value: T = toml::from_str(text).map_err(|e| {
-        let line = e
+/// A config file's text.
+pub fn read(path: &Path) -> Result<String, ConfigError> {
+    std::fs::read_to_string(path).map_err(|error| ConfigError::Read {
+        path: path.into(),
+        error,
+    })
+}
+
+/// A TOML error in `text` (from `path`), with its line.
+pub fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> ConfigError {
+    ConfigError::Parse {
+        path: path.into(),
+        line: e
             .span()
-            .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
-        ConfigError::Parse {
-            path: path.into(),
-            line,
-            message: e.to_string().trim_end().to_string(),
-        }
-    })?;
+            .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1),
+        message: e.to_string().trim_end().to_string(),
+    }
+}
+
+/// `value`, or its problems as the error of `path`.
+pub fn validated<T: Validate>(path: &Path, value: T) -> Result<T, ConfigError> {
     let mut problems = Vec::new();
     value.validate(&mut problems);
     if problems.is_empty() {
@@ -131,6 +136,12 @@ pub fn parse<T: DeserializeOwned + Validate>(path: &Path, text: &str) -> Result<
             problems,
         })
     }
+}
+
+/// Parses and validates TOML text that came from `path` (named in errors).
+pub fn parse<T: DeserializeOwned + Validate>(path: &Path, text: &str) -> Result<T, ConfigError> {
+    let value: T = toml::from_str(text).map_err(|e| toml_error(path, text, &e))?;
+    validated(path, value)
 }
 
 /// A check for finite values in a range; NaN fails it.

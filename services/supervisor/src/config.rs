@@ -267,20 +267,15 @@ const MAX_EXTENDS: usize = 8;
 /// Loads a stack config, following `extends` (see the module's comment); errors name the
 /// file and the key, and for an extended config the base it extends.
 pub fn load_stack(path: &Path) -> Result<StackConfig, ConfigError> {
-    let read = |p: &Path| {
-        std::fs::read_to_string(p).map_err(|error| ConfigError::Read {
-            path: p.into(),
-            error,
-        })
-    };
+    use ipc_runtime::config::{read, toml_error, validated};
     let text = read(path)?;
-    let table = parse_table(path, &text)?;
+    let table: toml::Table = text.parse().map_err(|e| toml_error(path, &text, &e))?;
     if !table.contains_key("extends") {
         // Plain: parsed from the text, so that errors carry their line.
         return ipc_runtime::config::parse(path, &text);
     }
     let mut chain = vec![path.to_path_buf()];
-    let merged = extend(path, table, &mut chain, &read)?;
+    let merged = extend(path, table, &mut chain)?;
     let bases = chain[1..]
         .iter()
         .map(|p| p.display().to_string())
@@ -292,26 +287,7 @@ pub fn load_stack(path: &Path) -> Result<StackConfig, ConfigError> {
             line: None,
             message: format!("{} (extending {bases})", e.to_string().trim_end()),
         })?;
-    let mut problems = Vec::new();
-    config.validate(&mut problems);
-    if problems.is_empty() {
-        Ok(config)
-    } else {
-        Err(ConfigError::Invalid {
-            path: path.into(),
-            problems,
-        })
-    }
-}
-
-fn parse_table(path: &Path, text: &str) -> Result<toml::Table, ConfigError> {
-    text.parse::<toml::Table>().map_err(|e| ConfigError::Parse {
-        path: path.into(),
-        line: e
-            .span()
-            .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1),
-        message: e.to_string().trim_end().to_string(),
-    })
+    validated(path, config)
 }
 
 /// `table` (read from `path`) over the config it extends, recursively.
@@ -319,7 +295,6 @@ fn extend(
     path: &Path,
     mut table: toml::Table,
     chain: &mut Vec<PathBuf>,
-    read: &dyn Fn(&Path) -> Result<String, ConfigError>,
 ) -> Result<toml::Table, ConfigError> {
     let invalid = |key: &str, reason: String| ConfigError::Invalid {
         path: path.into(),
@@ -349,9 +324,11 @@ fn extend(
         ));
     }
     chain.push(base_path.clone());
-    let base_text = read(&base_path)?;
-    let base = parse_table(&base_path, &base_text)?;
-    let mut merged = extend(&base_path, base, chain, read)?;
+    let base_text = ipc_runtime::config::read(&base_path)?;
+    let base: toml::Table = base_text
+        .parse()
+        .map_err(|e| ipc_runtime::config::toml_error(&base_path, &base_text, &e))?;
+    let mut merged = extend(&base_path, base, chain)?;
     for (key, value) in table {
         if key == "service" {
             merge_services(path, &mut merged, value)?;

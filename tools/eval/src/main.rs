@@ -1378,7 +1378,7 @@ fn estimator_for(
     policy_reads_force: bool,
 ) -> Result<PathBuf> {
     use force_estimator::pairing::{check_pair, policy_estimator, PolicyEstimator};
-    let default = || PathBuf::from("config/models/force_estimator.safetensors");
+    let default = || PathBuf::from(force_estimator::pairing::MODEL_BASED_WEIGHTS);
     let Some(policy) = learned.filter(|_| policy_reads_force) else {
         return Ok(weights.unwrap_or_else(default));
     };
