@@ -256,6 +256,24 @@ fn weights_never_panic() {
         },
         &any_error,
     );
+    // An imported policy (`locomotion --policy ACTOR.onnx`): the exports the loader's own
+    // tests check against the ONNX reference evaluator, broken.
+    for (file, dims) in [
+        ("gemm_elu", &[3usize, 4, 2][..]),
+        ("matmul_add", &[3, 5, 4, 2]),
+    ] {
+        check(
+            &format!("{file}.onnx"),
+            &[read(&format!("services/locomotion/tests/data/{file}.onnx"))],
+            &mut binary,
+            &|b| {
+                locomotion::policy::Mlp::from_onnx(b, dims)
+                    .map(|_| ())
+                    .map_err(|e| e.to_string())
+            },
+            &any_error,
+        );
+    }
 }
 
 /// `record info` on a broken recording: it reads what it can and says what it could not.

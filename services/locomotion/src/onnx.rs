@@ -214,7 +214,11 @@ fn tensor(buf: &[u8]) -> Result<Tensor, OnnxError> {
         Some(b) => return Err(fail(format!("raw data of {} bytes", b.len()))),
         None => floats,
     };
-    let count: usize = dims.iter().product();
+    // A shape whose product overflows is no tensor (a fuzzed file's dims panicked here).
+    let count = dims
+        .iter()
+        .try_fold(1usize, |n, &d| n.checked_mul(d))
+        .ok_or_else(|| fail(format!("shape {dims:?} has more values than memory")))?;
     if data.len() != count {
         return Err(fail(format!(
             "{} values for shape {dims:?} ({count} expected)",

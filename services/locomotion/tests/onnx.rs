@@ -96,3 +96,16 @@ fn truncated_and_garbage_files_are_errors_not_panics() {
     st.extend_from_slice(b"{}      ");
     assert!(Mlp::from_onnx(&st, &[3, 4, 2]).is_err());
 }
+
+/// Found by `tests/tests/fuzz_inputs.rs` (SEEING_EYE_FUZZ_CASES=20000, seed 7): a tensor whose
+/// dimensions multiply past usize panicked in the loader; it is an error naming the tensor.
+#[test]
+fn a_shape_that_overflows_is_an_error_not_a_panic() {
+    let bytes = std::fs::read(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/data/fuzz-shape-overflow.onnx"),
+    )
+    .unwrap();
+    let e = locomotion::policy::Mlp::from_onnx(&bytes, &[3, 4, 2]).unwrap_err();
+    assert!(e.to_string().contains("shape"), "{e}");
+}
