@@ -58,6 +58,12 @@ pub struct TugDetectorConfig {
     /// the robot's recovery and the leash pulling it straight, which swing the estimate the
     /// other way, sometimes further than the tug did; the tug's own peak comes first.
     pub first_peak: bool,
+    /// Judge peaks against the window's median rather than zero (false: the paper's
+    /// detector). An estimate with a standing offset (sensor biases, a load off centre: on
+    /// the realistic robot the walking estimate sits 0.06 to 0.14 to the right) brings one
+    /// side's walking troughs past `min_peak` and keeps the other side's tugs under it; a
+    /// tug lasts half a second of the window's four, so the median is the walk's own level.
+    pub subtract_median: bool,
 }
 
 impl Default for TugDetectorConfig {
@@ -71,6 +77,7 @@ impl Default for TugDetectorConfig {
             refractory: 0,
             min_peak: 0.0,
             first_peak: false,
+            subtract_median: false,
         }
     }
 }
@@ -172,7 +179,11 @@ impl TugDetector {
     /// last `recent` samples that has not been reported yet.
     pub fn query(&mut self) -> Option<Tug> {
         let c = self.config;
-        let signal: Vec<f32> = self.window.iter().copied().collect();
+        let mut signal: Vec<f32> = self.window.iter().copied().collect();
+        if c.subtract_median {
+            let level = median(&signal);
+            signal.iter_mut().for_each(|v| *v -= level);
+        }
         let peaks = peakdet(&signal, c.delta, c.lookahead);
         let first = self.count - signal.len() as u64;
         let recent_from = signal.len().saturating_sub(c.recent);
@@ -205,6 +216,22 @@ impl TugDetector {
             sample,
             peak: best.1.value,
         })
+    }
+}
+
+/// The middle value (the mean of the two middle ones for an even count; 0 when empty).
+fn median(values: &[f32]) -> f32 {
+    if values.is_empty() {
+        return 0.0;
+    }
+    let mut v = values.to_vec();
+    let mid = v.len() / 2;
+    let (_, &mut upper, _) = v.select_nth_unstable_by(mid, f32::total_cmp);
+    if v.len() % 2 == 1 {
+        upper
+    } else {
+        let lower = v[..mid].iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        0.5 * (lower + upper)
     }
 }
 

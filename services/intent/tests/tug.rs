@@ -226,6 +226,45 @@ fn with_first_peak_a_rebound_larger_than_the_tug_does_not_name_the_side() {
     );
 }
 
+#[test]
+fn judged_from_the_median_a_standing_offset_makes_no_tug_and_hides_none() {
+    // The realistic robot's walking estimate sits about 0.1 to the right: with noise of
+    // +-0.25 its troughs pass a 0.35 least peak; a 0.42 LEFT tug on it peaks near 0.3 and
+    // falls under it.
+    let n = 1000;
+    let offset = vec![-0.12f32; n];
+    let s = add(&add(&offset, &noise(n, 0.25, 3)), &bump(n, 600, 0.42));
+    let plain = TugDetectorConfig {
+        delta: 0.3,
+        min_peak: 0.35,
+        refractory: 100,
+        first_peak: true,
+        ..TugDetectorConfig::default()
+    };
+    let sides = |c: TugDetectorConfig| -> Vec<(Side, u64)> {
+        detect_all(&s, c)
+            .iter()
+            .map(|t| (t.side, t.sample))
+            .collect()
+    };
+    let before = sides(plain);
+    assert!(
+        before.iter().any(|t| t.0 == Side::Right),
+        "the offset's troughs read as RIGHT tugs: {before:?}"
+    );
+    assert!(
+        !before.iter().any(|t| t.0 == Side::Left),
+        "the offset keeps the LEFT tug under the least peak: {before:?}"
+    );
+    let after = sides(TugDetectorConfig {
+        subtract_median: true,
+        ..plain
+    });
+    assert_eq!(after.len(), 1, "{after:?}");
+    assert_eq!(after[0].0, Side::Left);
+    assert!(after[0].1.abs_diff(600) <= 3, "{after:?}");
+}
+
 mod monitor {
     use intent::node::TugMonitor;
     use intent::tug::TugDetectorConfig;

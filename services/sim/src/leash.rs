@@ -170,6 +170,8 @@ pub struct Person {
     pub route: Option<TurnScript>,
     /// Tugs begun so far (scripted and chosen).
     pub tugs_given: u32,
+    /// The force applied in the last update (world frame, leash and tug together).
+    pub last_force_world_n: Vector3<f64>,
 }
 
 impl Person {
@@ -187,6 +189,7 @@ impl Person {
             prev_stretch: 0.0,
             route: None,
             tugs_given: 0,
+            last_force_world_n: Vector3::zeros(),
         }
     }
 
@@ -210,6 +213,16 @@ impl Person {
             .iter()
             .filter(|g| t >= g.at_s && t < g.at_s + g.duration_s)
             .map(|g| left * g.force_n * if g.side == Side::Left { 1.0 } else { -1.0 })
+            .sum()
+    }
+
+    /// The tugs' force at `t` along the robot's left (N, negative to the right): what the
+    /// person means, without the leash's own pull.
+    pub fn tug_lateral_n(&self, t: f64) -> f64 {
+        self.tugs
+            .iter()
+            .filter(|g| t >= g.at_s && t < g.at_s + g.duration_s)
+            .map(|g| g.force_n * if g.side == Side::Left { 1.0 } else { -1.0 })
             .sum()
     }
 
@@ -250,6 +263,7 @@ impl Person {
             force += leash / length * pull;
         }
         force += self.tug_force(robot, t);
+        self.last_force_world_n = force;
         if force != Vector3::zeros() {
             robot.add_force_at_trunk_point(force, Vector3::from(c.handle_m));
         }

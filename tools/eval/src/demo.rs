@@ -49,7 +49,17 @@ pub struct DemoWorld<'a> {
     /// Walk each run on this condition's simulated robot (drawn with the run's seed) in
     /// place of `sim`'s physics and sensor errors.
     pub condition: Option<sim::Condition>,
+    /// Write each walk's tug signal here (`walk-SEED.csv`: the estimate's lateral value at
+    /// 50 Hz beside the person's tug and the leash's pull, [`SIGNAL_HEADER`]), for choosing
+    /// the detector's settings offline (`eval tug-sweep`).
+    pub signals: Option<&'a std::path::Path>,
 }
+
+/// The columns of a walk's signal file: time, the estimate's lateral value, the person's
+/// tug along the robot's left (N; 0 when none), the leash's whole lateral pull in the
+/// trunk's frame (N, the tug included), and the tug the detector reported at that sample
+/// (+1 LEFT, -1 RIGHT, 0 none), and the planner's command the controller was tracking.
+pub const SIGNAL_HEADER: &str = "t_s,estimate_y,tug_y_n,leash_y_n,detected,cmd_vx_m_s,cmd_wz_rad_s";
 
 /// One walk's outcome.
 #[derive(Debug, Clone)]
@@ -236,6 +246,11 @@ pub fn run_demo(w: &DemoWorld, scenario: &Scenario, limit_s: f64) -> anyhow::Res
             eprintln!("[{t:6.1} s] {e}");
         }
     };
+    let mut signal = String::new();
+    if w.signals.is_some() {
+        signal.push_str(SIGNAL_HEADER);
+        signal.push('\n');
+    }
     let steps = (limit_s / dt) as u64;
     for i in 0..steps {
         let t = node.robot.time_s();
@@ -282,7 +297,23 @@ pub fn run_demo(w: &DemoWorld, scenario: &Scenario, limit_s: f64) -> anyhow::Res
             if let Some(mut f) = estimator.on_low_state(&state, &cmd, dt) {
                 f.header.stamp_ns = node.sim_time_ns() as u64;
                 loco.on_force(&f);
-                if let Some(ev) = monitor.on_force(&f) {
+                let event = monitor.on_force(&f);
+                if w.signals.is_some() {
+                    let (tug_n, leash_n) = node.person.as_ref().map_or((0.0, 0.0), |p| {
+                        let body = node.robot.base().orientation.inverse() * p.last_force_world_n;
+                        (p.tug_lateral_n(t), body.y)
+                    });
+                    let detected = match &event {
+                        Some(ev) if ev.side == tug::LEFT => 1,
+                        Some(_) => -1,
+                        None => 0,
+                    };
+                    signal.push_str(&format!(
+                        "{t:.3},{:.5},{tug_n:.1},{leash_n:.2},{detected},{:.3},{:.3}\n",
+                        f.value[1], cmd.vx_m_s, cmd.wz_rad_s
+                    ));
+                }
+                if let Some(ev) = event {
                     let side = if ev.side == tug::LEFT {
                         Side::Left
                     } else {
@@ -323,6 +354,10 @@ pub fn run_demo(w: &DemoWorld, scenario: &Scenario, limit_s: f64) -> anyhow::Res
             estimator.on_low_cmd(&low);
             node.handle_command(&low);
         }
+    }
+    if let Some(dir) = w.signals {
+        let path = dir.join(format!("walk-{}.csv", scenario.seed));
+        std::fs::write(&path, signal).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     }
     let summary = referee.summary();
     if !summary.reached && why.is_empty() {
@@ -393,12 +428,12 @@ pub fn evaluate(
 /// The walks as CSV.
 pub fn csv(runs: &[DemoRun]) -> String {
     let mut s = String::from(
-        "seed,reached,time_s,distance_m,min_clearance_m,min_clearance_person_m,falls,collisions,tugs_given,tugs_detected,tugs_acted,tugs_refused,wrong_turns,tug_force_n,route,wall_s,why\n",
+        "seed,reached,time_s,distance_m,min_clearance_m,min_clearance_person_m,falls,collisions,tugs_given,tugs_detected,tugs_acted,tugs_refused,wrong_turns,late_turns,tug_force_n,route,wall_s,why\n",
     );
     for r in runs {
         let m = &r.summary;
         s.push_str(&format!(
-            "{},{},{:.2},{:.2},{:.4},{:.4},{},{},{},{},{},{},{},{:.1},\"{}\",{:.1},\"{}\"\n",
+            "{},{},{:.2},{:.2},{:.4},{:.4},{},{},{},{},{},{},{},{},{:.1},\"{}\",{:.1},\"{}\"\n",
             r.seed,
             u8::from(m.reached),
             m.time_s,
@@ -412,6 +447,7 @@ pub fn csv(runs: &[DemoRun]) -> String {
             m.tugs_acted,
             m.tugs_refused,
             m.wrong_turns,
+            m.late_turns,
             r.tug_force_n,
             r.route,
             r.wall_s,

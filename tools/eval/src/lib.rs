@@ -11,6 +11,7 @@ pub mod robustness;
 
 pub mod tug_detection;
 pub mod tug_signal;
+pub mod tug_sweep;
 
 /// Runs `job(k)` for k in 0..n on `threads` threads (k, k + threads, ... on each), and
 /// `report(done, n, eta_s, &result)` as each finishes; the results in k order.

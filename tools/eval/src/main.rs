@@ -179,16 +179,10 @@ enum Command {
         /// The detector's delta on the force estimate (m/s).
         #[arg(long, default_value_t = 0.25)]
         delta: f32,
-        /// The tuned detector's delta on the force estimate.
-        #[arg(long, default_value_t = 0.4)]
-        tuned_delta: f32,
-        /// The tuned detector's refractory period after a tug, in samples (75: 1.5 s, as
-        /// config/intent.toml)
-        #[arg(long, default_value_t = 75)]
-        tuned_refractory: usize,
-        /// The tuned detector's least peak magnitude (0: any peak with a delta swing).
-        #[arg(long, default_value_t = 0.3)]
-        tuned_min_peak: f32,
+        /// The stack's config, whose `[tug]` detector is the one reported as
+        /// force-estimator-tuned (what the intent process runs).
+        #[arg(long, default_value = "config/intent.toml")]
+        intent: PathBuf,
         /// The detector's delta on the lateral accelerometer (m/s^2).
         #[arg(long, default_value_t = 2.0)]
         accel_delta: f32,
@@ -201,8 +195,7 @@ enum Command {
         #[arg(long, default_value_t = 2)]
         threads: usize,
         /// Walk tuning seeds instead (the training range of sim::seeds, with an explicit
-        /// --seed): for choosing the detector's settings (--tuned-delta, --tuned-refractory,
-        /// --tuned-min-peak) on trials no evaluation judges. Refuses evaluation seeds; its
+        /// --seed): for choosing the detector's settings (--intent's `[tug]`) on trials no evaluation judges. Refuses evaluation seeds; its
         /// figures are not results.
         #[arg(long)]
         tuning: bool,
@@ -227,6 +220,39 @@ enum Command {
         /// `actuator` (the realistic motors), `motor-weak`.
         #[arg(long, value_enum, default_value_t = sim::Condition::Ideal)]
         condition: sim::Condition,
+    },
+    /// The tug detector's settings chosen on recorded tuning walks (`eval demo --tuning
+    /// --signals DIR`): every combination of the lists run over each walk's estimate, scored
+    /// against the tugs the person gave (a hit: the tug's side, peaking within the tug or
+    /// the second after it; anything else is false). Prints the best settings and the
+    /// `--intent` config's own, writes every row to OUTPUT/tug-sweep.csv, and ends with
+    /// `tug-sweep walks=N tugs=T best delta=D min_peak=P refractory=R subtract_median=B
+    /// hits=H false=F clean=C`. Refuses walks on evaluation seeds.
+    TugSweep {
+        /// The folder of walk-SEED.csv files.
+        signals: PathBuf,
+        /// The settings not swept (lookahead, window, recent, every, first_peak), and the
+        /// row to compare with: this config's `[tug]`.
+        #[arg(long, default_value = "config/intent.toml")]
+        intent: PathBuf,
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "0.25,0.3,0.35,0.4,0.45,0.5"
+        )]
+        deltas: Vec<f32>,
+        #[arg(long, value_delimiter = ',', default_value = "0.2,0.25,0.3,0.35,0.4")]
+        min_peaks: Vec<f32>,
+        /// In samples (50 Hz).
+        #[arg(long, value_delimiter = ',', default_value = "50,75,100")]
+        refractories: Vec<usize>,
+        #[arg(long, value_delimiter = ',', default_value = "false,true")]
+        subtract_median: Vec<bool>,
+        /// Rows printed.
+        #[arg(long, default_value_t = 10)]
+        top: usize,
+        #[arg(long, default_value = "eval-results")]
+        output: PathBuf,
     },
     /// The tug detector over a recorded signal (a CSV: one value per line, or --column NAME
     /// with a header line), at the detector's rates unless overridden. Prints one line per
@@ -260,6 +286,9 @@ enum Command {
         /// Report the earliest new peak of a query, not the strongest.
         #[arg(long)]
         first_peak: bool,
+        /// Judge peaks against the window's median, not zero.
+        #[arg(long)]
+        subtract_median: bool,
     },
     /// Time of one AMCL update at 500, 2000 and 10000 particles with 60 and 360 beams, on a
     /// hallway scan (median, p99, and the ratio to 500 particles x 60 beams).
@@ -278,7 +307,8 @@ enum Command {
     /// planner), judged by the `demo` process's referee. Runs variants of the scenario (start,
     /// obstacle positions, tug strength and timing, and in half of them which decision points
     /// turn) and ends with `demo runs=N reached=R falls=F collisions=C tugs_given=G
-    /// tugs_detected=D wrong_turns=W`.
+    /// tugs_detected=D wrong_turns=W late_turns=L` (L: turns taken on a tug that came after
+    /// the guide had chosen straight on at the point).
     Demo {
         #[arg(long, default_value_t = 20)]
         runs: usize,
@@ -335,6 +365,10 @@ enum Command {
         /// `[sensor_errors]`.
         #[arg(long, value_enum)]
         condition: Option<sim::Condition>,
+        /// Write each walk's tug signal (the estimate beside the person's tugs) into this
+        /// folder as walk-SEED.csv, for `eval tug-sweep`.
+        #[arg(long)]
+        signals: Option<PathBuf>,
     },
     /// Guided walks on the hallway: the simulated A1 under the model-based controller, the
     /// planner on the simulation's scans, the guide choosing goals from a scripted person's
@@ -568,6 +602,7 @@ fn run(cli: Cli) -> Result<()> {
             learned,
             no_tracking_trim,
             condition,
+            signals,
         } => {
             anyhow::ensure!(
                 runs > 0 && threads > 0,
@@ -646,7 +681,11 @@ fn run(cli: Cli) -> Result<()> {
                 cnn: &cnn,
                 trace,
                 condition,
+                signals: signals.as_deref(),
             };
+            if let Some(dir) = &signals {
+                std::fs::create_dir_all(dir).with_context(|| dir.display().to_string())?;
+            }
             println!(
                 "eval demo: {runs} walks of {} ({}), seed {seed}, {threads} threads",
                 scenario_path.display(),
@@ -684,12 +723,13 @@ fn run(cli: Cli) -> Result<()> {
                 sum(&|s| s.tugs_refused)
             );
             println!(
-                "demo runs={runs} reached={reached} falls={} collisions={} tugs_given={} tugs_detected={} wrong_turns={}",
+                "demo runs={runs} reached={reached} falls={} collisions={} tugs_given={} tugs_detected={} wrong_turns={} late_turns={}",
                 sum(&|s| s.falls),
                 sum(&|s| s.collisions),
                 sum(&|s| s.tugs_given),
                 sum(&|s| s.tugs_detected),
-                sum(&|s| s.wrong_turns)
+                sum(&|s| s.wrong_turns),
+                sum(&|s| s.late_turns)
             );
         }
         Command::Navigation {
@@ -1060,9 +1100,7 @@ fn run(cli: Cli) -> Result<()> {
             trials,
             weights,
             delta,
-            tuned_delta,
-            tuned_refractory,
-            tuned_min_peak,
+            intent,
             accel_delta,
             levels,
             seed,
@@ -1107,14 +1145,10 @@ fn run(cli: Cli) -> Result<()> {
                         )
                     }
                 };
+            let tuned = ipc_runtime::config::load::<intent::node::IntentConfig>(&intent)?.tug;
             let detectors = td::Detectors {
                 estimator: intent::TugDetectorConfig::with_delta(delta),
-                tuned: intent::TugDetectorConfig {
-                    refractory: tuned_refractory,
-                    min_peak: tuned_min_peak,
-                    first_peak: true,
-                    ..intent::TugDetectorConfig::with_delta(tuned_delta)
-                },
+                tuned,
                 accelerometer: intent::TugDetectorConfig::with_delta(accel_delta),
             };
             for c in [
@@ -1136,7 +1170,7 @@ fn run(cli: Cli) -> Result<()> {
             // (protocol, (accuracy, fpr) per detector, share fallen)
             type Row = (String, [(f64, f64); 3], f64);
             let mut table: Vec<Row> = Vec::new();
-            println!("eval tug-detection: controller {controller} on the `{}` simulation, {trials} trials per level; force-estimator: delta {delta}; force-estimator-tuned: delta {tuned_delta}, refractory {tuned_refractory} samples, min peak {tuned_min_peak}, earliest peak first; accelerometer: delta {accel_delta} m/s^2", condition.name());
+            println!("eval tug-detection: controller {controller} on the `{}` simulation, {trials} trials per level; force-estimator: delta {delta}; force-estimator-tuned: {}'s [tug] ({tuned:?}); accelerometer: delta {accel_delta} m/s^2", condition.name(), intent.display());
             let mut run = |name: String, plans: Vec<td::TrialPlan>| {
                 let res = td::run_all(
                     &model,
@@ -1226,6 +1260,84 @@ fn run(cli: Cli) -> Result<()> {
                 }
             }
         }
+        Command::TugSweep {
+            signals,
+            intent,
+            deltas,
+            min_peaks,
+            refractories,
+            subtract_median,
+            top,
+            output,
+        } => {
+            use eval::tug_sweep as ts;
+            let base = ipc_runtime::config::load::<intent::node::IntentConfig>(&intent)?.tug;
+            let walks = ts::read_walks(&signals)?;
+            let grid = ts::Grid {
+                deltas,
+                min_peaks,
+                refractories,
+                subtract_median,
+            };
+            let settings = grid.settings(base);
+            for c in &settings {
+                ipc_runtime::config::check(c)
+                    .map_err(|e| anyhow::anyhow!("detector settings: {e}"))?;
+            }
+            let tugs: usize = walks.iter().map(|w| w.tugs.len()).sum();
+            println!(
+                "eval tug-sweep: {} walks ({tugs} tugs) from {}, {} settings",
+                walks.len(),
+                signals.display(),
+                settings.len()
+            );
+            let scored: Vec<(intent::TugDetectorConfig, ts::Score)> = eval::run_parallel(
+                settings.len(),
+                2,
+                |k| (settings[k], ts::score(&walks, settings[k])),
+                |_, _, _, _| {},
+            );
+            let mut ranked = scored.clone();
+            ts::rank(&mut ranked);
+            let shipped = ts::score(&walks, base);
+            let row = |name: &str, c: &intent::TugDetectorConfig, s: &ts::Score| {
+                println!(
+                    "{name:>8}  delta {:.2} min_peak {:.2} refractory {:>3} median {:<5}  hits {}/{} ({:.2})  false {} ({:.2}/min)  errors {}  clean walks {}/{}",
+                    c.delta,
+                    c.min_peak,
+                    c.refractory,
+                    c.subtract_median,
+                    s.hits,
+                    s.tugs,
+                    s.hit_rate(),
+                    s.false_detections,
+                    s.false_per_minute(),
+                    s.errors(),
+                    s.clean_walks,
+                    s.walks
+                )
+            };
+            row(&intent.display().to_string(), &base, &shipped);
+            for (k, (c, s)) in ranked.iter().take(top).enumerate() {
+                row(&format!("#{}", k + 1), c, s);
+            }
+            std::fs::create_dir_all(&output)?;
+            let path = output.join("tug-sweep.csv");
+            std::fs::write(&path, ts::csv(&ranked)).with_context(|| path.display().to_string())?;
+            println!("wrote {}", path.display());
+            let (c, s) = ranked.first().context("no settings to sweep")?;
+            println!(
+                "tug-sweep walks={} tugs={tugs} best delta={} min_peak={} refractory={} subtract_median={} hits={} false={} clean={}",
+                walks.len(),
+                c.delta,
+                c.min_peak,
+                c.refractory,
+                c.subtract_median,
+                s.hits,
+                s.false_detections,
+                s.clean_walks
+            );
+        }
         Command::TugSignal {
             file,
             column,
@@ -1237,8 +1349,10 @@ fn run(cli: Cli) -> Result<()> {
             refractory,
             min_peak,
             first_peak,
+            subtract_median,
         } => {
             let config = intent::TugDetectorConfig {
+                subtract_median,
                 delta,
                 lookahead,
                 window,

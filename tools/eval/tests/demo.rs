@@ -41,6 +41,7 @@ fn the_shortened_demo_walks_to_its_destination_headless() {
         amcl: &loc.amcl,
         cnn: &cnn,
         trace: false,
+        signals: None,
     };
     let r = run_demo(&world, &scenario, 90.0).unwrap();
     let s = &r.summary;
