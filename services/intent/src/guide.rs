@@ -41,6 +41,11 @@ pub struct GuideConfig {
     pub laser_pose: [f64; 3],
     /// The first decision point to walk to; by default the nearest one ahead.
     pub start_point: Option<u32>,
+    /// A tug that comes after the robot went straight on at a decision point, while it is
+    /// still inside that point's radius, turns there. The detector reports a tug up to a
+    /// second after the person gave it, and people tug as the robot arrives: without this
+    /// such tugs were only logged and the walk went on the wrong way.
+    pub late_tugs: bool,
 }
 
 impl Default for GuideConfig {
@@ -55,6 +60,7 @@ impl Default for GuideConfig {
             scan_range_m: 4.0,
             laser_pose: [0.1, 0.0, 0.0],
             start_point: None,
+            late_tugs: true,
         }
     }
 }
@@ -153,6 +159,9 @@ pub struct Guide {
     accepted: Option<TugEvent>,
     /// Tug outcomes the route produced by itself (a chosen way found blocked on arrival).
     pub late_refusals: Vec<TugOutcome>,
+    /// The decision point the robot last went straight on at (its id and the arrival
+    /// heading), while the robot is inside its radius: a late tug still turns there.
+    passed: Option<(u32, f64)>,
 }
 
 fn side_choice(side: Side) -> Choice {
@@ -185,6 +194,7 @@ impl Guide {
             late_refusals: Vec::new(),
             accepted: None,
             notes: Vec::new(),
+            passed: None,
         }
     }
 
@@ -332,6 +342,11 @@ impl Guide {
     /// A new pose: advances the walk.
     pub fn on_pose(&mut self, p: Pose) {
         self.pose = Some(p);
+        if let Some((id, _)) = self.passed {
+            if !self.inside(id, p) {
+                self.passed = None;
+            }
+        }
         match self.phase.clone() {
             Phase::Starting => match self.first_point(p) {
                 Some(id) => self.go_to((p.x_m, p.y_m), Target::Point(id), ""),
@@ -377,6 +392,9 @@ impl Guide {
                         } else {
                             self.accepted = None;
                             self.go_to((q.x_m, q.y_m), e.target, &e.name);
+                            if chosen.is_none() {
+                                self.passed = Some((q.id, heading_rad));
+                            }
                         }
                     }
                     None => self.wait_at(&q, heading_rad),
@@ -389,6 +407,13 @@ impl Guide {
             }
             Phase::Waiting { .. } | Phase::Holding { .. } => {}
         }
+    }
+
+    /// Whether `p` is inside decision point `id`'s radius.
+    fn inside(&self, id: u32, p: Pose) -> bool {
+        self.decisions
+            .point(id)
+            .is_some_and(|q| (q.x_m - p.x_m).hypot(q.y_m - p.y_m) <= q.radius_m)
     }
 
     fn wait_at(&mut self, q: &occupancy_map::decisions::DecisionPoint, heading_rad: f64) {
@@ -449,6 +474,9 @@ impl Guide {
         let Some(p) = self.pose else {
             return logged_only(event);
         };
+        if let Some(outcome) = self.late_tug(side, event, p) {
+            return outcome;
+        }
         let (id, heading_rad, waiting) = match self.phase {
             Phase::ToPoint {
                 id, heading_rad, ..
@@ -491,5 +519,46 @@ impl Guide {
             event,
             refusal: None,
         }
+    }
+
+    /// A tug for the decision point the robot just went straight on at (`config.late_tugs`):
+    /// taken there when that point has a way on the tug's side, refused when that way is
+    /// closed; `None` (judge it as any other tug) when the robot is past the point, already
+    /// inside the next one's radius, has a choice for it, or the point has no such way.
+    fn late_tug(&mut self, side: Side, mut event: TugEvent, p: Pose) -> Option<TugOutcome> {
+        if !self.config.late_tugs {
+            return None;
+        }
+        let (id, heading_rad) = self.passed?;
+        let on_the_way = match self.phase {
+            Phase::ToPoint {
+                id: next,
+                chosen: None,
+                ..
+            } => !self.inside(next, p),
+            Phase::ToGoal { .. } => true,
+            _ => false,
+        };
+        if !(on_the_way && self.inside(id, p)) {
+            return None;
+        }
+        let q = self.decisions.point(id)?.clone();
+        let choice = side_choice(side);
+        let exit = q.arrival(heading_rad)?.exit(choice)?.clone();
+        event.decision_point_id = id;
+        if let Some(why) = self.blocked(&q, exit.target) {
+            event.disposition = tug::REFUSED;
+            return Some(TugOutcome {
+                event,
+                refusal: Some(format!("{} at {}: {why}", choice_name(choice), q.name)),
+            });
+        }
+        self.passed = None;
+        event.disposition = tug::ACTED;
+        self.go_to((q.x_m, q.y_m), exit.target, &exit.name);
+        Some(TugOutcome {
+            event,
+            refusal: None,
+        })
     }
 }

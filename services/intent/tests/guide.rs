@@ -125,6 +125,55 @@ fn tugs_away_from_decision_points_are_logged() {
     );
 }
 
+/// Walks east through the west junction (point 1, at (5, 10), radius 2 m) with no
+/// tug, so the guide chooses straight on, then tugs LEFT from `(x, 10)`.
+fn late_tug_at_west_junction(config: GuideConfig, x: f64) -> (Guide, intent::guide::TugOutcome) {
+    let mut g = guide(config);
+    g.on_pose(pose(2.5, 10.0, 0.0));
+    g.on_pose(pose(4.6, 10.0, 0.0));
+    assert_eq!(goal_xy(&g), (10.0, 10.0, 0), "straight on to point 8");
+    g.on_pose(pose(x, 10.0, 0.0));
+    let out = g.on_tug(Side::Left, tug_event());
+    (g, out)
+}
+
+#[test]
+fn a_tug_just_after_going_straight_on_still_turns_at_the_point() {
+    // Still at the junction (0.2 m past its centre): the tug turns there, north.
+    let (g, out) = late_tug_at_west_junction(GuideConfig::default(), 5.2);
+    assert_eq!(out.event.disposition, tug::ACTED, "{:?}", out.refusal);
+    assert_eq!(out.event.decision_point_id, 1);
+    assert_eq!(goal_xy(&g), (5.0, 17.0, 0));
+
+    // Without late tugs it is only logged, and the walk goes on east.
+    let (g, out) = late_tug_at_west_junction(
+        GuideConfig {
+            late_tugs: false,
+            ..Default::default()
+        },
+        5.2,
+    );
+    assert_eq!(out.event.disposition, tug::LOGGED);
+    assert_eq!(goal_xy(&g), (10.0, 10.0, 0));
+
+    // Past the junction's radius (2.5 m on, short of point 8's), a tug is for nothing:
+    // logged.
+    let (g, out) = late_tug_at_west_junction(GuideConfig::default(), 7.5);
+    assert_eq!(out.event.disposition, tug::LOGGED);
+    assert_eq!(goal_xy(&g), (10.0, 10.0, 0));
+}
+
+#[test]
+fn a_late_tug_turns_once() {
+    let (mut g, out) = late_tug_at_west_junction(GuideConfig::default(), 5.2);
+    assert_eq!(out.event.disposition, tug::ACTED);
+    // A second tug, the other way, while still at the junction: the robot is on its way
+    // to the north corridor's end now, not past a point it went straight through.
+    let again = g.on_tug(Side::Right, tug_event());
+    assert_eq!(again.event.disposition, tug::LOGGED, "{again:?}");
+    assert_eq!(goal_xy(&g), (5.0, 17.0, 0));
+}
+
 #[test]
 fn at_a_t_junction_it_waits_for_a_tug() {
     // Coming south down the west corridor to the south-west junction (point 2): east or west,

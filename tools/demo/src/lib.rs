@@ -51,6 +51,11 @@ pub enum Event {
         went: String,
         expected: String,
     },
+    /// The guide replaced its choice at a decision point while the robot was still there.
+    LateTurn {
+        at: String,
+        replaced: String,
+    },
     Fell,
     Collided,
     /// Periodic: how far is left (straight line) and how far walked.
@@ -92,6 +97,9 @@ impl fmt::Display for Event {
                     "WRONG TURN: sent to {went}, the person's route goes to {expected}"
                 )
             }
+            Event::LateTurn { at, replaced } => {
+                write!(f, "late turn at {at}: {replaced} replaced")
+            }
             Event::Fell => write!(f, "THE ROBOT FELL"),
             Event::Collided => write!(f, "THE ROBOT TOUCHED A WALL OR AN OBSTACLE"),
             Event::Distance {
@@ -124,6 +132,9 @@ pub struct Summary {
     pub tugs_acted: u32,
     pub tugs_refused: u32,
     pub wrong_turns: u32,
+    /// Choices replaced while the robot was still at the decision point (a tug that came
+    /// after the guide had chosen straight on); the walk is judged by the replacement.
+    pub late_turns: u32,
     pub points_reached: Vec<u32>,
 }
 
@@ -232,6 +243,8 @@ pub struct Referee {
     pub report_every_s: f64,
     goal_ids: Vec<u32>,
     went: Vec<Target>,
+    /// The step of `went` judged a wrong turn.
+    wrong_at: Option<usize>,
     /// Tug events seen: the peak's stamp and the latest disposition.
     tugs: Vec<(u64, u8)>,
     was_fallen: bool,
@@ -281,6 +294,7 @@ impl Referee {
             report_every_s: 10.0,
             goal_ids: Vec::new(),
             went: Vec::new(),
+            wrong_at: None,
             tugs: Vec::new(),
             was_fallen: false,
             was_touching: false,
@@ -450,19 +464,44 @@ impl Referee {
         if self.went.last().is_some_and(|l| same(*l, target)) {
             return Vec::new();
         }
+        // A new way from the point the last step left while the robot is still inside its
+        // radius replaces that step: the turn is taken there, late.
+        let mut late = None;
+        if let [.., Target::Point(at), replaced] = self.went[..] {
+            let here = self.last.map(|(_, x, y)| (x, y));
+            let inside = self
+                .decisions
+                .point(at)
+                .zip(here)
+                .is_some_and(|(q, (x, y))| (q.x_m - x).hypot(q.y_m - y) <= q.radius_m);
+            if inside {
+                late = Some(Event::LateTurn {
+                    at: self.place(Target::Point(at)),
+                    replaced: self.place(replaced),
+                });
+                self.went.pop();
+                self.summary.late_turns += 1;
+                if self.wrong_at == Some(self.went.len()) {
+                    self.wrong_at = None;
+                    self.summary.wrong_turns = 0;
+                }
+            }
+        }
         let n = self.went.len();
         self.went.push(target);
-        let mut out = vec![Event::Goal {
+        let mut out: Vec<Event> = late.into_iter().collect();
+        out.push(Event::Goal {
             place: match (target, self.destination_name_if(target)) {
                 (Target::Goal { .. }, name) if !name.is_empty() => {
                     format!("{name} {}", self.place(target))
                 }
                 _ => self.place(target),
             },
-        }];
+        });
         let expected = self.expected.get(n).copied();
         if self.summary.wrong_turns == 0 && !expected.is_some_and(|e| same(e, target)) {
             self.summary.wrong_turns = 1;
+            self.wrong_at = Some(n);
             out.push(Event::WrongTurn {
                 went: self.place(target),
                 expected: expected.map_or("nowhere further".into(), |e| self.place(e)),

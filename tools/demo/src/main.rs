@@ -22,7 +22,7 @@ use sim::scenario::Scenario;
 /// processes that died and came back. When the robot stands at the scenario's destination,
 /// or when the time is up, it prints a summary and a last line for scripts:
 ///   demo reached=1 time_s=... distance_m=... min_clearance_m=... min_clearance_person_m=...
-///        falls=0 collisions=0 tugs_given=3 tugs_detected=3 wrong_turns=0 restarts=0
+///        falls=0 collisions=0 tugs_given=3 tugs_detected=3 wrong_turns=0 late_turns=0 restarts=0
 /// and exits: 0 when the robot got there, 1 when not. In config/sim.toml it is the service
 /// whose end ends the stack.
 #[derive(Debug, Parser)]
@@ -164,7 +164,7 @@ fn run(cli: Cli) -> Result<bool> {
         println!("processes restarted mid-walk: {}", restarts.join(", "));
     }
     println!(
-        "demo reached={} time_s={:.1} distance_m={:.1} min_clearance_m={:.3} min_clearance_person_m={:.3} falls={} collisions={} tugs_given={} tugs_detected={} wrong_turns={} restarts={}",
+        "demo reached={} time_s={:.1} distance_m={:.1} min_clearance_m={:.3} min_clearance_person_m={:.3} falls={} collisions={} tugs_given={} tugs_detected={} wrong_turns={} late_turns={} restarts={}",
         u8::from(s.reached),
         s.time_s,
         s.distance_m,
@@ -175,6 +175,7 @@ fn run(cli: Cli) -> Result<bool> {
         s.tugs_given,
         s.tugs_detected,
         s.wrong_turns,
+        s.late_turns,
         restarts.len()
     );
     Ok(s.reached)

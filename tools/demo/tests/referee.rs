@@ -65,3 +65,65 @@ fn standing_at_the_destination_without_being_sent_there_is_not_arriving() {
     assert!(r.arrived(), "the guide sent it there and it stood there");
     assert_eq!(r.summary().wrong_turns, 0);
 }
+
+fn goal_to(id: u32, t: Target) -> NavGoal {
+    let mut g = NavGoal {
+        goal_id: id,
+        decision_point_id: u32::MAX,
+        ..Default::default()
+    };
+    match t {
+        Target::Point(p) => g.decision_point_id = p,
+        Target::Goal { x_m, y_m } => (g.x_m, g.y_m) = (x_m, y_m),
+    }
+    g
+}
+
+/// The first decision point of the route, where it is, and a way from it the route does
+/// not take.
+fn first_point_and_a_wrong_way(r: &Referee) -> (Target, (f64, f64), Target) {
+    let scenario = Scenario::load(&root().join("config/scenarios/hallway-short.toml")).unwrap();
+    let map_path = scenario.map_path().unwrap();
+    let map = OccupancyMap::load(&map_path).unwrap();
+    let decisions = DecisionMap::load(&DecisionMap::path_beside(&map_path), &map).unwrap();
+    let route = r.expected().to_vec();
+    let first = route[0];
+    let Target::Point(id) = first else {
+        panic!("the route starts at a decision point: {route:?}")
+    };
+    let q = decisions.point(id).unwrap();
+    let wrong = decisions
+        .points
+        .iter()
+        .map(|p| Target::Point(p.id))
+        .find(|t| *t != first && *t != route[1])
+        .unwrap();
+    (first, (q.x_m, q.y_m), wrong)
+}
+
+#[test]
+fn a_way_replaced_while_still_at_the_point_is_a_late_turn_not_a_wrong_one() {
+    let (mut r, _) = referee();
+    let (first, at, wrong) = first_point_and_a_wrong_way(&r);
+    let right = r.expected()[1];
+    r.on_goal(&goal_to(1, first));
+    stand(&mut r, at, 0.0, 1.0);
+    r.on_goal(&goal_to(2, wrong));
+    assert_eq!(r.summary().wrong_turns, 1, "sent the wrong way");
+    // Half a metre on, still inside the point's radius: the guide changes its mind.
+    stand(&mut r, (at.0 + 0.5, at.1), 1.0, 0.5);
+    r.on_goal(&goal_to(3, right));
+    let s = r.summary();
+    assert_eq!((s.wrong_turns, s.late_turns), (0, 1), "{s:?}");
+
+    // The same correction from 10 m away is too late: the robot left the way the person
+    // meant.
+    let (mut r, _) = referee();
+    r.on_goal(&goal_to(1, first));
+    stand(&mut r, at, 0.0, 1.0);
+    r.on_goal(&goal_to(2, wrong));
+    stand(&mut r, (at.0 + 10.0, at.1), 1.0, 0.5);
+    r.on_goal(&goal_to(3, right));
+    let s = r.summary();
+    assert_eq!((s.wrong_turns, s.late_turns), (1, 0), "{s:?}");
+}
