@@ -34,10 +34,22 @@ pub struct Manifest {
     /// own draw from its training seed; absent in manifests from before conditions: `ideal`.
     #[serde(default = "ideal")]
     pub condition: String,
+    /// The range the episodes' seeds were drawn from (the training tool's
+    /// `sim::seeds::TRAINING`, disjoint from the evaluations'), as [start, end); absent in
+    /// older manifests (whose episodes drew from the same range).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed_range: Option<[u64; 2]>,
+    /// How long each command was held, s (min, max); absent in older manifests: 10.
+    #[serde(default = "ten_seconds")]
+    pub command_hold_s: [f64; 2],
 }
 
 fn ideal() -> String {
     "ideal".into()
+}
+
+fn ten_seconds() -> [f64; 2] {
+    [10.0, 10.0]
 }
 
 #[derive(Debug, thiserror::Error)]

@@ -113,6 +113,10 @@ pub struct EpisodeConfig {
     /// Walk on this condition's simulated robot, drawn from the episode's seed (its friction
     /// in place of `friction`), with its sensor errors; None: the ideal robot.
     pub condition: Option<sim::Condition>,
+    /// Each command is held for a time drawn uniformly from this range (s). The planner
+    /// changes its command several times a second, and the trunk's swing as the turn rate
+    /// changes is what an estimator trained on commands held for 10 s read as a tug.
+    pub command_hold_s: (f64, f64),
 }
 
 impl Default for EpisodeConfig {
@@ -127,6 +131,7 @@ impl Default for EpisodeConfig {
             command: None,
             handle_fraction: 0.0,
             condition: None,
+            command_hold_s: (10.0, 10.0),
         }
     }
 }
@@ -168,12 +173,23 @@ pub fn run_episode(model: &RobotModel, seed: u64, config: &EpisodeConfig) -> Epi
     robot.settle_in_default_pose(0.5);
     let mut ep = Episode::default();
     let mut command = draw(&mut rng);
+    let hold = |rng: &mut ChaCha8Rng| {
+        let (lo, hi) = config.command_hold_s;
+        let s = if hi > lo {
+            rng.random_range(lo..=hi)
+        } else {
+            lo
+        };
+        ((s / dt).round() as usize).max(1)
+    };
+    let mut next_command_at = hold(&mut rng);
     let mut policy_step = 0u64;
     let mut previous_label = [0.0f32; 3];
     let steps = (duration_s / dt) as usize;
     for i in 0..steps {
-        if i > 0 && i % (10.0 / dt) as usize == 0 {
+        if i == next_command_at {
             command = draw(&mut rng);
+            next_command_at = i + hold(&mut rng);
         }
         let s = sensors.low_state(&robot);
         if let Some(st) = sampler.on_low_state(&s, &command, dt) {

@@ -40,9 +40,14 @@ enum Command {
         /// Simulated walking to collect, in seconds (episodes end early on a fall).
         #[arg(long, default_value_t = 8000.0)]
         sim_seconds: f64,
-        /// Length of one episode, s (the command is resampled every 10 s).
+        /// Length of one episode, s.
         #[arg(long, default_value_t = 20.0)]
         episode_s: f64,
+        /// How long each command is held, s: one value, or MIN,MAX for a uniform draw per
+        /// command (the planner's commands change several times a second; the shipped
+        /// estimator was trained on 10).
+        #[arg(long, value_delimiter = ',', default_value = "10")]
+        command_hold_s: Vec<f64>,
         /// Epochs (the paper trains 5; the epoch with the lowest validation loss is kept).
         #[arg(long, default_value_t = 20)]
         epochs: usize,
@@ -707,6 +712,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::ForceEstimator {
             sim_seconds,
             episode_s,
+            command_hold_s,
             epochs,
             batch_size,
             learning_rate,
@@ -729,6 +735,15 @@ fn run(cli: Cli) -> Result<()> {
             anyhow::ensure!(
                 (0.0..=1.0).contains(&handle_fraction),
                 "--handle-fraction must be in [0, 1]"
+            );
+            let command_hold_s = match command_hold_s[..] {
+                [s] => (s, s),
+                [lo, hi] => (lo, hi),
+                _ => anyhow::bail!("--command-hold-s takes one value or MIN,MAX"),
+            };
+            anyhow::ensure!(
+                command_hold_s.0 >= 0.02 && command_hold_s.1 >= command_hold_s.0,
+                "--command-hold-s: at least 0.02 s, MIN no more than MAX (got {command_hold_s:?})"
             );
             anyhow::ensure!(
                 (0.0..1.0).contains(&validation_fraction),
@@ -768,6 +783,7 @@ fn run(cli: Cli) -> Result<()> {
                                             handle_fraction,
                                             condition: (condition != sim::Condition::Ideal)
                                                 .then_some(condition),
+                                            command_hold_s,
                                             ..EpisodeConfig::default()
                                         },
                                     );
@@ -899,6 +915,8 @@ fn run(cli: Cli) -> Result<()> {
                 wall_s: start.elapsed().as_secs_f64(),
                 weights: format!("{name}.safetensors"),
                 condition: condition.name().to_string(),
+                seed_range: Some([sim::seeds::TRAINING.start, sim::seeds::TRAINING.end]),
+                command_hold_s: [command_hold_s.0, command_hold_s.1],
             };
             let mpath = output.join(format!("{name}.json"));
             manifest.save(&mpath)?;
