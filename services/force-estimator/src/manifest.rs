@@ -39,6 +39,10 @@ pub struct Manifest {
     /// older manifests (whose episodes drew from the same range).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub seed_range: Option<[u64; 2]>,
+    /// The share of the episodes walked on the ideal robot instead of `condition`'s; absent
+    /// in older manifests: 0.
+    #[serde(default)]
+    pub ideal_fraction: f64,
     /// How long each command was held, s (min, max); absent in older manifests: 10.
     #[serde(default = "ten_seconds")]
     pub command_hold_s: [f64; 2],

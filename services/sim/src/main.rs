@@ -26,6 +26,12 @@ struct Cli {
     /// Simulation config (TOML).
     #[arg(long, short, default_value = "config/sim/sim.toml")]
     config: PathBuf,
+    /// Walk on this named condition's robot (drawn from the config's seed) instead of the
+    /// config's physics, `[actuator]` and `[sensor_errors]`: `ideal` for the simulation the
+    /// shipped learned policy was trained on, `hard` for a drawn robot (`eval --help` lists
+    /// them all).
+    #[arg(long, value_enum)]
+    condition: Option<sim::Condition>,
 }
 
 fn main() -> ExitCode {
@@ -41,7 +47,16 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: Cli) -> Result<()> {
-    let cfg: SimConfig = config::load(&cli.config)?;
+    let mut cfg: SimConfig = config::load(&cli.config)?;
+    if let Some(c) = cli.condition {
+        info!(
+            condition = c.name(),
+            "the robot of a named condition: {}",
+            c.describe()
+        );
+        let trial = c.trial(cfg.seed);
+        cfg = cfg.with_trial(&trial);
+    }
     let model = RobotModel::from_urdf_file(&cfg.robot_urdf)?;
     let scenario = match &cfg.scenario {
         Some(path) => Scenario::load(path)?,

@@ -72,6 +72,11 @@ enum Command {
         /// seed). `ideal` keeps the friction draw of --episode's default (0.5 to 1.25).
         #[arg(long, value_enum, default_value_t = sim::Condition::Ideal)]
         condition: sim::Condition,
+        /// Share of the episodes walked on the ideal robot instead of --condition's (spread
+        /// evenly through the episodes, the held-out ones included): an estimator trained on
+        /// `hard` alone raised false tugs on the ideal robot, which the paper comparison uses.
+        #[arg(long, default_value_t = 0.0)]
+        ideal_fraction: f64,
         /// Gradients are scaled down to this global norm.
         #[arg(long, default_value_t = 1.0)]
         max_grad_norm: f64,
@@ -719,6 +724,7 @@ fn run(cli: Cli) -> Result<()> {
             push_kind,
             newtons_per_m_s,
             handle_fraction,
+            ideal_fraction,
             max_grad_norm,
             max_zero_fraction,
             validation_fraction,
@@ -735,6 +741,10 @@ fn run(cli: Cli) -> Result<()> {
             anyhow::ensure!(
                 (0.0..=1.0).contains(&handle_fraction),
                 "--handle-fraction must be in [0, 1]"
+            );
+            anyhow::ensure!(
+                (0.0..=1.0).contains(&ideal_fraction),
+                "--ideal-fraction must be in [0, 1]"
             );
             let command_hold_s = match command_hold_s[..] {
                 [s] => (s, s),
@@ -781,8 +791,9 @@ fn run(cli: Cli) -> Result<()> {
                                             duration_s: episode_s,
                                             push_kind,
                                             handle_fraction,
-                                            condition: (condition != sim::Condition::Ideal)
-                                                .then_some(condition),
+                                            condition: (condition != sim::Condition::Ideal
+                                                && !ideal_episode(k, ideal_fraction))
+                                            .then_some(condition),
                                             command_hold_s,
                                             ..EpisodeConfig::default()
                                         },
@@ -915,6 +926,7 @@ fn run(cli: Cli) -> Result<()> {
                 wall_s: start.elapsed().as_secs_f64(),
                 weights: format!("{name}.safetensors"),
                 condition: condition.name().to_string(),
+                ideal_fraction,
                 seed_range: Some([sim::seeds::TRAINING.start, sim::seeds::TRAINING.end]),
                 command_hold_s: [command_hold_s.0, command_hold_s.1],
             };
@@ -957,6 +969,13 @@ struct PolicyManifest<'a> {
     force_estimator: &'static str,
     env_config: PolicyEnvConfig,
     ppo_config: PpoConfig,
+}
+
+/// Whether episode `k` of a force-estimator run walks the ideal robot: a share `fraction` of
+/// the episodes, spread evenly (every hundred consecutive ones hold the same count).
+fn ideal_episode(k: usize, fraction: f64) -> bool {
+    let slot = (k * 37) % 100;
+    (slot as f64) < fraction * 100.0
 }
 
 /// A run's policy and force-estimator files through the loaders of the processes that will
