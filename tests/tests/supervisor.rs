@@ -309,8 +309,14 @@ fn the_learned_stack_runs_the_policy_with_its_own_estimator() {
         }
         other => panic!("{policy} reads no estimate: {other:?}"),
     }
+    // The shipped policy was trained on the ideal robot, and its stack walks that one.
+    assert_eq!(
+        learned["sim"],
+        format!("{} --condition ideal", main["sim"]),
+        "the learned stack's robot"
+    );
     for (name, command) in &main {
-        if name != "locomotion" && name != "force-estimator" {
+        if !matches!(name.as_str(), "locomotion" | "force-estimator" | "sim") {
             assert_eq!(
                 learned.get(name),
                 Some(command),
