@@ -485,7 +485,7 @@ impl Guide {
             _ => return logged_only(event),
         };
         let q = self.decisions.point(id).expect("validated").clone();
-        if !waiting && (q.x_m - p.x_m).hypot(q.y_m - p.y_m) > q.radius_m {
+        if !waiting && !self.inside(id, p) {
             return logged_only(event);
         }
         event.decision_point_id = id;

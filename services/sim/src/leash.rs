@@ -209,11 +209,7 @@ impl Person {
         let left = Vector3::new(-heading.y, heading.x, 0.0)
             .try_normalize(1e-9)
             .unwrap_or(Vector3::y());
-        self.tugs
-            .iter()
-            .filter(|g| t >= g.at_s && t < g.at_s + g.duration_s)
-            .map(|g| left * g.force_n * if g.side == Side::Left { 1.0 } else { -1.0 })
-            .sum()
+        left * self.tug_lateral_n(t)
     }
 
     /// The tugs' force at `t` along the robot's left (N, negative to the right): what the

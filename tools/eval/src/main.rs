@@ -1291,13 +1291,12 @@ fn run(cli: Cli) -> Result<()> {
                 signals.display(),
                 settings.len()
             );
-            let scored: Vec<(intent::TugDetectorConfig, ts::Score)> = eval::run_parallel(
+            let mut ranked: Vec<(intent::TugDetectorConfig, ts::Score)> = eval::run_parallel(
                 settings.len(),
                 2,
                 |k| (settings[k], ts::score(&walks, settings[k])),
                 |_, _, _, _| {},
             );
-            let mut ranked = scored.clone();
             ts::rank(&mut ranked);
             let shipped = ts::score(&walks, base);
             let row = |name: &str, c: &intent::TugDetectorConfig, s: &ts::Score| {

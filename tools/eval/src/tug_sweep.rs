@@ -158,6 +158,11 @@ pub struct Score {
 }
 
 impl Score {
+    /// Tugs missed plus detections false: at a decision point either turns the guide wrong.
+    pub fn errors(&self) -> usize {
+        self.tugs - self.hits + self.false_detections
+    }
+
     pub fn hit_rate(&self) -> f64 {
         if self.tugs == 0 {
             0.0
@@ -239,13 +244,6 @@ impl Grid {
             }
         }
         out
-    }
-}
-
-impl Score {
-    /// Tugs missed plus detections false: at a decision point either turns the guide wrong.
-    pub fn errors(&self) -> usize {
-        self.tugs - self.hits + self.false_detections
     }
 }
 
