@@ -89,7 +89,7 @@ pub mod topics;
 pub use header::{FixedStr, Header};
 pub use messages::*;
 pub use schema::Schema;
-pub use topics::{Qos, Topic, TopicInfo};
+pub use topics::{Qos, Topic, TopicInfo, WakeUp};
 
 /// A fixed-layout, plain-data type with a schema: a message or a part of one.
 pub trait Layout:

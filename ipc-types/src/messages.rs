@@ -60,13 +60,21 @@ pub mod low_state_fault {
 
 message! {
     /// Motor targets for the motor-level PD law: tau = kp (q - q_meas) + kd (dq - dq_meas) + tau_ff.
-    pub struct LowCmd as "seeing_eye::LowCmd.v1", size = 288 {
+    ///
+    /// v2 names the state it answers (`state_seq`, `state_stamp_ns`: that LowState's header
+    /// sequence number and publish stamp), so that the control path's latency is measured
+    /// per command (`ipc-bench --control-loop`); zero where no state was answered.
+    pub struct LowCmd as "seeing_eye::LowCmd.v2", size = 304 {
         pub header: Header => "",
         pub q_rad: [f32; 12] => "rad",
         pub dq_rad_s: [f32; 12] => "rad/s",
         pub kp_nm_per_rad: [f32; 12] => "N m/rad",
         pub kd_nm_s_per_rad: [f32; 12] => "N m s/rad",
         pub tau_ff_nm: [f32; 12] => "N m",
+        /// `header.seq` of the robot/low_state this command was computed from.
+        pub state_seq: u64 => "",
+        /// `header.stamp_ns` of that state (its publisher's CLOCK_MONOTONIC).
+        pub state_stamp_ns: u64 => "ns",
         /// Per motor: [`motor_mode::SERVO`] or [`motor_mode::DAMPING`].
         pub motor_mode: [u8; 12] => "",
         pub reserved: [u8; 4] => "",

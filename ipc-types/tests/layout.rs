@@ -28,7 +28,8 @@ fn schemas_match_struct_offsets() {
     check_offsets!(Header: stamp_ns, sim_time_ns, seq, publisher_id, flags);
     check_offsets!(LowState: header, tick_us, fault_flags, imu_quat_wxyz, imu_gyro_rad_s, imu_accel_m_s2,
         imu_rpy_rad, q_rad, dq_rad_s, tau_est_nm, foot_force_n, motor_temperature_c);
-    check_offsets!(LowCmd: header, q_rad, dq_rad_s, kp_nm_per_rad, kd_nm_s_per_rad, tau_ff_nm, motor_mode, reserved);
+    check_offsets!(LowCmd: header, q_rad, dq_rad_s, kp_nm_per_rad, kd_nm_s_per_rad, tau_ff_nm, state_seq,
+        state_stamp_ns, motor_mode, reserved);
     check_offsets!(LidarScan: header, angle_min_rad, angle_increment_rad, range_min_m, range_max_m,
         scan_duration_s, count, ranges_m);
     check_offsets!(SimTruth: header, position_m, orientation_wxyz, linear_velocity_world_m_s,
@@ -108,7 +109,7 @@ fn fingerprint(schema: &Schema) -> u64 {
 fn layout_is_frozen() {
     let frozen: &[(&str, u64)] = &[
         ("seeing_eye::LowState.v1", 0x4e94e56e9955da93),
-        ("seeing_eye::LowCmd.v1", 0x1f17ea8e6ccdb1f2),
+        ("seeing_eye::LowCmd.v2", 0x2c9cc1ce4f2a7e93),
         ("seeing_eye::LidarScan.v1", 0x4516b78f598c8d67),
         ("seeing_eye::SimTruth.v2", 0xf7d3c1b21181c4c1),
         ("seeing_eye::BaseVelocity.v1", 0x216e667db4eae23a),

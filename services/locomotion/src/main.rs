@@ -177,6 +177,8 @@ fn run(cli: Cli) -> Result<()> {
         let mut out = node.step(&s, dt);
         // Which state this answers, so that the simulation can measure the path's delay.
         out.header.sim_time_ns = s.header.sim_time_ns;
+        out.state_seq = s.header.seq;
+        out.state_stamp_ns = s.header.stamp_ns;
         low_cmd.send(out)?;
         if node.rejected_states != rejected_before.1 {
             health.rejected("robot/low_state: a non-finite field (state kept from the controller)");

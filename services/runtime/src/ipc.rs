@@ -12,9 +12,10 @@ use iceoryx2::service::builder::event::{EventOpenError, EventOpenOrCreateError};
 use iceoryx2::service::builder::publish_subscribe::{
     PublishSubscribeCreateError, PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
 };
-use ipc_types::{Header, Message, Topic};
+use ipc_types::{Header, Message, Topic, WakeUp};
 
 use crate::stale::DomainCleanup;
+use crate::wake::{PacedConfig, PacedWaiter, WakeStats};
 
 /// Environment variable holding the iceoryx2 resource prefix of this stack instance.
 pub const IPC_PREFIX_ENV: &str = "SEEING_EYE_IPC_PREFIX";
@@ -221,12 +222,16 @@ impl Ipc {
             .listener_builder()
             .create()
             .map_err(|e| err(e.to_string()))?;
-        Ok(Subscriber {
+        let mut out = Subscriber {
             topic: topic.name,
             subscriber,
             listener,
             tracker: SeqTracker::default(),
-        })
+            paced: None,
+            polled: None,
+        };
+        out.set_wake(topic.qos.wake);
+        Ok(out)
     }
 }
 
@@ -349,15 +354,48 @@ pub struct Subscriber<M: Message> {
     subscriber: iceoryx2::port::subscriber::Subscriber<ipc::Service, M, ()>,
     listener: Listener<ipc::Service>,
     tracker: SeqTracker,
+    /// The paced wake-up's state, when this subscriber uses it.
+    paced: Option<PacedWaiter>,
+    /// A sample the paced wake-up took while polling, for the next try_recv.
+    polled: Option<M>,
 }
 
 impl<M: Message> Subscriber<M> {
+    /// Chooses how [`wait`](Self::wait) sleeps; the topic's QoS gives the default.
+    pub fn set_wake(&mut self, wake: WakeUp) {
+        self.paced = match wake {
+            WakeUp::Event => None,
+            WakeUp::Paced => Some(PacedWaiter::new(PacedConfig::default())),
+        };
+    }
+
+    /// The slot the paced wake-up last expected a sample in (0: none).
+    pub fn wake_due_ns(&self) -> u64 {
+        self.paced.as_ref().map(|p| p.last_due_ns).unwrap_or(0)
+    }
+
+    /// The paced wake-up's state in one line (None on the event wake-up).
+    pub fn wake_state(&self) -> Option<String> {
+        self.paced.as_ref().map(|p| p.describe())
+    }
+
+    /// What the paced wake-up did so far (None on the event wake-up).
+    pub fn wake_stats(&self) -> Option<WakeStats> {
+        self.paced.as_ref().map(|p| p.stats)
+    }
+
     /// The next buffered message, oldest first.
     pub fn try_recv(&mut self) -> Result<Option<M>, IpcError> {
-        match self.subscriber.receive() {
-            Ok(Some(sample)) => {
-                let m = *sample.payload();
+        let taken = match self.polled.take() {
+            Some(m) => Ok(Some(m)),
+            None => self.subscriber.receive().map(|s| s.map(|s| *s.payload())),
+        };
+        match taken {
+            Ok(Some(m)) => {
                 self.tracker.observe(m.header());
+                if let Some(p) = &mut self.paced {
+                    p.observe(m.header().stamp_ns);
+                }
                 Ok(Some(m))
             }
             Ok(None) => Ok(None),
@@ -379,11 +417,36 @@ impl<M: Message> Subscriber<M> {
 
     /// Sleeps until a publisher signals new data or `timeout` passes (no busy waiting). True
     /// when data is waiting. A termination signal ends the wait early.
+    /// On the paced wake-up (the control topics) it sleeps on a timer until just before the
+    /// next sample is due and polls for it ([`crate::wake`]).
     pub fn wait(&mut self, timeout: Duration) -> Result<bool, IpcError> {
-        if self.subscriber.has_samples().unwrap_or(false) {
+        if self.polled.is_some() || self.subscriber.has_samples().unwrap_or(false) {
             // Consume stale wake-ups so the next wait sleeps.
             let _ = self.listener.try_wait(|_| {});
             return Ok(true);
+        }
+        if let Some(paced) = &mut self.paced {
+            // The notifications of samples found by polling are still queued: take them
+            // now, off the path of the next sample, so that the event wait below sleeps and
+            // the listener's queue never fills.
+            let _ = self.listener.try_wait(|_| {});
+            let (subscriber, listener, polled) =
+                (&self.subscriber, &self.listener, &mut self.polled);
+            // Polling takes the sample itself (kept for try_recv): has_samples() saw each
+            // one about 10 us later than receive() did (ipc-bench, iceoryx2 0.10).
+            let mut look = || {
+                polled.is_some()
+                    || match subscriber.receive() {
+                        Ok(Some(sample)) => {
+                            *polled = Some(*sample.payload());
+                            true
+                        }
+                        _ => false,
+                    }
+            };
+            return Ok(paced.wait(timeout, &mut look, |d| {
+                let _ = listener.timed_wait(|_| {}, d);
+            }));
         }
         let _ = self.listener.timed_wait(|_| {}, timeout);
         self.subscriber

@@ -10,6 +10,7 @@
 //! - [`config`]: TOML loading whose errors name the file and the key.
 //! - [`StateFile`]: a process's working state on disk, for the process that replaces it.
 //! - [`procfs`]: a process's state, parent, CPU time and memory from /proc.
+//! - [`wake`]: the paced wake-up of the control topics' subscribers (timer, then polling).
 //!
 //! Isolation: every process reads its iceoryx2 resource prefix from `SEEING_EYE_IPC_PREFIX`
 //! (see [`IPC_PREFIX_ENV`]), which the supervisor sets for its children and tests set to a
@@ -24,6 +25,7 @@ pub mod procfs;
 mod rate;
 mod stale;
 pub mod state_file;
+pub mod wake;
 
 pub use clock::monotonic_ns;
 pub use health::{health_period, HealthReporter, HEALTH_PERIOD_ENV};

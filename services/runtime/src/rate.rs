@@ -34,6 +34,7 @@ impl RateLoop {
             rate_hz.is_finite() && rate_hz > 0.0,
             "rate must be positive, got {rate_hz}"
         );
+        crate::wake::set_fine_timer_slack();
         let now = Instant::now();
         Self {
             period: Duration::from_secs_f64(1.0 / rate_hz),
