@@ -22,12 +22,10 @@ pub struct Qos {
     pub max_publishers: usize,
     pub max_subscribers: usize,
     pub max_nodes: usize,
-    /// How a subscriber sleeps until the next sample (not an iceoryx2 setting: each process
-    /// picks its own, and this is the default `ipc-runtime` gives it).
-    pub wake: WakeUp,
 }
 
-/// How a subscriber waits for data.
+/// How a subscriber waits for data (not an iceoryx2 setting: each subscriber picks its own;
+/// `ipc_runtime::Ipc::control_subscriber` gives the control loop's the paced one).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum WakeUp {
     /// On the topic's iceoryx2 event: the kernel wakes the process when a publisher
@@ -47,12 +45,6 @@ impl Qos {
         max_publishers: 4,
         max_subscribers: 12,
         max_nodes: 24,
-        wake: WakeUp::Event,
-    };
-    /// The control loop's topics: a 500 Hz stream on the paced wake-up.
-    pub const CONTROL: Qos = Qos {
-        wake: WakeUp::Paced,
-        ..Qos::STREAM
     };
     /// Rare, important events (goals, tugs): a late joiner gets the recent few.
     pub const EVENTS: Qos = Qos {
@@ -112,8 +104,8 @@ pub struct TopicInfo {
     pub qos: Qos,
 }
 
-pub const LOW_STATE: Topic<LowState> = Topic::new("robot/low_state", Qos::CONTROL);
-pub const LOW_CMD: Topic<LowCmd> = Topic::new("robot/low_cmd", Qos::CONTROL);
+pub const LOW_STATE: Topic<LowState> = Topic::new("robot/low_state", Qos::STREAM);
+pub const LOW_CMD: Topic<LowCmd> = Topic::new("robot/low_cmd", Qos::STREAM);
 pub const LIDAR_SCAN: Topic<LidarScan> = Topic::new("robot/lidar_scan", Qos::STREAM);
 pub const SIM_TRUTH: Topic<SimTruth> = Topic::new("sim/truth", Qos::STREAM);
 pub const BASE_VELOCITY: Topic<BaseVelocity> = Topic::new("estimate/base_velocity", Qos::STREAM);

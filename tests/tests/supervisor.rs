@@ -233,6 +233,51 @@ fn malformed_configs_are_rejected_before_anything_starts() {
         &["service[0].restart.stall_ms", "40 ms"],
     );
     check_rejected("not-toml", "[[service]\nname=", &["line 1"]);
+    check_rejected(
+        "bad-nice",
+        &format!("{GOOD_FIRST}nice = -5\n"),
+        &["service[0].nice", "-5"],
+    );
+}
+
+/// A service's `nice` is the nice value its process runs at (the control loop's processes
+/// keep 0); /proc says what the kernel gave it.
+#[test]
+fn a_service_runs_at_its_nice_value() {
+    let dir = TempDir::new("nice");
+    let prefix = unique_prefix("nice");
+    let cfg = dir.write(
+        "stack.toml",
+        r#"
+[[service]]
+name = "niced"
+binary = "publish"
+args = ["planner/cmd_vel", "--rate-hz", "10"]
+nice = 7
+
+[[service]]
+name = "plain"
+binary = "publish"
+args = ["intent/goal", "--rate-hz", "10"]
+"#,
+    );
+    let mut stack = Stack::start(&cfg, &prefix, &dir.0);
+    let nice_of = |pid: u32| -> Option<i64> {
+        // Field 19 of /proc/PID/stat, counted after the command name's closing parenthesis.
+        let text = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+        let rest = &text[text.rfind(')')? + 2..];
+        rest.split(' ').nth(16)?.parse().ok()
+    };
+    let found = wait_for(Duration::from_secs(20), || {
+        let kids = children_of(stack.child.id());
+        let niced: Vec<i64> = kids.iter().filter_map(|(pid, _)| nice_of(*pid)).collect();
+        (niced.len() == 2).then_some(niced)
+    })
+    .unwrap_or_else(|| panic!("the two services never came up:\n{}", stack.log_text()));
+    let mut found = found;
+    found.sort_unstable();
+    assert_eq!(found, vec![0, 7], "nice values of the two services");
+    stack.interrupt();
 }
 
 #[test]

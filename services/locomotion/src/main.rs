@@ -127,8 +127,10 @@ fn run(cli: Cli) -> Result<()> {
         _ => 1,
     };
     let ipc = Ipc::new(&ipc_runtime::node_name("locomotion"))?;
+    // This process closes the control loop: the paced wake-up sees each state within
+    // microseconds of its publication.
     let mut state = ipc
-        .subscriber(&topics::LOW_STATE)
+        .control_subscriber(&topics::LOW_STATE)
         .context("robot/low_state")?;
     let mut cmd_vel = ipc
         .subscriber(&topics::CMD_VEL)
@@ -149,6 +151,7 @@ fn run(cli: Cli) -> Result<()> {
     let mut last_stamp: Option<u64> = None;
     let mut phase = node.phase();
     let mut silent = true;
+    let mut wake_mode = None;
     info!(
         urdf = %cli.urdf.display(),
         controller = ?cli.controller,
@@ -169,6 +172,13 @@ fn run(cli: Cli) -> Result<()> {
             node.on_force(&f);
         }
         let Some(s) = state.latest()? else { continue };
+        if state.wake_mode() != wake_mode {
+            wake_mode = state.wake_mode();
+            info!(
+                state = state.wake_state().unwrap_or_default(),
+                "robot/low_state wake-up: {:?}", wake_mode
+            );
+        }
         let now_ns = s.header.robot_time_ns();
         let dt = last_stamp
             .map(|t| (now_ns.saturating_sub(t) as f64 / 1e9).clamp(1e-4, 0.02))

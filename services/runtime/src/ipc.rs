@@ -39,6 +39,23 @@ pub enum IpcError {
     Receive { topic: String, reason: String },
 }
 
+/// Environment variable that sets the wake-up of [`Ipc::control_subscriber`]s in every
+/// process that inherits it: `event` (iceoryx2's event, as every other subscriber waits) or
+/// `paced` (the default). For measuring one against the other (`ipc-bench --control-loop
+/// --control-wake`); an unknown value is ignored with a warning.
+pub const CONTROL_WAKE_ENV: &str = "SEEING_EYE_CONTROL_WAKE";
+
+fn control_wake_from_env() -> Option<WakeUp> {
+    match std::env::var(CONTROL_WAKE_ENV).ok()?.as_str() {
+        "event" => Some(WakeUp::Event),
+        "paced" => Some(WakeUp::Paced),
+        other => {
+            tracing::warn!(value = other, "{CONTROL_WAKE_ENV}: not event or paced; ignored");
+            None
+        }
+    }
+}
+
 /// Environment variable in which the supervisor tells a child its service name.
 pub const NODE_NAME_ENV: &str = "SEEING_EYE_NODE_NAME";
 
@@ -200,6 +217,22 @@ impl Ipc {
         self.subscriber_with_buffer(topic, 8)
     }
 
+    /// The subscriber of the process that closes the control loop on `topic` (locomotion on
+    /// robot/low_state: one command per state, within the cycle): on the paced wake-up
+    /// ([`crate::wake`]), which sees a fixed-rate publisher's sample within microseconds
+    /// instead of after the kernel's wake-up. One per topic: every other subscriber waits on
+    /// the event, since several processes polling at the same slot on two cores made the
+    /// control path slower, not faster (`ipc-bench --control-loop`, docs/benchmarks.md).
+    /// [`CONTROL_WAKE_ENV`] overrides the choice.
+    pub fn control_subscriber<M: Message>(
+        &self,
+        topic: &Topic<M>,
+    ) -> Result<Subscriber<M>, IpcError> {
+        let mut s = self.subscriber(topic)?;
+        s.set_wake(control_wake_from_env().unwrap_or(WakeUp::Paced));
+        Ok(s)
+    }
+
     /// A subscriber with a receive buffer of `buffer` samples (clamped to the topic's
     /// maximum), for consumers that must not miss any (recorder, `tail --hz`).
     pub fn subscriber_with_buffer<M: Message>(
@@ -222,16 +255,14 @@ impl Ipc {
             .listener_builder()
             .create()
             .map_err(|e| err(e.to_string()))?;
-        let mut out = Subscriber {
+        Ok(Subscriber {
             topic: topic.name,
             subscriber,
             listener,
             tracker: SeqTracker::default(),
             paced: None,
             polled: None,
-        };
-        out.set_wake(topic.qos.wake);
-        Ok(out)
+        })
     }
 }
 
@@ -372,6 +403,11 @@ impl<M: Message> Subscriber<M> {
     /// The slot the paced wake-up last expected a sample in (0: none).
     pub fn wake_due_ns(&self) -> u64 {
         self.paced.as_ref().map(|p| p.last_due_ns).unwrap_or(0)
+    }
+
+    /// The paced wake-up's current mode (None: this subscriber only waits on the event).
+    pub fn wake_mode(&self) -> Option<crate::wake::Mode> {
+        self.paced.as_ref().map(|p| p.mode())
     }
 
     /// The paced wake-up's state in one line (None on the event wake-up).

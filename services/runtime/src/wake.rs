@@ -34,6 +34,16 @@ pub struct PacedConfig {
     pub lead_max_us: f64,
     /// The longest it polls past the predicted arrival before waiting on the event (us).
     pub poll_after_max_us: f64,
+    /// Samples per trial of each mode: the waiter waits on the event for `event_epoch`
+    /// samples (its latency the reference), then paced for `paced_epoch`, and keeps paced
+    /// only while it is faster at the 98th percentile and polls less than `max_polling`
+    /// of the time.
+    pub event_epoch: u32,
+    pub paced_epoch: u32,
+    pub max_polling: f64,
+    /// How much more a paced epoch may make the thread wait for a core per sample than the
+    /// event epoch did (us, beyond half as much again).
+    pub max_queued_us: f64,
 }
 
 impl Default for PacedConfig {
@@ -44,6 +54,10 @@ impl Default for PacedConfig {
             lead_min_us: 15.0,
             lead_max_us: 400.0,
             poll_after_max_us: 150.0,
+            event_epoch: 256,
+            paced_epoch: 256,
+            max_polling: 0.05,
+            max_queued_us: 10.0,
         }
     }
 }
@@ -66,6 +80,8 @@ pub struct ArrivalClock {
     off_grid_in_a_row: u32,
     /// Whether the previous sample fell on the slot after the one before it.
     previous_on_slot: bool,
+    /// The first on-grid stamp since the period was learnt, and the slots since it.
+    anchor: Option<(f64, f64)>,
 }
 
 impl ArrivalClock {
@@ -110,6 +126,7 @@ impl ArrivalClock {
                     self.regular_in_a_row = 0;
                     self.multiples_in_a_row = 0;
                     self.slot_ns = Some(t);
+                    self.anchor = None;
                 }
             }
             self.previous_on_slot = false;
@@ -117,8 +134,28 @@ impl ArrivalClock {
         }
         self.off_grid_in_a_row = 0;
         self.candidate_ns = None;
+        // Over many slots the stamps' span gives the period to a fraction of a microsecond
+        // (each stamp's delay after its slot is at most a few hundred us, divided by the
+        // slots between): the neighbours' intervals below only start it.
+        let slots = match self.anchor {
+            None => {
+                self.anchor = Some((t, 0.0));
+                0.0
+            }
+            Some((t0, n)) => {
+                let slots = n + k;
+                self.anchor = Some((t0, slots));
+                if slots >= 32.0 {
+                    self.period_ns = Some((t - t0) / slots);
+                }
+                slots
+            }
+        };
         if k == 1.0 {
-            if self.previous_on_slot && (interval - period).abs() <= config.tolerance * period {
+            if slots < 32.0
+                && self.previous_on_slot
+                && (interval - period).abs() <= config.tolerance * period
+            {
                 // Intervals between neighbouring samples are unbiased (each sample's delay
                 // after its slot is drawn alike): they, not the grid, give the period.
                 self.period_ns = Some(period + 0.05 * (interval - period));
@@ -153,6 +190,7 @@ impl ArrivalClock {
         self.off_grid_in_a_row = 0;
         self.candidate_ns = None;
         self.previous_on_slot = false;
+        self.anchor = None;
     }
 
     fn reset_keep_last(&mut self, stamp_ns: u64) {
@@ -173,6 +211,11 @@ impl ArrivalClock {
 
     pub fn jitter_ns(&self) -> f64 {
         self.jitter_ns
+    }
+
+    /// The slot after the last sample's (ns).
+    pub fn slot_after_last_ns(&self) -> Option<f64> {
+        Some(self.slot_ns? + self.period_ns?)
     }
 
     /// The next slot of the publisher whose polling window (until `after_ns` past it) has not
@@ -202,6 +245,9 @@ pub struct WakeStats {
     pub event: u64,
     /// Time spent polling (ns).
     pub polling_ns: u64,
+    /// Paced epochs begun, and those that ended back on the event (slower, or over budget).
+    pub paced_trials: u64,
+    pub paced_refused: u64,
 }
 
 /// The recent values of a quantity and a high quantile of them: one outlier (a sleep the
@@ -253,7 +299,24 @@ impl RecentQuantile {
     }
 }
 
+/// Which way the waiter waits now.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// On the event, measuring its latency as the reference.
+    Event,
+    /// Timer, then polling.
+    Paced,
+}
+
 /// The wake-up state of one subscriber on the paced path.
+///
+/// Polling pays only where the core is there when the sample comes. On the 2-core machine
+/// with the whole stack running, locomotion's timer wake-ups ended 300 us late, its polling
+/// took 15% of a core and the state-to-command p99 rose from 0.3 ms (event) to 1.4 ms
+/// (`ipc-bench --control-loop`). So the waiter measures both: it waits on the event for an
+/// epoch, then paced for one, and stays paced only while that is faster at the 98th
+/// percentile and within its polling budget; otherwise it goes back to the event and tries
+/// again after the next event epoch.
 #[derive(Debug, Clone)]
 pub struct PacedWaiter {
     pub config: PacedConfig,
@@ -265,6 +328,22 @@ pub struct PacedWaiter {
     pub stats: WakeStats,
     /// The slot the last wait expected (diagnostics).
     pub last_due_ns: u64,
+    mode: Mode,
+    /// Samples seen in this mode's epoch, when it began, and its polling then (ns).
+    epoch: (u32, u64, u64),
+    /// Latency from publish to the wait's return, this epoch (ns).
+    epoch_latency: RecentQuantile,
+    /// The last event epoch's 98th percentile (ns).
+    event_p98_ns: Option<f64>,
+    /// When the last successful wait returned (ns), for the next sample's latency.
+    found_at: Option<u64>,
+    /// This thread's run-queue wait at the epoch's start (ns, /proc/thread-self/schedstat),
+    /// and per sample in the last event epoch and the last epoch.
+    epoch_queued_ns: Option<u64>,
+    event_queued_ns: Option<f64>,
+    last_queued_us: Option<f64>,
+    /// How many event epochs long the next event epoch is.
+    backoff: u32,
 }
 
 impl PacedWaiter {
@@ -277,21 +356,90 @@ impl PacedWaiter {
             delay: RecentQuantile::new(0.98, 0.0),
             stats: WakeStats::default(),
             last_due_ns: 0,
+            mode: Mode::Event,
+            epoch: (0, monotonic_ns(), 0),
+            epoch_latency: RecentQuantile::new(0.98, 0.0),
+            event_p98_ns: None,
+            found_at: None,
+            epoch_queued_ns: run_queue_wait_ns(),
+            event_queued_ns: None,
+            last_queued_us: None,
+            backoff: 1,
         }
     }
 
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
     /// Takes a received sample's publish stamp: learns the stream's clock and how late
-    /// samples come after their slots.
+    /// samples come after their slots, scores the mode, and changes it at an epoch's end.
     pub fn observe(&mut self, stamp_ns: u64) {
         if let Some(late) = self.clock.observe(stamp_ns, &self.config) {
             self.delay.push(late);
         }
+        let Some(at) = self.found_at.take() else {
+            return; // not the first sample after a wait (a backlog)
+        };
+        self.epoch_latency.push(at.saturating_sub(stamp_ns) as f64);
+        self.epoch.0 += 1;
+        let length = match self.mode {
+            Mode::Event => self.config.event_epoch.saturating_mul(self.backoff),
+            Mode::Paced => self.config.paced_epoch,
+        };
+        if self.epoch.0 < length {
+            return;
+        }
+        let now = monotonic_ns();
+        let p98 = self.epoch_latency.value();
+        let polling = (self.stats.polling_ns - self.epoch.2) as f64
+            / (now.saturating_sub(self.epoch.1)).max(1) as f64;
+        let queued = run_queue_wait_ns();
+        let queued_per_sample = match (queued, self.epoch_queued_ns) {
+            (Some(b), Some(a)) => Some(b.saturating_sub(a) as f64 / self.epoch.0.max(1) as f64),
+            _ => None,
+        };
+        self.mode = match self.mode {
+            Mode::Event => {
+                self.event_p98_ns = Some(p98);
+                self.event_queued_ns = queued_per_sample;
+                self.stats.paced_trials += 1;
+                Mode::Paced
+            }
+            Mode::Paced => {
+                let faster = self.event_p98_ns.is_none_or(|e| p98 < e);
+                // Polling that makes this thread wait for a core more than it did on the
+                // event takes the core from the loop's own work: its compute then waits.
+                let crowded = match (queued_per_sample, self.event_queued_ns) {
+                    (Some(p), Some(e)) => p > 1.5 * e + self.config.max_queued_us * 1e3,
+                    _ => false,
+                };
+                if faster && !crowded && polling <= self.config.max_polling {
+                    self.backoff = 1;
+                    Mode::Paced
+                } else {
+                    // Each refusal doubles the next event epoch (to 64 of them, half a
+                    // minute at 500 Hz): a crowded machine is rarely tried, and each trial
+                    // costs the control loop.
+                    self.stats.paced_refused += 1;
+                    self.backoff = (self.backoff * 2).min(64);
+                    Mode::Event
+                }
+            }
+        };
+        self.last_queued_us = queued_per_sample.map(|q| q / 1e3);
+        self.epoch = (0, now, self.stats.polling_ns);
+        self.epoch_queued_ns = queued;
+        self.epoch_latency = RecentQuantile::new(0.98, 0.0);
     }
 
     /// The waiter's state in one line: period, lock, lead and window (us).
     pub fn describe(&self) -> String {
         format!(
-            "period_us={:.1} locked={} lead_us={:.1} poll_after_us={:.1} oversleep_us={:.1} delay_us={:.1}",
+            "mode={:?} event_p98_us={:.1} queued_per_sample_us={:?} period_us={:.1} locked={} lead_us={:.1} poll_after_us={:.1} oversleep_us={:.1} delay_us={:.1}",
+            self.mode,
+            self.event_p98_ns.unwrap_or(f64::NAN) / 1e3,
+            self.last_queued_us.map(|q| (q * 10.0).round() / 10.0),
             self.clock.period_ns().unwrap_or(f64::NAN) / 1e3,
             self.clock.locked(&self.config),
             self.lead_ns() / 1e3,
@@ -318,14 +466,34 @@ impl PacedWaiter {
     pub fn wait(
         &mut self,
         timeout: Duration,
+        has_sample: impl FnMut() -> bool,
+        event_wait: impl FnMut(Duration),
+    ) -> bool {
+        let found = self.wait_inner(timeout, has_sample, event_wait);
+        if found {
+            self.found_at = Some(monotonic_ns());
+        }
+        found
+    }
+
+    fn wait_inner(
+        &mut self,
+        timeout: Duration,
         mut has_sample: impl FnMut() -> bool,
         mut event_wait: impl FnMut(Duration),
     ) -> bool {
         let start = monotonic_ns();
         let deadline = start.saturating_add(timeout.as_nanos().min(u64::MAX as u128) as u64);
-        if self.clock.locked(&self.config) {
+        if self.mode == Mode::Paced && self.clock.locked(&self.config) {
             let after = self.poll_after_ns();
-            if let Some(due) = self.clock.next_arrival_ns(start, after) {
+            // Only the slot after the last sample's: when that one's window passed empty,
+            // its sample is late (or lost), and sleeping to the slot after it would leave
+            // a late sample unseen for a period; the event catches it instead.
+            let next = self.clock.next_arrival_ns(start, after);
+            let missed = next.zip(self.clock.slot_after_last_ns()).is_some_and(|(due, first)| {
+                due as f64 > first + 0.5 * self.clock.period_ns().unwrap_or(0.0)
+            });
+            if let Some(due) = next.filter(|_| !missed) {
                 self.last_due_ns = due;
                 let poll_from = due.saturating_sub(self.lead_ns() as u64).min(deadline);
                 let now = monotonic_ns();
@@ -366,12 +534,28 @@ impl PacedWaiter {
             }
         }
         self.stats.event += 1;
-        let now = monotonic_ns();
-        if now < deadline {
+        // A wake-up can be a notification left from a sample found by polling: wait again
+        // (a few times at most) rather than report no sample, since the next wait would
+        // sleep until the next slot while this late sample sat there.
+        for _ in 0..3 {
+            if has_sample() {
+                return true;
+            }
+            let now = monotonic_ns();
+            if now >= deadline {
+                return false;
+            }
             event_wait(Duration::from_nanos(deadline - now));
         }
         has_sample()
     }
+}
+
+/// How long this thread has waited on a run queue for a core, in total (ns): the second
+/// field of /proc/thread-self/schedstat. None where the kernel does not keep it.
+fn run_queue_wait_ns() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    text.split_whitespace().nth(1)?.parse().ok()
 }
 
 /// Timer sleeps of this thread end within about a microsecond of when they were asked for,
@@ -517,6 +701,7 @@ mod tests {
     #[test]
     fn a_locked_waiter_finds_a_sample_by_polling_without_the_event() {
         let mut w = PacedWaiter::new(PacedConfig::default());
+        w.mode = Mode::Paced;
         // A stream whose next sample is due 300 us from now.
         let now = monotonic_ns();
         let first = now - 20 * 2_000_000 + 300_000;
@@ -537,6 +722,7 @@ mod tests {
     #[test]
     fn a_sample_that_misses_its_window_is_still_waited_for() {
         let mut w = PacedWaiter::new(PacedConfig::default());
+        w.mode = Mode::Paced;
         let now = monotonic_ns();
         let first = now - 20 * 2_000_000 + 300_000;
         for i in 0..20 {
@@ -549,6 +735,70 @@ mod tests {
             |_| signalled.set(true),
         );
         assert!(got, "the event's sample was not taken");
+        assert_eq!(w.stats.event, 1);
+    }
+
+    /// Feeds `n` samples, each found `latency_ns` after its stamp, 2 ms apart from `t0`.
+    fn found_after(w: &mut PacedWaiter, t0: u64, n: u64, latency_ns: u64) -> u64 {
+        for i in 0..n {
+            let stamp = t0 + i * 2_000_000;
+            w.found_at = Some(stamp + latency_ns);
+            w.observe(stamp);
+        }
+        t0 + n * 2_000_000
+    }
+
+    fn short_epochs() -> PacedConfig {
+        PacedConfig {
+            event_epoch: 8,
+            paced_epoch: 8,
+            ..PacedConfig::default()
+        }
+    }
+
+    #[test]
+    fn the_waiter_keeps_paced_only_while_it_beats_the_event() {
+        let mut w = PacedWaiter::new(short_epochs());
+        assert_eq!(w.mode(), Mode::Event, "starts on the event, to measure it");
+        let t = found_after(&mut w, 1_000_000_000, 8, 30_000);
+        assert_eq!(w.mode(), Mode::Paced, "tries paced after an event epoch");
+        let t = found_after(&mut w, t, 8, 5_000);
+        assert_eq!(w.mode(), Mode::Paced, "paced at 5 us beats the event's 30 us");
+        let t = found_after(&mut w, t, 8, 100_000);
+        assert_eq!(w.mode(), Mode::Event, "paced at 100 us lost to the event's 30 us");
+        assert_eq!(w.stats.paced_refused, 1);
+        assert_eq!(w.stats.paced_trials, 1);
+        // After a refusal the event epoch is twice as long before the next trial.
+        let t = found_after(&mut w, t, 8, 30_000);
+        assert_eq!(w.mode(), Mode::Event, "tried again after one epoch");
+        found_after(&mut w, t, 8, 30_000);
+        assert_eq!(w.mode(), Mode::Paced);
+        assert_eq!(w.stats.paced_trials, 2);
+    }
+
+    #[test]
+    fn paced_over_its_polling_budget_goes_back_to_the_event() {
+        let mut w = PacedWaiter::new(short_epochs());
+        let t = found_after(&mut w, 1_000_000_000, 8, 30_000);
+        assert_eq!(w.mode(), Mode::Paced);
+        // Faster, but polling all the time since the epoch began.
+        w.stats.polling_ns += 10_000_000_000;
+        found_after(&mut w, t, 8, 5_000);
+        assert_eq!(w.mode(), Mode::Event);
+    }
+
+    #[test]
+    fn on_the_event_the_waiter_never_polls() {
+        let mut w = PacedWaiter::new(PacedConfig::default());
+        let now = monotonic_ns();
+        let first = now - 20 * 2_000_000 + 300_000;
+        for i in 0..20 {
+            w.clock.observe(first + i * 2_000_000, &w.config);
+        }
+        assert!(w.clock.locked(&w.config));
+        let waited = std::cell::Cell::new(false);
+        assert!(w.wait(Duration::from_millis(10), || waited.get(), |_| waited.set(true)));
+        assert_eq!(w.stats.polled + w.stats.late_wake, 0);
         assert_eq!(w.stats.event, 1);
     }
 }

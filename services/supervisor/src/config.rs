@@ -154,6 +154,13 @@ pub struct ServiceConfig {
     /// before anyone publishes.
     #[serde(default)]
     pub ready_timeout_ms: u64,
+    /// The process's nice value, 0 (the default) to 19: how far below the control loop's
+    /// processes it runs. On two cores the planner's, localisation's and the recorder's
+    /// bursts delayed the state-to-command path by milliseconds (`ipc-bench
+    /// --control-loop`); niced, they yield the core when a control process wakes. Only
+    /// lowering is offered: raising a priority needs privileges the stack does not ask for.
+    #[serde(default)]
+    pub nice: i32,
 }
 
 fn yes() -> bool {
@@ -252,6 +259,12 @@ impl Validate for StackConfig {
                 &format!("{key}.restart"),
                 &s.restart_policy(&self.restart),
             );
+            if !(0..=19).contains(&s.nice) {
+                problems.push(Invalid::new(
+                    format!("{key}.nice"),
+                    format!("{} is outside 0 to 19", s.nice),
+                ));
+            }
             if s.enabled {
                 if let Err(reason) = resolve_binary(&s.binary) {
                     problems.push(Invalid::new(format!("{key}.binary"), reason));

@@ -19,7 +19,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use ipc_runtime::{ipc_config, monotonic_ns, procfs, Ipc};
-use ipc_types::{topics, VelocityCommand};
+use ipc_types::{topics, VelocityCommand, WakeUp};
 
 use crate::percentile;
 
@@ -46,6 +46,30 @@ pub struct ControlLoopArgs {
     pub model_based_config: PathBuf,
     #[arg(long, default_value = "config/sim-learned.toml")]
     pub learned_config: PathBuf,
+    /// How locomotion waits for robot/low_state (SEEING_EYE_CONTROL_WAKE, its
+    /// `control_subscriber`): paced (the stack's default), event (as before it), or both,
+    /// one cell each (the default).
+    #[arg(long, value_delimiter = ',', default_value = "paced,event")]
+    pub control_wake: Vec<Wake>,
+    /// How this process waits for each robot/low_cmd: event (as every subscriber but the
+    /// control loop's does, the default) or paced (a robot side that waits for its command).
+    #[arg(long, value_enum, default_value_t = Wake::Event)]
+    pub command_wake: Wake,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Wake {
+    Event,
+    Paced,
+}
+
+impl Wake {
+    fn name(self) -> &'static str {
+        match self {
+            Wake::Event => "event",
+            Wake::Paced => "paced",
+        }
+    }
 }
 
 /// One cell's figures.
@@ -58,6 +82,7 @@ struct Cell {
     publish_median_us: f64,
     publish_p99_us: f64,
     cpu_pct: Vec<(String, f64)>,
+    wake: Option<String>,
 }
 
 pub fn run(args: &ControlLoopArgs) -> Result<()> {
@@ -89,11 +114,11 @@ pub fn run(args: &ControlLoopArgs) -> Result<()> {
         );
     }
     println!(
-        "control-loop: robot/low_state from sim to the robot/low_cmd answering it from locomotion, {} s per cell after {} s of warm-up, received on the stack's path ({:?} wake-up), on {} cores",
+        "control-loop: robot/low_state from sim to the robot/low_cmd answering it from locomotion, {} s per cell after {} s of warm-up, on {} cores; wake: locomotion's wake-up on robot/low_state (the stack's: paced); commands received here on the {} wake-up",
         args.seconds,
         args.warmup_s,
-        topics::LOW_CMD.qos.wake,
-        std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+        std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+        args.command_wake.name(),
     );
     for controller in &args.controllers {
         let config = if controller == "learned" {
@@ -101,9 +126,13 @@ pub fn run(args: &ControlLoopArgs) -> Result<()> {
         } else {
             &args.model_based_config
         };
-        for setup in &args.setups {
-            let cell = measure(&supervisor, config, setup, args)
-                .with_context(|| format!("controller {controller}, stack {setup}"))?;
+        for (setup, wake) in args
+            .setups
+            .iter()
+            .flat_map(|s| args.control_wake.iter().map(move |w| (s, *w)))
+        {
+            let cell = measure(&supervisor, config, setup, wake, args)
+                .with_context(|| format!("controller {controller}, stack {setup}, wake {}", wake.name()))?;
             let loco = cell
                 .cpu_pct
                 .iter()
@@ -111,8 +140,8 @@ pub fn run(args: &ControlLoopArgs) -> Result<()> {
                 .map(|(_, c)| *c)
                 .unwrap_or(f64::NAN);
             println!(
-                "control-latency controller={controller} stack={setup} median_us={:.1} p99_us={:.1} max_us={:.1} locomotion_cpu_pct={loco:.1} commands={} lost={} publish_to_publish_median_us={:.1} p99_us={:.1}",
-                cell.median_us, cell.p99_us, cell.max_us, cell.commands, cell.lost,
+                "control-latency controller={controller} stack={setup} wake={} median_us={:.1} p99_us={:.1} max_us={:.1} locomotion_cpu_pct={loco:.1} commands={} lost={} publish_to_publish_median_us={:.1} p99_us={:.1}",
+                wake.name(), cell.median_us, cell.p99_us, cell.max_us, cell.commands, cell.lost,
                 cell.publish_median_us, cell.publish_p99_us
             );
             let others: Vec<String> = cell
@@ -121,6 +150,9 @@ pub fn run(args: &ControlLoopArgs) -> Result<()> {
                 .map(|(n, c)| format!("{n}={c:.1}"))
                 .collect();
             println!("  cpu_pct of one core: {}", others.join(" "));
+            if let Some(w) = &cell.wake {
+                println!("  this process's wake-ups on robot/low_cmd: {w}");
+            }
         }
     }
     Ok(())
@@ -153,7 +185,13 @@ impl Drop for Stack {
     }
 }
 
-fn measure(supervisor: &Path, config: &Path, setup: &str, args: &ControlLoopArgs) -> Result<Cell> {
+fn measure(
+    supervisor: &Path,
+    config: &Path,
+    setup: &str,
+    wake: Wake,
+    args: &ControlLoopArgs,
+) -> Result<Cell> {
     let prefix = format!("se_ctl_{}_{setup}_", std::process::id());
     let mut cmd = Command::new(supervisor);
     cmd.arg("--no-build").arg("--config").arg(config);
@@ -162,6 +200,7 @@ fn measure(supervisor: &Path, config: &Path, setup: &str, args: &ControlLoopArgs
     }
     let child = cmd
         .env(ipc_runtime::IPC_PREFIX_ENV, &prefix)
+        .env(ipc_runtime::CONTROL_WAKE_ENV, wake.name())
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -172,6 +211,10 @@ fn measure(supervisor: &Path, config: &Path, setup: &str, args: &ControlLoopArgs
 
     let ipc = Ipc::with_config("control-loop-bench", &ipc_config(Some(&stack.prefix))?)?;
     let mut low_cmd = ipc.subscriber_with_buffer(&topics::LOW_CMD, 64)?;
+    low_cmd.set_wake(match args.command_wake {
+        Wake::Event => WakeUp::Event,
+        Wake::Paced => WakeUp::Paced,
+    });
     let mut cmd_vel = if setup == "alone" {
         Some(ipc.publisher(&topics::CMD_VEL)?)
     } else {
@@ -248,6 +291,18 @@ fn measure(supervisor: &Path, config: &Path, setup: &str, args: &ControlLoopArgs
         })
         .collect();
     cpu_pct.sort_by(|a, b| a.0.cmp(&b.0));
+    let wake = low_cmd.wake_stats().map(|w| {
+        format!(
+            "polled={} late_wake={} event={} polling_ms={:.1} ({})",
+            w.polled,
+            w.late_wake,
+            w.event,
+            w.polling_ns as f64 / 1e6,
+            low_cmd.wake_state().unwrap_or_default()
+        )
+    });
+    // This node first, so that the stack's cleanup finds nothing of the prefix alive.
+    drop((low_cmd, cmd_vel, ipc));
     drop(stack);
     if latencies.is_empty() {
         bail!("no command answering a state arrived in the measured window");
@@ -263,6 +318,7 @@ fn measure(supervisor: &Path, config: &Path, setup: &str, args: &ControlLoopArgs
         publish_median_us: percentile(&publish, 50.0),
         publish_p99_us: percentile(&publish, 99.0),
         cpu_pct,
+        wake,
     })
 }
 

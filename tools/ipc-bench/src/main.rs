@@ -73,12 +73,10 @@ const TRANSPORTS: [&str; 5] = [
     "uds",
 ];
 
-/// The transport `ipc-runtime` gives robot/low_state's subscribers by default.
+/// The transport of the stack's control path: `Ipc::control_subscriber`, the paced wake-up
+/// (which locomotion's robot/low_state subscriber uses).
 fn stack_transport() -> &'static str {
-    match topics::LOW_STATE.qos.wake {
-        WakeUp::Event => "iceoryx2-event",
-        WakeUp::Paced => "iceoryx2-paced",
-    }
+    "iceoryx2-paced"
 }
 
 fn main() -> ExitCode {
