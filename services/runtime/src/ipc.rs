@@ -50,7 +50,10 @@ fn control_wake_from_env() -> Option<WakeUp> {
         "event" => Some(WakeUp::Event),
         "paced" => Some(WakeUp::Paced),
         other => {
-            tracing::warn!(value = other, "{CONTROL_WAKE_ENV}: not event or paced; ignored");
+            tracing::warn!(
+                value = other,
+                "{CONTROL_WAKE_ENV}: not event or paced; ignored"
+            );
             None
         }
     }

@@ -30,8 +30,9 @@ pub mod wake;
 pub use clock::monotonic_ns;
 pub use health::{health_period, HealthReporter, HEALTH_PERIOD_ENV};
 pub use ipc::{
-    catch_termination_signals, clean_dead_nodes, ipc_config, CONTROL_WAKE_ENV, node_name, termination_signalled, Ipc,
-    IpcError, Publisher, SeqTracker, Subscriber, DEFAULT_PREFIX, IPC_PREFIX_ENV, NODE_NAME_ENV,
+    catch_termination_signals, clean_dead_nodes, ipc_config, node_name, termination_signalled, Ipc,
+    IpcError, Publisher, SeqTracker, Subscriber, CONTROL_WAKE_ENV, DEFAULT_PREFIX, IPC_PREFIX_ENV,
+    NODE_NAME_ENV,
 };
 pub use rate::{LoopStats, RateLoop};
 pub use stale::{alive_nodes, clean_domain, prefix_files, DomainCleanup};

@@ -436,8 +436,9 @@ impl PacedWaiter {
     /// The waiter's state in one line: period, lock, lead and window (us).
     pub fn describe(&self) -> String {
         format!(
-            "mode={:?} event_p98_us={:.1} queued_per_sample_us={:?} period_us={:.1} locked={} lead_us={:.1} poll_after_us={:.1} oversleep_us={:.1} delay_us={:.1}",
+            "mode={:?} epoch={} event_p98_us={:.1} queued_per_sample_us={:?} period_us={:.1} locked={} lead_us={:.1} poll_after_us={:.1} oversleep_us={:.1} delay_us={:.1}",
             self.mode,
+            self.epoch.0,
             self.event_p98_ns.unwrap_or(f64::NAN) / 1e3,
             self.last_queued_us.map(|q| (q * 10.0).round() / 10.0),
             self.clock.period_ns().unwrap_or(f64::NAN) / 1e3,
@@ -490,9 +491,11 @@ impl PacedWaiter {
             // its sample is late (or lost), and sleeping to the slot after it would leave
             // a late sample unseen for a period; the event catches it instead.
             let next = self.clock.next_arrival_ns(start, after);
-            let missed = next.zip(self.clock.slot_after_last_ns()).is_some_and(|(due, first)| {
-                due as f64 > first + 0.5 * self.clock.period_ns().unwrap_or(0.0)
-            });
+            let missed = next
+                .zip(self.clock.slot_after_last_ns())
+                .is_some_and(|(due, first)| {
+                    due as f64 > first + 0.5 * self.clock.period_ns().unwrap_or(0.0)
+                });
             if let Some(due) = next.filter(|_| !missed) {
                 self.last_due_ns = due;
                 let poll_from = due.saturating_sub(self.lead_ns() as u64).min(deadline);
@@ -524,12 +527,10 @@ impl PacedWaiter {
                         }
                         break;
                     }
-                    // Yield between looks: a publisher woken on this core runs at once
-                    // instead of waiting for the scheduler to preempt the poll (on the
-                    // 2-core machine: 2.8-3.0% CPU against 3.8-4.3% spinning, p99 47-50 us
-                    // against 48-67 us, three runs each).
-                    // SAFETY: sched_yield has no preconditions.
-                    unsafe { libc::sched_yield() };
+                    // Not sched_yield: a yield hands the core to whatever is runnable for
+                    // up to a time slice, and it counts as waiting for a core, which the
+                    // epochs use to tell a crowded machine.
+                    std::hint::spin_loop();
                 }
             }
         }
@@ -763,9 +764,17 @@ mod tests {
         let t = found_after(&mut w, 1_000_000_000, 8, 30_000);
         assert_eq!(w.mode(), Mode::Paced, "tries paced after an event epoch");
         let t = found_after(&mut w, t, 8, 5_000);
-        assert_eq!(w.mode(), Mode::Paced, "paced at 5 us beats the event's 30 us");
+        assert_eq!(
+            w.mode(),
+            Mode::Paced,
+            "paced at 5 us beats the event's 30 us"
+        );
         let t = found_after(&mut w, t, 8, 100_000);
-        assert_eq!(w.mode(), Mode::Event, "paced at 100 us lost to the event's 30 us");
+        assert_eq!(
+            w.mode(),
+            Mode::Event,
+            "paced at 100 us lost to the event's 30 us"
+        );
         assert_eq!(w.stats.paced_refused, 1);
         assert_eq!(w.stats.paced_trials, 1);
         // After a refusal the event epoch is twice as long before the next trial.
@@ -797,7 +806,11 @@ mod tests {
         }
         assert!(w.clock.locked(&w.config));
         let waited = std::cell::Cell::new(false);
-        assert!(w.wait(Duration::from_millis(10), || waited.get(), |_| waited.set(true)));
+        assert!(w.wait(
+            Duration::from_millis(10),
+            || waited.get(),
+            |_| waited.set(true)
+        ));
         assert_eq!(w.stats.polled + w.stats.late_wake, 0);
         assert_eq!(w.stats.event, 1);
     }

@@ -131,8 +131,12 @@ pub fn run(args: &ControlLoopArgs) -> Result<()> {
             .iter()
             .flat_map(|s| args.control_wake.iter().map(move |w| (s, *w)))
         {
-            let cell = measure(&supervisor, config, setup, wake, args)
-                .with_context(|| format!("controller {controller}, stack {setup}, wake {}", wake.name()))?;
+            let cell = measure(&supervisor, config, setup, wake, args).with_context(|| {
+                format!(
+                    "controller {controller}, stack {setup}, wake {}",
+                    wake.name()
+                )
+            })?;
             let loco = cell
                 .cpu_pct
                 .iter()
@@ -232,7 +236,7 @@ fn measure(
     let mut last_cmd_vel = Instant::now() - Duration::from_secs(1);
     let mut latencies = Vec::new();
     let mut publish = Vec::new();
-    let mut measuring_since: Option<(Instant, HashMap<u32, (String, u64)>)> = None;
+    let mut measuring_since: Option<(Instant, CpuTicks)> = None;
     let mut last_seq: Option<u64> = None;
     let mut lost = 0u64;
     loop {
@@ -322,9 +326,12 @@ fn measure(
     })
 }
 
+/// Command name and CPU ticks, by pid.
+type CpuTicks = HashMap<u32, (String, u64)>;
+
 /// CPU ticks of the supervisor's children (and the supervisor's, under its own name), by pid.
-fn cpu_of_children(sup_pid: u32) -> HashMap<u32, (String, u64)> {
-    let mut out: HashMap<u32, (String, u64)> = procfs::children_of(sup_pid)
+fn cpu_of_children(sup_pid: u32) -> CpuTicks {
+    let mut out: CpuTicks = procfs::children_of(sup_pid)
         .into_iter()
         .map(|s| (s.pid, (s.comm, s.cpu_ticks)))
         .collect();

@@ -269,7 +269,10 @@ fn run_transport(cli: &Cli, transport: &str) -> Result<Stats> {
         p99_us: get("p99_us"),
         max_us: get("max_us"),
         cpu_pct: get("cpu_pct"),
-        wake: v.get("wake").filter(|w| !w.is_null()).map(|w| w.to_string()),
+        wake: v
+            .get("wake")
+            .filter(|w| !w.is_null())
+            .map(|w| w.to_string()),
     })
 }
 
@@ -280,7 +283,10 @@ fn uds_path(prefix: &str) -> PathBuf {
 
 /// The receiving process: measures, then prints one JSON line.
 fn receive(cli: &Cli, transport: &str) -> Result<()> {
-    if let Some(cpu) = std::env::var("IPC_BENCH_RECEIVER_CPU").ok().and_then(|c| c.parse::<usize>().ok()) {
+    if let Some(cpu) = std::env::var("IPC_BENCH_RECEIVER_CPU")
+        .ok()
+        .and_then(|c| c.parse::<usize>().ok())
+    {
         unsafe {
             let mut set: libc::cpu_set_t = std::mem::zeroed();
             libc::CPU_SET(cpu, &mut set);
@@ -367,7 +373,11 @@ fn receive(cli: &Cli, transport: &str) -> Result<()> {
                     if debug {
                         by_path[path].push(now.saturating_sub(m.header.stamp_ns));
                         if path == 2 {
-                            eprintln!("event: stamp-due_us={:.1} {:?}", (m.header.stamp_ns as f64 - sub.wake_due_ns() as f64) / 1e3, sub.wake_state());
+                            eprintln!(
+                                "event: stamp-due_us={:.1} {:?}",
+                                (m.header.stamp_ns as f64 - sub.wake_due_ns() as f64) / 1e3,
+                                sub.wake_state()
+                            );
                         }
                     }
                     if !record(&m, now) {
@@ -379,10 +389,18 @@ fn receive(cli: &Cli, transport: &str) -> Result<()> {
                 }
             }
             if debug {
-                for (name, v) in ["polled", "late_wake", "event", "none"].iter().zip(by_path.iter_mut()) {
+                for (name, v) in ["polled", "late_wake", "event", "none"]
+                    .iter()
+                    .zip(by_path.iter_mut())
+                {
                     v.sort_unstable();
                     if !v.is_empty() {
-                        eprintln!("{name}: n={} median_us={:.1} p99_us={:.1}", v.len(), percentile(v, 50.0), percentile(v, 99.0));
+                        eprintln!(
+                            "{name}: n={} median_us={:.1} p99_us={:.1}",
+                            v.len(),
+                            percentile(v, 50.0),
+                            percentile(v, 99.0)
+                        );
                     }
                 }
             }
