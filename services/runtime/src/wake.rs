@@ -248,6 +248,10 @@ pub struct WakeStats {
     /// Paced epochs begun, and those that ended back on the event (slower, or over budget).
     pub paced_trials: u64,
     pub paced_refused: u64,
+    /// Waits that ended without a sample (timeout, or a wake-up with nothing there).
+    pub empty: u64,
+    /// Samples scored for their mode's epoch (the first after each successful wait).
+    pub scored: u64,
 }
 
 /// The recent values of a quantity and a high quantile of them: one outlier (a sleep the
@@ -383,6 +387,7 @@ impl PacedWaiter {
         };
         self.epoch_latency.push(at.saturating_sub(stamp_ns) as f64);
         self.epoch.0 += 1;
+        self.stats.scored += 1;
         let length = match self.mode {
             Mode::Event => self.config.event_epoch.saturating_mul(self.backoff),
             Mode::Paced => self.config.paced_epoch,
@@ -473,6 +478,8 @@ impl PacedWaiter {
         let found = self.wait_inner(timeout, has_sample, event_wait);
         if found {
             self.found_at = Some(monotonic_ns());
+        } else {
+            self.stats.empty += 1;
         }
         found
     }

@@ -406,6 +406,7 @@ fn receive(cli: &Cli, transport: &str) -> Result<()> {
             }
             wake = sub.wake_stats().map(|w| {
                 serde_json::json!({"polled": w.polled, "late_wake": w.late_wake, "event": w.event,
+                    "empty": w.empty, "scored": w.scored, "paced_trials": w.paced_trials, "paced_refused": w.paced_refused,
                     "polling_ms": w.polling_ns as f64 / 1e6})
             });
         }
