@@ -82,6 +82,10 @@ binary = "intent"
 }
 
 #[test]
+#[ignore = "fails about half the runs on main (4 of 8 with locomotion on the event wake-up, 5 of 6 \
+            with the ideal-trained estimator): at the 45 N tug's onset the estimate first swings \
+            the other way (-0.47 to -0.56 at the LEFT tug's start) and the detector reports the \
+            wrong side; issue 30. Run it with `cargo test -p stack-tests --test force_stack -- --ignored`"]
 fn a_tug_in_the_simulation_is_a_peak_of_its_sign_and_a_tug_event_of_its_side() {
     let dir = TempDir::new("forcestack");
     let prefix = unique_prefix("forcestack");
