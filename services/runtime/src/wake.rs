@@ -260,6 +260,7 @@ pub struct WakeStats {
 #[derive(Debug, Clone)]
 pub struct RecentQuantile {
     values: Vec<f64>,
+    sorted: Vec<f64>,
     next: usize,
     cached: f64,
     since_update: usize,
@@ -274,6 +275,7 @@ impl RecentQuantile {
     pub fn new(quantile: f64, initial: f64) -> Self {
         Self {
             values: Vec::with_capacity(Self::LEN),
+            sorted: Vec::with_capacity(Self::LEN),
             next: 0,
             cached: initial,
             since_update: 0,
@@ -291,10 +293,12 @@ impl RecentQuantile {
         self.since_update += 1;
         if self.since_update >= Self::EVERY || self.values.len() <= Self::EVERY {
             self.since_update = 0;
-            let mut sorted = self.values.clone();
-            sorted.sort_by(f64::total_cmp);
-            let rank = ((sorted.len() - 1) as f64 * self.quantile).round() as usize;
-            self.cached = sorted[rank];
+            // A kept buffer: this runs on the receive path, so no allocation there.
+            self.sorted.clear();
+            self.sorted.extend_from_slice(&self.values);
+            self.sorted.sort_unstable_by(f64::total_cmp);
+            let rank = ((self.sorted.len() - 1) as f64 * self.quantile).round() as usize;
+            self.cached = self.sorted[rank];
         }
     }
 
@@ -706,17 +710,22 @@ mod tests {
         assert_eq!(w.stats.polled, 0);
     }
 
-    #[test]
-    fn a_locked_waiter_finds_a_sample_by_polling_without_the_event() {
+    /// A waiter in `mode`, locked on a 500 Hz stream whose next sample is due 300 us from
+    /// now; and when that is (CLOCK_MONOTONIC ns).
+    fn locked_on_a_stream(mode: Mode) -> (PacedWaiter, u64) {
         let mut w = PacedWaiter::new(PacedConfig::default());
-        w.mode = Mode::Paced;
-        // A stream whose next sample is due 300 us from now.
-        let now = monotonic_ns();
-        let first = now - 20 * 2_000_000 + 300_000;
+        w.mode = mode;
+        let first = monotonic_ns() - 20 * 2_000_000 + 300_000;
         for i in 0..20 {
             w.clock.observe(first + i * 2_000_000, &w.config);
         }
-        let due = first + 20 * 2_000_000;
+        (w, first + 20 * 2_000_000)
+    }
+
+    #[test]
+    fn a_locked_waiter_finds_a_sample_by_polling_without_the_event() {
+        // A stream whose next sample is due 300 us from now.
+        let (mut w, due) = locked_on_a_stream(Mode::Paced);
         let got = w.wait(
             Duration::from_millis(100),
             || monotonic_ns() >= due,
@@ -729,13 +738,7 @@ mod tests {
 
     #[test]
     fn a_sample_that_misses_its_window_is_still_waited_for() {
-        let mut w = PacedWaiter::new(PacedConfig::default());
-        w.mode = Mode::Paced;
-        let now = monotonic_ns();
-        let first = now - 20 * 2_000_000 + 300_000;
-        for i in 0..20 {
-            w.clock.observe(first + i * 2_000_000, &w.config);
-        }
+        let (mut w, _) = locked_on_a_stream(Mode::Paced);
         let signalled = std::cell::Cell::new(false);
         let got = w.wait(
             Duration::from_millis(100),
@@ -805,12 +808,7 @@ mod tests {
 
     #[test]
     fn on_the_event_the_waiter_never_polls() {
-        let mut w = PacedWaiter::new(PacedConfig::default());
-        let now = monotonic_ns();
-        let first = now - 20 * 2_000_000 + 300_000;
-        for i in 0..20 {
-            w.clock.observe(first + i * 2_000_000, &w.config);
-        }
+        let (mut w, _) = locked_on_a_stream(Mode::Event);
         assert!(w.clock.locked(&w.config));
         let waited = std::cell::Cell::new(false);
         assert!(w.wait(

@@ -311,31 +311,24 @@ fn receive(cli: &Cli, transport: &str) -> Result<()> {
     let deadline = Instant::now() + Duration::from_secs(60);
     let mut wake = None;
     match transport {
-        "udp" => {
-            let sock = UdpSocket::bind(("127.0.0.1", cli.port))?;
-            sock.set_read_timeout(Some(Duration::from_secs(5)))?;
+        "udp" | "uds" => {
+            // Both block in recv: one loop over whichever socket.
+            let recv: Box<dyn Fn(&mut [u8]) -> std::io::Result<usize>> = if transport == "udp" {
+                let sock = UdpSocket::bind(("127.0.0.1", cli.port))?;
+                sock.set_read_timeout(Some(Duration::from_secs(5)))?;
+                Box::new(move |buf| sock.recv(buf))
+            } else {
+                let path = uds_path(&cli.prefix);
+                let _ = std::fs::remove_file(&path);
+                let sock = UnixDatagram::bind(&path)?;
+                sock.set_read_timeout(Some(Duration::from_secs(5)))?;
+                Box::new(move |buf| sock.recv(buf))
+            };
             writeln!(out, "ready")?;
             out.flush()?;
             let mut buf = [0u8; 1024];
             loop {
-                let n = sock.recv(&mut buf)?;
-                let now = monotonic_ns();
-                let m = LowState::from_bytes(&buf[..n])?;
-                if !record(&m, now) || Instant::now() > deadline {
-                    break;
-                }
-            }
-        }
-        "uds" => {
-            let path = uds_path(&cli.prefix);
-            let _ = std::fs::remove_file(&path);
-            let sock = UnixDatagram::bind(&path)?;
-            sock.set_read_timeout(Some(Duration::from_secs(5)))?;
-            writeln!(out, "ready")?;
-            out.flush()?;
-            let mut buf = [0u8; 1024];
-            loop {
-                let n = sock.recv(&mut buf)?;
+                let n = recv(&mut buf)?;
                 let now = monotonic_ns();
                 let m = LowState::from_bytes(&buf[..n])?;
                 if !record(&m, now) || Instant::now() > deadline {
