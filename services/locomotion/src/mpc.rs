@@ -2,7 +2,7 @@
 //! the single-rigid-body model, Jacobian-transpose torques for stance and swing legs.
 
 use ipc_types::{motor_mode, ForceEstimate, LowCmd, LowState, VelocityCommand};
-use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, UnitQuaternion, Vector2, Vector3};
 use robot_model::RobotModel;
 
 use crate::estimator::{foot_state, BaseEstimate, StateEstimator};
@@ -44,6 +44,127 @@ pub struct ModelBasedConfig {
     pub ki_height_roll_pitch: [f64; 3],
     pub integral_limit: [f64; 3],
     pub qp: ForceQpConfig,
+    pub recovery: PushRecoveryConfig,
+}
+
+/// What the controller does while it is being pushed: gains blended in by how hard the
+/// trunk is being pushed (the low-passed horizontal velocity error and the tilt, each ramped
+/// from a start to a full value; the level rises at once and decays over `release_s`), and
+/// step timing (a faster gait clock) and footholds that follow the level.
+///
+/// Off by default: every preset that held the paper's pushes fell in guided walks. The gains
+/// that hold a strong push (a stiff trunk, the QP's roll and pitch rows weighted up) hold a
+/// leash tug at the handle too, with the feet's sideways forces, and when the tug lets go
+/// those forces throw the trunk to the other side; faster steps rode that out in the first
+/// tuning walks, not in longer ones. The presets and their figures: docs/robustness.md,
+/// "Push recovery".
+#[derive(Debug, Clone, Copy)]
+pub struct PushRecoveryConfig {
+    pub velocity_error_start_m_s: f64,
+    pub velocity_error_full_m_s: f64,
+    pub tilt_start_rad: f64,
+    pub tilt_full_rad: f64,
+    /// The velocity error's low-pass time constant: the trot's own velocity estimate swings
+    /// by 0.3 m/s within a stride, which unfiltered held the level up through every walk.
+    pub filter_s: f64,
+    /// The roll error's weight beside the pitch's in the tilt (0.5: the authors' health
+    /// check allows twice the roll).
+    pub roll_tilt_scale: f64,
+    pub release_s: f64,
+    /// Orientation gains at full recovery (roll, pitch, yaw), as `kp_orientation`.
+    pub kp_orientation: [f64; 3],
+    pub kd_angular: [f64; 3],
+    /// The velocity loop's horizontal demand is capped at this over the level: a push's
+    /// metre-a-second error would otherwise ask for hundreds of newtons no friction cone
+    /// gives, and the QP trades the trunk's pitch for them.
+    pub max_horizontal_accel_m_s2: f64,
+    /// The QP's roll and pitch row weights at full recovery.
+    pub qp_roll_pitch_weight: [f64; 2],
+    /// Step timing: the gait's clock runs this much faster at full recovery (0.5: a 0.2 s
+    /// trot steps every 0.133 s), putting the feet under the pushed trunk sooner.
+    pub gait_speedup: f64,
+    /// Footholds at full recovery: the gain on the velocity error, in place of
+    /// `raibert_gain` (the capture point's is sqrt(height / g) = 0.17 s at 0.28 m).
+    pub raibert_gain: f64,
+}
+
+impl PushRecoveryConfig {
+    /// No recovery: the controller as shipped.
+    pub const OFF: Self = Self {
+        velocity_error_start_m_s: f64::INFINITY,
+        velocity_error_full_m_s: f64::INFINITY,
+        tilt_start_rad: f64::INFINITY,
+        tilt_full_rad: f64::INFINITY,
+        filter_s: 0.1,
+        roll_tilt_scale: 1.0,
+        release_s: 0.3,
+        kp_orientation: [1500.0, 300.0, 80.0],
+        kd_angular: [60.0, 25.0, 20.0],
+        max_horizontal_accel_m_s2: f64::INFINITY,
+        qp_roll_pitch_weight: [20.0, 20.0],
+        gait_speedup: 0.0,
+        raibert_gain: 0.3,
+    };
+
+    /// The stiff trunk while tilted: on the tuning pushes (hard, 300 seeds from 1001) 35
+    /// trials failed the tilt check against the shipped controller's 143, and 8 fell by
+    /// contact against 54; 3 falls in 12 tuning walks cut at 40 s (none without it).
+    pub const STIFFEN: Self = Self {
+        tilt_start_rad: 0.1,
+        tilt_full_rad: 0.2,
+        kp_orientation: [2000.0, 1000.0, 80.0],
+        kd_angular: [70.0, 45.0, 20.0],
+        qp_roll_pitch_weight: [50.0, 50.0],
+        ..Self::OFF
+    };
+
+    /// Faster steps while pushed, the gains as shipped: 126 tilt and 27 contact failures of
+    /// the 300 tuning pushes, no fall in 12 tuning walks cut at 40 s but 3 wrong turns (none
+    /// without it).
+    pub const QUICK_STEPS: Self = Self {
+        velocity_error_start_m_s: 0.3,
+        velocity_error_full_m_s: 0.6,
+        tilt_start_rad: 0.08,
+        tilt_full_rad: 0.15,
+        gait_speedup: 0.5,
+        ..Self::OFF
+    };
+
+    /// Both: the stiff trunk and faster steps, called by the velocity error as well as the
+    /// tilt. 45 tilt and 13 contact failures of the 300 tuning pushes, and no fall in the first
+    /// 12 tuning walks; but 4 falls and 23 collisions in 24 more (seed 6000; none without it).
+    pub const STIFFEN_AND_STEP: Self = Self {
+        velocity_error_start_m_s: 0.3,
+        velocity_error_full_m_s: 0.6,
+        tilt_start_rad: 0.08,
+        tilt_full_rad: 0.15,
+        kp_orientation: [2000.0, 1000.0, 80.0],
+        kd_angular: [70.0, 45.0, 20.0],
+        qp_roll_pitch_weight: [50.0, 50.0],
+        gait_speedup: 0.5,
+        ..Self::OFF
+    };
+
+    /// The level (0 to 1) this velocity error and tilt call for.
+    fn level(&self, velocity_error_m_s: f64, tilt_rad: f64) -> f64 {
+        let ramp = |x: f64, start: f64, full: f64| {
+            // NaN calls for nothing.
+            if x.is_nan() || x <= start {
+                0.0
+            } else if full > start {
+                ((x - start) / (full - start)).min(1.0)
+            } else {
+                1.0
+            }
+        };
+        let by_velocity = ramp(
+            velocity_error_m_s,
+            self.velocity_error_start_m_s,
+            self.velocity_error_full_m_s,
+        );
+        let by_tilt = ramp(tilt_rad, self.tilt_start_rad, self.tilt_full_rad);
+        by_velocity.max(by_tilt)
+    }
 }
 
 impl Default for ModelBasedConfig {
@@ -75,6 +196,8 @@ impl Default for ModelBasedConfig {
             ki_height_roll_pitch: [0.0, 2.0, 2.0],
             integral_limit: [0.03, 0.1, 0.1],
             qp: ForceQpConfig::default(),
+            // Off: every preset that held the pushes fell in guided walks (the type's doc).
+            recovery: PushRecoveryConfig::OFF,
         }
     }
 }
@@ -85,8 +208,9 @@ pub struct ModelBased {
     estimator: StateEstimator,
     t: f64,
     stance_prev: [bool; 4],
-    /// Foot position at lift-off in the yaw-aligned frame, and the time since.
-    liftoff: [(Vector3<f64>, f64); 4],
+    /// Foot position at lift-off in the yaw-aligned frame, the time since, and the swing's
+    /// progress on the gait's clock (which runs faster while pushed).
+    liftoff: [(Vector3<f64>, f64, f64); 4],
     yaw_des: Option<f64>,
     idle_s: f64,
     standing: bool,
@@ -97,6 +221,10 @@ pub struct ModelBased {
     inertia_body: Matrix3<f64>,
     /// Integrated height, roll and pitch errors (m s, rad s, rad s), scaled by the gains.
     integral: [f64; 3],
+    /// How hard the trunk is being pushed, 0 to 1: the blend toward `config.recovery`.
+    recovery: f64,
+    /// The horizontal velocity error (world frame, m/s), low-passed over `recovery.filter_s`.
+    velocity_error: Vector2<f64>,
 }
 
 fn yaw_rot(yaw: f64) -> UnitQuaternion<f64> {
@@ -111,7 +239,7 @@ impl ModelBased {
             estimator: StateEstimator::new(model),
             t: 0.0,
             stance_prev: [true; 4],
-            liftoff: [(Vector3::zeros(), 0.0); 4],
+            liftoff: [(Vector3::zeros(), 0.0, 0.0); 4],
             yaw_des: None,
             idle_s: 10.0,
             standing: true,
@@ -121,7 +249,14 @@ impl ModelBased {
             // The trunk dominates; the legs add to roll and yaw (rough single-rigid-body values).
             inertia_body: Matrix3::from_diagonal(&Vector3::new(0.07, 0.26, 0.27)),
             integral: [0.0; 3],
+            recovery: 0.0,
+            velocity_error: Vector2::zeros(),
         }
+    }
+
+    /// The push-recovery level now (0: walking as tuned, 1: full recovery).
+    pub fn recovery_level(&self) -> f64 {
+        self.recovery
     }
 
     fn phase_stance(&self) -> [bool; 4] {
@@ -219,7 +354,9 @@ impl Controller for ModelBased {
                 self.standing = true;
             }
         }
-        self.t += dt;
+        // Step timing: a pushed trunk steps faster (the level from the last step's estimate).
+        let clock_rate = 1.0 + c.recovery.gait_speedup * self.recovery;
+        self.t += dt * clock_rate;
         let stance = self.phase_stance();
         let est = self.estimator.update(s, stance, dt);
         self.last = Some(est);
@@ -239,6 +376,42 @@ impl Controller for ModelBased {
         let v = est.velocity_world;
         let r_des = yaw_rot(yaw + yaw_err);
         let e = h.inverse() * (r_des * r.inverse()).scaled_axis();
+        // The trot's own velocity estimate swings by 0.3 m/s within a stride (the feet's
+        // impacts): the error is low-passed before it may call a push.
+        let smoothing = (dt / c.recovery.filter_s.max(dt)).min(1.0);
+        let error_now = (v - v_des).xy();
+        let error_now = if error_now.iter().all(|x| x.is_finite()) {
+            error_now
+        } else {
+            Vector2::zeros()
+        };
+        self.velocity_error += (error_now - self.velocity_error) * smoothing;
+        // Roll and pitch on one scale: the authors' health check allows twice the roll.
+        let tilt = (c.recovery.roll_tilt_scale * e.x.abs()).max(e.y.abs());
+        let pushed_by = c.recovery.level(self.velocity_error.norm(), tilt);
+        let held = self.recovery * (-dt / c.recovery.release_s.max(1e-3)).exp();
+        self.recovery = if pushed_by.is_finite() {
+            pushed_by.max(held)
+        } else {
+            held
+        };
+        if self.recovery < 1e-3 {
+            self.recovery = 0.0;
+        }
+        let level = self.recovery;
+        let blend = |a: f64, b: f64| a + (b - a) * level;
+        let kp_orientation: [f64; 3] =
+            core::array::from_fn(|i| blend(c.kp_orientation[i], c.recovery.kp_orientation[i]));
+        let kd_angular: [f64; 3] =
+            core::array::from_fn(|i| blend(c.kd_angular[i], c.recovery.kd_angular[i]));
+        let raibert_gain = blend(c.raibert_gain, c.recovery.raibert_gain);
+        let mut qp_config = c.qp;
+        for (w, full) in qp_config.weights[3..5]
+            .iter_mut()
+            .zip(c.recovery.qp_roll_pitch_weight)
+        {
+            *w = blend(*w, full);
+        }
         let errors = [c.body_height_m - est.height_m, e.x, e.y];
         for (((integral, error), ki), limit) in self
             .integral
@@ -249,11 +422,25 @@ impl Controller for ModelBased {
         {
             *integral = (*integral + ki * error * dt).clamp(-limit, limit);
         }
-        let a_des = Vector3::new(
+        let mut a_des = Vector3::new(
             c.kd_velocity[0] * (v_des.x - v.x),
             c.kd_velocity[1] * (v_des.y - v.y),
             c.kp_height * (errors[0] + self.integral[0]) + c.kd_velocity[2] * (0.0 - v.z),
         );
+        if level > 0.0 {
+            // The cap tightens with the level, from none at 0 (1/cap blends linearly).
+            let cap = c.recovery.max_horizontal_accel_m_s2;
+            let horizontal = a_des.xy().norm();
+            let limit = if cap > 0.0 {
+                cap / level
+            } else {
+                f64::INFINITY
+            };
+            if horizontal > limit {
+                a_des.x *= limit / horizontal;
+                a_des.y *= limit / horizontal;
+            }
+        }
         let force = (a_des + Vector3::new(0.0, 0.0, 9.81)) * self.mass;
         let w = est.angular_velocity_world;
         // Orientation error as a rotation vector in the world frame (level, heading yaw_des):
@@ -264,9 +451,9 @@ impl Controller for ModelBased {
         // turning at 0.3 rad/s, a fall in the navigation evaluation).
         let w_h = h.inverse() * w;
         let alpha = h * Vector3::new(
-            c.kp_orientation[0] * (e.x + self.integral[1]) + c.kd_angular[0] * (0.0 - w_h.x),
-            c.kp_orientation[1] * (e.y + self.integral[2]) + c.kd_angular[1] * (0.0 - w_h.y),
-            c.kp_orientation[2] * e.z + c.kd_angular[2] * (cmd[2] - w_h.z),
+            kp_orientation[0] * (e.x + self.integral[1]) + kd_angular[0] * (0.0 - w_h.x),
+            kp_orientation[1] * (e.y + self.integral[2]) + kd_angular[1] * (0.0 - w_h.y),
+            kp_orientation[2] * e.z + kd_angular[2] * (cmd[2] - w_h.z),
         );
         let rm = r.to_rotation_matrix();
         let inertia_world = rm.matrix() * self.inertia_body * rm.matrix().transpose();
@@ -277,7 +464,7 @@ impl Controller for ModelBased {
             (0..4).map(|leg| foot_state(&self.model, s, leg)).collect();
         let stance_legs: Vec<usize> = (0..4).filter(|l| stance[*l]).collect();
         let rel: Vec<Vector3<f64>> = stance_legs.iter().map(|l| r * feet_body[*l].0).collect();
-        let forces = qp::solve(&c.qp, &rel, &wrench).unwrap_or_else(|| {
+        let forces = qp::solve(&qp_config, &rel, &wrench).unwrap_or_else(|| {
             rel.iter()
                 .map(|_| Vector3::new(0.0, 0.0, self.mass * 9.81 / rel.len().max(1) as f64))
                 .collect()
@@ -288,7 +475,7 @@ impl Controller for ModelBased {
             kd_nm_s_per_rad: [c.joint_kd as f32; 12],
             ..Default::default()
         };
-        let stance_time = c.gait_period_s * c.duty;
+        let stance_time = c.gait_period_s * c.duty / clock_rate;
         let swing_time = c.gait_period_s * (1.0 - c.duty);
         for leg in 0..4 {
             let q = [
@@ -311,19 +498,22 @@ impl Controller for ModelBased {
                 let roll_pitch = h.inverse() * r;
                 let p_h = roll_pitch * p_b;
                 if self.stance_prev[leg] {
-                    self.liftoff[leg] = (p_h, 0.0);
+                    self.liftoff[leg] = (p_h, 0.0, 0.0);
                 }
-                let (p0, t0) = self.liftoff[leg];
+                let (p0, t0, clock0) = self.liftoff[leg];
                 let t_sw = t0 + dt;
+                // On the gait's clock, so a faster step still ends on the ground.
+                let clock_sw = clock0 + dt * clock_rate;
                 self.liftoff[leg].1 = t_sw;
-                let sph = (t_sw / swing_time).clamp(0.0, 1.0);
+                self.liftoff[leg].2 = clock_sw;
+                let sph = (clock_sw / swing_time).clamp(0.0, 1.0);
                 let v_h = h.inverse() * v;
                 let v_cmd_h = Vector3::new(cmd[0], cmd[1], 0.0);
                 let shoulder = self.shoulder(leg);
                 // Turning: the shoulder moves along a circle.
                 let turn = Vector3::new(-shoulder.y, shoulder.x, 0.0) * cmd[2] * stance_time / 2.0;
                 let target =
-                    shoulder + v_h * (stance_time / 2.0) + (v_h - v_cmd_h) * c.raibert_gain + turn;
+                    shoulder + v_h * (stance_time / 2.0) + (v_h - v_cmd_h) * raibert_gain + turn;
                 // The lift-off point is fixed in the world: in the trunk's yaw frame it slides
                 // back with the trunk's velocity and turns against its yaw rate.
                 let turned = yaw_rot(-w.z * t_sw) * p0;
@@ -361,4 +551,28 @@ fn ipc_yaw_wrap(a: f64) -> f64 {
         a += 2.0 * std::f64::consts::PI;
     }
     a
+}
+
+#[cfg(test)]
+mod tests {
+    use super::PushRecoveryConfig;
+
+    #[test]
+    fn the_recovery_level_ramps_between_start_and_full() {
+        let r = PushRecoveryConfig {
+            velocity_error_start_m_s: 0.3,
+            velocity_error_full_m_s: 0.5,
+            tilt_start_rad: 0.1,
+            tilt_full_rad: 0.2,
+            ..PushRecoveryConfig::OFF
+        };
+        assert_eq!(r.level(0.2, 0.05), 0.0);
+        assert!((r.level(0.4, 0.0) - 0.5).abs() < 1e-12);
+        assert!((r.level(0.0, 0.125) - 0.25).abs() < 1e-12);
+        // The larger of the two calls.
+        assert!((r.level(0.4, 0.175) - 0.75).abs() < 1e-12);
+        assert_eq!(r.level(2.0, 0.0), 1.0);
+        assert_eq!(r.level(f64::NAN, f64::NAN), 0.0);
+        assert_eq!(PushRecoveryConfig::OFF.level(10.0, 3.0), 0.0);
+    }
 }

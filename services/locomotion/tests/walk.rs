@@ -467,3 +467,99 @@ mod learned {
         }
     }
 }
+
+/// Largest push-recovery level over a 0.5 m/s trot on the realistic actuators, and the share
+/// of its steps with any recovery at all, from 1 s to 4 s; then the level reached while a
+/// sideways push `push_n` acts on the trunk from 4 s for 0.3 s, the largest |roll| or
+/// |pitch| from then on, and whether it fell.
+fn recovery_levels(config: ModelBasedConfig, push_n: f64) -> (f64, f64, f64, f64, bool) {
+    let model = a1();
+    let trial = sim::Condition::Actuator.trial(2);
+    let mut robot = SimRobot::new(&model, trial.physics);
+    let mut sensors = Sensors::new(
+        SensorNoise::default(),
+        rand_chacha::ChaCha8Rng::seed_from_u64(2),
+    );
+    let mut ctrl = ModelBased::new(&model, config);
+    let dt = robot.config().dt_s;
+    robot.settle_in_default_pose(0.5);
+    let command = VelocityCommand {
+        vx_m_s: 0.5,
+        ..Default::default()
+    };
+    let (mut walking_peak, mut engaged, mut walking_steps, mut pushed_peak) =
+        (0.0f64, 0, 0, 0.0f64);
+    let mut fell = false;
+    let mut pushed_tilt = 0.0f64;
+    for i in 0..(6.0 / dt) as usize {
+        let t = i as f64 * dt;
+        let push = (4.0..4.3).contains(&t);
+        robot.set_external_force(nalgebra::Vector3::new(
+            0.0,
+            if push { push_n } else { 0.0 },
+            0.0,
+        ));
+        let s = sensors.low_state(&robot);
+        let cmd = ctrl.step(&s, &command, None, dt);
+        robot.step_low_cmd(&cmd);
+        fell |= robot.non_foot_contact();
+        let level = ctrl.recovery_level();
+        assert!((0.0..=1.0).contains(&level), "level {level}");
+        if (1.0..4.0).contains(&t) {
+            walking_peak = walking_peak.max(level);
+            engaged += (level > 0.0) as usize;
+            walking_steps += 1;
+        } else if t >= 4.0 {
+            pushed_peak = pushed_peak.max(level);
+            let (roll, pitch, _) = robot.base().orientation.euler_angles();
+            pushed_tilt = pushed_tilt.max(roll.abs()).max(pitch.abs());
+        }
+    }
+    (
+        walking_peak,
+        engaged as f64 / walking_steps as f64,
+        pushed_peak,
+        pushed_tilt,
+        fell,
+    )
+}
+
+#[test]
+fn push_recovery_stays_out_of_a_plain_trot_and_answers_a_push() {
+    // The trot's own velocity estimate swings by 0.3 m/s within a stride: before the error
+    // was low-passed it held the recovery at 0.8 through every walk, the stiff gains always
+    // on (which falls in the guided walk's turns).
+    // Off in the shipped controller (it fell in guided walks); the preset that held pushes best.
+    let with_recovery = ModelBasedConfig {
+        recovery: locomotion::mpc::PushRecoveryConfig::STIFFEN_AND_STEP,
+        ..ModelBasedConfig::default()
+    };
+    let (walking_peak, engaged, pushed_peak, tilt, fell) = recovery_levels(with_recovery, 90.0);
+    eprintln!(
+        "push recovery: walking peak {walking_peak:.2}, engaged {:.1}% of the walk; \
+         under a 90 N sideways push {pushed_peak:.2}, fell {fell}",
+        100.0 * engaged
+    );
+    assert!(
+        walking_peak < 0.5,
+        "a plain trot called a push: level {walking_peak:.2}"
+    );
+    assert!(
+        engaged < 0.05,
+        "recovery engaged in {:.1}% of a plain trot",
+        100.0 * engaged
+    );
+    assert!(
+        pushed_peak > 0.9,
+        "a 90 N push reached level {pushed_peak:.2}"
+    );
+    assert!(!fell, "fell under a 90 N push with the recovery");
+    // Switched off (as shipped), the level never leaves zero, push or not.
+    let (peak, _, pushed, tilt_off, fell_off) = recovery_levels(ModelBasedConfig::default(), 90.0);
+    eprintln!("peak tilt under the push: {tilt:.3} rad with the recovery, {tilt_off:.3} without (fell {fell_off})");
+    assert_eq!((peak, pushed), (0.0, 0.0));
+    assert!(
+        tilt < 0.7 * tilt_off,
+        "the recovery held the push to {tilt:.3} rad of tilt, {tilt_off:.3} without it"
+    );
+}

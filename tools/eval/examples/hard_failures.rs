@@ -119,6 +119,48 @@ fn tuned(mut c: locomotion::mpc::ModelBasedConfig) -> locomotion::mpc::ModelBase
             *field = [v[0], v[1], v[2]];
         }
     }
+    // A push-recovery preset to start from (MB_REC=off|stiffen|quick-steps|both; default
+    // off, as shipped), then its fields.
+    use locomotion::mpc::PushRecoveryConfig as Recovery;
+    match std::env::var("MB_REC").as_deref() {
+        Ok("off") | Err(_) => c.recovery = Recovery::OFF,
+        Ok("stiffen") => c.recovery = Recovery::STIFFEN,
+        Ok("quick-steps") => c.recovery = Recovery::QUICK_STEPS,
+        Ok("both") => c.recovery = Recovery::STIFFEN_AND_STEP,
+        Ok(other) => panic!("MB_REC={other}: off, stiffen, quick-steps or both"),
+    }
+    let r = &mut c.recovery;
+    if let Some(v) = values("REC_V") {
+        (r.velocity_error_start_m_s, r.velocity_error_full_m_s) = (v[0], v[1]);
+    }
+    if let Some(v) = values("REC_TILT") {
+        (r.tilt_start_rad, r.tilt_full_rad) = (v[0], v[1]);
+    }
+    for (k, field) in [
+        ("REC_RELEASE", &mut r.release_s),
+        ("REC_FILTER", &mut r.filter_s),
+        ("REC_CAP", &mut r.max_horizontal_accel_m_s2),
+        ("REC_SPEEDUP", &mut r.gait_speedup),
+        ("REC_RAIBERT", &mut r.raibert_gain),
+    ] {
+        if let Some(v) = values(k) {
+            *field = v[0];
+        }
+    }
+    if let Some(v) = values("REC_ROLL_SCALE") {
+        r.roll_tilt_scale = v[0];
+    }
+    if let Some(v) = values("REC_W") {
+        r.qp_roll_pitch_weight = [v[0], v[1]];
+    }
+    for (k, field) in [
+        ("REC_KP_ORI", &mut r.kp_orientation),
+        ("REC_KD_ANG", &mut r.kd_angular),
+    ] {
+        if let Some(v) = values(k) {
+            *field = [v[0], v[1], v[2]];
+        }
+    }
     if let Some(v) = values("W_TORQUE") {
         c.qp.weights[3] = v[0];
         c.qp.weights[4] = v[0];
