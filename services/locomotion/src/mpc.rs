@@ -52,12 +52,12 @@ pub struct ModelBasedConfig {
 /// from a start to a full value; the level rises at once and decays over `release_s`), and
 /// step timing (a faster gait clock) and footholds that follow the level.
 ///
-/// Off by default: every preset that held the paper's pushes fell in guided walks. The gains
-/// that hold a strong push (a stiff trunk, the QP's roll and pitch rows weighted up) hold a
-/// leash tug at the handle too, with the feet's sideways forces, and when the tug lets go
-/// those forces throw the trunk to the other side; faster steps rode that out in the first
-/// tuning walks, not in longer ones. The presets and their figures: docs/robustness.md,
-/// "Push recovery".
+/// Shipped as `PITCHED`: called by the pitch alone. The gains that hold a strong push (a
+/// stiff trunk, the QP's roll and pitch rows weighted up) hold a leash tug at the handle too
+/// when the roll or the velocity error calls them, with the feet's sideways forces, and when
+/// the tug lets go those forces throw the trunk to the other side: every such preset fell in
+/// guided walks. A tug barely pitches the trunk. The presets and their figures:
+/// docs/robustness.md, "Push recovery".
 #[derive(Debug, Clone, Copy)]
 pub struct PushRecoveryConfig {
     pub velocity_error_start_m_s: f64,
@@ -145,6 +145,17 @@ impl PushRecoveryConfig {
         ..Self::OFF
     };
 
+    /// Shipped: `STIFFEN_AND_STEP` called by the pitch error alone (0.08 to 0.15 rad), which a
+    /// tug at the handle does not raise: 96 tilt and 27 contact failures of the 300 tuning
+    /// pushes (143 and 54 without), and the 36 tuning walks as without it (12 of 12 and 22
+    /// of 24 reached, no falls, no collisions).
+    pub const PITCHED: Self = Self {
+        velocity_error_start_m_s: f64::INFINITY,
+        velocity_error_full_m_s: f64::INFINITY,
+        roll_tilt_scale: 0.0,
+        ..Self::STIFFEN_AND_STEP
+    };
+
     /// The level (0 to 1) this velocity error and tilt call for.
     fn level(&self, velocity_error_m_s: f64, tilt_rad: f64) -> f64 {
         let ramp = |x: f64, start: f64, full: f64| {
@@ -196,8 +207,9 @@ impl Default for ModelBasedConfig {
             ki_height_roll_pitch: [0.0, 2.0, 2.0],
             integral_limit: [0.03, 0.1, 0.1],
             qp: ForceQpConfig::default(),
-            // Off: every preset that held the pushes fell in guided walks (the type's doc).
-            recovery: PushRecoveryConfig::OFF,
+            // Called by the pitch alone: the presets the roll or the velocity error call
+            // also answer a leash tug, and fell in guided walks (the type's doc).
+            recovery: PushRecoveryConfig::PITCHED,
         }
     }
 }

@@ -529,7 +529,7 @@ fn push_recovery_stays_out_of_a_plain_trot_and_answers_a_push() {
     // The trot's own velocity estimate swings by 0.3 m/s within a stride: before the error
     // was low-passed it held the recovery at 0.8 through every walk, the stiff gains always
     // on (which falls in the guided walk's turns).
-    // Off in the shipped controller (it fell in guided walks); the preset that held pushes best.
+    // The preset that held pushes best (not shipped: it fell in guided walks).
     let with_recovery = ModelBasedConfig {
         recovery: locomotion::mpc::PushRecoveryConfig::STIFFEN_AND_STEP,
         ..ModelBasedConfig::default()
@@ -554,8 +554,12 @@ fn push_recovery_stays_out_of_a_plain_trot_and_answers_a_push() {
         "a 90 N push reached level {pushed_peak:.2}"
     );
     assert!(!fell, "fell under a 90 N push with the recovery");
-    // Switched off (as shipped), the level never leaves zero, push or not.
-    let (peak, _, pushed, tilt_off, fell_off) = recovery_levels(ModelBasedConfig::default(), 90.0);
+    // Switched off, the level never leaves zero, push or not.
+    let off = ModelBasedConfig {
+        recovery: locomotion::mpc::PushRecoveryConfig::OFF,
+        ..ModelBasedConfig::default()
+    };
+    let (peak, _, pushed, tilt_off, fell_off) = recovery_levels(off, 90.0);
     eprintln!("peak tilt under the push: {tilt:.3} rad with the recovery, {tilt_off:.3} without (fell {fell_off})");
     assert_eq!((peak, pushed), (0.0, 0.0));
     assert!(

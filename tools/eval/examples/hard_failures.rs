@@ -119,15 +119,16 @@ fn tuned(mut c: locomotion::mpc::ModelBasedConfig) -> locomotion::mpc::ModelBase
             *field = [v[0], v[1], v[2]];
         }
     }
-    // A push-recovery preset to start from (MB_REC=off|stiffen|quick-steps|both; default
-    // off, as shipped), then its fields.
+    // A push-recovery preset to start from (MB_REC=off|stiffen|quick-steps|both|pitched;
+    // default the shipped, pitched), then its fields.
     use locomotion::mpc::PushRecoveryConfig as Recovery;
     match std::env::var("MB_REC").as_deref() {
-        Ok("off") | Err(_) => c.recovery = Recovery::OFF,
+        Ok("off") => c.recovery = Recovery::OFF,
+        Ok("pitched") | Err(_) => c.recovery = Recovery::PITCHED,
         Ok("stiffen") => c.recovery = Recovery::STIFFEN,
         Ok("quick-steps") => c.recovery = Recovery::QUICK_STEPS,
         Ok("both") => c.recovery = Recovery::STIFFEN_AND_STEP,
-        Ok(other) => panic!("MB_REC={other}: off, stiffen, quick-steps or both"),
+        Ok(other) => panic!("MB_REC={other}: off, stiffen, quick-steps, both or pitched"),
     }
     let r = &mut c.recovery;
     if let Some(v) = values("REC_V") {
