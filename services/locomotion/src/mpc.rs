@@ -388,8 +388,7 @@ impl Controller for ModelBased {
         let v = est.velocity_world;
         let r_des = yaw_rot(yaw + yaw_err);
         let e = h.inverse() * (r_des * r.inverse()).scaled_axis();
-        // The trot's own velocity estimate swings by 0.3 m/s within a stride (the feet's
-        // impacts): the error is low-passed before it may call a push.
+        // Low-passed before it may call a push (`PushRecoveryConfig::filter_s`).
         let smoothing = (dt / c.recovery.filter_s.max(dt)).min(1.0);
         let error_now = (v - v_des).xy();
         let error_now = if error_now.iter().all(|x| x.is_finite()) {

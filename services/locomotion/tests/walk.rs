@@ -194,31 +194,63 @@ fn walks_forward_at_one_metre_per_second() {
     assert_tracks([1.0, 0.0, 0.0], &[4]);
 }
 
+/// A 0.5 m/s trot on the realistic actuators (joint friction, the torque-speed envelope, the
+/// rotor), settled in the default pose, one control step at a time.
+struct RealisticTrot {
+    robot: SimRobot,
+    sensors: Sensors,
+    ctrl: ModelBased,
+    command: VelocityCommand,
+    dt: f64,
+}
+
+impl RealisticTrot {
+    fn new(config: ModelBasedConfig, seed: u64) -> Self {
+        let model = a1();
+        let trial = sim::Condition::Actuator.trial(seed);
+        let mut robot = SimRobot::new(&model, trial.physics);
+        let sensors = Sensors::new(
+            SensorNoise::default(),
+            rand_chacha::ChaCha8Rng::seed_from_u64(seed),
+        );
+        let ctrl = ModelBased::new(&model, config);
+        let dt = robot.config().dt_s;
+        robot.settle_in_default_pose(0.5);
+        let command = VelocityCommand {
+            vx_m_s: 0.5,
+            ..Default::default()
+        };
+        Self {
+            robot,
+            sensors,
+            ctrl,
+            command,
+            dt,
+        }
+    }
+
+    fn step(&mut self) {
+        let s = self.sensors.low_state(&self.robot);
+        let cmd = self.ctrl.step(&s, &self.command, None, self.dt);
+        self.robot.step_low_cmd(&cmd);
+    }
+}
+
 /// Mean and largest |pitch| of a 6 s trot at 0.5 m/s on the realistic actuators (joint
 /// friction, the torque-speed envelope, the rotor), measured after the first 3 s.
 fn pitch_on_realistic_actuators(config: ModelBasedConfig) -> (f64, f64) {
-    let model = a1();
-    let trial = sim::Condition::Actuator.trial(1);
-    let mut robot = SimRobot::new(&model, trial.physics);
-    let mut sensors = Sensors::new(
-        SensorNoise::default(),
-        rand_chacha::ChaCha8Rng::seed_from_u64(1),
-    );
-    let mut ctrl = ModelBased::new(&model, config);
-    let dt = robot.config().dt_s;
-    robot.settle_in_default_pose(0.5);
-    let command = VelocityCommand {
-        vx_m_s: 0.5,
-        ..Default::default()
-    };
+    let mut trot = RealisticTrot::new(config, 1);
+    let dt = trot.dt;
     let (mut sum, mut n, mut peak) = (0.0, 0, 0.0f64);
     for i in 0..(6.0 / dt) as usize {
-        let s = sensors.low_state(&robot);
-        let cmd = ctrl.step(&s, &command, None, dt);
-        robot.step_low_cmd(&cmd);
-        assert!(!robot.non_foot_contact(), "fell at {:.2} s", i as f64 * dt);
+        trot.step();
+        assert!(
+            !trot.robot.non_foot_contact(),
+            "fell at {:.2} s",
+            i as f64 * dt
+        );
         if i as f64 * dt > 3.0 {
-            let (_, pitch, _) = robot.base().orientation.euler_angles();
+            let (_, pitch, _) = trot.robot.base().orientation.euler_angles();
             sum += pitch;
             n += 1;
             peak = peak.max(pitch.abs());
@@ -473,20 +505,8 @@ mod learned {
 /// sideways push `push_n` acts on the trunk from 4 s for 0.3 s, the largest |roll| or
 /// |pitch| from then on, and whether it fell.
 fn recovery_levels(config: ModelBasedConfig, push_n: f64) -> (f64, f64, f64, f64, bool) {
-    let model = a1();
-    let trial = sim::Condition::Actuator.trial(2);
-    let mut robot = SimRobot::new(&model, trial.physics);
-    let mut sensors = Sensors::new(
-        SensorNoise::default(),
-        rand_chacha::ChaCha8Rng::seed_from_u64(2),
-    );
-    let mut ctrl = ModelBased::new(&model, config);
-    let dt = robot.config().dt_s;
-    robot.settle_in_default_pose(0.5);
-    let command = VelocityCommand {
-        vx_m_s: 0.5,
-        ..Default::default()
-    };
+    let mut trot = RealisticTrot::new(config, 2);
+    let dt = trot.dt;
     let (mut walking_peak, mut engaged, mut walking_steps, mut pushed_peak) =
         (0.0f64, 0, 0, 0.0f64);
     let mut fell = false;
@@ -494,16 +514,14 @@ fn recovery_levels(config: ModelBasedConfig, push_n: f64) -> (f64, f64, f64, f64
     for i in 0..(6.0 / dt) as usize {
         let t = i as f64 * dt;
         let push = (4.0..4.3).contains(&t);
-        robot.set_external_force(nalgebra::Vector3::new(
+        trot.robot.set_external_force(nalgebra::Vector3::new(
             0.0,
             if push { push_n } else { 0.0 },
             0.0,
         ));
-        let s = sensors.low_state(&robot);
-        let cmd = ctrl.step(&s, &command, None, dt);
-        robot.step_low_cmd(&cmd);
-        fell |= robot.non_foot_contact();
-        let level = ctrl.recovery_level();
+        trot.step();
+        fell |= trot.robot.non_foot_contact();
+        let level = trot.ctrl.recovery_level();
         assert!((0.0..=1.0).contains(&level), "level {level}");
         if (1.0..4.0).contains(&t) {
             walking_peak = walking_peak.max(level);
@@ -511,7 +529,7 @@ fn recovery_levels(config: ModelBasedConfig, push_n: f64) -> (f64, f64, f64, f64
             walking_steps += 1;
         } else if t >= 4.0 {
             pushed_peak = pushed_peak.max(level);
-            let (roll, pitch, _) = robot.base().orientation.euler_angles();
+            let (roll, pitch, _) = trot.robot.base().orientation.euler_angles();
             pushed_tilt = pushed_tilt.max(roll.abs()).max(pitch.abs());
         }
     }

@@ -143,13 +143,11 @@ fn tuned(mut c: locomotion::mpc::ModelBasedConfig) -> locomotion::mpc::ModelBase
         ("REC_CAP", &mut r.max_horizontal_accel_m_s2),
         ("REC_SPEEDUP", &mut r.gait_speedup),
         ("REC_RAIBERT", &mut r.raibert_gain),
+        ("REC_ROLL_SCALE", &mut r.roll_tilt_scale),
     ] {
         if let Some(v) = values(k) {
             *field = v[0];
         }
-    }
-    if let Some(v) = values("REC_ROLL_SCALE") {
-        r.roll_tilt_scale = v[0];
     }
     if let Some(v) = values("REC_W") {
         r.qp_roll_pitch_weight = [v[0], v[1]];
