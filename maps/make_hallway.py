@@ -112,7 +112,7 @@ def exit_yaml(target):
 
 
 lines = [
-    "# Decision points of hallway.yaml, written by make_hallway.py (see services/map/src/decisions.rs",
+    "# Decision points of hallway.yaml, written by make_hallway.py (see crates/occupancy-map/src/decisions.rs",
     "# for the format). Headings in degrees, map frame: 0 east, 90 north, 180 west, -90 south.",
     "map: hallway.yaml",
     "points:",

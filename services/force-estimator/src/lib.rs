@@ -2,54 +2,20 @@
 //! states at 50 Hz, through a 1-D CNN, give the velocity a tug pushes the trunk with; its
 //! lateral value peaks when the person tugs the leash left (positive) or right (negative).
 //!
-//! - [`cnn::ForceCnn`]: the network's forward pass, weights from safetensors.
-//! - [`StateSampler`] (from `locomotion::policy`): the 42-value state at 50 Hz from LowState,
-//!   the last LowCmd and the velocity command; training and the process both use it, so what
-//!   is trained is what runs.
+//! - [`ForceCnn`], [`StateWindow`], [`StateSampler`] (the `neural-net` crate's): the
+//!   network's forward pass, the 25-state window, the 42-value state at 50 Hz from LowState,
+//!   the last LowCmd and the velocity command; training and the process both use them, so
+//!   what is trained is what runs.
 //! - [`Estimator`]: sampler + history + network: the process's logic without IPC.
 //! - [`manifest::Manifest`]: what the training tool writes beside the weights.
 //! - [`pairing`]: which estimator a learned policy was trained with, and the refusal of any other.
 
-pub mod cnn;
 pub mod manifest;
 pub mod pairing;
 
-use std::collections::VecDeque;
-
 use ipc_types::{ForceEstimate, LowCmd, LowState, VelocityCommand};
-pub use locomotion::policy::StateSampler;
-use locomotion::policy::STATE_LEN;
-
-pub use cnn::{ForceCnn, HISTORY};
-
-/// The last `HISTORY` states, oldest first.
-#[derive(Debug, Clone, Default)]
-pub struct History {
-    states: VecDeque<[f32; STATE_LEN]>,
-}
-
-impl History {
-    pub fn push(&mut self, s: [f32; STATE_LEN]) {
-        if self.states.len() == HISTORY {
-            self.states.pop_front();
-        }
-        self.states.push_back(s);
-    }
-
-    pub fn is_full(&self) -> bool {
-        self.states.len() == HISTORY
-    }
-
-    pub fn clear(&mut self) {
-        self.states.clear();
-    }
-
-    /// The window, oldest first, once full.
-    pub fn window(&self) -> Option<[[f32; STATE_LEN]; HISTORY]> {
-        self.is_full()
-            .then(|| core::array::from_fn(|i| self.states[i]))
-    }
-}
+pub use neural_net::observation::StateSampler;
+pub use neural_net::{ForceCnn, StateWindow, HISTORY};
 
 /// A longer silence of robot/low_state (500 Hz) breaks the window: the states on either side
 /// are not one history (an estimator stopped and continued, a robot side that paused).
@@ -63,7 +29,7 @@ pub const MAX_COMMAND_GAP_NS: u64 = 50_000_000;
 pub struct Estimator {
     pub cnn: ForceCnn,
     sampler: StateSampler,
-    history: History,
+    history: StateWindow,
     pub rejected_inputs: u64,
     /// After commands resume from a gap, estimates stay invalid this long past the window's
     /// refill (0: only the refill).
@@ -80,7 +46,7 @@ impl Estimator {
         Self {
             cnn,
             sampler: StateSampler::new(default_pose),
-            history: History::default(),
+            history: StateWindow::default(),
             rejected_inputs: 0,
             settle_after_command_gap_ns: 1_000_000_000,
             last_state_ns: None,

@@ -4,8 +4,9 @@
 use std::collections::HashMap;
 
 use candle_core::{Device, Tensor};
-use force_estimator::cnn::{tensor_shapes, WeightsError, CONVS, HISTORY};
 use force_estimator::ForceCnn;
+use neural_net::cnn::{tensor_shapes, CONVS, HISTORY};
+use neural_net::WeightsError;
 
 fn pseudo(n: usize, seed: u64, scale: f32) -> Vec<f32> {
     let mut s = seed

@@ -11,10 +11,10 @@
 //! The chosen way is checked again on reaching the point, where the robot sees into it.
 
 use ipc_types::{tug, NavGoal, TugEvent};
+use occupancy_map::costmap::{CostParams, CostToGo, Costmap};
 use occupancy_map::decisions::{Choice, DecisionMap, Target};
 use occupancy_map::OccupancyMap;
-use planner::costmap::{CostParams, CostToGo, Costmap};
-use planner::Pose;
+use occupancy_map::Pose;
 use serde::Deserialize;
 
 use crate::tug::Side;

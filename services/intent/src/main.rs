@@ -13,7 +13,7 @@ use ipc_runtime::{logging, HealthReporter, Ipc, LoopStats};
 use ipc_types::{pose_status, topics, tug, HealthState};
 use occupancy_map::decisions::DecisionMap;
 use occupancy_map::OccupancyMap;
-use planner::Pose;
+use occupancy_map::Pose;
 use tracing::{info, warn};
 
 /// Human intent: runs the paper's tug detector (peak detection at 2 Hz over the last 200

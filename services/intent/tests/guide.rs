@@ -6,8 +6,8 @@ use intent::guide::{Guide, GuideConfig, Phase};
 use intent::Side;
 use ipc_types::{tug, LidarScan, TugEvent};
 use occupancy_map::decisions::DecisionMap;
+use occupancy_map::Pose;
 use occupancy_map::{Cell, OccupancyMap};
-use planner::Pose;
 
 fn hallway() -> (OccupancyMap, DecisionMap) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");

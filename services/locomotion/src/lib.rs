@@ -6,8 +6,8 @@
 //!   footholds, stance forces from a convex QP on the single-rigid-body model (clarabel),
 //!   Jacobian-transpose torques, and a base state estimate from leg kinematics and the IMU.
 //!
-//! - [`policy`]: the learned policy's runtime (observation, MLPs, actions to PD targets);
-//!   weights from safetensors or, through [`onnx`], from ONNX.
+//! - [`policy`]: the learned policy's controller (its networks and layout are the
+//!   `neural-net` crate's: weights from safetensors or ONNX).
 //! - [`node`]: the process's logic without IPC (stand-up ramp, timeouts, last checks).
 //! - [`trim`]: integral action on a controller's command from leg odometry and the gyroscope,
 //!   what `--controller learned` runs the policy inside (the policies under-track).
@@ -16,7 +16,6 @@ pub mod config;
 pub mod estimator;
 pub mod mpc;
 pub mod node;
-pub mod onnx;
 pub mod policy;
 pub mod qp;
 pub mod trim;

@@ -10,8 +10,9 @@ use ipc_runtime::{logging, HealthReporter, Ipc, LoopStats};
 use ipc_types::{topics, BaseVelocity, HealthState};
 use locomotion::config::LocomotionConfig;
 use locomotion::node::{LocomotionNode, Phase};
-use locomotion::policy::{LearnedPolicy, Mlp};
+use locomotion::policy::LearnedPolicy;
 use locomotion::trim::TrackingTrim;
+use neural_net::Mlp;
 use robot_model::RobotModel;
 use tracing::{info, warn};
 

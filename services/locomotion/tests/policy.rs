@@ -4,7 +4,10 @@
 use std::collections::HashMap;
 
 use ipc_types::{LowState, VelocityCommand};
-use locomotion::policy::{action_to_low_cmd, observation, Mlp, PolicyError};
+use neural_net::observation::action_to_low_cmd;
+use neural_net::observation::observation;
+use neural_net::Mlp;
+use neural_net::WeightsError;
 use safetensors::tensor::TensorView;
 use safetensors::Dtype;
 
@@ -61,7 +64,7 @@ fn wrong_shapes_and_names_are_named() {
         ("actor.0.bias", vec![3], vec![0.0; 3]),
     ]);
     match Mlp::from_safetensors(&f, "actor", &[2, 4]) {
-        Err(PolicyError::Shape {
+        Err(WeightsError::Shape {
             name,
             found,
             expected,
@@ -130,7 +133,8 @@ fn mirrored_hardware(s: &LowState) -> LowState {
 
 #[test]
 fn the_mirror_of_an_observation_is_the_observation_of_the_mirrored_world() {
-    use locomotion::policy::{mirror_action, mirror_observation};
+    use neural_net::observation::mirror_action;
+    use neural_net::observation::mirror_observation;
     let default = [
         -0.1, 0.8, -1.5, 0.1, 0.8, -1.5, -0.1, 1.0, -1.5, 0.1, 1.0, -1.5,
     ];
@@ -210,7 +214,8 @@ fn actions_become_targets_around_the_default_pose() {
 
 #[test]
 fn equivalent_action_inverts_the_policys_own_pd_law_and_converts_torques() {
-    use locomotion::policy::{action_to_low_cmd, equivalent_action};
+    use neural_net::observation::action_to_low_cmd;
+    use neural_net::observation::equivalent_action;
     let q0 = [
         0.0, 0.8, -1.5, 0.0, 0.8, -1.5, 0.0, 1.0, -1.5, 0.0, 1.0, -1.5,
     ];
@@ -240,9 +245,10 @@ fn equivalent_action_inverts_the_policys_own_pd_law_and_converts_torques() {
 
 #[test]
 fn the_policy_observes_the_mean_acceleration_since_its_last_step() {
-    use locomotion::policy::{action_of_low_cmd, LearnedPolicy};
+    use locomotion::policy::LearnedPolicy;
     use locomotion::Controller;
     use nalgebra::{DMatrix, DVector};
+    use neural_net::observation::action_of_low_cmd;
     // An "actor" whose first action is the observation's forward acceleration (obs[3]).
     let mut w = DMatrix::<f32>::zeros(12, 48);
     w[(0, 3)] = 1.0;

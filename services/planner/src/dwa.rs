@@ -4,15 +4,8 @@
 use occupancy_map::decisions::angle_diff;
 
 use crate::config::{DwaConfig, Footprint, Limits};
-use crate::costmap::{CostToGo, Costmap};
-
-/// A planar pose, map frame.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Pose {
-    pub x_m: f64,
-    pub y_m: f64,
-    pub yaw_rad: f64,
-}
+use occupancy_map::costmap::{CostToGo, Costmap};
+pub use occupancy_map::Pose;
 
 /// A body-frame velocity command.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

@@ -10,16 +10,15 @@
 //! than stalled at. With no safe command, no route or no fresh scan it commands zero.
 
 pub mod config;
-pub mod costmap;
 pub mod dwa;
 
 use ipc_types::LidarScan;
 use occupancy_map::OccupancyMap;
 
 use crate::config::PlannerConfig;
-use crate::costmap::{CostParams, CostToGo, Costmap, GoalError};
 use crate::dwa::{Counts, LocalPath, Window};
 pub use crate::dwa::{Pose, Velocity};
+use occupancy_map::costmap::{CostParams, CostToGo, Costmap, GoalError};
 
 /// Where to go.
 #[derive(Debug, Clone, Copy, PartialEq)]

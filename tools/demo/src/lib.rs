@@ -14,12 +14,12 @@
 use std::fmt;
 
 use ipc_types::{tug, NavGoal, SimTruth, TugEvent};
+use occupancy_map::costmap::Costmap;
 use occupancy_map::decisions::{Choice, DecisionMap, Target};
 use occupancy_map::OccupancyMap;
+use occupancy_map::Pose;
 use planner::config::Footprint;
-use planner::costmap::Costmap;
 use planner::dwa::footprint_clearance;
-use planner::Pose;
 use sim::leash::Side;
 use sim::scenario::Scenario;
 use sim::world::Obstacle;

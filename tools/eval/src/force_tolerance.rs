@@ -617,7 +617,8 @@ pub fn bench_controller_step() -> ((f64, f64), (f64, f64)) {
 /// Times one policy step of the learned controller's runtime (velocity estimator + actor at
 /// the paper's sizes, untrained pseudo-random weights), median and p99 in microseconds.
 pub fn bench_policy_step() -> (f64, f64) {
-    use locomotion::policy::{LearnedPolicy, Mlp};
+    use locomotion::policy::LearnedPolicy;
+    use neural_net::Mlp;
     let model = model();
     let robot = SimRobot::new(&model, PhysicsConfig::default());
     let mut sensors = Sensors::new(SensorNoise::default(), ChaCha8Rng::seed_from_u64(1));

@@ -6,7 +6,8 @@ use std::path::Path;
 
 use eval::force_tolerance::{learned, model, model_based};
 use eval::tug_detection::{paper_trial, run_trial, Detectors};
-use locomotion::policy::{LearnedPolicy, Mlp};
+use locomotion::policy::LearnedPolicy;
+use neural_net::Mlp;
 
 #[test]
 fn the_trial_walks_with_the_controller_it_is_given() {

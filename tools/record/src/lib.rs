@@ -349,7 +349,7 @@ pub const MAX_RECORD_BYTES: usize = 64 << 20;
 pub fn read_info(bytes: &[u8]) -> FileInfo {
     let mut info = FileInfo::default();
     // The mcap crate's MessageStream sets no record length limit inside chunks: a corrupted
-    // length there (found by tests/tests/fuzz_inputs.rs) asked for 2^58 bytes and aborted the
+    // length there (found by stack-tests/tests/fuzz_inputs.rs) asked for 2^58 bytes and aborted the
     // process. The sans-io reader with a limit unpacks chunks the same way and says
     // RecordTooLarge instead.
     let mut reader = mcap::sans_io::LinearReader::new_with_options(

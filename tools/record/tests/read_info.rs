@@ -59,7 +59,7 @@ fn an_intact_recording_is_counted() {
     );
 }
 
-/// Found by tests/tests/fuzz_inputs.rs: a record length inside a chunk of 2^58 made the mcap
+/// Found by stack-tests/tests/fuzz_inputs.rs: a record length inside a chunk of 2^58 made the mcap
 /// crate's MessageStream reserve that much and abort the whole process.
 #[test]
 fn a_huge_record_length_inside_a_chunk_is_an_error_not_an_abort() {

@@ -29,7 +29,7 @@ fn main() {
         }
         env_rates.push(1000.0 / t.elapsed().as_secs_f64());
         let mut robot = sim::SimRobot::new(&model, sim::PhysicsConfig::default());
-        let cmd = locomotion::policy::action_to_low_cmd(&[0.0; 12], &model.default_pose);
+        let cmd = neural_net::observation::action_to_low_cmd(&[0.0; 12], &model.default_pose);
         let t = Instant::now();
         for _ in 0..10_000 {
             robot.step_low_cmd(&cmd);

@@ -69,7 +69,7 @@ fn main() -> anyhow::Result<()> {
     let mut cfg = PolicyEnvConfig::default();
     cfg.pushes.kind = PushMedium::Force;
     if let Some(table) = &args.command {
-        cfg.command = ipc_runtime::config::load(table)?;
+        cfg.command = stack_config::load(table)?;
     }
 
     let policy = LearnedPolicy::from_safetensors(&bytes, model.default_pose)?;
@@ -106,7 +106,7 @@ fn main() -> anyhow::Result<()> {
     }
     for lag in [0usize, 5, 10] {
         for (axis, name) in [(0, "x"), (1, "y")] {
-            let mut r: Vec<(f64, usize)> = (0..locomotion::policy::STATE_LEN)
+            let mut r: Vec<(f64, usize)> = (0..neural_net::observation::STATE_LEN)
                 .map(|j| (correlation(&episodes, lag, axis, j), j))
                 .collect();
             r.sort_by(|a, b| b.0.abs().total_cmp(&a.0.abs()));

@@ -138,8 +138,10 @@ fn trace(
 ) -> anyhow::Result<()> {
     use candle_core::Tensor;
     use locomotion::mpc::ModelBased;
-    use locomotion::policy::{action_to_low_cmd, equivalent_action, STATE_LEN};
     use locomotion::Controller;
+    use neural_net::observation::action_to_low_cmd;
+    use neural_net::observation::equivalent_action;
+    use neural_net::observation::STATE_LEN;
     use train::policy_env::PolicyEnv;
     e.command.vx_m_s = [0.5, 0.5];
     e.command.vy_m_s = [0.0, 0.0];

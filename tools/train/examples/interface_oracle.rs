@@ -13,8 +13,9 @@
 use std::path::Path;
 
 use locomotion::mpc::{ModelBased, ModelBasedConfig};
-use locomotion::policy::{action_to_low_cmd, equivalent_action};
 use locomotion::Controller;
+use neural_net::observation::action_to_low_cmd;
+use neural_net::observation::equivalent_action;
 use robot_model::RobotModel;
 use train::dagger::{expert_env, ExpertSettings};
 use train::policy_env::{PolicyEnv, PolicyEnvConfig};

@@ -4,7 +4,7 @@
 //!
 //! The expert runs in every environment at the physics rate on the sensor states, whether it
 //! drives the robot or not; its label for a policy step is the mean over the step's physics
-//! steps of [`locomotion::policy::equivalent_action`] (the PD target that gives its torque).
+//! steps of [`neural_net::observation::equivalent_action`] (the PD target that gives its torque).
 //! In iteration k the expert drives each policy step with probability beta_k (1 at first:
 //! behaviour cloning), the student (the actor's mean) otherwise; every visited state is
 //! labelled and kept, and the actor and the velocity estimator are fitted to everything
@@ -13,8 +13,10 @@
 use candle_core::{Device, Tensor};
 use ipc_types::{LowCmd, LowState};
 use locomotion::mpc::{ModelBased, ModelBasedConfig};
-use locomotion::policy::{action_to_low_cmd, equivalent_action, STATE_LEN};
 use locomotion::Controller;
+use neural_net::observation::action_to_low_cmd;
+use neural_net::observation::equivalent_action;
+use neural_net::observation::STATE_LEN;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use robot_model::RobotModel;

@@ -6,9 +6,9 @@
 use force_estimator::{StateSampler, HISTORY};
 use ipc_types::VelocityCommand;
 use locomotion::mpc::{ModelBased, ModelBasedConfig};
-use locomotion::policy::STATE_LEN;
 use locomotion::Controller;
 use nalgebra::UnitQuaternion;
+use neural_net::observation::STATE_LEN;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use robot_model::RobotModel;

@@ -3,8 +3,8 @@
 
 use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::{Conv1d, Conv1dConfig, Linear, Module, Optimizer, VarMap};
-use force_estimator::cnn::{tensor_shapes, CHANNELS, CONVS, HISTORY, OUTPUTS};
-use locomotion::policy::STATE_LEN;
+use neural_net::cnn::{tensor_shapes, CHANNELS, CONVS, HISTORY, OUTPUTS};
+use neural_net::observation::STATE_LEN;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 

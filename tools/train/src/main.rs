@@ -432,7 +432,7 @@ fn bench_env(
         anyhow::bail!("--envs, --steps and --threads must be at least 1");
     }
     let model = model()?;
-    let mut configured: PolicyEnvConfig = ipc_runtime::config::load(env_config)?;
+    let mut configured: PolicyEnvConfig = stack_config::load(env_config)?;
     if let Some(c) = condition {
         configured.condition = c;
     }
@@ -541,7 +541,7 @@ fn run(cli: Cli) -> Result<()> {
             eval_envs,
             eval_steps,
         } => {
-            let mut env: PolicyEnvConfig = ipc_runtime::config::load(&env_config)?;
+            let mut env: PolicyEnvConfig = stack_config::load(&env_config)?;
             if let Some(k) = push_kind {
                 env.pushes.kind = k;
             }
@@ -551,16 +551,16 @@ fn run(cli: Cli) -> Result<()> {
                 solver_iterations,
             };
             simulation.apply(&mut env);
-            ipc_runtime::config::check(&env).map_err(|e| {
+            stack_config::check(&env).map_err(|e| {
                 anyhow::anyhow!("{} with this command line: {e}", env_config.display())
             })?;
             let resume_command: Option<train::policy_env::CommandConfig> = resume_command
-                .map(|path| ipc_runtime::config::load(&path))
+                .map(|path| stack_config::load(&path))
                 .transpose()?;
             let resume_rewards: Option<train::policy_env::RewardConfig> = resume_rewards
-                .map(|path| ipc_runtime::config::load(&path))
+                .map(|path| stack_config::load(&path))
                 .transpose()?;
-            let mut ppo: PpoConfig = ipc_runtime::config::load(&ppo_config)?;
+            let mut ppo: PpoConfig = stack_config::load(&ppo_config)?;
             ppo.envs = envs.unwrap_or(ppo.envs);
             ppo.steps_per_env = steps_per_env.unwrap_or(ppo.steps_per_env);
             ppo.iterations = iterations.unwrap_or(ppo.iterations);

@@ -4,15 +4,17 @@
 //! (DeFazio et al., CoRL 2023; the authors' public legged_gym configuration). Every number sits in [`PolicyEnvConfig`], a TOML table whose
 //! defaults are the paper's (`config/train/policy.toml` spells them out).
 //!
-//! The observation is `locomotion::policy::observation`, the one the `learned` controller
+//! The observation is `neural_net::observation::observation`, the one the `learned` controller
 //! builds at run time; its last six values are the estimators' outputs, which the trainer
 //! supplies ([`PolicyEnv::observation`]), so that what the policy learns on is what it gets.
 //! The labels for the estimators come with each step: the true base velocity (body frame) and
 //! the tug push (the force estimator's label, as in `force_data`).
 
 use ipc_types::{LowCmd, LowState, VelocityCommand};
-use locomotion::policy::{action_to_low_cmd, observation, MeanAcceleration};
 use nalgebra::UnitQuaternion;
+use neural_net::observation::action_to_low_cmd;
+use neural_net::observation::observation;
+use neural_net::observation::MeanAcceleration;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use robot_model::RobotModel;
@@ -63,9 +65,9 @@ fn is_range(r: [f64; 2]) -> bool {
 
 /// A `[command]` table alone is a file too: `train policy --resume-command` reads one to
 /// replace a checkpoint's draws.
-impl ipc_runtime::config::Validate for CommandConfig {
-    fn validate(&self, p: &mut Vec<ipc_runtime::config::Invalid>) {
-        use ipc_runtime::config::Invalid;
+impl stack_config::Validate for CommandConfig {
+    fn validate(&self, p: &mut Vec<stack_config::Invalid>) {
+        use stack_config::Invalid;
         if !(self.resample_s > 0.0 && self.resample_s.is_finite()) {
             p.push(Invalid::new("resample_s", "must be positive"));
         }
@@ -149,9 +151,9 @@ impl Default for RewardConfig {
 
 /// A `[rewards]` table alone is a file too: `train policy --resume-rewards` reads one to
 /// replace a checkpoint's reward (a tighter `tracking_sigma`, say).
-impl ipc_runtime::config::Validate for RewardConfig {
-    fn validate(&self, p: &mut Vec<ipc_runtime::config::Invalid>) {
-        use ipc_runtime::config::Invalid;
+impl stack_config::Validate for RewardConfig {
+    fn validate(&self, p: &mut Vec<stack_config::Invalid>) {
+        use stack_config::Invalid;
         for (k, v) in [
             ("tracking_lin_vel", self.tracking_lin_vel),
             ("tracking_ang_vel", self.tracking_ang_vel),
@@ -334,11 +336,11 @@ impl Simulation {
     }
 }
 
-use ipc_runtime::config::validate_table;
+use stack_config::validate_table;
 
-impl ipc_runtime::config::Validate for PolicyEnvConfig {
-    fn validate(&self, p: &mut Vec<ipc_runtime::config::Invalid>) {
-        use ipc_runtime::config::Invalid;
+impl stack_config::Validate for PolicyEnvConfig {
+    fn validate(&self, p: &mut Vec<stack_config::Invalid>) {
+        use stack_config::Invalid;
         validate_table(p, "command", &self.command);
         validate_table(p, "rewards", &self.rewards);
         let pos = |v: f64| v > 0.0 && v.is_finite();
@@ -455,7 +457,7 @@ pub struct PolicyEnv {
     physics_per_step: usize,
     push_label: [f32; 3],
     /// The newest state with the accelerometer's mean over the last policy step
-    /// (`locomotion::policy::MeanAcceleration`): what the observation and the estimators
+    /// (`neural_net::observation::MeanAcceleration`): what the observation and the estimators
     /// read, as the run-time policy and `StateSampler` give it.
     observed: LowState,
 }
@@ -759,7 +761,7 @@ impl PolicyEnv {
     /// The 42-value state the velocity and force estimators read (the observation's first
     /// 42 values, without noise).
     pub fn estimator_state(&self) -> [f32; 42] {
-        locomotion::policy::state(
+        neural_net::observation::state(
             &self.observed,
             &self.command,
             &self.model.default_pose,

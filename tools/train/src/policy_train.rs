@@ -13,10 +13,10 @@ use std::path::Path;
 
 use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::VarMap;
-use force_estimator::cnn::{HISTORY, OUTPUTS};
-use force_estimator::History;
 use ipc_types::VelocityCommand;
-use locomotion::policy::STATE_LEN;
+use neural_net::cnn::{HISTORY, OUTPUTS};
+use neural_net::observation::STATE_LEN;
+use neural_net::StateWindow;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use robot_model::RobotModel;
@@ -86,7 +86,7 @@ pub struct RunSettings {
     pub force_replay_batches: usize,
     /// Weight of a mirror-symmetry term in PPO's loss: the mean squared difference between
     /// the actor's mean on each minibatch observation mirrored left-right and the mirror of
-    /// its mean on the observation (`locomotion::policy::mirror_observation`). The A1 is
+    /// its mean on the observation (`neural_net::observation::mirror_observation`). The A1 is
     /// symmetric, the learned policies were not (learned-v9 to v11 crabbed and turned right
     /// more weakly than left, v15 yaws walking straight, docs/locomotion-history.md). 0: none (the paper's). A
     /// resume may change it ([`Trainer::set_symmetry_coef`]).
@@ -345,7 +345,8 @@ struct UpdateMeans {
 /// (12 x 12), row i the mirror of the i-th unit vector (both mirrors are linear), so that
 /// `obs.matmul(m)` mirrors every row of a minibatch.
 fn mirror_matrices(device: &Device) -> candle_core::Result<(Tensor, Tensor)> {
-    use locomotion::policy::{mirror_action, mirror_observation};
+    use neural_net::observation::mirror_action;
+    use neural_net::observation::mirror_observation;
     fn matrix<const N: usize>(
         mirror: fn(&[f32; N]) -> [f32; N],
         device: &Device,
@@ -415,7 +416,7 @@ struct Slot {
     episode_return: f64,
     episode_terms: [f64; 9],
     episode_steps: u64,
-    history: History,
+    history: StateWindow,
     /// Episodes begun in this slot since the last checkpoint (their seeds).
     episodes_begun: u64,
 }
@@ -783,7 +784,7 @@ impl Trainer {
         self.slots = (0..self.ppo.envs)
             .map(|e| {
                 let env = self.new_env(e, 0);
-                let mut history = History::default();
+                let mut history = StateWindow::default();
                 history.push(env.estimator_state());
                 Slot {
                     env,

@@ -56,9 +56,9 @@ impl Default for PpoConfig {
     }
 }
 
-impl ipc_runtime::config::Validate for PpoConfig {
-    fn validate(&self, p: &mut Vec<ipc_runtime::config::Invalid>) {
-        use ipc_runtime::config::Invalid;
+impl stack_config::Validate for PpoConfig {
+    fn validate(&self, p: &mut Vec<stack_config::Invalid>) {
+        use stack_config::Invalid;
         for (k, v) in [
             ("envs", self.envs),
             ("steps_per_env", self.steps_per_env),

@@ -30,8 +30,7 @@ fn still() -> PolicyEnvConfig {
 #[test]
 fn the_config_file_is_the_paper_and_typos_are_named() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let file: PolicyEnvConfig =
-        ipc_runtime::config::load(&root.join("config/train/policy.toml")).unwrap();
+    let file: PolicyEnvConfig = stack_config::load(&root.join("config/train/policy.toml")).unwrap();
     assert_eq!(
         file,
         PolicyEnvConfig::default(),
@@ -54,12 +53,12 @@ fn the_config_file_is_the_paper_and_typos_are_named() {
     std::fs::create_dir_all(&dir).unwrap();
     let bad = dir.join("p.toml");
     std::fs::write(&bad, "[rewards]\ntorque = -1.0\n").unwrap();
-    let e = ipc_runtime::config::load::<PolicyEnvConfig>(&bad)
+    let e = stack_config::load::<PolicyEnvConfig>(&bad)
         .unwrap_err()
         .to_string();
     assert!(e.contains("p.toml") && e.contains("torque"), "{e}");
     std::fs::write(&bad, "friction = [1.0, 0.5]\n").unwrap();
-    let e = ipc_runtime::config::load::<PolicyEnvConfig>(&bad)
+    let e = stack_config::load::<PolicyEnvConfig>(&bad)
         .unwrap_err()
         .to_string();
     assert!(e.contains("friction"), "{e}");
@@ -190,7 +189,7 @@ fn a_command_table_with_shares_over_one_names_the_field() {
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("command.toml");
     std::fs::write(&path, "standing_share = 0.5\nsingle_axis_share = 0.7\n").unwrap();
-    let err = ipc_runtime::config::load::<train::policy_env::CommandConfig>(&path)
+    let err = stack_config::load::<train::policy_env::CommandConfig>(&path)
         .unwrap_err()
         .to_string();
     assert!(
@@ -198,11 +197,11 @@ fn a_command_table_with_shares_over_one_names_the_field() {
         "{err}"
     );
     std::fs::write(&path, "single_axis_shar = 0.3\n").unwrap();
-    let err = ipc_runtime::config::load::<train::policy_env::CommandConfig>(&path)
+    let err = stack_config::load::<train::policy_env::CommandConfig>(&path)
         .unwrap_err()
         .to_string();
     assert!(err.contains("single_axis_shar"), "{err}");
-    let table: train::policy_env::CommandConfig = ipc_runtime::config::load(
+    let table: train::policy_env::CommandConfig = stack_config::load(
         &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("../../config/train/command-single-axis.toml"),
     )
@@ -222,7 +221,7 @@ fn a_reward_table_with_a_bad_kernel_names_the_field_and_the_file() {
         ("tracking_sigm = 0.1\n", "tracking_sigm"),
     ] {
         std::fs::write(&path, text).unwrap();
-        let err = ipc_runtime::config::load::<train::policy_env::RewardConfig>(&path)
+        let err = stack_config::load::<train::policy_env::RewardConfig>(&path)
             .unwrap_err()
             .to_string();
         assert!(
@@ -232,7 +231,7 @@ fn a_reward_table_with_a_bad_kernel_names_the_field_and_the_file() {
     }
     // Inside the environment's table the field carries its table's name.
     std::fs::write(&path, "[rewards]\ntracking_sigma = -1.0\n").unwrap();
-    let err = ipc_runtime::config::load::<PolicyEnvConfig>(&path)
+    let err = stack_config::load::<PolicyEnvConfig>(&path)
         .unwrap_err()
         .to_string();
     assert!(err.contains("rewards.tracking_sigma"), "{err}");
@@ -291,12 +290,12 @@ fn force_pushes_push_the_trunk_with_the_drawn_numbers_and_keep_them_as_labels() 
     std::fs::create_dir_all(&dir).unwrap();
     let bad = dir.join("p.toml");
     std::fs::write(&bad, "[pushes]\nkind = \"force\"\nnewtons_per_m_s = -1.0\n").unwrap();
-    let e = ipc_runtime::config::load::<PolicyEnvConfig>(&bad)
+    let e = stack_config::load::<PolicyEnvConfig>(&bad)
         .unwrap_err()
         .to_string();
     assert!(e.contains("newtons_per_m_s"), "{e}");
     std::fs::write(&bad, "[pushes]\nkind = \"shove\"\n").unwrap();
-    let e = ipc_runtime::config::load::<PolicyEnvConfig>(&bad)
+    let e = stack_config::load::<PolicyEnvConfig>(&bad)
         .unwrap_err()
         .to_string();
     assert!(e.contains("kind") || e.contains("shove"), "{e}");

@@ -510,7 +510,7 @@ fn a_reward_table_set_on_a_resume_travels_in_its_checkpoints() {
     let env = PolicyEnvConfig::default();
     let dir = std::env::temp_dir().join(format!("seeing-eye-rewards-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let tight: train::policy_env::RewardConfig = ipc_runtime::config::load(
+    let tight: train::policy_env::RewardConfig = stack_config::load(
         &Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("../../config/train/rewards-tight-tracking.toml"),
     )
@@ -535,7 +535,9 @@ fn a_reward_table_set_on_a_resume_travels_in_its_checkpoints() {
 /// symmetry: the mean squared gap between its action on mirrored observations and the mirror
 /// of its action, over fixed random observations.
 fn asymmetry(policy: &Path) -> f64 {
-    use locomotion::policy::{mirror_action, mirror_observation, LearnedPolicy};
+    use locomotion::policy::LearnedPolicy;
+    use neural_net::observation::mirror_action;
+    use neural_net::observation::mirror_observation;
     use rand::{Rng, SeedableRng};
     let bytes = std::fs::read(policy).unwrap();
     let p = LearnedPolicy::from_safetensors(&bytes, a1().default_pose).unwrap();

@@ -122,7 +122,7 @@ fn the_saved_networks_run_the_same_in_the_controller() {
 #[test]
 fn the_ppo_table_holds_the_papers_defaults_and_names_bad_values() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let file: PpoConfig = ipc_runtime::config::load(&root.join("config/train/ppo.toml")).unwrap();
+    let file: PpoConfig = stack_config::load(&root.join("config/train/ppo.toml")).unwrap();
     assert_eq!(file, PpoConfig::default());
     let dir = std::env::temp_dir().join(format!("seeing-eye-ppo-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -133,9 +133,7 @@ fn the_ppo_table_holds_the_papers_defaults_and_names_bad_values() {
     ] {
         let p = dir.join("ppo.toml");
         std::fs::write(&p, text).unwrap();
-        let err = ipc_runtime::config::load::<PpoConfig>(&p)
-            .unwrap_err()
-            .to_string();
+        let err = stack_config::load::<PpoConfig>(&p).unwrap_err().to_string();
         assert!(
             err.contains(key) && err.contains("ppo.toml"),
             "{text}: {err}"

@@ -9,10 +9,10 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
+use ipc_runtime::discovery::TopicVisitor;
 use ipc_runtime::{logging, monotonic_ns, Ipc};
 use ipc_types::{Layout, Message, Topic};
 use record::Recorder;
-use tail::TopicVisitor;
 use tracing::{info, warn};
 
 /// Records every topic of the running stack, including ones that appear later, into MCAP
@@ -306,7 +306,10 @@ fn new_file(dir: &Path, part: u32) -> Result<(Recorder<BufWriter<File>>, PathBuf
 }
 
 fn run(cli: &Cli) -> Result<()> {
-    let ipc = Ipc::new(&tail::node_name("record"))?;
+    let ipc = Ipc::new(&ipc_runtime::node_name(&format!(
+        "record-{}",
+        std::process::id()
+    )))?;
     let mut writer = Writer::start(cli)?;
     let mut drains: HashMap<String, (Drain, &'static ipc_types::Schema)> = HashMap::new();
     // The stack's own topics are subscribed at once, so that nothing published after the
@@ -315,7 +318,9 @@ fn run(cli: &Cli) -> Result<()> {
         if !cli.topics.is_empty() && !cli.topics.iter().any(|n| n == t.name) {
             continue;
         }
-        if let Ok(Ok((drain, schema))) = tail::with_topic(&ipc, t.name, Open(&ipc)) {
+        if let Ok(Ok((drain, schema))) =
+            ipc_runtime::discovery::with_topic(&ipc, t.name, Open(&ipc))
+        {
             writer.send(ToWriter::Topic(t.name.to_string(), schema))?;
             drains.insert(t.name.to_string(), (drain, schema));
         }
@@ -338,19 +343,20 @@ fn run(cli: &Cli) -> Result<()> {
         })?;
         if last_discovery.elapsed() >= Duration::from_millis(500) {
             last_discovery = Instant::now();
-            for t in tail::discover(&ipc)? {
+            for t in ipc_runtime::discovery::discover(&ipc)? {
                 if drains.contains_key(&t.name)
                     || (!cli.topics.is_empty() && !cli.topics.contains(&t.name))
                 {
                     continue;
                 }
-                match tail::with_topic(&ipc, &t.name, Open(&ipc)) {
+                match ipc_runtime::discovery::with_topic(&ipc, &t.name, Open(&ipc)) {
                     Ok(Ok((drain, schema))) => {
                         writer.send(ToWriter::Topic(t.name.clone(), schema))?;
                         info!(topic = %t.name, type_name = schema.type_name, "recording topic");
                         drains.insert(t.name.clone(), (drain, schema));
                     }
-                    Ok(Err(e)) | Err(e) => warn!(topic = %t.name, "cannot record: {e:#}"),
+                    Ok(Err(e)) => warn!(topic = %t.name, "cannot record: {e:#}"),
+                    Err(e) => warn!(topic = %t.name, "cannot record: {e}"),
                 }
             }
         }

@@ -7,9 +7,9 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
+use ipc_runtime::discovery::TopicVisitor;
 use ipc_runtime::{logging, Ipc};
 use ipc_types::{Message, Topic};
-use tail::TopicVisitor;
 use tracing::info;
 
 /// Publishes a recording's raw channels back onto their topics, byte for byte (headers
@@ -79,11 +79,17 @@ fn run(cli: Cli) -> Result<()> {
     if messages.is_empty() {
         bail!("{}: no recorded messages to replay", cli.file.display());
     }
-    let ipc = Ipc::new(&tail::node_name("replay"))?;
+    let ipc = Ipc::new(&ipc_runtime::node_name(&format!(
+        "replay-{}",
+        std::process::id()
+    )))?;
     let mut senders: HashMap<String, Send> = HashMap::new();
     for (topic, _, _) in &messages {
         if !senders.contains_key(topic) {
-            senders.insert(topic.clone(), tail::with_topic(&ipc, topic, Open(&ipc))??);
+            senders.insert(
+                topic.clone(),
+                ipc_runtime::discovery::with_topic(&ipc, topic, Open(&ipc))??,
+            );
         }
     }
     // Give subscribers a moment to connect to the new publishers.

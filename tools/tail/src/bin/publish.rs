@@ -4,9 +4,9 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
+use ipc_runtime::discovery::{with_topic, TopicVisitor};
 use ipc_runtime::{logging, HealthReporter, Ipc, RateLoop};
 use ipc_types::{HealthState, Message, Topic};
-use tail::{with_topic, TopicVisitor};
 use tracing::info;
 
 /// Publishes a message on a topic at a fixed rate. Fields not given are zero; the header is
@@ -48,7 +48,10 @@ fn run(cli: Cli) -> Result<()> {
     }
     let fields: serde_json::Value =
         serde_json::from_str(&cli.json).context("--json is not valid JSON")?;
-    let ipc = Ipc::new(&tail::node_name("publish"))?;
+    let ipc = Ipc::new(&ipc_runtime::node_name(&format!(
+        "publish-{}",
+        std::process::id()
+    )))?;
     with_topic(
         &ipc,
         &cli.topic,

@@ -6,9 +6,10 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Result};
 use clap::Parser;
+use ipc_runtime::discovery::{discover, sample_rates, with_topic, TopicVisitor};
 use ipc_runtime::{logging, Ipc};
 use ipc_types::{Message, Topic};
-use tail::{discover, percentile, render_text, sample_rates, with_topic, TopicVisitor};
+use tail::{percentile, render_text};
 
 /// Shows the topics of a running stack and what flows on them.
 ///
@@ -60,7 +61,10 @@ fn run(cli: Cli) -> Result<ExitCode> {
     if !(cli.window_s > 0.0 && cli.window_s.is_finite()) {
         bail!("--window-s must be a positive number of seconds");
     }
-    let ipc = Ipc::new(&tail::node_name("tail"))?;
+    let ipc = Ipc::new(&ipc_runtime::node_name(&format!(
+        "tail-{}",
+        std::process::id()
+    )))?;
     if cli.list {
         let mut topics = discover(&ipc)?;
         sample_rates(&ipc, &mut topics, Duration::from_secs_f64(cli.window_s))?;

@@ -7,6 +7,7 @@
 //! allowed) or PNG. The image's bottom row lies at the origin, so row 0 of [`OccupancyMap`] is
 //! the image's last row. Errors name the file and the field.
 
+pub mod costmap;
 pub mod decisions;
 mod distance;
 mod image;
@@ -15,6 +16,14 @@ use std::path::{Path, PathBuf};
 
 pub use distance::DistanceField;
 use serde::Deserialize;
+
+/// A planar pose, map frame: what localisation estimates, the planner and intent steer by.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Pose {
+    pub x_m: f64,
+    pub y_m: f64,
+    pub yaw_rad: f64,
+}
 
 /// Wraps an angle into (-pi, pi].
 pub fn wrap_angle(a: f64) -> f64 {

@@ -11,7 +11,9 @@
 //! builds the same network in candle with the same tensor names, and a test checks this
 //! forward pass against candle's on the same weights.
 
-use locomotion::policy::{elu, read_f32, STATE_LEN};
+use crate::observation::STATE_LEN;
+use crate::weights::read_f32;
+use crate::{elu, WeightsError};
 
 /// Steps of history the estimator sees.
 pub const HISTORY: usize = 25;
@@ -41,9 +43,6 @@ pub fn tensor_shapes() -> Vec<(String, Vec<usize>)> {
     v.push(("head.bias".to_string(), vec![OUTPUTS]));
     v
 }
-
-/// Why weights could not be used: the same errors as the policy's weights.
-pub use locomotion::policy::PolicyError as WeightsError;
 
 #[derive(Debug, Clone)]
 struct Conv {

@@ -264,10 +264,10 @@ fn weights_never_panic() {
     ] {
         check(
             &format!("{file}.onnx"),
-            &[read(&format!("services/locomotion/tests/data/{file}.onnx"))],
+            &[read(&format!("crates/neural-net/tests/data/{file}.onnx"))],
             &mut binary,
             &|b| {
-                locomotion::policy::Mlp::from_onnx(b, dims)
+                neural_net::Mlp::from_onnx(b, dims)
                     .map(|_| ())
                     .map_err(|e| e.to_string())
             },

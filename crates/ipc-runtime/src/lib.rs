@@ -10,6 +10,7 @@
 //! - [`config`]: TOML loading whose errors name the file and the key.
 //! - [`StateFile`]: a process's working state on disk, for the process that replaces it.
 //! - [`procfs`]: a process's state, parent, CPU time and memory from /proc.
+//! - [`discovery`]: the topics running in this domain, typed at run time (tools that serve any topic).
 //! - [`wake`]: the paced wake-up of the control topics' subscribers (timer, then polling).
 //!
 //! Isolation: every process reads its iceoryx2 resource prefix from `SEEING_EYE_IPC_PREFIX`
@@ -17,7 +18,10 @@
 //! unique value, so that two stacks on one machine never see each other.
 
 pub mod clock;
-pub mod config;
+/// Config loading lives in its own crate (`stack-config`, no iceoryx2) for tools that only
+/// read configs; re-exported so a process has one runtime to name.
+pub use stack_config as config;
+pub mod discovery;
 mod health;
 mod ipc;
 pub mod logging;

@@ -668,7 +668,7 @@ pub fn termination_signalled() -> bool {
 /// [`Ipc::keep_running`] or sleep: a Ctrl-C between a node's creation and its loop's first
 /// tick took the default action and killed the process mid-start, with its node and services
 /// half made (a supervisor killed so left its children's files behind:
-/// tests/tests/shutdown.rs). Once installed, such a signal waits for the loop, which stops.
+/// stack-tests/tests/shutdown.rs). Once installed, such a signal waits for the loop, which stops.
 pub fn catch_termination_signals() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {

@@ -4,8 +4,8 @@
 
 use std::path::PathBuf;
 
-use locomotion::onnx::OnnxError;
-use locomotion::policy::Mlp;
+use neural_net::onnx::OnnxError;
+use neural_net::Mlp;
 
 fn data(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -97,7 +97,7 @@ fn truncated_and_garbage_files_are_errors_not_panics() {
     assert!(Mlp::from_onnx(&st, &[3, 4, 2]).is_err());
 }
 
-/// Found by `tests/tests/fuzz_inputs.rs` (SEEING_EYE_FUZZ_CASES=20000, seed 7): a tensor whose
+/// Found by `stack-tests/tests/fuzz_inputs.rs` (SEEING_EYE_FUZZ_CASES=20000, seed 7): a tensor whose
 /// dimensions multiply past usize panicked in the loader; it is an error naming the tensor.
 #[test]
 fn a_shape_that_overflows_is_an_error_not_a_panic() {
@@ -106,6 +106,6 @@ fn a_shape_that_overflows_is_an_error_not_a_panic() {
             .join("tests/data/fuzz-shape-overflow.onnx"),
     )
     .unwrap();
-    let e = locomotion::policy::Mlp::from_onnx(&bytes, &[3, 4, 2]).unwrap_err();
+    let e = neural_net::Mlp::from_onnx(&bytes, &[3, 4, 2]).unwrap_err();
     assert!(e.to_string().contains("shape"), "{e}");
 }

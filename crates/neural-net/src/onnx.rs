@@ -14,7 +14,7 @@ use std::collections::HashMap;
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::policy::Mlp;
+use crate::Mlp;
 
 /// Why an ONNX file could not be used as an MLP.
 #[derive(Debug, thiserror::Error)]

@@ -4,7 +4,7 @@
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
-use occupancy_map::{Cell, DistanceField, OccupancyMap};
+use crate::{Cell, DistanceField, OccupancyMap};
 
 /// Clearance is capped here: further than this from everything is "open floor".
 pub const MAX_CLEARANCE_M: f64 = 2.0;

@@ -1,11 +1,11 @@
-"""Writes the ONNX fixtures of services/locomotion/tests/onnx.rs and their expected outputs.
+"""Writes the ONNX fixtures of crates/neural-net/tests/onnx.rs and their expected outputs.
 
 The outputs come from onnx's own reference evaluator (onnx.reference), not from our code,
 so the Rust loader is checked against an independent implementation. Not needed to run the
 tests (the files are committed); rerun after changing a fixture:
 
     python3 -m venv /tmp/onnxenv && /tmp/onnxenv/bin/pip install onnx numpy
-    /tmp/onnxenv/bin/python services/locomotion/tests/data/make_onnx.py
+    /tmp/onnxenv/bin/python crates/neural-net/tests/data/make_onnx.py
 """
 
 import json
