@@ -1,0 +1,35 @@
+//! What the robot's own sensors estimate: the trunk's velocity and the tug's force.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+use crate::Header;
+
+message! {
+    /// The trunk's linear velocity, body frame, as the locomotion controller estimates it.
+    pub struct BaseVelocity as "seeing_eye::BaseVelocity.v1", size = 64 {
+        pub header: Header => "",
+        pub velocity_body_m_s: [f32; 3] => "m/s",
+        /// One standard deviation per axis, or 0 where unknown.
+        pub std_m_s: [f32; 3] => "m/s",
+        /// 0: learned estimator, 1: leg kinematics and IMU.
+        pub source: u8 => "",
+        pub reserved: [u8; 7] => "",
+    }
+}
+
+message! {
+    /// External force on the trunk as the force estimator sees it.
+    ///
+    /// The paper's estimator is trained on push velocities, so `value` is in the estimator's
+    /// units (m/s of push velocity for the paper's model); the sign and the peaks are what the
+    /// tug detector uses.
+    pub struct ForceEstimate as "seeing_eye::ForceEstimate.v1", size = 48 {
+        pub header: Header => "",
+        pub value: [f32; 3] => "model units",
+        /// 1 when the estimator had a full history; 0 while it fills or when it is silent.
+        pub valid: u8 => "",
+        /// 0: body frame, 1: world frame.
+        pub frame: u8 => "",
+        pub reserved: [u8; 2] => "",
+    }
+}
