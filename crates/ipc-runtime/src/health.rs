@@ -133,3 +133,15 @@ mod tests {
         }
     }
 }
+
+/// An input a node refused (a non-finite value, a count beyond its capacity), with the line
+/// the process reports to `system/health` (`HealthReporter::rejected`) as it counts it. The
+/// nodes return it so that the process and the evaluations that drive them refuse the same.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Rejected(pub &'static str);
+
+impl std::fmt::Display for Rejected {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.0)
+    }
+}

@@ -32,7 +32,7 @@ pub mod state_file;
 pub mod wake;
 
 pub use clock::monotonic_ns;
-pub use health::{health_period, HealthReporter, HEALTH_PERIOD_ENV};
+pub use health::{health_period, HealthReporter, Rejected, HEALTH_PERIOD_ENV};
 pub use ipc::{
     catch_termination_signals, clean_dead_nodes, ipc_config, node_name, termination_signalled, Ipc,
     IpcError, Publisher, SeqTracker, Subscriber, CONTROL_WAKE_ENV, DEFAULT_PREFIX, IPC_PREFIX_ENV,

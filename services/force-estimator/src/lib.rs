@@ -6,13 +6,16 @@
 //!   network's forward pass, the 25-state window, the 42-value state at 50 Hz from LowState,
 //!   the last LowCmd and the velocity command; training and the process both use them, so
 //!   what is trained is what runs.
-//! - [`Estimator`]: sampler + history + network: the process's logic without IPC.
+//! - [`Estimator`]: sampler + history + network.
+//! - [`ForceEstimatorNode`]: the estimator with the velocity command held and the time step
+//!   from the stamps: the process's logic without IPC, which the evaluations drive.
 //! - [`manifest::Manifest`]: what the training tool writes beside the weights.
 //! - [`pairing`]: which estimator a learned policy was trained with, and the refusal of any other.
 
 pub mod manifest;
 pub mod pairing;
 
+use ipc_runtime::Rejected;
 use ipc_types::{ForceEstimate, LowCmd, LowState, VelocityCommand};
 pub use neural_net::observation::StateSampler;
 pub use neural_net::{ForceCnn, StateWindow, HISTORY};
@@ -107,5 +110,72 @@ impl Estimator {
             out.valid = u8::from(now_ns >= self.invalid_until_ns);
         }
         Some(out)
+    }
+}
+
+/// The process's default for [`ForceEstimatorNode::command_timeout_ns`], in ms: a planner
+/// that stopped publishing is taken to command zero after this long.
+pub const DEFAULT_COMMAND_TIMEOUT_MS: u64 = 500;
+
+/// The force-estimator process's logic without IPC: the [`Estimator`] with the velocity
+/// command held (zero once older than the timeout), and the time step from the states'
+/// stamps. The process wires it to topics; the evaluations drive it in process.
+pub struct ForceEstimatorNode {
+    pub estimator: Estimator,
+    /// A velocity command older than this (robot time) counts as zero.
+    pub command_timeout_ns: u64,
+    command: Option<(VelocityCommand, u64)>,
+    last_state_ns: Option<u64>,
+}
+
+impl ForceEstimatorNode {
+    pub fn new(estimator: Estimator, command_timeout_ns: u64) -> Self {
+        Self {
+            estimator,
+            command_timeout_ns,
+            command: None,
+            last_state_ns: None,
+        }
+    }
+
+    /// A `robot/low_cmd` that arrived by robot time `now_ns`.
+    pub fn on_low_cmd(&mut self, cmd: &LowCmd, now_ns: u64) {
+        self.estimator.on_low_cmd_at(cmd, now_ns);
+    }
+
+    /// A `planner/cmd_vel` that arrived by robot time `now_ns`.
+    pub fn on_command(&mut self, c: &VelocityCommand, now_ns: u64) -> Result<(), Rejected> {
+        if ![c.vx_m_s, c.vy_m_s, c.wz_rad_s]
+            .iter()
+            .all(|v| v.is_finite())
+        {
+            return Err(Rejected("planner/cmd_vel: a non-finite command"));
+        }
+        self.command = Some((*c, now_ns));
+        Ok(())
+    }
+
+    /// The newest `robot/low_state`; at 50 Hz the estimate to publish. A non-finite state is
+    /// rejected (and restarts the window).
+    pub fn on_low_state(&mut self, s: &LowState) -> Result<Option<ForceEstimate>, Rejected> {
+        let now = s.header.robot_time_ns();
+        let command = self
+            .command
+            .filter(|(_, t)| now.saturating_sub(*t) <= self.command_timeout_ns)
+            .map(|(c, _)| c)
+            .unwrap_or_default();
+        let dt_s = self
+            .last_state_ns
+            .map(|t| (now.saturating_sub(t) as f64 / 1e9).clamp(1e-4, 0.1))
+            .unwrap_or(0.002);
+        self.last_state_ns = Some(now);
+        let rejected_before = self.estimator.rejected_inputs;
+        let out = self.estimator.on_low_state(s, &command, dt_s);
+        if self.estimator.rejected_inputs != rejected_before {
+            return Err(Rejected(
+                "robot/low_state: a non-finite state (history restarted)",
+            ));
+        }
+        Ok(out)
     }
 }

@@ -6,9 +6,9 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use force_estimator::{manifest::Manifest, Estimator, ForceCnn};
+use force_estimator::{manifest::Manifest, Estimator, ForceCnn, ForceEstimatorNode};
 use ipc_runtime::{logging, HealthReporter, Ipc, LoopStats};
-use ipc_types::{topics, HealthState, VelocityCommand};
+use ipc_types::{topics, HealthState};
 use robot_model::RobotModel;
 use tracing::{info, warn};
 
@@ -34,7 +34,7 @@ struct Cli {
     #[arg(long, default_value = "config/robots/a1.urdf")]
     urdf: PathBuf,
     /// Without planner/cmd_vel for this long, the state's command is zero (as locomotion's).
-    #[arg(long, default_value_t = 500)]
+    #[arg(long, default_value_t = force_estimator::DEFAULT_COMMAND_TIMEOUT_MS)]
     command_timeout_ms: u64,
     /// When robot/low_cmd resumes after a silence (its controller replaced), the window
     /// starts afresh and the estimate stays invalid this long past its 0.5 s refill: the
@@ -101,6 +101,7 @@ fn run(cli: Cli) -> Result<()> {
     }
     let mut est = Estimator::new(cnn, model.default_pose);
     est.settle_after_command_gap_ns = cli.settle_after_command_gap_ms * 1_000_000;
+    let mut node = ForceEstimatorNode::new(est, cli.command_timeout_ms * 1_000_000);
     let ipc = Ipc::new(&ipc_runtime::node_name("force-estimator"))?;
     let mut state = ipc
         .subscriber(&topics::LOW_STATE)
@@ -118,9 +119,6 @@ fn run(cli: Cli) -> Result<()> {
         ..Default::default()
     };
     let mut window = (std::time::Instant::now(), 0u64);
-    let mut last_stamp: Option<u64> = None;
-    let mut command: Option<(VelocityCommand, u64)> = None;
-    let timeout_ns = cli.command_timeout_ms * 1_000_000;
     info!("waiting for robot/low_state");
     while ipc.keep_running() {
         if !state.wait(Duration::from_millis(100))? {
@@ -129,47 +127,34 @@ fn run(cli: Cli) -> Result<()> {
             continue;
         }
         let Some(s) = state.latest()? else { continue };
-        let restarts_before = est.restarts;
+        let now = s.header.robot_time_ns();
+        let restarts_before = node.estimator.restarts;
         while let Some(c) = low_cmd.try_recv()? {
-            est.on_low_cmd_at(&c, s.header.robot_time_ns());
+            node.on_low_cmd(&c, now);
         }
         while let Some(c) = cmd_vel.try_recv()? {
-            if [c.vx_m_s, c.vy_m_s, c.wz_rad_s]
-                .iter()
-                .all(|v| v.is_finite())
-            {
-                command = Some((c, s.header.robot_time_ns()));
-            } else {
-                health.rejected("planner/cmd_vel: a non-finite command");
+            if let Err(r) = node.on_command(&c, now) {
+                health.rejected(r.0);
             }
         }
-        let now = s.header.robot_time_ns();
-        let cmd = command
-            .filter(|(_, t)| now.saturating_sub(*t) <= timeout_ns)
-            .map(|(c, _)| c)
-            .unwrap_or_default();
-        let dt = last_stamp
-            .map(|t| (now.saturating_sub(t) as f64 / 1e9).clamp(1e-4, 0.1))
-            .unwrap_or(0.002);
-        last_stamp = Some(now);
-        let rejected_before = est.rejected_inputs;
-        if let Some(f) = est.on_low_state(&s, &cmd, dt) {
-            out.send(f)?;
-            stats.iterations += 1;
-            window.1 += 1;
-            let want = if f.valid == 1 {
-                HealthState::Running
-            } else {
-                HealthState::Starting
-            };
-            if health.state() != want {
-                health.set_state(want);
+        match node.on_low_state(&s) {
+            Ok(Some(f)) => {
+                out.send(f)?;
+                stats.iterations += 1;
+                window.1 += 1;
+                let want = if f.valid == 1 {
+                    HealthState::Running
+                } else {
+                    HealthState::Starting
+                };
+                if health.state() != want {
+                    health.set_state(want);
+                }
             }
+            Ok(None) => {}
+            Err(r) => health.rejected(r.0),
         }
-        if est.rejected_inputs != rejected_before {
-            health.rejected("robot/low_state: a non-finite state (history restarted)");
-        }
-        if est.restarts != restarts_before {
+        if node.estimator.restarts != restarts_before {
             info!(
                 settle_ms = cli.settle_after_command_gap_ms,
                 "a gap in robot/low_state or robot/low_cmd (a controller replaced, a process \

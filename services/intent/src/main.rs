@@ -7,13 +7,11 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 use clap::Parser;
 use intent::guide::Guide;
-use intent::node::{IntentConfig, TugMonitor};
-use intent::Side;
+use intent::node::{IntentConfig, IntentNode, TugMonitor};
 use ipc_runtime::{logging, HealthReporter, Ipc, LoopStats};
-use ipc_types::{pose_status, topics, tug, HealthState};
+use ipc_types::{topics, tug, HealthState};
 use occupancy_map::decisions::DecisionMap;
 use occupancy_map::OccupancyMap;
-use occupancy_map::Pose;
 use tracing::{info, warn};
 
 /// Human intent: runs the paper's tug detector (peak detection at 2 Hz over the last 200
@@ -58,9 +56,9 @@ fn side_name(code: u8) -> &'static str {
 
 fn run(cli: Cli) -> Result<()> {
     let config: IntentConfig = ipc_runtime::config::load(&cli.config)?;
-    let mut monitor = TugMonitor::new(config.tug);
+    let monitor = TugMonitor::new(config.tug);
     let saved = ipc_runtime::StateFile::for_this_stack("intent");
-    let mut guide = match &config.map {
+    let guide = match &config.map {
         Some(map_path) => {
             let map = OccupancyMap::load(map_path)
                 .with_context(|| format!("{}: `map`", cli.config.display()))?;
@@ -111,61 +109,49 @@ fn run(cli: Cli) -> Result<()> {
     let mut last_goal_sent = Instant::now();
     let mut last_save: Option<Instant> = None;
     info!(delta = config.tug.delta, "waiting for estimate/force");
+    let mut node = IntentNode::new(monitor, guide);
     while ipc.keep_running() {
         force.wait(Duration::from_millis(100))?;
-        if let Some(g) = guide.as_mut() {
+        if node.guide.is_some() {
             while let Some(p) = poses.try_recv()? {
-                if ![p.x_m, p.y_m, p.yaw_rad].iter().all(|v| v.is_finite()) {
-                    health.rejected("localisation/pose with a non-finite value");
-                } else if p.status == pose_status::TRACKING {
-                    g.on_pose(Pose {
-                        x_m: p.x_m,
-                        y_m: p.y_m,
-                        yaw_rad: p.yaw_rad,
-                    });
+                if let Err(r) = node.on_pose(&p) {
+                    health.rejected(r.0);
                 }
             }
             if let Some(s) = scans.latest()? {
-                g.on_scan(&s);
+                node.on_scan(&s);
             }
         }
         while let Some(f) = force.try_recv()? {
             stats.iterations += 1;
-            if f.value.iter().any(|v| !v.is_finite()) {
-                health.rejected("estimate/force: a non-finite estimate");
-                continue;
-            }
-            let restarts = monitor.restarts;
-            let tug = monitor.on_force(&f);
-            if monitor.restarts != restarts {
+            let restarts = node.monitor.restarts;
+            let report = match node.on_force(&f) {
+                Ok(r) => r,
+                Err(r) => {
+                    health.rejected(r.0);
+                    continue;
+                }
+            };
+            if node.monitor.restarts != restarts {
                 info!("the estimate broke off (invalid, or a gap): the tug window starts afresh");
             }
-            let Some(ev) = tug else {
+            let Some(report) = report else {
                 continue;
             };
-            let Some(g) = guide.as_mut() else {
-                info!(
-                    side = side_name(ev.side),
-                    peak = ev.peak_value,
-                    "tug (logged)"
-                );
-                tugs.send(ev)?;
-                continue;
-            };
-            let side = if ev.side == tug::LEFT {
-                Side::Left
-            } else {
-                Side::Right
-            };
-            let out = g.on_tug(side, ev);
-            match (&out.refusal, out.event.disposition) {
-                (Some(why), _) => {
+            let ev = report.event;
+            match (&report.refusal, node.guide.is_some(), ev.disposition) {
+                (Some(why), _, _) => {
                     warn!(side = side_name(ev.side), "tug refused: {why}");
                     health.error(format!("tug refused: {why}"));
                 }
-                (None, tug::ACTED) => info!(
+                (None, false, _) => info!(
                     side = side_name(ev.side),
-                    point = out.event.decision_point_id,
+                    peak = ev.peak_value,
+                    "tug (logged)"
+                ),
+                (None, true, tug::ACTED) => info!(
+                    side = side_name(ev.side),
+                    point = ev.decision_point_id,
                     "tug acted on"
                 ),
                 _ => info!(
@@ -173,20 +159,20 @@ fn run(cli: Cli) -> Result<()> {
                     "tug away from a decision point: logged"
                 ),
             }
-            tugs.send(out.event)?;
+            tugs.send(ev)?;
         }
-        if let Some(g) = guide.as_mut() {
-            for note in std::mem::take(&mut g.notes) {
-                warn!("{note}");
-                health.error(note);
-            }
-            for out in std::mem::take(&mut g.late_refusals) {
-                let why = out.refusal.unwrap_or_default();
-                warn!("tug refused: {why}");
-                health.error(format!("tug refused: {why}"));
-                tugs.send(out.event)?;
-            }
-            let new = g.take_goals();
+        for note in node.take_notes() {
+            warn!("{note}");
+            health.error(note);
+        }
+        for report in node.take_late_refusals() {
+            let why = report.refusal.unwrap_or_default();
+            warn!("tug refused: {why}");
+            health.error(format!("tug refused: {why}"));
+            tugs.send(report.event)?;
+        }
+        let new = node.take_goals();
+        if let Some(g) = node.guide.as_ref() {
             for goal in &new {
                 info!(
                     id = goal.goal_id,

@@ -1,12 +1,15 @@
-//! The intent process's logic without IPC: tugs from the force estimate, which the guide
-//! ([`crate::guide`]) acts on, refuses or logs.
+//! The intent process's logic without IPC ([`IntentNode`]): tugs from the force estimate,
+//! which the guide ([`crate::guide`]) acts on, refuses or logs.
 
 use std::collections::VecDeque;
 
-use ipc_types::{tug, ForceEstimate, TugEvent};
+use ipc_runtime::Rejected;
+use ipc_types::{pose_status, tug, ForceEstimate, LidarScan, NavGoal, Pose2D, TugEvent};
+use occupancy_map::Pose;
 use serde::Deserialize;
 
-use crate::tug::{TugDetector, TugDetectorConfig};
+use crate::guide::Guide;
+use crate::tug::{Side, TugDetector, TugDetectorConfig};
 
 /// `config/intent.toml`.
 #[derive(Debug, Clone, Default, Deserialize)]
@@ -123,5 +126,102 @@ impl TugMonitor {
         };
         ev.header.sim_time_ns = f.header.sim_time_ns;
         Some(ev)
+    }
+}
+
+/// What a tug came to: the event to publish on `intent/tug`, and why it was refused (a wall
+/// or a blocked way), when it was.
+#[derive(Debug, Clone)]
+pub struct TugReport {
+    pub event: TugEvent,
+    pub refusal: Option<String>,
+}
+
+/// The intent process's logic without IPC: the tug monitor on the force estimate and, with a
+/// map, the guide that acts on the tugs and sends the goals. The process wires it to topics
+/// (and saves the guide's walk for a replacement); the evaluations drive it in process.
+pub struct IntentNode {
+    pub monitor: TugMonitor,
+    /// None: no map, tugs are only logged.
+    pub guide: Option<Guide>,
+}
+
+impl IntentNode {
+    pub fn new(monitor: TugMonitor, guide: Option<Guide>) -> Self {
+        Self { monitor, guide }
+    }
+
+    /// A `localisation/pose`: the guide follows a tracked one.
+    pub fn on_pose(&mut self, p: &Pose2D) -> Result<(), Rejected> {
+        if ![p.x_m, p.y_m, p.yaw_rad].iter().all(|v| v.is_finite()) {
+            return Err(Rejected("localisation/pose with a non-finite value"));
+        }
+        if let (Some(g), true) = (self.guide.as_mut(), p.status == pose_status::TRACKING) {
+            g.on_pose(Pose {
+                x_m: p.x_m,
+                y_m: p.y_m,
+                yaw_rad: p.yaw_rad,
+            });
+        }
+        Ok(())
+    }
+
+    /// The newest `robot/lidar_scan`: the guide's check of the ways open.
+    pub fn on_scan(&mut self, scan: &LidarScan) {
+        if let Some(g) = self.guide.as_mut() {
+            g.on_scan(scan);
+        }
+    }
+
+    /// One `estimate/force`: a tug when the detector finds one, with what the guide made of
+    /// it (without a guide: the detector's event, logged).
+    pub fn on_force(&mut self, f: &ForceEstimate) -> Result<Option<TugReport>, Rejected> {
+        if f.value.iter().any(|v| !v.is_finite()) {
+            return Err(Rejected("estimate/force: a non-finite estimate"));
+        }
+        let Some(ev) = self.monitor.on_force(f) else {
+            return Ok(None);
+        };
+        let Some(g) = self.guide.as_mut() else {
+            return Ok(Some(TugReport {
+                event: ev,
+                refusal: None,
+            }));
+        };
+        let side = if ev.side == tug::LEFT {
+            Side::Left
+        } else {
+            Side::Right
+        };
+        let out = g.on_tug(side, ev);
+        Ok(Some(TugReport {
+            event: out.event,
+            refusal: out.refusal,
+        }))
+    }
+
+    /// Tugs the guide refused after the fact (the way turned out blocked), oldest first.
+    pub fn take_late_refusals(&mut self) -> Vec<TugReport> {
+        self.guide.as_mut().map_or_else(Vec::new, |g| {
+            std::mem::take(&mut g.late_refusals)
+                .into_iter()
+                .map(|o| TugReport {
+                    event: o.event,
+                    refusal: o.refusal,
+                })
+                .collect()
+        })
+    }
+
+    /// What the guide noted for the person's handler (system/health), oldest first.
+    pub fn take_notes(&mut self) -> Vec<String> {
+        self.guide
+            .as_mut()
+            .map_or_else(Vec::new, |g| std::mem::take(&mut g.notes))
+    }
+
+    /// New goals for `intent/goal`.
+    pub fn take_goals(&mut self) -> Vec<NavGoal> {
+        self.guide.as_mut().map_or_else(Vec::new, Guide::take_goals)
     }
 }

@@ -18,6 +18,7 @@
 pub mod config;
 mod filter;
 mod motion;
+pub mod node;
 mod sensor;
 
 pub use filter::{Amcl, AmclConfig, Estimate, Particle};

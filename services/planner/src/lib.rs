@@ -11,6 +11,7 @@
 
 pub mod config;
 pub mod dwa;
+pub mod node;
 
 use ipc_types::LidarScan;
 use occupancy_map::OccupancyMap;

@@ -12,15 +12,17 @@
 use std::time::Instant;
 
 use demo::{Referee, Summary};
+use force_estimator::ForceEstimatorNode;
 use intent::guide::Guide;
-use intent::node::{IntentConfig, TugMonitor};
-use intent::Side;
-use ipc_types::{tug, VelocityCommand};
+use intent::node::{IntentConfig, IntentNode, TugMonitor};
+use ipc_types::{tug, BaseVelocity, VelocityCommand};
+use localisation::node::LocalisationNode;
 use locomotion::node::LocomotionNode;
 use occupancy_map::decisions::{Choice, DecisionMap, Target};
 use occupancy_map::{Cell, OccupancyMap};
 use planner::config::PlannerConfig;
-use planner::{Planner, Pose};
+use planner::node::PlannerNode;
+use planner::Planner;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use robot_model::RobotModel;
@@ -229,17 +231,26 @@ pub fn run_demo(w: &DemoWorld, scenario: &Scenario, limit_s: f64) -> anyhow::Res
             }
         }
     };
-    let mut estimator = force_estimator::Estimator::new(w.cnn.clone(), w.model.default_pose);
-    let mut monitor = TugMonitor::new(w.intent.tug);
-    let mut guide = Guide::new(w.map.clone(), w.decisions.clone(), w.intent.guide);
-    let mut planner = Planner::new(w.map.clone(), w.planner.clone());
-    let mut amcl = localisation::Amcl::new(w.map.clone(), *w.amcl);
-    amcl.init_pose(scenario.start.x, scenario.start.y, scenario.start.yaw_rad);
+    // Every process's node, wired as the topics wire them.
+    let mut estimator = ForceEstimatorNode::new(
+        force_estimator::Estimator::new(w.cnn.clone(), w.model.default_pose),
+        force_estimator::DEFAULT_COMMAND_TIMEOUT_MS * 1_000_000,
+    );
+    let mut intent = IntentNode::new(
+        TugMonitor::new(w.intent.tug),
+        Some(Guide::new(
+            w.map.clone(),
+            w.decisions.clone(),
+            w.intent.guide,
+        )),
+    );
+    let mut planner = PlannerNode::new(Planner::new(w.map.clone(), w.planner.clone()));
+    let mut localisation = LocalisationNode::new(localisation::Amcl::new(w.map.clone(), *w.amcl));
+    localisation
+        .amcl
+        .init_pose(scenario.start.x, scenario.start.y, scenario.start.yaw_rad);
     let planner_every = (1.0 / (w.planner.rate_hz * dt)).round().max(1.0) as u64;
     let mut cmd = VelocityCommand::default();
-    let mut pose: Option<Pose> = None;
-    let mut last_scan_t: Option<f64> = None;
-    let mut yaw_rate = 0.0f64;
     let mut why = String::new();
     let say = |t: f64, e: &dyn std::fmt::Display| {
         if w.trace {
@@ -268,43 +279,33 @@ pub fn run_demo(w: &DemoWorld, scenario: &Scenario, limit_s: f64) -> anyhow::Res
             }
         }
         if let Some(scan) = out.lidar {
-            // As the localisation process does: dead-reckon since the last scan, then the scan.
-            if let Some(prev) = last_scan_t {
-                let v = loco.base_velocity();
-                let h = (t - prev).min(0.5);
-                amcl.predict(&localisation::OdometryDelta {
-                    dx_m: v[0] * h,
-                    dy_m: v[1] * h,
-                    dyaw_rad: yaw_rate * h,
-                });
+            let v = loco.base_velocity();
+            let velocity = BaseVelocity {
+                velocity_body_m_s: v.map(|x| x as f32),
+                ..Default::default()
+            };
+            // A rejected input is counted by the process; here the walk goes on as it would.
+            let _ = localisation.on_base_velocity(&velocity);
+            if let Some((pose, _)) = localisation.on_scan(&scan) {
+                let _ = planner.on_pose(&pose, t);
+                let _ = intent.on_pose(&pose);
             }
-            last_scan_t = Some(t);
-            amcl.update(&scan);
-            if let Some(e) = amcl.estimate().filter(|e| e.converged()) {
-                let p = Pose {
-                    x_m: e.x,
-                    y_m: e.y,
-                    yaw_rad: e.yaw,
-                };
-                pose = Some(p);
-                guide.on_pose(p);
-                planner.on_scan(&scan, p, t);
-            }
-            guide.on_scan(&scan);
+            let _ = planner.on_scan(&scan, t);
+            intent.on_scan(&scan);
         }
         if let Some(state) = out.low_state {
-            yaw_rate = state.imu_gyro_rad_s[2] as f64;
-            if let Some(mut f) = estimator.on_low_state(&state, &cmd, dt) {
+            localisation.on_low_state(&state);
+            if let Ok(Some(mut f)) = estimator.on_low_state(&state) {
                 f.header.stamp_ns = node.sim_time_ns() as u64;
                 loco.on_force(&f);
-                let event = monitor.on_force(&f);
+                let report = intent.on_force(&f).ok().flatten();
                 if w.signals.is_some() {
                     let (tug_n, leash_n) = node.person.as_ref().map_or((0.0, 0.0), |p| {
                         let body = node.robot.base().orientation.inverse() * p.last_force_world_n;
                         (p.tug_lateral_n(t), body.y)
                     });
-                    let detected = match &event {
-                        Some(ev) if ev.side == tug::LEFT => 1,
+                    let detected = match &report {
+                        Some(r) if r.event.side == tug::LEFT => 1,
                         Some(_) => -1,
                         None => 0,
                     };
@@ -313,45 +314,31 @@ pub fn run_demo(w: &DemoWorld, scenario: &Scenario, limit_s: f64) -> anyhow::Res
                         f.value[1], cmd.vx_m_s, cmd.wz_rad_s
                     ));
                 }
-                if let Some(ev) = event {
-                    let side = if ev.side == tug::LEFT {
-                        Side::Left
-                    } else {
-                        Side::Right
-                    };
-                    let o = guide.on_tug(side, ev);
-                    for e in referee.on_tug(&o.event) {
+                if let Some(r) = report {
+                    for e in referee.on_tug(&r.event) {
                         say(t, &e);
                     }
                 }
             }
-            for o in std::mem::take(&mut guide.late_refusals) {
-                for e in referee.on_tug(&o.event) {
+            for r in intent.take_late_refusals() {
+                for e in referee.on_tug(&r.event) {
                     say(t, &e);
                 }
             }
             if i % planner_every == 0 {
-                for g in guide.take_goals() {
+                for g in intent.take_goals() {
                     for e in referee.on_goal(&g) {
                         say(t, &e);
                     }
-                    if let Some(goal) = planner::Goal::from_msg(&g) {
-                        planner.set_goal(goal);
-                    }
+                    let _ = planner.on_goal(&g);
                 }
-                if let Some(p) = pose {
-                    let d = planner.step(p, t);
-                    cmd = VelocityCommand {
-                        vx_m_s: d.command.vx_m_s as f32,
-                        vy_m_s: d.command.vy_m_s as f32,
-                        wz_rad_s: d.command.wz_rad_s as f32,
-                        ..Default::default()
-                    };
-                    loco.on_command(&cmd);
-                }
+                // As the process does: zero while no tracked pose is fresh.
+                cmd = planner.step(t).0;
+                loco.on_command(&cmd);
+                let _ = estimator.on_command(&cmd, state.header.robot_time_ns());
             }
             let low = loco.step(&state, dt);
-            estimator.on_low_cmd(&low);
+            estimator.on_low_cmd(&low, state.header.robot_time_ns());
             node.handle_command(&low);
         }
     }

@@ -13,7 +13,8 @@ use std::time::Instant;
 
 use intent::guide::{Guide, GuideConfig, Phase};
 use intent::Side;
-use ipc_types::{tug, TugEvent, VelocityCommand};
+use ipc_types::{tug, BaseVelocity, TugEvent, VelocityCommand};
+use localisation::node::LocalisationNode;
 use locomotion::mpc::{ModelBased, ModelBasedConfig};
 use locomotion::Controller;
 use nalgebra::Vector3;
@@ -280,13 +281,14 @@ pub fn run_route(w: &World, plan: RoutePlan) -> RouteResult {
         TugMode::Direct => None,
     };
     let mut tug_rng = ChaCha8Rng::seed_from_u64(plan.seed ^ 0x7a6);
-    let mut amcl = w.amcl.map(|cfg| {
-        let mut a = localisation::Amcl::new(w.map.clone(), *cfg);
-        a.init_pose(plan.start.x_m, plan.start.y_m, plan.start.yaw_rad);
-        a
+    // With AMCL, the localisation process's node (odometry between scans, then the scan).
+    let mut localisation = w.amcl.map(|cfg| {
+        let mut n = LocalisationNode::new(localisation::Amcl::new(w.map.clone(), *cfg));
+        n.amcl
+            .init_pose(plan.start.x_m, plan.start.y_m, plan.start.yaw_rad);
+        n
     });
     let mut believed: Option<Pose> = None;
-    let mut yaw_rate = 0.0f64;
     let mut visited: Vec<u32> = Vec::new();
     // Where the guide sent the robot, in order, against where the script leads.
     let mut went: Vec<(f64, f64)> = Vec::new();
@@ -312,24 +314,27 @@ pub fn run_route(w: &World, plan: RoutePlan) -> RouteResult {
         if i % planner_every == 0 {
             let truth_pose = true_pose(&robot);
             let started = Instant::now();
-            let scan = (i % scan_every == 0).then(|| lidar.scan(&robot));
-            if let (Some(a), Some(scan)) = (amcl.as_mut(), scan.as_ref()) {
-                // As the process does: dead-reckon over the scan period, then the scan.
-                let v = ctrl.base_velocity();
-                let dt_scan = scan_every as f64 * dt;
-                a.predict(&localisation::OdometryDelta {
-                    dx_m: v[0] * dt_scan,
-                    dy_m: v[1] * dt_scan,
-                    dyaw_rad: yaw_rate * dt_scan,
-                });
-                a.update(scan);
-                believed = a.estimate().map(|e| Pose {
-                    x_m: e.x,
-                    y_m: e.y,
-                    yaw_rad: e.yaw,
-                });
+            let scan = (i % scan_every == 0).then(|| {
+                let mut s = lidar.scan(&robot);
+                s.header.sim_time_ns = (robot.time_s() * 1e9).round() as i64;
+                s
+            });
+            if let (Some(l), Some(scan)) = (localisation.as_mut(), scan.as_ref()) {
+                let velocity = BaseVelocity {
+                    velocity_body_m_s: ctrl.base_velocity().map(|x| x as f32),
+                    ..Default::default()
+                };
+                // A non-finite estimate is refused there, as in the process.
+                let _ = l.on_base_velocity(&velocity);
+                if let Some((p, _)) = l.on_scan(scan) {
+                    believed = Some(Pose {
+                        x_m: p.x_m,
+                        y_m: p.y_m,
+                        yaw_rad: p.yaw_rad,
+                    });
+                }
             }
-            let pose = if amcl.is_some() {
+            let pose = if localisation.is_some() {
                 believed.unwrap_or(plan.start)
             } else {
                 truth_pose
@@ -463,7 +468,9 @@ pub fn run_route(w: &World, plan: RoutePlan) -> RouteResult {
             }
         }
         let state = sensors.low_state(&robot);
-        yaw_rate = state.imu_gyro_rad_s[2] as f64;
+        if let Some(l) = localisation.as_mut() {
+            l.on_low_state(&state);
+        }
         let mut force = None;
         if let Some((est, monitor)) = estimator.as_mut() {
             if let Some(fe) = est.on_low_state(&state, &command, dt) {

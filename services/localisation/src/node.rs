@@ -1,0 +1,107 @@
+//! The localisation process's logic without IPC: odometry between scans from the newest
+//! base velocity and IMU yaw rate, AMCL on each scan, and the pose message it publishes. The
+//! process wires it to topics; the evaluations drive it in process.
+
+use ipc_runtime::Rejected;
+use ipc_types::{pose_status, BaseVelocity, LidarScan, LowState, Pose2D};
+
+use crate::{Amcl, Estimate, OdometryDelta};
+
+/// The longest gap between two scans that is dead-reckoned as one step: after a longer
+/// silence (a paused process, a lidar that dropped out) the velocity is stale.
+pub const MAX_ODOMETRY_STEP_S: f64 = 0.5;
+
+/// AMCL with the inputs the process subscribes to.
+pub struct LocalisationNode {
+    pub amcl: Amcl,
+    velocity_body_m_s: [f64; 2],
+    yaw_rate_rad_s: f64,
+    last_scan_ns: Option<u64>,
+}
+
+/// What a request on `localisation/initial_pose` asked for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Restart {
+    Global,
+    At { x_m: f64, y_m: f64, yaw_rad: f64 },
+}
+
+impl LocalisationNode {
+    pub fn new(amcl: Amcl) -> Self {
+        Self {
+            amcl,
+            velocity_body_m_s: [0.0; 2],
+            yaw_rate_rad_s: 0.0,
+            last_scan_ns: None,
+        }
+    }
+
+    /// The newest `estimate/base_velocity` (body frame).
+    pub fn on_base_velocity(&mut self, v: &BaseVelocity) -> Result<(), Rejected> {
+        if !v.velocity_body_m_s.iter().all(|x| x.is_finite()) {
+            return Err(Rejected("estimate/base_velocity with a non-finite value"));
+        }
+        self.velocity_body_m_s = [v.velocity_body_m_s[0] as f64, v.velocity_body_m_s[1] as f64];
+        Ok(())
+    }
+
+    /// The newest `robot/low_state`: its gyroscope's yaw rate (a non-finite one is left out).
+    pub fn on_low_state(&mut self, s: &LowState) {
+        if s.imu_gyro_rad_s[2].is_finite() {
+            self.yaw_rate_rad_s = s.imu_gyro_rad_s[2] as f64;
+        }
+    }
+
+    /// A request on `localisation/initial_pose`: restart at its pose, or globally when its
+    /// status is LOST.
+    pub fn on_initial_pose(&mut self, r: &Pose2D) -> Result<Restart, Rejected> {
+        if r.status == pose_status::LOST {
+            self.amcl.init_global();
+            return Ok(Restart::Global);
+        }
+        if ![r.x_m, r.y_m, r.yaw_rad].iter().all(|v| v.is_finite()) {
+            return Err(Rejected(
+                "localisation/initial_pose with a non-finite value",
+            ));
+        }
+        self.amcl.init_pose(r.x_m, r.y_m, r.yaw_rad);
+        Ok(Restart::At {
+            x_m: r.x_m,
+            y_m: r.y_m,
+            yaw_rad: r.yaw_rad,
+        })
+    }
+
+    /// One scan: dead-reckon from the previous scan with the newest velocity and yaw rate,
+    /// then correct with the scan. The pose to publish (status TRACKING once converged), and
+    /// the estimate it came from.
+    pub fn on_scan(&mut self, scan: &LidarScan) -> Option<(Pose2D, Estimate)> {
+        let now = scan.header.robot_time_ns();
+        if let Some(prev) = self.last_scan_ns {
+            let dt = (now.saturating_sub(prev) as f64 / 1e9).min(MAX_ODOMETRY_STEP_S);
+            self.amcl.predict(&OdometryDelta {
+                dx_m: self.velocity_body_m_s[0] * dt,
+                dy_m: self.velocity_body_m_s[1] * dt,
+                dyaw_rad: self.yaw_rate_rad_s * dt,
+            });
+        }
+        self.last_scan_ns = Some(now);
+        self.amcl.update(scan);
+        let e = self.amcl.estimate()?;
+        let mut m = Pose2D {
+            x_m: e.x,
+            y_m: e.y,
+            yaw_rad: e.yaw,
+            covariance: e.covariance,
+            particle_count: e.particles as u32,
+            status: if e.converged() {
+                pose_status::TRACKING
+            } else {
+                pose_status::INITIALISING
+            },
+            ..Default::default()
+        };
+        m.header.sim_time_ns = scan.header.sim_time_ns;
+        Some((m, e))
+    }
+}

@@ -1,0 +1,87 @@
+//! The planner process's logic without IPC: the newest tracked pose (driven on while fresh),
+//! goals from intent, scans into the costmap, and a velocity command each cycle. The process
+//! wires it to topics; the evaluations drive it in process.
+
+use ipc_runtime::Rejected;
+use ipc_types::{pose_status, LidarScan, NavGoal, Pose2D, VelocityCommand};
+
+use crate::{Goal, Planner, Pose, Status};
+
+/// A pose older than this is not driven on.
+pub const POSE_TIMEOUT_S: f64 = 1.0;
+
+/// The planner with the inputs the process subscribes to.
+pub struct PlannerNode {
+    pub planner: Planner,
+    pose: Option<(Pose, f64)>,
+}
+
+impl PlannerNode {
+    pub fn new(planner: Planner) -> Self {
+        Self {
+            planner,
+            pose: None,
+        }
+    }
+
+    /// A `localisation/pose` at `now_s`; only a tracked one is driven on.
+    pub fn on_pose(&mut self, p: &Pose2D, now_s: f64) -> Result<(), Rejected> {
+        if ![p.x_m, p.y_m, p.yaw_rad].iter().all(|v| v.is_finite()) {
+            return Err(Rejected("localisation/pose with a non-finite value"));
+        }
+        if p.status == pose_status::TRACKING {
+            let pose = Pose {
+                x_m: p.x_m,
+                y_m: p.y_m,
+                yaw_rad: p.yaw_rad,
+            };
+            self.pose = Some((pose, now_s));
+        }
+        Ok(())
+    }
+
+    /// An `intent/goal`; the goal when it is new (intent repeats its goal every 2 s).
+    pub fn on_goal(&mut self, g: &NavGoal) -> Result<Option<Goal>, Rejected> {
+        let goal = Goal::from_msg(g).ok_or(Rejected("intent/goal with a non-finite value"))?;
+        let new = self.planner.goal() != Some(goal);
+        self.planner.set_goal(goal);
+        Ok(new.then_some(goal))
+    }
+
+    /// The pose driven on at `now_s`: the newest tracked one, while fresh.
+    pub fn fresh_pose(&self, now_s: f64) -> Option<Pose> {
+        self.pose
+            .filter(|(_, t)| now_s - t <= POSE_TIMEOUT_S)
+            .map(|(p, _)| p)
+    }
+
+    /// The newest `robot/lidar_scan`, into the costmap at the fresh pose (none: not used).
+    pub fn on_scan(&mut self, scan: &LidarScan, now_s: f64) -> Result<(), Rejected> {
+        if scan.count as usize > scan.ranges_m.len() {
+            return Err(Rejected("robot/lidar_scan with count beyond its capacity"));
+        }
+        if let Some(p) = self.fresh_pose(now_s) {
+            self.planner.on_scan(scan, p, now_s);
+        }
+        Ok(())
+    }
+
+    /// One cycle: the command to publish on `planner/cmd_vel` (zero without a fresh pose)
+    /// and the planner's status (None: no pose).
+    pub fn step(&mut self, now_s: f64) -> (VelocityCommand, Option<Status>) {
+        let (command, status) = match self.fresh_pose(now_s) {
+            Some(p) => {
+                let d = self.planner.step(p, now_s);
+                (d.command, Some(d.status))
+            }
+            None => (Default::default(), None),
+        };
+        let msg = VelocityCommand {
+            vx_m_s: command.vx_m_s as f32,
+            vy_m_s: command.vy_m_s as f32,
+            wz_rad_s: command.wz_rad_s as f32,
+            ..Default::default()
+        };
+        (msg, status)
+    }
+}
