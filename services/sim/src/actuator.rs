@@ -130,7 +130,7 @@ impl ActuatorConfig {
     pub fn viscous_friction(&self, index: usize, urdf_damping: f64) -> f64 {
         if self.ideal || urdf_damping > 0.0 {
             urdf_damping
-        } else if index % 3 == 0 {
+        } else if index.is_multiple_of(3) {
             self.hip_viscous_friction_nm_s_per_rad
         } else {
             self.viscous_friction_nm_s_per_rad

@@ -142,7 +142,7 @@ impl Validate for SimConfig {
         check_range(p, "physics.latency_ms", self.physics.latency_ms, 0.0, 100.0);
         check_range(p, "physics.payload_kg", self.physics.payload_kg, 0.0, 20.0);
         for (k, v) in self.physics.payload_offset_m.iter().enumerate() {
-            check_range(p, &format!("physics.payload_offset_m[{k}]"), *v, -0.5, 0.5);
+            check_range(p, format!("physics.payload_offset_m[{k}]"), *v, -0.5, 0.5);
         }
         ipc_runtime::config::validate_table(p, "sensor_errors", &self.sensor_errors);
         if self.rates.low_state_every_steps == 0 {

@@ -56,7 +56,7 @@ impl ipc_runtime::config::Validate for PersonConfig {
             ("stiffness_n_per_m", self.stiffness_n_per_m),
             ("damping_n_s_per_m", self.damping_n_s_per_m),
         ] {
-            if !(v >= 0.0) {
+            if v.is_nan() || v < 0.0 {
                 p.push(Invalid::new(k, format!("{v} must not be negative")));
             }
         }
@@ -87,7 +87,7 @@ pub struct Tug {
 impl ipc_runtime::config::Validate for Tug {
     fn validate(&self, p: &mut Vec<ipc_runtime::config::Invalid>) {
         use ipc_runtime::config::Invalid;
-        if !(self.at_s >= 0.0) {
+        if self.at_s.is_nan() || self.at_s < 0.0 {
             p.push(Invalid::new("at_s", "must be >= 0"));
         }
         if !(self.force_n > 0.0 && self.force_n <= 500.0) {

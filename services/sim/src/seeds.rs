@@ -81,13 +81,15 @@ pub fn training_stream(derived: u64) -> u64 {
     }
 }
 
+// The two ranges never overlap: checked when the crate builds, whatever changes them.
+const _: () = assert!(TRAINING.end <= EVALUATION.start);
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn ranges_are_disjoint_and_checked() {
-        assert!(TRAINING.end <= EVALUATION.start);
         assert!(check_evaluation(EVALUATION.start, 1000).is_ok());
         assert_eq!(
             check_evaluation(1, 10),
