@@ -25,6 +25,21 @@ pub struct Pose {
     pub yaw_rad: f64,
 }
 
+impl Pose {
+    /// The pose of a `localisation/pose` (or `initial_pose`) message; None when a value is
+    /// not finite, which every reader of the message refuses.
+    pub fn from_msg(m: &ipc_types::Pose2D) -> Option<Self> {
+        [m.x_m, m.y_m, m.yaw_rad]
+            .iter()
+            .all(|v| v.is_finite())
+            .then_some(Self {
+                x_m: m.x_m,
+                y_m: m.y_m,
+                yaw_rad: m.yaw_rad,
+            })
+    }
+}
+
 /// Wraps an angle into (-pi, pi].
 pub fn wrap_angle(a: f64) -> f64 {
     let mut a = a % (2.0 * std::f64::consts::PI);

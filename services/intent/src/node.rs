@@ -153,15 +153,10 @@ impl IntentNode {
 
     /// A `localisation/pose`: the guide follows a tracked one.
     pub fn on_pose(&mut self, p: &Pose2D) -> Result<(), Rejected> {
-        if ![p.x_m, p.y_m, p.yaw_rad].iter().all(|v| v.is_finite()) {
-            return Err(Rejected("localisation/pose with a non-finite value"));
-        }
+        let pose =
+            Pose::from_msg(p).ok_or(Rejected("localisation/pose with a non-finite value"))?;
         if let (Some(g), true) = (self.guide.as_mut(), p.status == pose_status::TRACKING) {
-            g.on_pose(Pose {
-                x_m: p.x_m,
-                y_m: p.y_m,
-                yaw_rad: p.yaw_rad,
-            });
+            g.on_pose(pose);
         }
         Ok(())
     }

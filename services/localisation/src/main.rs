@@ -88,8 +88,13 @@ fn run(cli: Cli) -> Result<()> {
         while let Some(r) = requests.try_recv()? {
             match node.on_initial_pose(&r) {
                 Ok(Restart::Global) => info!("request: global localisation"),
-                Ok(Restart::At { x_m, y_m, yaw_rad }) => {
-                    info!(x = x_m, y = y_m, yaw = yaw_rad, "request: initial pose")
+                Ok(Restart::At(p)) => {
+                    info!(
+                        x = p.x_m,
+                        y = p.y_m,
+                        yaw = p.yaw_rad,
+                        "request: initial pose"
+                    )
                 }
                 Err(r) => health.rejected(r.0),
             }

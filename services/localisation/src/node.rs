@@ -4,6 +4,7 @@
 
 use ipc_runtime::Rejected;
 use ipc_types::{pose_status, BaseVelocity, LidarScan, LowState, Pose2D};
+use occupancy_map::Pose;
 
 use crate::{Amcl, Estimate, OdometryDelta};
 
@@ -23,7 +24,7 @@ pub struct LocalisationNode {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Restart {
     Global,
-    At { x_m: f64, y_m: f64, yaw_rad: f64 },
+    At(Pose),
 }
 
 impl LocalisationNode {
@@ -59,17 +60,11 @@ impl LocalisationNode {
             self.amcl.init_global();
             return Ok(Restart::Global);
         }
-        if ![r.x_m, r.y_m, r.yaw_rad].iter().all(|v| v.is_finite()) {
-            return Err(Rejected(
-                "localisation/initial_pose with a non-finite value",
-            ));
-        }
-        self.amcl.init_pose(r.x_m, r.y_m, r.yaw_rad);
-        Ok(Restart::At {
-            x_m: r.x_m,
-            y_m: r.y_m,
-            yaw_rad: r.yaw_rad,
-        })
+        let pose = Pose::from_msg(r).ok_or(Rejected(
+            "localisation/initial_pose with a non-finite value",
+        ))?;
+        self.amcl.init_pose(pose.x_m, pose.y_m, pose.yaw_rad);
+        Ok(Restart::At(pose))
     }
 
     /// One scan: dead-reckon from the previous scan with the newest velocity and yaw rate,

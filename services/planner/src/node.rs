@@ -26,15 +26,9 @@ impl PlannerNode {
 
     /// A `localisation/pose` at `now_s`; only a tracked one is driven on.
     pub fn on_pose(&mut self, p: &Pose2D, now_s: f64) -> Result<(), Rejected> {
-        if ![p.x_m, p.y_m, p.yaw_rad].iter().all(|v| v.is_finite()) {
-            return Err(Rejected("localisation/pose with a non-finite value"));
-        }
+        let pose =
+            Pose::from_msg(p).ok_or(Rejected("localisation/pose with a non-finite value"))?;
         if p.status == pose_status::TRACKING {
-            let pose = Pose {
-                x_m: p.x_m,
-                y_m: p.y_m,
-                yaw_rad: p.yaw_rad,
-            };
             self.pose = Some((pose, now_s));
         }
         Ok(())

@@ -327,11 +327,7 @@ pub fn run_route(w: &World, plan: RoutePlan) -> RouteResult {
                 // A non-finite estimate is refused there, as in the process.
                 let _ = l.on_base_velocity(&velocity);
                 if let Some((p, _)) = l.on_scan(scan) {
-                    believed = Some(Pose {
-                        x_m: p.x_m,
-                        y_m: p.y_m,
-                        yaw_rad: p.yaw_rad,
-                    });
+                    believed = Pose::from_msg(&p);
                 }
             }
             let pose = if localisation.is_some() {
