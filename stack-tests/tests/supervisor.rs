@@ -238,6 +238,73 @@ fn malformed_configs_are_rejected_before_anything_starts() {
         &format!("{GOOD_FIRST}nice = -5\n"),
         &["service[0].nice", "-5"],
     );
+    check_rejected(
+        "bad-realtime",
+        &format!("{GOOD_FIRST}realtime_priority = 95\n"),
+        &["service[0].realtime_priority", "95"],
+    );
+}
+
+/// A service's `realtime_priority` is the SCHED_FIFO priority its process runs at, where
+/// this machine lets a process of this user ask for one (probed from a thread of the test's
+/// own); where it does not, the service still runs, on the normal scheduler, and the log
+/// says why. The other service and the real-time one's children stay on the normal scheduler.
+#[test]
+fn a_service_runs_at_its_realtime_priority_or_says_why_not() {
+    use ipc_runtime::sched::{scheduler_of, set_realtime, Scheduler};
+    let allowed = std::thread::spawn(|| set_realtime(3).is_ok())
+        .join()
+        .expect("probe thread");
+    let dir = TempDir::new("realtime");
+    let prefix = unique_prefix("realtime");
+    let cfg = dir.write(
+        "stack.toml",
+        r#"
+[[service]]
+name = "fifo"
+binary = "publish"
+args = ["planner/cmd_vel", "--rate-hz", "10"]
+realtime_priority = 12
+
+[[service]]
+name = "plain"
+binary = "publish"
+args = ["intent/goal", "--rate-hz", "10"]
+"#,
+    );
+    let mut stack = Stack::start(&cfg, &prefix, &dir.0);
+    let found = wait_for(Duration::from_secs(20), || {
+        let kids = children_of(stack.child.id());
+        let s: Vec<Scheduler> = kids
+            .iter()
+            .filter_map(|(pid, _)| scheduler_of(*pid))
+            .collect();
+        (s.len() == 2).then_some(s)
+    })
+    .unwrap_or_else(|| panic!("the two services never came up:\n{}", stack.log_text()));
+    let fifo = found.iter().filter(|s| **s == Scheduler::Fifo(12)).count();
+    let normal = found.iter().filter(|s| **s == Scheduler::Normal).count();
+    if allowed {
+        assert_eq!(
+            (fifo, normal),
+            (1, 1),
+            "schedulers of the two services: {found:?}"
+        );
+        // The supervisor itself stays on the normal scheduler.
+        assert_eq!(scheduler_of(stack.child.id()), Some(Scheduler::Normal));
+    } else {
+        assert_eq!(normal, 2, "{found:?}");
+        let log = wait_for(Duration::from_secs(10), || {
+            let log = stack.log_text();
+            log.contains("did not get it").then_some(log)
+        });
+        assert!(
+            log.is_some(),
+            "no word of the refusal:\n{}",
+            stack.log_text()
+        );
+    }
+    stack.interrupt();
 }
 
 /// A service's `nice` is the nice value its process runs at (the control loop's processes

@@ -11,6 +11,7 @@
 //! - [`StateFile`]: a process's working state on disk, for the process that replaces it.
 //! - [`procfs`]: a process's state, parent, CPU time and memory from /proc.
 //! - [`discovery`]: the topics running in this domain, typed at run time (tools that serve any topic).
+//! - [`sched`]: real-time scheduling for the control path's processes.
 //! - [`wake`]: the paced wake-up of the control topics' subscribers (timer, then polling).
 //!
 //! Isolation: every process reads its iceoryx2 resource prefix from `SEEING_EYE_IPC_PREFIX`
@@ -27,6 +28,7 @@ mod ipc;
 pub mod logging;
 pub mod procfs;
 mod rate;
+pub mod sched;
 mod stale;
 pub mod state_file;
 pub mod wake;

@@ -161,7 +161,20 @@ pub struct ServiceConfig {
     /// lowering is offered: raising a priority needs privileges the stack does not ask for.
     #[serde(default)]
     pub nice: i32,
+    /// SCHED_FIFO priority, 1 to 90, for the control path's processes (the robot side and
+    /// the controller); 0 (the default) leaves the process on the normal scheduler. On two
+    /// cores a niced burst still holds a core for the length of a scheduler slice; a
+    /// real-time process preempts it at once (`ipc-bench --control-loop` measures the
+    /// path). Needs CAP_SYS_NICE or an `rtprio` limit (`ulimit -r`): without either the
+    /// process runs on the normal scheduler and the supervisor says so. Its children start on
+    /// the normal scheduler (SCHED_RESET_ON_FORK).
+    #[serde(default)]
+    pub realtime_priority: u8,
 }
+
+/// The highest `realtime_priority` a service may ask for: the kernel's own threads
+/// (migration, watchdogs) stay above every stack process.
+pub const MAX_REALTIME_PRIORITY: u8 = 90;
 
 fn yes() -> bool {
     true
@@ -263,6 +276,15 @@ impl Validate for StackConfig {
                 problems.push(Invalid::new(
                     format!("{key}.nice"),
                     format!("{} is outside 0 to 19", s.nice),
+                ));
+            }
+            if s.realtime_priority > MAX_REALTIME_PRIORITY {
+                problems.push(Invalid::new(
+                    format!("{key}.realtime_priority"),
+                    format!(
+                        "{} is outside 0 (normal scheduling) to {MAX_REALTIME_PRIORITY}",
+                        s.realtime_priority
+                    ),
                 ));
             }
             if s.enabled {

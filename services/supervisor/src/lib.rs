@@ -77,6 +77,8 @@ pub struct Service {
     killed_for_stall: bool,
     /// Processes killed for stalling, over the supervisor's life.
     pub stalls: u32,
+    /// The process asked for real-time scheduling and did not get it; said once.
+    realtime_refused_said: bool,
 }
 
 impl Service {
@@ -166,6 +168,7 @@ impl Supervisor {
                 last_health: None,
                 stopped_since: None,
                 killed_for_stall: false,
+                realtime_refused_said: false,
                 stalls: 0,
                 exits: VecDeque::new(),
                 consecutive_failures: 0,
@@ -193,6 +196,7 @@ impl Supervisor {
             .stdout(Stdio::piped())
             .stderr(Stdio::piped());
         let nice = s.config.nice;
+        let realtime_priority = s.config.realtime_priority;
         // SAFETY: only async-signal-safe calls between fork and exec.
         unsafe {
             cmd.pre_exec(move || {
@@ -201,12 +205,27 @@ impl Supervisor {
                 if nice != 0 && libc::setpriority(libc::PRIO_PROCESS, 0, nice) != 0 {
                     return Err(std::io::Error::last_os_error());
                 }
+                if realtime_priority > 0 {
+                    // A refusal (no CAP_SYS_NICE, no rtprio limit) leaves the process on the
+                    // normal scheduler; the supervisor reads back what it got and says so.
+                    let _ = ipc_runtime::sched::set_realtime(realtime_priority);
+                }
                 Ok(())
             });
         }
         match cmd.spawn() {
             Ok(mut child) => {
                 let name = s.config.name.clone();
+                if realtime_priority > 0 && !s.realtime_refused_said {
+                    let got = ipc_runtime::sched::scheduler_of(child.id());
+                    if got != Some(ipc_runtime::sched::Scheduler::Fifo(realtime_priority)) {
+                        s.realtime_refused_said = true;
+                        warn!(
+                            service = %name,
+                            "asked for SCHED_FIFO priority {realtime_priority} and did not get it (it needs CAP_SYS_NICE or an rtprio limit, `ulimit -r`); running on the normal scheduler"
+                        );
+                    }
+                }
                 if let Some(out) = child.stdout.take() {
                     forward_lines(name.clone(), out, false);
                 }

@@ -39,6 +39,10 @@ struct Cli {
     /// own profile so that every service it starts is current; this skips that step.
     #[arg(long)]
     no_build: bool,
+    /// Run every service on the normal scheduler, whatever its `realtime_priority` (to
+    /// compare, or on a machine where a real-time process is unwelcome).
+    #[arg(long)]
+    no_realtime: bool,
     /// Log format: plain or json (default: SEEING_EYE_LOG_FORMAT, else plain).
     #[arg(long)]
     log_format: Option<logging::LogFormat>,
@@ -124,7 +128,12 @@ fn report_stale(prefix: &str, stale: &ipc_runtime::DomainCleanup) {
 /// The supervisor's exit code: 0, or that of the service whose exit ended the stack.
 fn run(cli: Cli) -> Result<i32> {
     build_services_under_cargo(&cli)?;
-    let stack: StackConfig = supervisor::config::load_stack(&cli.config)?;
+    let mut stack: StackConfig = supervisor::config::load_stack(&cli.config)?;
+    if cli.no_realtime {
+        for s in &mut stack.services {
+            s.realtime_priority = 0;
+        }
+    }
     for name in cli.only.iter().chain(&cli.without) {
         if !stack.services.iter().any(|s| &s.name == name) {
             bail!(
@@ -156,6 +165,9 @@ fn run(cli: Cli) -> Result<i32> {
             .filter(|s| s.enabled && filter(&s.name))
         {
             println!("  {}: {} {}", s.name, s.binary, s.args.join(" "));
+            if s.realtime_priority > 0 {
+                println!("      on SCHED_FIFO {}", s.realtime_priority);
+            }
         }
         return Ok(0);
     }

@@ -55,6 +55,27 @@ pub struct ControlLoopArgs {
     /// control loop's does, the default) or paced (a robot side that waits for its command).
     #[arg(long, value_enum, default_value_t = Wake::Event)]
     pub command_wake: Wake,
+    /// on: the stack's own scheduling (the config's `realtime_priority` for sim and
+    /// locomotion) and this process's subscriber, the robot side's stand-in, at
+    /// `--realtime-priority`; off: everything on the normal scheduler (`supervisor
+    /// --no-realtime`); or both, one cell each (the default).
+    #[arg(long, value_delimiter = ',', default_value = "on,off")]
+    pub realtime: Vec<Realtime>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Realtime {
+    On,
+    Off,
+}
+
+impl Realtime {
+    fn name(self) -> &'static str {
+        match self {
+            Realtime::On => "on",
+            Realtime::Off => "off",
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -85,7 +106,7 @@ struct Cell {
     wake: Option<String>,
 }
 
-pub fn run(args: &ControlLoopArgs) -> Result<()> {
+pub fn run(args: &ControlLoopArgs, realtime_priority: u8) -> Result<()> {
     for c in &args.controllers {
         if !["model-based", "learned"].contains(&c.as_str()) {
             bail!("unknown controller `{c}` (known: model-based, learned)");
@@ -126,26 +147,41 @@ pub fn run(args: &ControlLoopArgs) -> Result<()> {
         } else {
             &args.model_based_config
         };
-        for (setup, wake) in args
-            .setups
-            .iter()
-            .flat_map(|s| args.control_wake.iter().map(move |w| (s, *w)))
-        {
-            let cell = measure(&supervisor, config, setup, wake, args).with_context(|| {
+        for (setup, wake, rt) in args.setups.iter().flat_map(|s| {
+            args.control_wake
+                .iter()
+                .flat_map(move |w| args.realtime.iter().map(move |r| (s, *w, *r)))
+        }) {
+            // A thread per cell, so that its scheduler is the cell's alone.
+            let cell = std::thread::scope(|scope| {
+                scope
+                    .spawn(|| {
+                        let scheduler = match rt {
+                            Realtime::On => crate::realtime(realtime_priority),
+                            Realtime::Off => "normal scheduler".into(),
+                        };
+                        println!("  cell: {controller}, stack {setup}, locomotion wake {}, realtime {}: this process's subscriber on the {scheduler}", wake.name(), rt.name());
+                        measure(&supervisor, config, setup, wake, rt, args)
+                    })
+                    .join()
+                    .unwrap_or_else(|_| Err(anyhow::anyhow!("the measuring thread panicked")))
+            })
+            .with_context(|| {
                 format!(
-                    "controller {controller}, stack {setup}, wake {}",
-                    wake.name()
+                    "controller {controller}, stack {setup}, wake {}, realtime {}",
+                    wake.name(),
+                    rt.name()
                 )
             })?;
             let loco = cell
                 .cpu_pct
                 .iter()
-                .find(|(n, _)| n == "locomotion")
+                .find(|(n, _)| n.starts_with("locomotion"))
                 .map(|(_, c)| *c)
                 .unwrap_or(f64::NAN);
             println!(
-                "control-latency controller={controller} stack={setup} wake={} median_us={:.1} p99_us={:.1} max_us={:.1} locomotion_cpu_pct={loco:.1} commands={} lost={} publish_to_publish_median_us={:.1} p99_us={:.1}",
-                wake.name(), cell.median_us, cell.p99_us, cell.max_us, cell.commands, cell.lost,
+                "control-latency controller={controller} stack={setup} wake={} realtime={} median_us={:.1} p99_us={:.1} max_us={:.1} locomotion_cpu_pct={loco:.1} commands={} lost={} publish_to_publish_median_us={:.1} p99_us={:.1}",
+                wake.name(), rt.name(), cell.median_us, cell.p99_us, cell.max_us, cell.commands, cell.lost,
                 cell.publish_median_us, cell.publish_p99_us
             );
             let others: Vec<String> = cell
@@ -194,6 +230,7 @@ fn measure(
     config: &Path,
     setup: &str,
     wake: Wake,
+    rt: Realtime,
     args: &ControlLoopArgs,
 ) -> Result<Cell> {
     let prefix = format!("se_ctl_{}_{setup}_", std::process::id());
@@ -201,6 +238,9 @@ fn measure(
     cmd.arg("--no-build").arg("--config").arg(config);
     if setup == "alone" {
         cmd.args(["--only", "sim,locomotion"]);
+    }
+    if rt == Realtime::Off {
+        cmd.arg("--no-realtime");
     }
     let child = cmd
         .env(ipc_runtime::IPC_PREFIX_ENV, &prefix)
@@ -288,8 +328,12 @@ fn measure(
         .iter()
         .filter_map(|(pid, (name, ticks))| {
             let before = cpu0.get(pid)?.1;
+            let name = match ipc_runtime::sched::scheduler_of(*pid) {
+                Some(ipc_runtime::sched::Scheduler::Fifo(p)) => format!("{name}[fifo{p}]"),
+                _ => name.clone(),
+            };
             Some((
-                name.clone(),
+                name,
                 100.0 * ticks.saturating_sub(before) as f64 / hz / wall,
             ))
         })

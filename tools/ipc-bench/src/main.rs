@@ -49,6 +49,13 @@ struct Cli {
     /// Repeat the whole set this many times (each run prints its own ratio line).
     #[arg(long, default_value_t = 1)]
     runs: usize,
+    /// SCHED_FIFO priority of the sender and of every receiver but the busy poller (a
+    /// real-time process that never sleeps is throttled by the kernel and starves its core),
+    /// as the stack's config gives its control path (`realtime_priority`, config/sim.toml);
+    /// 0: the normal scheduler. Without CAP_SYS_NICE or an rtprio limit the bench says so and
+    /// runs on the normal scheduler.
+    #[arg(long, default_value_t = 80)]
+    realtime_priority: u8,
     /// Measure the control path through the real binaries instead (control_loop.rs): the
     /// time from a LowState's publish by `sim` to the arrival of the LowCmd `locomotion`
     /// computed from it, per controller, with the rest of the stack running and without.
@@ -83,7 +90,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match (&cli.receiver, cli.control_loop) {
         (Some(t), _) => receive(&cli, t),
-        (None, true) => control_loop::run(&cli.control),
+        (None, true) => control_loop::run(&cli.control, cli.realtime_priority),
         (None, false) => bench(&cli),
     };
     match result {
@@ -135,8 +142,9 @@ fn bench(cli: &Cli) -> Result<()> {
         bail!("--interval-us must be at least 1");
     }
     let stack = stack_transport();
+    let scheduler = realtime(cli.realtime_priority);
     println!(
-        "ipc-bench: {} LowState messages ({} bytes) per transport at {:.0} Hz, sender and receiver in separate processes; the stack's path: {stack}",
+        "ipc-bench: {} LowState messages ({} bytes) per transport at {:.0} Hz, sender and receiver in separate processes on the {scheduler} (the busy poller on the normal one); the stack's path: {stack}",
         cli.messages,
         LowState::SCHEMA.size,
         1e6 / cli.interval_us as f64
@@ -200,6 +208,7 @@ fn run_transport(cli: &Cli, transport: &str) -> Result<Stats> {
             &port.to_string(),
         ])
         .args(["--messages", &cli.messages.to_string()])
+        .args(["--realtime-priority", &cli.realtime_priority.to_string()])
         .stdout(Stdio::piped())
         .stdin(Stdio::null())
         .spawn()
@@ -276,6 +285,18 @@ fn run_transport(cli: &Cli, transport: &str) -> Result<Stats> {
     })
 }
 
+/// Puts the calling thread on SCHED_FIFO at `priority` (0: leaves it as it is) and says what
+/// it runs on.
+pub(crate) fn realtime(priority: u8) -> String {
+    if priority == 0 {
+        return "normal scheduler".into();
+    }
+    match ipc_runtime::sched::set_realtime(priority) {
+        Ok(()) => format!("SCHED_FIFO {priority}"),
+        Err(e) => format!("normal scheduler (SCHED_FIFO {priority} refused: {e})"),
+    }
+}
+
 /// Where the unix datagram receiver of a run binds.
 fn uds_path(prefix: &str) -> PathBuf {
     std::env::temp_dir().join(format!("{prefix}uds.sock"))
@@ -292,6 +313,10 @@ fn receive(cli: &Cli, transport: &str) -> Result<()> {
             libc::CPU_SET(cpu, &mut set);
             libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set);
         }
+    }
+    if transport != "iceoryx2-busy" {
+        // The parent said what it got; a refusal here is the same refusal.
+        let _ = realtime(cli.realtime_priority);
     }
     let warmup = (cli.messages / 10) as u32;
     let mut latencies: Vec<u64> = Vec::with_capacity(cli.messages);
