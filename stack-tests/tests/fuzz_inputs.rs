@@ -78,6 +78,7 @@ fn config_files_never_panic_and_errors_name_the_file() {
     target::<sim::scenario::Scenario>("config/scenarios/hallway-demo.toml");
     target::<train::policy_env::PolicyEnvConfig>("config/train/policy.toml");
     target::<train::ppo::PpoConfig>("config/train/ppo.toml");
+    target::<viz::config::VizConfig>("config/viz.toml");
 }
 
 #[test]

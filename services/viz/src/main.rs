@@ -1,0 +1,158 @@
+//! `viz`: the live view. Serves the stack to Foxglove over a WebSocket (ws://HOST:PORT from
+//! config/viz.toml); see docs/live-view.md.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+use clap::Parser;
+use ipc_runtime::{logging, HealthReporter, Ipc, LoopStats};
+use ipc_types::{topics, HealthState};
+use occupancy_map::decisions::DecisionMap;
+use occupancy_map::OccupancyMap;
+use robot_model::RobotModel;
+use tracing::{info, warn};
+use viz::config::VizConfig;
+use viz::node::VizNode;
+use viz::scene::WallClock;
+
+/// The live view: a Foxglove WebSocket server with the map, the robot's frames (map -> odom
+/// -> base -> every link) and body, the lidar scan, the localisation's pose and its
+/// covariance, the decision points and the current goal, the person on the leash (in
+/// simulation), the force estimate beside the tug detector's threshold, the velocity
+/// command, each tug and goal as a log line, and every process's health. Open Foxglove and
+/// connect to ws://HOST:PORT (docs/live-view.md; a layout in config/foxglove/).
+#[derive(Debug, Parser)]
+#[command(version, about, verbatim_doc_comment)]
+struct Cli {
+    #[arg(long, default_value = "config/viz.toml")]
+    config: PathBuf,
+    /// The port to serve on, instead of the config's.
+    #[arg(long)]
+    port: Option<u16>,
+}
+
+fn main() -> ExitCode {
+    logging::init(None);
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("viz: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    let config: VizConfig = ipc_runtime::config::load(&cli.config)?;
+    let what = |key: &str| format!("{}: `{key}`", cli.config.display());
+    let map = OccupancyMap::load(&config.map).with_context(|| what("map"))?;
+    let decisions_path = config
+        .decisions
+        .clone()
+        .unwrap_or_else(|| DecisionMap::path_beside(&config.map));
+    let decisions = match (config.decisions.is_some(), decisions_path.exists()) {
+        (false, false) => None,
+        _ => Some(DecisionMap::load(&decisions_path, &map).with_context(|| what("decisions"))?),
+    };
+    let model = RobotModel::from_urdf_file(&config.urdf).with_context(|| what("urdf"))?;
+    let port = cli.port.unwrap_or(config.port);
+
+    let mut node = VizNode::new(&config, &map, decisions, model, WallClock::now());
+    // A port already taken (another stack's view on this machine) leaves this stack without
+    // a view, not without a process: it says so on system/health and keeps the topics read.
+    let server = match node
+        .ctx
+        .websocket_server()
+        .name("seeing-eye")
+        .bind(config.host.clone(), port)
+        .listener(node.listener())
+        .start_blocking()
+    {
+        Ok(server) => {
+            info!(
+                "serving the live view on ws://{}:{}: open Foxglove and connect to it",
+                config.host,
+                server.port()
+            );
+            Ok(server)
+        }
+        Err(e) => {
+            let why = format!(
+                "cannot serve on {}:{port} ({e}); is another stack's view running? Set `port` in {} or pass --port",
+                config.host,
+                cli.config.display()
+            );
+            warn!("{why}: the live view is off");
+            Err(why)
+        }
+    };
+    let ipc = Ipc::new(&ipc_runtime::node_name("viz"))?;
+    let mut low_state = ipc.subscriber(&topics::LOW_STATE)?;
+    let mut velocity = ipc.subscriber(&topics::BASE_VELOCITY)?;
+    let mut poses = ipc.subscriber(&topics::POSE)?;
+    let mut scans = ipc.subscriber(&topics::LIDAR_SCAN)?;
+    let mut goals = ipc.subscriber(&topics::GOAL)?;
+    let mut truth = ipc.subscriber(&topics::SIM_TRUTH)?;
+    let mut force = ipc.subscriber(&topics::FORCE_ESTIMATE)?;
+    let mut cmd_vel = ipc.subscriber(&topics::CMD_VEL)?;
+    let mut tugs = ipc.subscriber(&topics::TUG)?;
+    let mut health_in = ipc.subscriber(&topics::HEALTH)?;
+    let mut health = HealthReporter::new(&ipc)?;
+    match &server {
+        Ok(_) => health.set_state(HealthState::Running),
+        Err(why) => {
+            health.set_state(HealthState::Degraded);
+            health.error(why.clone());
+        }
+    }
+    let mut stats = LoopStats {
+        target_rate_hz: 100.0,
+        ..Default::default()
+    };
+    let mut rejected_seen = 0;
+    while ipc.keep_running() {
+        low_state.wait(Duration::from_millis(10))?;
+        stats.iterations += 1;
+        while let Some(v) = velocity.try_recv()? {
+            node.on_velocity(&v);
+        }
+        if let Some(s) = low_state.latest()? {
+            node.on_low_state(&s);
+        }
+        while let Some(p) = poses.try_recv()? {
+            node.on_pose(&p);
+        }
+        while let Some(s) = scans.try_recv()? {
+            node.on_scan(&s);
+        }
+        while let Some(g) = goals.try_recv()? {
+            node.on_goal(&g);
+        }
+        if let Some(t) = truth.latest()? {
+            node.on_truth(&t);
+        }
+        while let Some(f) = force.try_recv()? {
+            node.on_force(&f);
+        }
+        if let Some(c) = cmd_vel.latest()? {
+            node.on_cmd_vel(&c);
+        }
+        while let Some(t) = tugs.try_recv()? {
+            node.on_tug(&t);
+        }
+        while let Some(h) = health_in.try_recv()? {
+            node.on_health(&h);
+        }
+        for _ in rejected_seen..node.rejected {
+            health.rejected("a non-finite message");
+        }
+        rejected_seen = node.rejected;
+        health.maybe_report_stats(stats)?;
+    }
+    if let Ok(server) = server {
+        server.stop().wait_blocking();
+    }
+    Ok(())
+}

@@ -1,0 +1,333 @@
+//! The live view in a running stack, seen by a client that is not Foxglove's SDK: a plain
+//! WebSocket (tungstenite) speaking the Foxglove WebSocket protocol (JSON control messages,
+//! binary message frames) and a protobuf reader written here, so that what is checked is the
+//! wire, not the crate that wrote it.
+
+use std::collections::HashMap;
+use std::net::TcpStream;
+use std::time::{Duration, Instant};
+
+use stack_tests::*;
+use tungstenite::client::IntoClientRequest;
+use tungstenite::stream::MaybeTlsStream;
+use tungstenite::{Message, WebSocket};
+
+/// A free port on loopback for this test's server.
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+type Socket = WebSocket<MaybeTlsStream<TcpStream>>;
+
+fn connect(port: u16, deadline: Duration) -> Option<Socket> {
+    let end = Instant::now() + deadline;
+    while Instant::now() < end {
+        let mut request = format!("ws://127.0.0.1:{port}")
+            .into_client_request()
+            .unwrap();
+        request
+            .headers_mut()
+            .insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
+        if let Ok((mut socket, _)) = tungstenite::connect(request) {
+            if let MaybeTlsStream::Plain(s) = socket.get_mut() {
+                s.set_read_timeout(Some(Duration::from_millis(500)))
+                    .unwrap();
+            }
+            return Some(socket);
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    None
+}
+
+/// One protobuf field: its number and its value (varint, 64-bit, bytes or 32-bit).
+#[derive(Debug)]
+enum Field<'a> {
+    Varint(u64),
+    Fixed64(u64),
+    Bytes(&'a [u8]),
+    Fixed32(u32),
+}
+
+fn varint(buf: &[u8], at: &mut usize) -> Option<u64> {
+    let mut v = 0u64;
+    for shift in (0..64).step_by(7) {
+        let b = *buf.get(*at)?;
+        *at += 1;
+        v |= u64::from(b & 0x7f) << shift;
+        if b & 0x80 == 0 {
+            return Some(v);
+        }
+    }
+    None
+}
+
+fn fields(buf: &[u8]) -> Vec<(u32, Field<'_>)> {
+    let mut out = Vec::new();
+    let mut at = 0;
+    while at < buf.len() {
+        let key = varint(buf, &mut at).expect("field key");
+        let (number, wire) = ((key >> 3) as u32, key & 7);
+        let value = match wire {
+            0 => Field::Varint(varint(buf, &mut at).expect("varint")),
+            1 => {
+                let v = u64::from_le_bytes(buf[at..at + 8].try_into().unwrap());
+                at += 8;
+                Field::Fixed64(v)
+            }
+            2 => {
+                let n = varint(buf, &mut at).expect("length") as usize;
+                let v = &buf[at..at + n];
+                at += n;
+                Field::Bytes(v)
+            }
+            5 => {
+                let v = u32::from_le_bytes(buf[at..at + 4].try_into().unwrap());
+                at += 4;
+                Field::Fixed32(v)
+            }
+            w => panic!("wire type {w} in a foxglove schema"),
+        };
+        out.push((number, value));
+    }
+    out
+}
+
+fn double(f: &[(u32, Field)], number: u32) -> Option<f64> {
+    f.iter().find_map(|(n, v)| match v {
+        Field::Fixed64(x) if *n == number => Some(f64::from_bits(*x)),
+        _ => None,
+    })
+}
+
+fn string(f: &[(u32, Field)], number: u32) -> Option<String> {
+    f.iter().find_map(|(n, v)| match v {
+        Field::Bytes(b) if *n == number => Some(String::from_utf8_lossy(b).into_owned()),
+        _ => None,
+    })
+}
+
+fn packed_doubles(f: &[(u32, Field)], number: u32) -> Vec<f64> {
+    f.iter()
+        .filter(|(n, _)| *n == number)
+        .flat_map(|(_, v)| match v {
+            Field::Bytes(b) => b
+                .chunks_exact(8)
+                .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+                .collect::<Vec<_>>(),
+            Field::Fixed64(x) => vec![f64::from_bits(*x)],
+            _ => Vec::new(),
+        })
+        .collect()
+}
+
+/// A timestamp message (seconds, nanoseconds) in field `number`, as Unix seconds.
+fn stamp_s(f: &[(u32, Field)], number: u32) -> Option<f64> {
+    f.iter().find_map(|(n, v)| match v {
+        Field::Bytes(b) if *n == number => {
+            let t = fields(b);
+            let get = |k| {
+                t.iter().find_map(|(n, v)| match v {
+                    Field::Varint(x) if *n == k => Some(*x as f64),
+                    _ => None,
+                })
+            };
+            Some(get(1).unwrap_or(0.0) + get(2).unwrap_or(0.0) * 1e-9)
+        }
+        _ => None,
+    })
+}
+
+#[derive(Debug, Clone)]
+struct Advertised {
+    id: u64,
+    encoding: String,
+    schema_name: String,
+    schema_encoding: String,
+    schema: String,
+}
+
+#[test]
+fn a_client_sees_the_map_the_frames_and_the_scan_of_a_running_stack() {
+    let dir = TempDir::new("viz");
+    let prefix = unique_prefix("viz");
+    let port = free_port();
+    let cfg = dir.write(
+        "stack.toml",
+        &format!(
+            r#"[stack]
+name = "viz-test"
+[[service]]
+name = "sim"
+binary = "sim"
+args = ["--config", "config/sim/sim.toml"]
+[[service]]
+name = "viz"
+binary = "viz"
+args = ["--config", "config/viz.toml", "--port", "{port}"]
+"#
+        ),
+    );
+    let mut stack = Stack::start(&cfg, &prefix, &dir.0);
+    let mut socket = connect(port, Duration::from_secs(30))
+        .unwrap_or_else(|| panic!("no server on port {port}:\n{}", stack.log_text()));
+
+    // serverInfo, then the channels as they are advertised.
+    let mut channels: HashMap<String, Advertised> = HashMap::new();
+    let mut server_name = None;
+    let end = Instant::now() + Duration::from_secs(10);
+    while Instant::now() < end && (channels.len() < 12 || server_name.is_none()) {
+        let Ok(Message::Text(text)) = socket.read() else {
+            continue;
+        };
+        let v: serde_json::Value = serde_json::from_str(&text).expect("a JSON control message");
+        match v["op"].as_str() {
+            Some("serverInfo") => server_name = v["name"].as_str().map(str::to_string),
+            Some("advertise") => {
+                for c in v["channels"].as_array().expect("channels") {
+                    channels.insert(
+                        c["topic"].as_str().unwrap().into(),
+                        Advertised {
+                            id: c["id"].as_u64().unwrap(),
+                            encoding: c["encoding"].as_str().unwrap_or("").into(),
+                            schema_name: c["schemaName"].as_str().unwrap_or("").into(),
+                            schema_encoding: c["schemaEncoding"].as_str().unwrap_or("").into(),
+                            schema: c["schema"].as_str().unwrap_or("").into(),
+                        },
+                    );
+                }
+            }
+            _ => {}
+        }
+    }
+    assert_eq!(server_name.as_deref(), Some("seeing-eye"));
+    for (topic, schema) in [
+        ("/map", "foxglove.Grid"),
+        ("/tf", "foxglove.FrameTransforms"),
+        ("/scan", "foxglove.LaserScan"),
+        ("/pose", "foxglove.PoseInFrame"),
+        ("/robot", "foxglove.SceneUpdate"),
+        ("/route_marks", "foxglove.SceneUpdate"),
+        ("/log", "foxglove.Log"),
+    ] {
+        let c = channels
+            .get(topic)
+            .unwrap_or_else(|| panic!("{topic} not advertised: {:?}", channels.keys()));
+        assert_eq!(c.schema_name, schema, "{topic}");
+        assert_eq!(c.encoding, "protobuf", "{topic}");
+        assert_eq!(c.schema_encoding, "protobuf", "{topic}");
+        assert!(!c.schema.is_empty(), "{topic} carries its schema");
+    }
+    let force = &channels["/force"];
+    assert_eq!(
+        (force.encoding.as_str(), force.schema_encoding.as_str()),
+        ("json", "jsonschema")
+    );
+    assert!(force.schema.contains("tug_min_peak"), "{}", force.schema);
+
+    // Subscribe to the map, the frames and the scan.
+    let subs = [(1u32, "/map"), (2, "/tf"), (3, "/scan")];
+    let subscribe = serde_json::json!({
+        "op": "subscribe",
+        "subscriptions": subs.iter().map(|(id, t)| serde_json::json!({"id": id, "channelId": channels[*t].id})).collect::<Vec<_>>(),
+    });
+    socket
+        .send(Message::Text(subscribe.to_string().into()))
+        .unwrap();
+
+    // The scan's beam count, from the bus itself.
+    let ipc =
+        ipc_runtime::Ipc::with_config("viz-test", &ipc_runtime::ipc_config(Some(&prefix)).unwrap())
+            .unwrap();
+    let mut bus_scans = ipc.subscriber(&ipc_types::topics::LIDAR_SCAN).unwrap();
+
+    let wall_now_s = || {
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .unwrap()
+            .as_secs_f64()
+    };
+    let mut map_width = None;
+    let mut frames: Vec<(String, String)> = Vec::new();
+    let mut scans: Vec<(usize, f64, String, f64)> = Vec::new();
+    let mut bus_count = None;
+    let end = Instant::now() + Duration::from_secs(30);
+    while Instant::now() < end && (map_width.is_none() || frames.is_empty() || scans.len() < 3) {
+        if let Ok(Some(s)) = bus_scans.try_recv() {
+            bus_count = Some(s.count as usize);
+        }
+        let Ok(Message::Binary(frame)) = socket.read() else {
+            continue;
+        };
+        // Message data: opcode 1, subscription id (u32), log time (u64 ns), payload.
+        if frame.first() != Some(&1) {
+            continue;
+        }
+        let sub = u32::from_le_bytes(frame[1..5].try_into().unwrap());
+        let log_time_s = u64::from_le_bytes(frame[5..13].try_into().unwrap()) as f64 * 1e-9;
+        assert!(
+            (log_time_s - wall_now_s()).abs() < 60.0,
+            "log time {log_time_s} is not wall-clock time"
+        );
+        let f = fields(&frame[13..]);
+        match sub {
+            // column_count: fixed32, field 4.
+            1 => {
+                map_width = f.iter().find_map(|(n, v)| match v {
+                    Field::Fixed32(w) if *n == 4 => Some(u64::from(*w)),
+                    _ => None,
+                })
+            }
+            2 => {
+                for (_, t) in f.iter().filter(|(n, _)| *n == 1) {
+                    let Field::Bytes(b) = t else { continue };
+                    let t = fields(b);
+                    frames.push((
+                        string(&t, 2).unwrap_or_default(),
+                        string(&t, 3).unwrap_or_default(),
+                    ));
+                }
+            }
+            3 => scans.push((
+                packed_doubles(&f, 6).len(),
+                double(&f, 5).unwrap_or(0.0) - double(&f, 4).unwrap_or(0.0),
+                string(&f, 2).unwrap_or_default(),
+                stamp_s(&f, 1).unwrap_or(0.0),
+            )),
+            _ => {}
+        }
+    }
+    let log = stack.log_text();
+    let map =
+        occupancy_map::OccupancyMap::load(&workspace_root().join("maps/hallway.yaml")).unwrap();
+    assert_eq!(map_width, Some(map.width as u64), "the map's grid\n{log}");
+    for (parent, child) in [
+        ("map", "odom"),
+        ("odom", "base"),
+        ("base", "FR_calf"),
+        ("base", "RL_thigh"),
+    ] {
+        assert!(
+            frames.iter().any(|(p, c)| p == parent && c == child),
+            "no {parent} -> {child} in {frames:?}"
+        );
+    }
+    assert!(scans.len() >= 3, "{} scans in 30 s\n{log}", scans.len());
+    let (beams, span, frame, stamp) = scans.last().unwrap().clone();
+    assert_eq!(frame, "base");
+    if let Some(n) = bus_count {
+        assert_eq!(beams, n, "the scan's beams against robot/lidar_scan's");
+    }
+    assert!(beams > 100, "{beams} beams");
+    assert!(span > 6.0 && span < 6.3, "the scan spans {span} rad");
+    assert!(
+        (stamp - wall_now_s()).abs() < 60.0,
+        "the scan's stamp {stamp} is not wall-clock time"
+    );
+    drop(socket);
+    stack.interrupt();
+}
