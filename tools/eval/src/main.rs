@@ -102,6 +102,11 @@ enum Command {
         /// Folder for the CSV, the table and the heat map.
         #[arg(long, default_value = "eval-results")]
         output: PathBuf,
+        /// Run nothing: read every cell CSV in this folder (cells run apart, as
+        /// docs/results/robustness-1000/run.sh does) and write the one table, heat map and
+        /// CSV of them all to `--output`.
+        #[arg(long)]
+        report_from: Option<PathBuf>,
     },
     /// The reliability drill on the real stack: the README's main command (the supervisor
     /// and every process, in real time) walks the demo again and again for `--minutes`, one
@@ -997,9 +1002,58 @@ fn run(cli: Cli) -> Result<()> {
             policy_force,
             policy_no_est,
             output,
+            report_from,
         } => {
             use eval::force_tolerance::{self as ft, MakeController, PushKind};
             use eval::robustness::{self as rb, Cell};
+            if let Some(dir) = report_from {
+                let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+                    .with_context(|| format!("reading {}", dir.display()))?
+                    .filter_map(|e| e.ok().map(|e| e.path()))
+                    .filter(|p| p.extension().is_some_and(|x| x == "csv"))
+                    .collect();
+                files.sort();
+                let mut cells: Vec<Cell> = Vec::new();
+                for f in &files {
+                    let text = std::fs::read_to_string(f)
+                        .with_context(|| format!("reading {}", f.display()))?;
+                    cells.extend(rb::parse_csv(&f.display().to_string(), &text)?);
+                }
+                anyhow::ensure!(!cells.is_empty(), "no cell CSV in {}", dir.display());
+                let rank = |c: &Cell| {
+                    (
+                        ["mpc", "learned", "learned-no-est"]
+                            .iter()
+                            .position(|n| *n == c.controller)
+                            .unwrap_or(usize::MAX),
+                        sim::Condition::ALL.iter().position(|k| *k == c.condition),
+                        PushKind::ALL.iter().position(|k| *k == c.pushes),
+                    )
+                };
+                cells.sort_by_key(rank);
+                std::fs::create_dir_all(&output)
+                    .with_context(|| format!("creating {}", output.display()))?;
+                for (name, text) in [
+                    ("robustness.csv", rb::csv(&cells)),
+                    ("robustness.md", rb::markdown(&cells)),
+                    ("robustness.svg", rb::heat_map_svg(&cells)?),
+                ] {
+                    let p = output.join(name);
+                    std::fs::write(&p, text).with_context(|| p.display().to_string())?;
+                }
+                for c in &cells {
+                    println!("{}", c.line());
+                }
+                println!("{}", rb::markdown(&cells));
+                println!(
+                    "{} cells from {} files in {}; table, heat map and CSV in {}",
+                    cells.len(),
+                    files.len(),
+                    dir.display(),
+                    output.display()
+                );
+                return Ok(());
+            }
             anyhow::ensure!(
                 trials > 0 && threads > 0,
                 "--trials and --threads must be at least 1"

@@ -106,6 +106,99 @@ pub fn csv(cells: &[Cell]) -> String {
     out
 }
 
+#[derive(Debug, thiserror::Error)]
+#[error("{file}, line {line}: {reason}")]
+pub struct CsvError {
+    pub file: String,
+    pub line: usize,
+    pub reason: String,
+}
+
+/// Cells back from the CSV [`csv`] writes (counts from the shares and the trial count), so
+/// that cells run apart (one `eval robustness` per cell) make one table and one heat map.
+pub fn parse_csv(file: &str, text: &str) -> Result<Vec<Cell>, CsvError> {
+    let err = |line: usize, reason: String| CsvError {
+        file: file.into(),
+        line,
+        reason,
+    };
+    let mut lines = text.lines().enumerate();
+    let header: Vec<&str> = match lines.next() {
+        Some((_, h)) => h.split(',').collect(),
+        None => return Err(err(1, "empty file".into())),
+    };
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .ok_or_else(|| err(1, format!("no column `{name}`")))
+    };
+    let idx = [
+        "controller",
+        "condition",
+        "pushes",
+        "trials",
+        "fell_contact",
+        "fell_tilt",
+        "drift_mean_m",
+        "drift_sd_m",
+        "peak_roll_mean_rad",
+        "peak_pitch_mean_rad",
+        "peak_roll_max_rad",
+        "peak_pitch_max_rad",
+        "wall_s",
+    ]
+    .map(col);
+    let mut idx_ok = [0usize; 13];
+    for (i, r) in idx.into_iter().enumerate() {
+        idx_ok[i] = r?;
+    }
+    let mut cells = Vec::new();
+    for (n, row) in lines {
+        let line = n + 1;
+        if row.trim().is_empty() {
+            continue;
+        }
+        let f: Vec<&str> = row.split(',').collect();
+        let get = |k: usize| {
+            f.get(idx_ok[k])
+                .copied()
+                .ok_or_else(|| err(line, format!("no column {}", idx_ok[k] + 1)))
+        };
+        let num = |k: usize| -> Result<f64, CsvError> {
+            let v = get(k)?;
+            v.parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| err(line, format!("`{v}` is not a number")))
+        };
+        let condition = <sim::Condition as clap::ValueEnum>::from_str(get(1)?, false)
+            .map_err(|e| err(line, format!("condition: {e}")))?;
+        let pushes = <PushKind as clap::ValueEnum>::from_str(get(2)?, false)
+            .map_err(|e| err(line, format!("pushes: {e}")))?;
+        let trials = get(3)?
+            .parse::<usize>()
+            .map_err(|e| err(line, format!("trials: {e}")))?;
+        let count = |share: f64| (share * trials as f64).round() as usize;
+        cells.push(Cell {
+            controller: get(0)?.to_string(),
+            condition,
+            pushes,
+            trials,
+            fell_contact: count(num(4)?),
+            fell_tilt: count(num(5)?),
+            drift_mean_m: num(6)?,
+            drift_sd_m: num(7)?,
+            peak_roll_mean_rad: num(8)?,
+            peak_pitch_mean_rad: num(9)?,
+            peak_roll_max_rad: num(10)?,
+            peak_pitch_max_rad: num(11)?,
+            wall_s: num(12)?,
+        });
+    }
+    Ok(cells)
+}
+
 /// The table as Markdown: a row per controller and condition, a column per push kind,
 /// each `fell_tilt [ci95] / fell_contact`.
 pub fn markdown(cells: &[Cell]) -> String {
@@ -276,6 +369,48 @@ mod tests {
             peak_pitch_max_rad: 0.3,
             wall_s: 1.0,
         }
+    }
+
+    #[test]
+    fn cells_come_back_from_their_csv() {
+        let cells = vec![
+            cell("mpc", sim::Condition::Ideal, PushKind::Paper, 1),
+            cell(
+                "learned-no-est",
+                sim::Condition::Latency5ms,
+                PushKind::Double,
+                37,
+            ),
+        ];
+        let back = parse_csv("cells.csv", &csv(&cells)).expect("parses");
+        assert_eq!(back.len(), 2);
+        for (a, b) in cells.iter().zip(&back) {
+            assert_eq!(
+                (
+                    &a.controller,
+                    a.condition,
+                    a.pushes,
+                    a.trials,
+                    a.fell_contact,
+                    a.fell_tilt
+                ),
+                (
+                    &b.controller,
+                    b.condition,
+                    b.pushes,
+                    b.trials,
+                    b.fell_contact,
+                    b.fell_tilt
+                )
+            );
+            assert!((a.drift_mean_m - b.drift_mean_m).abs() < 1e-4);
+        }
+        let bad = csv(&cells).replace("ideal", "moon");
+        let e = parse_csv("cells.csv", &bad).unwrap_err().to_string();
+        assert!(
+            e.contains("cells.csv, line 2") && e.contains("condition"),
+            "{e}"
+        );
     }
 
     #[test]
