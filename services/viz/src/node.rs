@@ -260,14 +260,7 @@ impl VizNode {
         self.goal = Some(*g);
         if new {
             let what = if g.kind == 1 { "stop" } else { "goal" };
-            let point = match self
-                .decisions
-                .as_ref()
-                .and_then(|d| d.point(g.decision_point_id))
-            {
-                Some(p) => format!(" towards decision point {} ({})", p.id, p.name),
-                None => String::new(),
-            };
+            let point = self.point_name("towards", g.decision_point_id);
             self.log_line(
                 g.header.stamp_ns,
                 log::Level::Info,
@@ -305,35 +298,24 @@ impl VizNode {
     }
 
     pub fn on_force(&mut self, f: &ForceEstimate) {
-        if !self.force.has_sinks() {
-            return;
-        }
         let [fx, fy, fz] = f.value;
-        let json = serde_json::json!({
-            "fx": finite_or_null(fx), "fy": finite_or_null(fy), "fz": finite_or_null(fz),
-            "valid": f.valid == 1,
-            "tug_min_peak": self.tug_min_peak, "tug_min_peak_neg": -self.tug_min_peak,
+        let min_peak = self.tug_min_peak;
+        log_json(&self.force, self.unix(f.header.stamp_ns), || {
+            serde_json::json!({
+                "fx": finite_or_null(fx), "fy": finite_or_null(fy), "fz": finite_or_null(fz),
+                "valid": f.valid == 1,
+                "tug_min_peak": min_peak, "tug_min_peak_neg": -min_peak,
+            })
         });
-        let t = self.unix(f.header.stamp_ns);
-        self.force.log_with_meta(
-            json.to_string().as_bytes(),
-            foxglove::PartialMetadata::with_log_time(t),
-        );
     }
 
     pub fn on_cmd_vel(&mut self, c: &VelocityCommand) {
-        if !self.cmd_vel.has_sinks() {
-            return;
-        }
-        let json = serde_json::json!({
-            "vx_m_s": finite_or_null(c.vx_m_s), "vy_m_s": finite_or_null(c.vy_m_s),
-            "wz_rad_s": finite_or_null(c.wz_rad_s),
+        log_json(&self.cmd_vel, self.unix(c.header.stamp_ns), || {
+            serde_json::json!({
+                "vx_m_s": finite_or_null(c.vx_m_s), "vy_m_s": finite_or_null(c.vy_m_s),
+                "wz_rad_s": finite_or_null(c.wz_rad_s),
+            })
         });
-        let t = self.unix(c.header.stamp_ns);
-        self.cmd_vel.log_with_meta(
-            json.to_string().as_bytes(),
-            foxglove::PartialMetadata::with_log_time(t),
-        );
     }
 
     /// Each tug as a log line: the side, what the guide did with it, where.
@@ -344,14 +326,7 @@ impl VizNode {
             tug::REFUSED => (log::Level::Warning, "refused"),
             _ => (log::Level::Info, "logged (no decision point near)"),
         };
-        let point = match self
-            .decisions
-            .as_ref()
-            .and_then(|d| d.point(e.decision_point_id))
-        {
-            Some(p) => format!(" at decision point {} ({})", p.id, p.name),
-            None => String::new(),
-        };
+        let point = self.point_name("at", e.decision_point_id);
         self.log_line(
             e.header.stamp_ns,
             level,
@@ -366,18 +341,15 @@ impl VizNode {
         let state = HealthState::from_u8(h.state)
             .map(HealthState::name)
             .unwrap_or("unknown");
-        let json = serde_json::json!({
-            "node": node, "pid": h.pid, "state": state,
-            "loop_rate_hz": finite_or_null(h.loop_rate_hz),
-            "target_rate_hz": finite_or_null(h.target_rate_hz),
-            "overruns": h.overruns, "errors": h.errors, "rejected_inputs": h.rejected_inputs,
-            "last_error": h.last_error.as_str(),
+        log_json(&self.health, self.unix(h.header.stamp_ns), || {
+            serde_json::json!({
+                "node": node, "pid": h.pid, "state": state,
+                "loop_rate_hz": finite_or_null(h.loop_rate_hz),
+                "target_rate_hz": finite_or_null(h.target_rate_hz),
+                "overruns": h.overruns, "errors": h.errors, "rejected_inputs": h.rejected_inputs,
+                "last_error": h.last_error.as_str(),
+            })
         });
-        let t = self.unix(h.header.stamp_ns);
-        self.health.log_with_meta(
-            json.to_string().as_bytes(),
-            foxglove::PartialMetadata::with_log_time(t),
-        );
         let before = self.health_states.insert(node.clone(), h.state);
         if before.is_some_and(|b| b != h.state) {
             let level = match HealthState::from_u8(h.state) {
@@ -398,6 +370,14 @@ impl VizNode {
         }
     }
 
+    /// ` PREFIX decision point ID (NAME)` for a point of the map, else nothing.
+    fn point_name(&self, prefix: &str, id: u32) -> String {
+        match self.decisions.as_ref().and_then(|d| d.point(id)) {
+            Some(p) => format!(" {prefix} decision point {} ({})", p.id, p.name),
+            None => String::new(),
+        }
+    }
+
     fn log_line(&mut self, stamp_ns: u64, level: log::Level, name: &str, message: String) {
         let t = self.unix(stamp_ns);
         self.log.log_with_time(
@@ -410,6 +390,16 @@ impl VizNode {
                 line: 0,
             },
             t,
+        );
+    }
+}
+
+/// A JSON row on `channel` at the message's wall-clock time, built only when a client listens.
+fn log_json(channel: &RawChannel, unix_ns: u64, row: impl FnOnce() -> serde_json::Value) {
+    if channel.has_sinks() {
+        channel.log_with_meta(
+            row().to_string().as_bytes(),
+            foxglove::PartialMetadata::with_log_time(unix_ns),
         );
     }
 }
