@@ -45,7 +45,7 @@ args = ["--config", "config/sim/sim.toml"]
         .then_some(l)
     })
     .unwrap_or_else(|| panic!("sim topics not flowing:\n{}", stack.log_text()));
-    assert!(list.contains("seeing_eye::LowState.v1"), "{list}");
+    assert!(list.contains("seeing_eye::LowState.v2"), "{list}");
     // tail decodes the scan: 360 beams, the corridor's walls within range.
     let scan: serde_json::Value =
         serde_json::from_str(tail(&["robot/lidar_scan", "-n", "1", "--json"]).trim()).unwrap();

@@ -52,7 +52,7 @@ args = ["planner/cmd_vel", "--rate-hz", "40", "--json", '{"vx_m_s": 0.25, "wz_ra
         .unwrap()
         .split_whitespace()
         .collect();
-    assert_eq!(row[1], "seeing_eye::VelocityCommand.v1", "{list}");
+    assert_eq!(row[1], "seeing_eye::VelocityCommand.v2", "{list}");
     assert_eq!(row[2], "1", "one publisher: {list}");
     let rate: f64 = row[4].parse().unwrap();
     assert!(

@@ -180,13 +180,17 @@ args = ["--config", "config/viz.toml", "--port", "{port}"]
     let mut channels: HashMap<String, Advertised> = HashMap::new();
     let mut server_name = None;
     let end = Instant::now() + Duration::from_secs(10);
-    while Instant::now() < end && (channels.len() < 12 || server_name.is_none()) {
+    let mut capabilities = Vec::new();
+    while Instant::now() < end && (channels.len() < 15 || server_name.is_none()) {
         let Ok(Message::Text(text)) = socket.read() else {
             continue;
         };
         let v: serde_json::Value = serde_json::from_str(&text).expect("a JSON control message");
         match v["op"].as_str() {
-            Some("serverInfo") => server_name = v["name"].as_str().map(str::to_string),
+            Some("serverInfo") => {
+                server_name = v["name"].as_str().map(str::to_string);
+                capabilities = v["capabilities"].as_array().cloned().unwrap_or_default();
+            }
             Some("advertise") => {
                 for c in v["channels"].as_array().expect("channels") {
                     channels.insert(
@@ -212,6 +216,9 @@ args = ["--config", "config/viz.toml", "--port", "{port}"]
         ("/pose", "foxglove.PoseInFrame"),
         ("/robot", "foxglove.SceneUpdate"),
         ("/route_marks", "foxglove.SceneUpdate"),
+        ("/route", "foxglove.SceneUpdate"),
+        ("/trajectory", "foxglove.SceneUpdate"),
+        ("/particles", "foxglove.PosesInFrame"),
         ("/log", "foxglove.Log"),
     ] {
         let c = channels
@@ -328,6 +335,211 @@ args = ["--config", "config/viz.toml", "--port", "{port}"]
         (stamp - wall_now_s()).abs() < 60.0,
         "the scan's stamp {stamp} is not wall-clock time"
     );
+
+    // Without --operator-leash the server takes nothing from clients: no clientPublish in
+    // its capabilities, the tug channel refused, and the person gives no tug.
+    assert!(
+        !capabilities.iter().any(|c| c == "clientPublish"),
+        "{capabilities:?}"
+    );
+    advertise_tug(&mut socket);
+    let refusal = read_control(&mut socket, Duration::from_secs(10), |v| {
+        v["op"] == "status" && v["level"] == 2
+    })
+    .unwrap_or_else(|| {
+        panic!(
+            "no error status for the refused channel\n{}",
+            stack.log_text()
+        )
+    });
+    assert!(
+        refusal["message"]
+            .as_str()
+            .unwrap_or("")
+            .contains("clientPublish"),
+        "{refusal}"
+    );
+    send_on_client_channel(&mut socket, 7, br#"{"side": "left"}"#);
+    let mut truth = ipc.subscriber(&ipc_types::topics::SIM_TRUTH).unwrap();
+    let mut operator = ipc.subscriber(&ipc_types::topics::OPERATOR).unwrap();
+    std::thread::sleep(Duration::from_secs(2));
+    let mut last_truth = None;
+    while let Ok(Some(t)) = truth.try_recv() {
+        last_truth = Some(t);
+    }
+    assert_eq!(last_truth.expect("sim/truth").tugs_given, 0);
+    assert!(
+        operator.try_recv().unwrap().is_none(),
+        "operator/command published"
+    );
     drop(socket);
     stack.interrupt();
+}
+
+/// Advertises the operator's tug channel as client channel 7 (JSON).
+fn advertise_tug(socket: &mut Socket) {
+    let advertise = serde_json::json!({"op": "advertise", "channels": [{
+        "id": 7, "topic": "/operator/tug", "encoding": "json",
+        "schemaName": "seeing_eye.OperatorTug"}]});
+    socket
+        .send(Message::Text(advertise.to_string().into()))
+        .unwrap();
+}
+
+/// A client message: opcode 1, the client channel id, the payload.
+fn send_on_client_channel(socket: &mut Socket, channel: u32, payload: &[u8]) {
+    let mut frame = vec![1u8];
+    frame.extend_from_slice(&channel.to_le_bytes());
+    frame.extend_from_slice(payload);
+    socket.send(Message::Binary(frame.into())).unwrap();
+}
+
+/// The first JSON control message that `wanted` accepts, within `deadline`.
+fn read_control(
+    socket: &mut Socket,
+    deadline: Duration,
+    wanted: impl Fn(&serde_json::Value) -> bool,
+) -> Option<serde_json::Value> {
+    let end = Instant::now() + deadline;
+    while Instant::now() < end {
+        if let Ok(Message::Text(text)) = socket.read() {
+            let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+            if wanted(&v) {
+                return Some(v);
+            }
+        }
+    }
+    None
+}
+
+/// With the operator's leash on (config/sim.toml's `--operator-leash`), a client's tug makes
+/// the simulated person tug, and a client's Twist goes out as a manual velocity.
+#[test]
+fn the_operator_tugs_the_simulated_leash_from_a_client() {
+    let dir = TempDir::new("viz-operator");
+    let prefix = unique_prefix("vizop");
+    let port = free_port();
+    let cfg = dir.write(
+        "stack.toml",
+        &format!(
+            r#"[stack]
+name = "viz-operator-test"
+[[service]]
+name = "sim"
+binary = "sim"
+args = ["--config", "config/sim/sim.toml"]
+[[service]]
+name = "viz"
+binary = "viz"
+args = ["--config", "config/viz.toml", "--port", "{port}", "--operator-leash"]
+"#
+        ),
+    );
+    let mut stack = Stack::start(&cfg, &prefix, &dir.0);
+    let mut socket = connect(port, Duration::from_secs(30))
+        .unwrap_or_else(|| panic!("no server on port {port}:\n{}", stack.log_text()));
+    let info = read_control(&mut socket, Duration::from_secs(10), |v| {
+        v["op"] == "serverInfo"
+    })
+    .expect("serverInfo");
+    assert!(
+        info["capabilities"]
+            .as_array()
+            .is_some_and(|c| c.iter().any(|c| c == "clientPublish")),
+        "{info}"
+    );
+    let ipc = ipc_runtime::Ipc::with_config(
+        "viz-operator-test",
+        &ipc_runtime::ipc_config(Some(&prefix)).unwrap(),
+    )
+    .unwrap();
+    let mut truth = ipc.subscriber(&ipc_types::topics::SIM_TRUTH).unwrap();
+    let mut operator = ipc.subscriber(&ipc_types::topics::OPERATOR).unwrap();
+
+    advertise_tug(&mut socket);
+    let twist = serde_json::json!({"op": "advertise", "channels": [{
+        "id": 8, "topic": "/operator/cmd_vel", "encoding": "json",
+        "schemaName": "geometry_msgs/Twist"}]});
+    socket
+        .send(Message::Text(twist.to_string().into()))
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    send_on_client_channel(&mut socket, 7, br#"{"side": "right"}"#);
+    send_on_client_channel(
+        &mut socket,
+        8,
+        br#"{"linear": {"x": 0.3, "y": 0.0, "z": 0.0}, "angular": {"x": 0.0, "y": 0.0, "z": -0.2}}"#,
+    );
+    // Not a side: refused and counted, nothing sent.
+    send_on_client_channel(&mut socket, 7, br#"{"side": "back"}"#);
+
+    let mut commands = Vec::new();
+    let mut tugs_given = 0;
+    let mut lateral_n: f64 = 0.0;
+    let end = Instant::now() + Duration::from_secs(15);
+    while Instant::now() < end && (commands.len() < 2 || tugs_given == 0) {
+        while let Ok(Some(c)) = operator.try_recv() {
+            commands.push(c);
+        }
+        while let Ok(Some(t)) = truth.try_recv() {
+            tugs_given = tugs_given.max(t.tugs_given);
+            // The robot faces east at the start: a RIGHT tug pulls south (-y).
+            lateral_n = lateral_n.min(t.external_force_world_n[1]);
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let log = stack.log_text();
+    let kinds: Vec<u8> = commands.iter().map(|c| c.kind).collect();
+    assert_eq!(
+        kinds,
+        [
+            ipc_types::operator::TUG_RIGHT,
+            ipc_types::operator::VELOCITY
+        ],
+        "operator/command\n{log}"
+    );
+    let v = commands[1];
+    assert_eq!((v.vx_m_s, v.vy_m_s, v.wz_rad_s), (0.3, 0.0, -0.2));
+    assert_eq!(commands[0].tug_force_n, 45.0, "the config's tug force");
+    assert_eq!(tugs_given, 1, "the person's tugs\n{log}");
+    assert!(
+        lateral_n < -30.0,
+        "the leash pulled {lateral_n:.1} N sideways\n{log}"
+    );
+    assert!(log.contains("the operator tugs"), "{log}");
+    drop(socket);
+    stack.interrupt();
+}
+
+/// The operator's leash steers the robot from any client that connects: the robot's stack
+/// must never turn it on, by flag or by config.
+#[test]
+fn the_robots_stack_never_lets_a_client_on_the_leash() {
+    let root = workspace_root();
+    let stack: toml::Value =
+        toml::from_str(&std::fs::read_to_string(root.join("config/hardware.toml")).unwrap())
+            .unwrap();
+    let viz = stack["service"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["binary"].as_str() == Some("viz"))
+        .expect("config/hardware.toml runs the live view");
+    let args: Vec<&str> = viz["args"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|a| a.as_str())
+        .collect();
+    assert!(!args.contains(&"--operator-leash"), "{args:?}");
+    let config = args
+        .iter()
+        .position(|a| *a == "--config")
+        .map(|i| args[i + 1])
+        .expect("viz --config");
+    let viz_config: viz::config::VizConfig = ipc_runtime::config::load(&root.join(config)).unwrap();
+    assert!(
+        !viz_config.operator_leash,
+        "{config} turns the operator's leash on"
+    );
 }

@@ -338,10 +338,12 @@ pub struct Publisher<M: Message> {
 }
 
 impl<M: Message> Publisher<M> {
-    /// Stamps the header (clock, sequence, publisher id; sim time is the caller's) and sends.
+    /// Stamps the header (both clocks, sequence, publisher id; sim time is the caller's) and
+    /// sends.
     pub fn send(&mut self, mut msg: M) -> Result<(), IpcError> {
         let h = msg.header_mut();
         h.stamp_ns = crate::monotonic_ns();
+        h.wall_time_ns = crate::wall_time_ns();
         h.seq = self.seq;
         h.publisher_id = self.publisher_id;
         if h.sim_time_ns == 0 {

@@ -33,7 +33,7 @@ mod stale;
 pub mod state_file;
 pub mod wake;
 
-pub use clock::monotonic_ns;
+pub use clock::{monotonic_ns, wall_time_ns};
 pub use health::{health_period, HealthReporter, Rejected, HEALTH_PERIOD_ENV};
 pub use ipc::{
     catch_termination_signals, clean_dead_nodes, ipc_config, node_name, termination_signalled, Ipc,

@@ -4,11 +4,16 @@ use crate::schema::{FieldKind, SchemaType};
 
 message! {
     /// The first field of every message.
-    pub struct Header as "seeing_eye::Header.v1", size = 32 {
-        /// Publisher's CLOCK_MONOTONIC when the message was sent.
+    pub struct Header as "seeing_eye::Header.v2", size = 40 {
+        /// Publisher's CLOCK_MONOTONIC when the message was sent: what latencies, rates and
+        /// time-outs are measured in (it never jumps).
         pub stamp_ns: u64 => "ns",
         /// Simulation time, or -1 where no simulation is involved.
         pub sim_time_ns: i64 => "ns",
+        /// Publisher's CLOCK_REALTIME at the same instant, ns since the Unix epoch (0: not
+        /// stamped): what people and viewers read (Foxglove, the recorder's MCAP log times),
+        /// and comparable between hosts whose clocks are synchronised.
+        pub wall_time_ns: i64 => "ns",
         /// Per publisher, +1 per message, from 0.
         pub seq: u64 => "",
         /// Identifies the publisher: `pid << 8 | publisher index in that process`.

@@ -155,7 +155,10 @@ macro_rules! for_each_message {
             NavGoal,
             VelocityCommand,
             TugEvent,
-            Health
+            Health,
+            Path2D,
+            ParticleCloud,
+            OperatorCommand
         );
     };
 }

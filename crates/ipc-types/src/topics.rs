@@ -6,8 +6,8 @@
 use core::marker::PhantomData;
 
 use crate::{
-    BaseVelocity, ForceEstimate, Health, LidarScan, LowCmd, LowState, Message, NavGoal, Pose2D,
-    Schema, SimTruth, TugEvent, VelocityCommand,
+    BaseVelocity, ForceEstimate, Health, LidarScan, LowCmd, LowState, Message, NavGoal,
+    OperatorCommand, ParticleCloud, Path2D, Pose2D, Schema, SimTruth, TugEvent, VelocityCommand,
 };
 
 /// Quality of service of one topic.
@@ -118,9 +118,17 @@ pub const CMD_VEL: Topic<VelocityCommand> = Topic::new("planner/cmd_vel", Qos::S
 pub const TUG: Topic<TugEvent> = Topic::new("intent/tug", Qos::EVENTS);
 pub const GOAL: Topic<NavGoal> = Topic::new("intent/goal", Qos::EVENTS);
 pub const HEALTH: Topic<Health> = Topic::new("system/health", Qos::HEALTH);
+/// A sample of AMCL's particles, at most 5 Hz (for watching).
+pub const PARTICLES: Topic<ParticleCloud> = Topic::new("localisation/particles", Qos::STREAM);
+/// The planner's route to its goal, on each replan (for watching).
+pub const ROUTE: Topic<Path2D> = Topic::new("planner/route", Qos::STREAM);
+/// The trajectory the planner chose this cycle (for watching).
+pub const TRAJECTORY: Topic<Path2D> = Topic::new("planner/trajectory", Qos::STREAM);
+/// The operator's tugs and manual velocity, from the live view, in simulation only.
+pub const OPERATOR: Topic<OperatorCommand> = Topic::new("operator/command", Qos::EVENTS);
 
 /// Every topic of the stack.
-pub fn all() -> [TopicInfo; 12] {
+pub fn all() -> [TopicInfo; 16] {
     [
         LOW_STATE.info(),
         LOW_CMD.info(),
@@ -134,6 +142,10 @@ pub fn all() -> [TopicInfo; 12] {
         TUG.info(),
         GOAL.info(),
         HEALTH.info(),
+        PARTICLES.info(),
+        ROUTE.info(),
+        TRAJECTORY.info(),
+        OPERATOR.info(),
     ]
 }
 

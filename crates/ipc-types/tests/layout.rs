@@ -25,7 +25,7 @@ macro_rules! check_offsets {
 
 #[test]
 fn schemas_match_struct_offsets() {
-    check_offsets!(Header: stamp_ns, sim_time_ns, seq, publisher_id, flags);
+    check_offsets!(Header: stamp_ns, sim_time_ns, wall_time_ns, seq, publisher_id, flags);
     check_offsets!(LowState: header, tick_us, fault_flags, imu_quat_wxyz, imu_gyro_rad_s, imu_accel_m_s2,
         imu_rpy_rad, q_rad, dq_rad_s, tau_est_nm, foot_force_n, motor_temperature_c);
     check_offsets!(LowCmd: header, q_rad, dq_rad_s, kp_nm_per_rad, kd_nm_s_per_rad, tau_ff_nm, state_seq,
@@ -38,6 +38,10 @@ fn schemas_match_struct_offsets() {
     check_offsets!(BaseVelocity: header, velocity_body_m_s, std_m_s, source, reserved);
     check_offsets!(ForceEstimate: header, value, valid, frame, reserved);
     check_offsets!(Pose2D: header, x_m, y_m, yaw_rad, covariance, particle_count, status, reserved);
+    check_offsets!(Path2D: header, count, goal_id, length_m, reserved, x_m, y_m);
+    check_offsets!(ParticleCloud: header, count, total, x_m, y_m, yaw_rad, weight);
+    check_offsets!(OperatorCommand: header, kind, reserved, tug_force_n, tug_duration_s, vx_m_s,
+        vy_m_s, wz_rad_s);
     check_offsets!(NavGoal: header, x_m, y_m, yaw_rad, tolerance_m, goal_id, decision_point_id, kind, reserved);
     check_offsets!(VelocityCommand: header, vx_m_s, vy_m_s, wz_rad_s, reserved);
     check_offsets!(TugEvent: header, side, disposition, source, reserved, peak_value, peak_stamp_ns,
@@ -108,17 +112,20 @@ fn fingerprint(schema: &Schema) -> u64 {
 #[test]
 fn layout_is_frozen() {
     let frozen: &[(&str, u64)] = &[
-        ("seeing_eye::LowState.v1", 0x4e94e56e9955da93),
-        ("seeing_eye::LowCmd.v2", 0x2c9cc1ce4f2a7e93),
-        ("seeing_eye::LidarScan.v1", 0x4516b78f598c8d67),
-        ("seeing_eye::SimTruth.v2", 0xf7d3c1b21181c4c1),
-        ("seeing_eye::BaseVelocity.v1", 0x216e667db4eae23a),
-        ("seeing_eye::ForceEstimate.v1", 0xe8277ce7957def1),
-        ("seeing_eye::Pose2D.v1", 0x32df2ec30f7c8733),
-        ("seeing_eye::NavGoal.v1", 0xf92ac437d9cb1ff8),
-        ("seeing_eye::VelocityCommand.v1", 0x7dd8d66d5faf9ee4),
-        ("seeing_eye::TugEvent.v1", 0x1b87aa349ff8335e),
-        ("seeing_eye::Health.v1", 0xebbc9f27e63ce7e1),
+        ("seeing_eye::LowState.v2", 0x3af5bc9d85d4f0ed),
+        ("seeing_eye::LowCmd.v3", 0xde99ae5321745ba6),
+        ("seeing_eye::LidarScan.v2", 0x1d5a04ad13f910da),
+        ("seeing_eye::SimTruth.v3", 0x696080c89f2c68e7),
+        ("seeing_eye::BaseVelocity.v2", 0x833b67772f96c5ed),
+        ("seeing_eye::ForceEstimate.v2", 0x1a10c74345aea68e),
+        ("seeing_eye::Pose2D.v2", 0x2afd4ab433c4c7a0),
+        ("seeing_eye::NavGoal.v2", 0xb959053987bf39bd),
+        ("seeing_eye::VelocityCommand.v2", 0x721f05e5a1662f96),
+        ("seeing_eye::TugEvent.v2", 0xbee373005636616),
+        ("seeing_eye::Health.v2", 0x67f5d140b2087e8f),
+        ("seeing_eye::Path2D.v1", 0x8e6f767e23f440e1),
+        ("seeing_eye::ParticleCloud.v1", 0xbc130d58c3fb08da),
+        ("seeing_eye::OperatorCommand.v1", 0x4f19031399056dc3),
     ];
     let mut report = String::new();
     for s in ALL_SCHEMAS {
@@ -334,4 +341,28 @@ fn every_declared_message_is_in_the_one_list() {
         declared, listed,
         "declared messages against for_each_message!"
     );
+}
+
+#[test]
+fn a_long_path_is_thinned_to_capacity_keeping_its_ends() {
+    let points: Vec<(f64, f64)> = (0..1000).map(|i| (i as f64 * 0.05, 1.0)).collect();
+    let m = Path2D::from_points(&points, 7);
+    assert_eq!(m.count as usize, PATH_MAX_POINTS);
+    let got: Vec<(f32, f32)> = m.points().collect();
+    assert_eq!(got[0], (0.0, 1.0));
+    assert_eq!(got[PATH_MAX_POINTS - 1], (999.0 * 0.05, 1.0));
+    // Evenly: no step more than twice another.
+    let steps: Vec<f32> = got.windows(2).map(|w| w[1].0 - w[0].0).collect();
+    let (lo, hi) = steps
+        .iter()
+        .fold((f32::MAX, 0.0f32), |(a, b), &s| (a.min(s), b.max(s)));
+    assert!(hi <= 2.0 * lo + 1e-3, "steps {lo}..{hi}");
+    assert!((m.length_m - 999.0 * 0.05).abs() < 1e-3);
+    assert_eq!(m.goal_id, 7);
+
+    let short = Path2D::from_points(&[(0.0, 0.0), (f64::NAN, 1.0), (1.0, 0.0)], 1);
+    assert_eq!(short.points().collect::<Vec<_>>(), [(0.0, 0.0), (1.0, 0.0)]);
+    let mut lying = short;
+    lying.count = u32::MAX;
+    assert_eq!(lying.points().count(), PATH_MAX_POINTS);
 }

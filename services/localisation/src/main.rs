@@ -66,6 +66,11 @@ fn run(cli: Cli) -> Result<()> {
         .subscriber(&topics::LOW_STATE)
         .context("robot/low_state")?;
     let mut poses = ipc.publisher(&topics::POSE).context("localisation/pose")?;
+    let mut particles = ipc
+        .publisher(&topics::PARTICLES)
+        .context("localisation/particles")?;
+    // The cloud is for watching: 5 Hz is enough, and keeps the recorder's share small.
+    let mut last_cloud: Option<std::time::Instant> = None;
     let mut requests = ipc
         .subscriber(&topics::INITIAL_POSE)
         .context("localisation/initial_pose")?;
@@ -106,6 +111,12 @@ fn run(cli: Cli) -> Result<()> {
                 continue;
             };
             poses.send(pose)?;
+            if last_cloud.is_none_or(|t| t.elapsed() >= std::time::Duration::from_millis(200)) {
+                let mut cloud = node.particle_cloud();
+                cloud.header.sim_time_ns = scan.header.sim_time_ns;
+                particles.send(cloud)?;
+                last_cloud = Some(std::time::Instant::now());
+            }
             if e.converged() && cfg.resume_within_s > 0.0 {
                 if let Err(err) = last_pose.save([e.x, e.y, e.yaw]) {
                     health.error(format!("{}: {err}", last_pose.path().display()));

@@ -3,7 +3,9 @@
 //! process wires it to topics; the evaluations drive it in process.
 
 use ipc_runtime::Rejected;
-use ipc_types::{pose_status, BaseVelocity, LidarScan, LowState, Pose2D};
+use ipc_types::{
+    pose_status, BaseVelocity, LidarScan, LowState, ParticleCloud, Pose2D, PARTICLE_CLOUD_MAX,
+};
 use occupancy_map::Pose;
 
 use crate::{Amcl, Estimate, OdometryDelta};
@@ -98,5 +100,35 @@ impl LocalisationNode {
         };
         m.header.sim_time_ns = scan.header.sim_time_ns;
         Some((m, e))
+    }
+
+    /// A sample of the particles for `localisation/particles`: evenly by index, so the
+    /// sample spreads like the filter, weights normalised over all of them.
+    pub fn particle_cloud(&self) -> ParticleCloud {
+        let particles = self.amcl.particles();
+        let mut m = ParticleCloud {
+            total: particles.len() as u32,
+            ..Default::default()
+        };
+        let sum: f64 = particles.iter().map(|p| p.weight).sum();
+        let norm = if sum > 0.0 && sum.is_finite() {
+            sum
+        } else {
+            1.0
+        };
+        let take = particles.len().min(PARTICLE_CLOUD_MAX);
+        let mut n = 0;
+        for p in (0..take).map(|k| &particles[k * particles.len() / take]) {
+            if !(p.x.is_finite() && p.y.is_finite() && p.yaw.is_finite()) {
+                continue;
+            }
+            m.x_m[n] = p.x as f32;
+            m.y_m[n] = p.y as f32;
+            m.yaw_rad[n] = p.yaw as f32;
+            m.weight[n] = (p.weight / norm) as f32;
+            n += 1;
+        }
+        m.count = n as u32;
+        m
     }
 }

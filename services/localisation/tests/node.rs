@@ -82,3 +82,43 @@ fn non_finite_inputs_are_refused_and_the_last_good_ones_kept() {
     request.status = pose_status::LOST;
     assert_eq!(n.on_initial_pose(&request), Ok(Restart::Global));
 }
+
+#[test]
+fn the_particle_cloud_samples_the_whole_filter() {
+    let mut n = LocalisationNode::new(Amcl::new(room(), AmclConfig::default()));
+    // Globally: far more particles than the message holds, spread over the room.
+    n.amcl.init_global();
+    let total = n.amcl.particles().len();
+    assert!(total > ipc_types::PARTICLE_CLOUD_MAX);
+    let cloud = n.particle_cloud();
+    assert_eq!(cloud.total as usize, total);
+    assert_eq!(cloud.count as usize, ipc_types::PARTICLE_CLOUD_MAX);
+    let xs = &cloud.x_m[..cloud.count as usize];
+    let (lo, hi) = xs
+        .iter()
+        .fold((f32::MAX, f32::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+    // The room is 5 m wide inside: a sample of the first few would not span it.
+    assert!(lo < 1.0 && hi > 4.0, "x from {lo} to {hi}");
+    let weight: f32 = cloud.weight[..cloud.count as usize].iter().sum();
+    let share = cloud.count as f32 / total as f32;
+    assert!(
+        (weight - share).abs() < 0.05 * share,
+        "weights {weight}, share {share}"
+    );
+
+    // Tracking: the sample sits where the filter does.
+    let n = node();
+    let cloud = n.particle_cloud();
+    assert_eq!(
+        cloud.count as usize,
+        (cloud.total as usize).min(ipc_types::PARTICLE_CLOUD_MAX)
+    );
+    let all = n.amcl.particles();
+    let mean_all = all.iter().map(|p| p.x).sum::<f64>() / all.len() as f64;
+    let sample = &cloud.x_m[..cloud.count as usize];
+    let mean_sample = sample.iter().map(|&x| x as f64).sum::<f64>() / sample.len() as f64;
+    assert!(
+        (mean_sample - mean_all).abs() < 0.1 && (mean_all - 1.0).abs() < 0.1,
+        "sample mean {mean_sample}, filter mean {mean_all}"
+    );
+}

@@ -30,6 +30,15 @@ pub struct Choice {
     pub clearance_m: f64,
 }
 
+/// Where a rolled-out command ends and how near it came to something.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RollOut {
+    pub end: Pose,
+    pub least_clearance_m: f64,
+    /// When it would come too close, if only after the robot could have stopped.
+    pub late_hit_s: Option<f64>,
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Counts {
     pub sampled: usize,
@@ -105,17 +114,8 @@ impl Window<'_> {
             -l.wz_max_rad_s,
             l.wz_max_rad_s,
         );
-        let margin = self.footprint.safety_margin_m;
-        let start_clearance = footprint_clearance(map, self.footprint, pose);
-        // Already too close (an obstacle appeared, the pose jumped): accept only trajectories
-        // that get no closer, so the robot can back out instead of freezing against it.
-        let limit = if start_clearance < margin {
-            start_clearance - 0.01
-        } else {
-            margin
-        };
+        let limit = self.clearance_limit(map, pose);
         let g0 = field.at(&map.map, pose.x_m, pose.y_m);
-        let steps = (d.sim_time_s / d.sim_dt_s).round().max(1.0) as usize;
         let mut best: Option<Choice> = None;
         for vx in linspace(vx0, vx1, d.vx_samples) {
             for vy in linspace(vy0, vy1, d.vy_samples) {
@@ -126,7 +126,7 @@ impl Window<'_> {
                         vy_m_s: vy,
                         wz_rad_s: wz,
                     };
-                    match self.score(map, field, path, pose, current, target, steps, limit, g0) {
+                    match self.score(map, field, path, pose, current, target, limit, g0) {
                         Some(c) => {
                             if best.is_none_or(|b| c.cost < b.cost) {
                                 best = Some(c);
@@ -140,29 +140,46 @@ impl Window<'_> {
         best
     }
 
-    #[allow(clippy::too_many_arguments)]
-    fn score(
+    /// The margin a trajectory from `pose` must keep: the safety margin, or, already too
+    /// close (an obstacle appeared, the pose jumped), no closer than now, so the robot can
+    /// back out instead of freezing against it.
+    pub fn clearance_limit(&self, map: &Costmap, pose: Pose) -> f64 {
+        let margin = self.footprint.safety_margin_m;
+        let start_clearance = footprint_clearance(map, self.footprint, pose);
+        if start_clearance < margin {
+            start_clearance - 0.01
+        } else {
+            margin
+        }
+    }
+
+    /// Rolls `target` forward from `start` moving at `current` (each axis ramping at its
+    /// acceleration limit) for the configured horizon, or until the footprint comes closer
+    /// than `limit_m`; None when that happens before the robot could have stopped.
+    /// `points` receives the trajectory's positions when given.
+    pub fn roll_out(
         &self,
         map: &Costmap,
-        field: &CostToGo,
-        path: &LocalPath,
         start: Pose,
         current: Velocity,
         target: Velocity,
-        steps: usize,
         limit_m: f64,
-        g0: f64,
-    ) -> Option<Choice> {
+        mut points: Option<&mut Vec<(f64, f64)>>,
+    ) -> Option<RollOut> {
         let (l, d) = (self.limits, self.dwa);
         let dt = d.sim_dt_s;
+        let steps = (d.sim_time_s / d.sim_dt_s).round().max(1.0) as usize;
         let (mut p, mut v) = (start, current);
         let mut ramp_s: f64 = 0.0;
         let mut least = f64::INFINITY;
-        let mut late_hit = None;
+        let mut late_hit_s = None;
         // Time within which a hit rules the command out: reaching it, then stopping from it.
         let stop_s = (target.vx_m_s.abs() / l.accel_x_m_s2)
             .max(target.vy_m_s.abs() / l.accel_y_m_s2)
             + d.reaction_s;
+        if let Some(points) = points.as_deref_mut() {
+            points.push((p.x_m, p.y_m));
+        }
         for k in 1..=steps {
             let before = v;
             v.vx_m_s = approach(v.vx_m_s, target.vx_m_s, l.accel_x_m_s2 * dt);
@@ -175,6 +192,9 @@ impl Window<'_> {
             p.x_m += (c * v.vx_m_s - s * v.vy_m_s) * dt;
             p.y_m += (s * v.vx_m_s + c * v.vy_m_s) * dt;
             p.yaw_rad += v.wz_rad_s * dt;
+            if let Some(points) = points.as_deref_mut() {
+                points.push((p.x_m, p.y_m));
+            }
             let clear = footprint_clearance(map, self.footprint, p);
             least = least.min(clear);
             if clear < limit_m {
@@ -182,10 +202,35 @@ impl Window<'_> {
                 if t <= ramp_s + stop_s {
                     return None;
                 }
-                late_hit.get_or_insert(t);
+                late_hit_s.get_or_insert(t);
                 break;
             }
         }
+        Some(RollOut {
+            end: p,
+            least_clearance_m: least,
+            late_hit_s,
+        })
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn score(
+        &self,
+        map: &Costmap,
+        field: &CostToGo,
+        path: &LocalPath,
+        start: Pose,
+        current: Velocity,
+        target: Velocity,
+        limit_m: f64,
+        g0: f64,
+    ) -> Option<Choice> {
+        let (l, d) = (self.limits, self.dwa);
+        let RollOut {
+            end: p,
+            least_clearance_m: least,
+            late_hit_s: late_hit,
+        } = self.roll_out(map, start, current, target, limit_m, None)?;
         let g = field.at(&map.map, p.x_m, p.y_m);
         if !g.is_finite() {
             return None;

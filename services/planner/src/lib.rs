@@ -61,6 +61,8 @@ pub enum Status {
     NoScan,
     /// Moving, but hardly, for a while.
     Stalled,
+    /// Following the operator's velocity (simulation, the live view's manual mode).
+    Manual,
 }
 
 impl Status {
@@ -74,6 +76,7 @@ impl Status {
             Status::NoPath => "no path",
             Status::NoScan => "no scan",
             Status::Stalled => "stalled",
+            Status::Manual => "manual",
         }
     }
 }
@@ -100,6 +103,8 @@ pub struct Planner {
     last_scan_s: Option<f64>,
     cycles: u64,
     slow_since_s: Option<f64>,
+    route_version: u64,
+    trajectory: Vec<(f64, f64)>,
 }
 
 impl Planner {
@@ -114,6 +119,8 @@ impl Planner {
             last_scan_s: None,
             cycles: 0,
             slow_since_s: None,
+            route_version: 0,
+            trajectory: Vec::new(),
         }
     }
 
@@ -132,6 +139,17 @@ impl Planner {
     /// The route last planned, from the robot to the goal.
     pub fn path(&self) -> &[(f64, f64)] {
         &self.path
+    }
+
+    /// +1 each time the route is planned again (the process republishes it then).
+    pub fn route_version(&self) -> u64 {
+        self.route_version
+    }
+
+    /// The trajectory of the last command chosen, from the robot's pose then (empty after a
+    /// stop).
+    pub fn trajectory(&self) -> &[(f64, f64)] {
+        &self.trajectory
     }
 
     pub fn set_goal(&mut self, goal: Goal) {
@@ -163,6 +181,7 @@ impl Planner {
 
     fn stop(&mut self, status: Status, to_goal_m: Option<f64>, counts: Counts) -> Decision {
         self.last_command = Velocity::default();
+        self.trajectory.clear();
         Decision {
             command: Velocity::default(),
             status,
@@ -208,6 +227,7 @@ impl Planner {
                 Ok(f) => f.path_from(&self.costmap.map, pose.x_m, pose.y_m),
                 Err(_) => Vec::new(),
             };
+            self.route_version += 1;
             self.field = Some(field);
         }
         let Some(Ok(field)) = &self.field else {
@@ -254,6 +274,16 @@ impl Planner {
         let Some(choice) = choice else {
             return self.stop(Status::Blocked, to_goal_m, counts);
         };
+        self.trajectory.clear();
+        let limit = window.clearance_limit(&self.costmap, pose);
+        window.roll_out(
+            &self.costmap,
+            pose,
+            self.last_command,
+            choice.command,
+            limit,
+            Some(&mut self.trajectory),
+        );
         self.last_command = choice.command;
         let c = choice.command;
         let speed = c.vx_m_s.hypot(c.vy_m_s) + 0.2 * c.wz_rad_s.abs();
@@ -273,6 +303,90 @@ impl Planner {
             status,
             clearance_m: Some(choice.clearance_m),
             to_goal_m,
+            counts,
+        }
+    }
+
+    /// One cycle in manual mode: the operator's `wanted` velocity, clamped to the limits and
+    /// reached at the acceleration limits, unless its trajectory would come closer to
+    /// something than the safety margin before the robot could stop (then zero, Blocked).
+    /// Needs a fresh scan like the planned mode; ignores the goal.
+    pub fn step_manual(&mut self, pose: Pose, now_s: f64, wanted: Velocity) -> Decision {
+        self.cycles += 1;
+        let counts = Counts {
+            sampled: 1,
+            unsafe_: 0,
+        };
+        let scan_fresh = self
+            .last_scan_s
+            .is_some_and(|t| now_s - t <= self.config.scan_timeout_ms / 1000.0);
+        if !scan_fresh {
+            return self.stop(Status::NoScan, None, counts);
+        }
+        let l = &self.config.limits;
+        let w = self.config.dwa.window_s;
+        let toward = |v: f64, want: f64, a: f64, lo: f64, hi: f64| {
+            let want = if want.is_finite() {
+                want.clamp(lo, hi)
+            } else {
+                0.0
+            };
+            let step = a * w;
+            v + (want - v).clamp(-step, step)
+        };
+        let last = self.last_command;
+        let command = Velocity {
+            vx_m_s: toward(
+                last.vx_m_s,
+                wanted.vx_m_s,
+                l.accel_x_m_s2,
+                l.vx_min_m_s,
+                l.vx_max_m_s,
+            ),
+            vy_m_s: toward(
+                last.vy_m_s,
+                wanted.vy_m_s,
+                l.accel_y_m_s2,
+                -l.vy_max_m_s,
+                l.vy_max_m_s,
+            ),
+            wz_rad_s: toward(
+                last.wz_rad_s,
+                wanted.wz_rad_s,
+                l.accel_wz_rad_s2,
+                -l.wz_max_rad_s,
+                l.wz_max_rad_s,
+            ),
+        };
+        let window = Window {
+            limits: &self.config.limits,
+            dwa: &self.config.dwa,
+            footprint: &self.config.footprint,
+        };
+        let limit = window.clearance_limit(&self.costmap, pose);
+        let mut trajectory = Vec::new();
+        // A hit later than the robot could stop is allowed, as in the planned mode: the next
+        // cycle looks again, nearer.
+        let Some(roll) = window.roll_out(
+            &self.costmap,
+            pose,
+            last,
+            command,
+            limit,
+            Some(&mut trajectory),
+        ) else {
+            let mut counts = counts;
+            counts.unsafe_ = 1;
+            return self.stop(Status::Blocked, None, counts);
+        };
+        self.trajectory = trajectory;
+        self.last_command = command;
+        self.slow_since_s = None;
+        Decision {
+            command,
+            status: Status::Manual,
+            clearance_m: Some(roll.least_clearance_m),
+            to_goal_m: None,
             counts,
         }
     }

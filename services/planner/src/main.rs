@@ -51,7 +51,14 @@ fn run(cli: Cli) -> Result<()> {
         .subscriber(&topics::LIDAR_SCAN)
         .context("robot/lidar_scan")?;
     let mut goals = ipc.subscriber(&topics::GOAL).context("intent/goal")?;
+    let mut operator = ipc
+        .subscriber(&topics::OPERATOR)
+        .context("operator/command")?;
     let mut cmd_vel = ipc.publisher(&topics::CMD_VEL).context("planner/cmd_vel")?;
+    let mut route = ipc.publisher(&topics::ROUTE).context("planner/route")?;
+    let mut trajectory = ipc
+        .publisher(&topics::TRAJECTORY)
+        .context("planner/trajectory")?;
     let mut health = HealthReporter::new(&ipc)?;
     let mut rate = RateLoop::new(rate_hz);
     let start = Instant::now();
@@ -77,6 +84,11 @@ fn run(cli: Cli) -> Result<()> {
                 Err(r) => health.rejected(r.0),
             }
         }
+        while let Some(c) = operator.try_recv()? {
+            if let Err(r) = node.on_operator(&c, now) {
+                health.rejected(r.0);
+            }
+        }
         if let Some(scan) = scans.latest()? {
             if let Err(r) = node.on_scan(&scan, now) {
                 health.rejected(r.0);
@@ -84,21 +96,33 @@ fn run(cli: Cli) -> Result<()> {
         }
         let (msg, status) = node.step(now);
         cmd_vel.send(msg)?;
+        if let Some(r) = node.new_route() {
+            route.send(r)?;
+        }
+        trajectory.send(node.trajectory())?;
         if status != last_status {
             let name = status.map_or("no pose", Status::name);
             match status {
-                Some(Status::Moving | Status::Arrived | Status::Holding | Status::Idle) => {
-                    info!(status = name, "planner")
-                }
+                Some(
+                    Status::Moving
+                    | Status::Arrived
+                    | Status::Holding
+                    | Status::Idle
+                    | Status::Manual,
+                ) => info!(status = name, "planner"),
                 _ => {
                     warn!(status = name, "planner: commanding zero");
                     health.error(format!("planner: {name}"));
                 }
             }
             health.set_state(match status {
-                Some(Status::Moving | Status::Arrived | Status::Holding | Status::Idle) => {
-                    HealthState::Running
-                }
+                Some(
+                    Status::Moving
+                    | Status::Arrived
+                    | Status::Holding
+                    | Status::Idle
+                    | Status::Manual,
+                ) => HealthState::Running,
                 _ => HealthState::Degraded,
             });
             last_status = status;

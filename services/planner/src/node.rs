@@ -3,17 +3,25 @@
 //! wires it to topics; the evaluations drive it in process.
 
 use ipc_runtime::Rejected;
-use ipc_types::{pose_status, LidarScan, NavGoal, Pose2D, VelocityCommand};
+use ipc_types::{
+    operator, pose_status, LidarScan, NavGoal, OperatorCommand, Path2D, Pose2D, VelocityCommand,
+};
 
-use crate::{Goal, Planner, Pose, Status};
+use crate::{Goal, Planner, Pose, Status, Velocity};
 
 /// A pose older than this is not driven on.
 pub const POSE_TIMEOUT_S: f64 = 1.0;
+
+/// Manual mode lasts this long after the operator's last velocity: a client that stops
+/// sending (a released key, a closed tab) gives the robot back to the route.
+pub const MANUAL_TIMEOUT_S: f64 = 0.5;
 
 /// The planner with the inputs the process subscribes to.
 pub struct PlannerNode {
     pub planner: Planner,
     pose: Option<(Pose, f64)>,
+    manual: Option<(Velocity, f64)>,
+    route_sent: u64,
 }
 
 impl PlannerNode {
@@ -21,7 +29,51 @@ impl PlannerNode {
         Self {
             planner,
             pose: None,
+            manual: None,
+            route_sent: 0,
         }
+    }
+
+    /// An `operator/command`: a manual velocity starts (or extends) manual mode; tugs are
+    /// the simulation's business.
+    pub fn on_operator(&mut self, c: &OperatorCommand, now_s: f64) -> Result<(), Rejected> {
+        if c.kind != operator::VELOCITY {
+            return Ok(());
+        }
+        if !(c.vx_m_s.is_finite() && c.vy_m_s.is_finite() && c.wz_rad_s.is_finite()) {
+            return Err(Rejected("operator/command with a non-finite velocity"));
+        }
+        let v = Velocity {
+            vx_m_s: c.vx_m_s as f64,
+            vy_m_s: c.vy_m_s as f64,
+            wz_rad_s: c.wz_rad_s as f64,
+        };
+        self.manual = Some((v, now_s));
+        Ok(())
+    }
+
+    /// The operator's velocity while manual mode lasts.
+    pub fn manual(&self, now_s: f64) -> Option<Velocity> {
+        self.manual
+            .filter(|(_, t)| now_s - t <= MANUAL_TIMEOUT_S)
+            .map(|(v, _)| v)
+    }
+
+    /// The route for `planner/route`, once per replan.
+    pub fn new_route(&mut self) -> Option<Path2D> {
+        let version = self.planner.route_version();
+        if version == self.route_sent {
+            return None;
+        }
+        self.route_sent = version;
+        let goal_id = self.planner.goal().map_or(u32::MAX, |g| g.id);
+        Some(Path2D::from_points(self.planner.path(), goal_id))
+    }
+
+    /// The trajectory chosen this cycle, for `planner/trajectory` (empty when stopped).
+    pub fn trajectory(&self) -> Path2D {
+        let goal_id = self.planner.goal().map_or(u32::MAX, |g| g.id);
+        Path2D::from_points(self.planner.trajectory(), goal_id)
     }
 
     /// A `localisation/pose` at `now_s`; only a tracked one is driven on.
@@ -61,14 +113,20 @@ impl PlannerNode {
     }
 
     /// One cycle: the command to publish on `planner/cmd_vel` (zero without a fresh pose)
-    /// and the planner's status (None: no pose).
+    /// and the planner's status (None: no pose). The operator's velocity while manual mode
+    /// lasts, the route's otherwise.
     pub fn step(&mut self, now_s: f64) -> (VelocityCommand, Option<Status>) {
-        let (command, status) = match self.fresh_pose(now_s) {
-            Some(p) => {
+        let manual = self.manual(now_s);
+        let (command, status) = match (self.fresh_pose(now_s), manual) {
+            (Some(p), Some(v)) => {
+                let d = self.planner.step_manual(p, now_s, v);
+                (d.command, Some(d.status))
+            }
+            (Some(p), None) => {
                 let d = self.planner.step(p, now_s);
                 (d.command, Some(d.status))
             }
-            None => (Default::default(), None),
+            (None, _) => (Default::default(), None),
         };
         let msg = VelocityCommand {
             vx_m_s: command.vx_m_s as f32,

@@ -75,3 +75,99 @@ fn non_finite_inputs_are_refused_and_change_nothing() {
     };
     assert!(node.on_scan(&scan, 0.0).is_err());
 }
+
+fn operator_velocity(vx: f32, wz: f32) -> ipc_types::OperatorCommand {
+    ipc_types::OperatorCommand {
+        kind: ipc_types::operator::VELOCITY,
+        vx_m_s: vx,
+        wz_rad_s: wz,
+        ..Default::default()
+    }
+}
+
+#[test]
+fn the_operator_velocity_takes_over_while_it_keeps_coming_and_never_into_a_wall() {
+    use planner::node::MANUAL_TIMEOUT_S;
+    let config = PlannerConfig::with_map("(drawn)");
+    let (vx_max, accel) = (config.limits.vx_max_m_s, config.limits.accel_x_m_s2);
+    let window_s = config.dwa.window_s;
+    let mut node = PlannerNode::new(Planner::new(room(), config));
+    node.on_goal(&goal(1)).unwrap();
+    node.on_pose(&pose(pose_status::TRACKING), 0.0).unwrap();
+    node.on_scan(&ipc_types::LidarScan::default(), 0.0).unwrap();
+
+    // Planned first: the route goes out once, then not again until it is planned anew.
+    let (_, status) = node.step(0.0);
+    assert_eq!(status, Some(Status::Moving));
+    let route = node.new_route().expect("a route after the first plan");
+    let (x, y) = route.points().last().unwrap();
+    assert!((x as f64 - 2.4).abs() < 0.2 && (y as f64 - 1.0).abs() < 0.2);
+    assert_eq!(route.goal_id, 1);
+    assert!(node.new_route().is_none());
+
+    // Manual: more than the limit is asked; it ramps at the acceleration limit to the limit.
+    let mut t = 0.0;
+    let mut last_vx = node.step(0.0).0.vx_m_s as f64;
+    for _ in 0..40 {
+        t += 0.05;
+        node.on_operator(&operator_velocity(5.0, 0.0), t).unwrap();
+        node.on_pose(&pose(pose_status::TRACKING), t).unwrap();
+        node.on_scan(&ipc_types::LidarScan::default(), t).unwrap();
+        let (cmd, status) = node.step(t);
+        assert_eq!(status, Some(Status::Manual));
+        let vx = cmd.vx_m_s as f64;
+        assert!(vx - last_vx <= accel * window_s + 1e-6, "{last_vx} -> {vx}");
+        assert!(vx <= vx_max + 1e-6);
+        last_vx = vx;
+    }
+    assert!((last_vx - vx_max).abs() < 1e-6, "vx {last_vx}");
+    // Its trajectory starts at the robot and runs ahead of it.
+    let traj: Vec<(f32, f32)> = node.trajectory().points().collect();
+    assert!((traj[0].0 - 0.6).abs() < 1e-4);
+    assert!(traj.last().unwrap().0 > 1.0);
+
+    // The operator stops sending: back to the route.
+    t += MANUAL_TIMEOUT_S + 0.05;
+    node.on_pose(&pose(pose_status::TRACKING), t).unwrap();
+    node.on_scan(&ipc_types::LidarScan::default(), t).unwrap();
+    assert_ne!(node.step(t).1, Some(Status::Manual));
+
+    // Into a wall at speed: refused, zero, nothing drawn.
+    let mut at_wall = PlannerNode::new(Planner::new(room(), PlannerConfig::with_map("(drawn)")));
+    let mut p = pose(pose_status::TRACKING);
+    p.x_m = 2.5;
+    at_wall.on_pose(&p, 0.0).unwrap();
+    at_wall
+        .on_scan(&ipc_types::LidarScan::default(), 0.0)
+        .unwrap();
+    let mut blocked = false;
+    for k in 0..20 {
+        let t = k as f64 * 0.05;
+        at_wall.on_pose(&p, t).unwrap();
+        at_wall
+            .on_scan(&ipc_types::LidarScan::default(), t)
+            .unwrap();
+        at_wall
+            .on_operator(&operator_velocity(vx_max as f32, 0.0), t)
+            .unwrap();
+        let (cmd, status) = at_wall.step(t);
+        if status == Some(Status::Blocked) {
+            assert_eq!(cmd.vx_m_s, 0.0);
+            assert_eq!(at_wall.trajectory().count, 0);
+            blocked = true;
+            break;
+        }
+    }
+    assert!(
+        blocked,
+        "driving into the wall 0.45 m ahead was never refused"
+    );
+
+    let mut bad = operator_velocity(f32::NAN, 0.0);
+    assert!(at_wall.on_operator(&bad, 0.0).is_err());
+    bad.kind = ipc_types::operator::TUG_LEFT;
+    assert!(
+        at_wall.on_operator(&bad, 0.0).is_ok(),
+        "a tug is not the planner's"
+    );
+}

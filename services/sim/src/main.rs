@@ -99,6 +99,10 @@ fn run(cli: Cli) -> Result<()> {
         .publisher(&topics::LIDAR_SCAN)
         .context("robot/lidar_scan")?;
     let mut low_cmd = ipc.subscriber(&topics::LOW_CMD).context("robot/low_cmd")?;
+    let mut operator = ipc
+        .subscriber(&topics::OPERATOR)
+        .context("operator/command")?;
+    let mut operator_has_leash = false;
     let mut health = HealthReporter::new(&ipc)?;
     info!(urdf = %model.source.display(), mass_kg = model.total_mass_kg(), dt_s = dt, "simulating");
 
@@ -110,6 +114,27 @@ fn run(cli: Cli) -> Result<()> {
                 health.rejected(
                     "robot/low_cmd with a non-finite value or negative gain: not applied",
                 );
+            }
+        }
+        while let Some(c) = operator.try_recv()? {
+            match node.operator_tug(&c) {
+                Ok(true) => {
+                    if !operator_has_leash {
+                        info!("the operator has the leash: the scenario's scripted turns are off");
+                        operator_has_leash = true;
+                    }
+                    info!(
+                        side = if c.kind == ipc_types::operator::TUG_LEFT {
+                            "left"
+                        } else {
+                            "right"
+                        },
+                        force_n = c.tug_force_n,
+                        "the operator tugs"
+                    );
+                }
+                Ok(false) => {}
+                Err(r) => health.rejected(r.0),
             }
         }
         let out = node.step();

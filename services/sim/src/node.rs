@@ -2,14 +2,15 @@
 //! step at a time. `main.rs` wires it to the topics and paces it in real time; tools and
 //! tests step it as fast as they like.
 
-use ipc_types::{LidarScan, LowCmd, LowState, SimTruth};
+use ipc_runtime::Rejected;
+use ipc_types::{operator, LidarScan, LowCmd, LowState, OperatorCommand, SimTruth};
 use occupancy_map::OccupancyMap;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use robot_model::RobotModel;
 
 use crate::config::SimConfig;
-use crate::leash::Person;
+use crate::leash::{Person, Side, Tug};
 use crate::lidar::Lidar;
 use crate::scenario::Scenario;
 use crate::sensors::Sensors;
@@ -171,6 +172,40 @@ impl SimNode {
                 false
             }
         }
+    }
+
+    /// The operator's hand on the leash (`operator/command` from the live view): a tug LEFT
+    /// or RIGHT begins now. From the first one the operator has the leash: the scenario's
+    /// scripted turns stop, so the two do not tug at the same points. Ok(false) when there
+    /// is no person to tug or the command is not a tug (a velocity is the planner's).
+    pub fn operator_tug(&mut self, c: &OperatorCommand) -> Result<bool, Rejected> {
+        let side = match c.kind {
+            operator::TUG_LEFT => Side::Left,
+            operator::TUG_RIGHT => Side::Right,
+            _ => return Ok(false),
+        };
+        if !(c.tug_force_n > 0.0 && c.tug_force_n <= 500.0) {
+            return Err(Rejected(
+                "operator/command: a tug's force outside (0, 500] N",
+            ));
+        }
+        if !(c.tug_duration_s > 0.0 && c.tug_duration_s <= 10.0) {
+            return Err(Rejected(
+                "operator/command: a tug's duration outside (0, 10] s",
+            ));
+        }
+        let at_s = self.robot.time_s();
+        let Some(person) = self.person.as_mut() else {
+            return Ok(false);
+        };
+        person.route = None;
+        person.tug(Tug {
+            at_s,
+            side,
+            force_n: c.tug_force_n as f64,
+            duration_s: c.tug_duration_s as f64,
+        });
+        Ok(true)
     }
 
     pub fn command_state(&self) -> CommandState {

@@ -294,3 +294,60 @@ fn the_demo_person_tugs_at_the_turns_of_their_route() {
     let e = bad.turn_script(&d).unwrap_err();
     assert!(e.contains("route.turns[1]") && e.contains("99"), "{e}");
 }
+
+/// The operator's tug (from the live view) is the person's: it pulls toward its side now,
+/// and from then on the scripted turns are off.
+#[test]
+fn an_operator_tug_pulls_now_and_takes_the_leash_from_the_script() {
+    let (s, m, d) = demo();
+    let script = s.turn_script(&d).unwrap().unwrap();
+    let mut node = SimNode::new(&a1(), sim_config(), s.clone(), Some(&m));
+    let z = node.robot.base().position_m.z;
+    // Facing east 1.5 m before the first scripted turn, where the script alone tugs LEFT.
+    node.robot.set_base_pose(Vector3::new(13.5, 10.0, z), 0.0);
+    node.person = Some(sim::leash::Person::behind(&node.robot, s.person));
+    node.person.as_mut().unwrap().route = Some(script);
+    let q = node.robot.model().default_pose;
+    let cmd = sim::motor::low_cmd_holding(&q, 20.0, 0.5);
+    let right = ipc_types::OperatorCommand {
+        kind: ipc_types::operator::TUG_RIGHT,
+        tug_force_n: 45.0,
+        tug_duration_s: 0.4,
+        ..Default::default()
+    };
+    assert_eq!(node.operator_tug(&right), Ok(true));
+    let (mut given, mut peak_y) = (0, 0.0f64);
+    for _ in 0..250 {
+        node.handle_command(&cmd);
+        if let Some(t) = node.step().truth {
+            given = t.tugs_given;
+            if t.external_force_world_n[1].abs() > peak_y.abs() {
+                peak_y = t.external_force_world_n[1];
+            }
+        }
+    }
+    assert_eq!(given, 1, "the operator's tug, and not the script's");
+    assert!(
+        peak_y < -30.0,
+        "a RIGHT tug facing east pulls south: {peak_y:.1} N"
+    );
+
+    let mut bad = right;
+    bad.tug_force_n = f32::NAN;
+    assert!(node.operator_tug(&bad).is_err());
+    bad.tug_force_n = 45.0;
+    bad.tug_duration_s = 0.0;
+    assert!(node.operator_tug(&bad).is_err());
+    bad.kind = ipc_types::operator::VELOCITY;
+    assert_eq!(
+        node.operator_tug(&bad),
+        Ok(false),
+        "a velocity is the planner's"
+    );
+    let mut alone = SimNode::new(&a1(), sim_config(), Scenario::empty(), None);
+    assert_eq!(
+        alone.operator_tug(&right),
+        Ok(false),
+        "nobody holds the leash"
+    );
+}

@@ -30,6 +30,25 @@ pub struct VizConfig {
     /// How often the robot's frames and body go out (LowState arrives at 500 Hz).
     #[serde(default = "default_frames_rate_hz")]
     pub frames_rate_hz: f64,
+    /// The operator's hand on the leash, in simulation: clients may publish on
+    /// /operator/tug (the simulated person tugs) and /operator/cmd_vel (manual velocity).
+    /// Off by default; `viz --operator-leash` turns it on (config/sim.toml does). Never on
+    /// the robot: config/hardware.toml does not, and a client could steer it.
+    #[serde(default)]
+    pub operator_leash: bool,
+    /// The operator's tug: force on the handle (N) and how long (s), as the scenarios' tugs.
+    #[serde(default = "default_operator_tug_force_n")]
+    pub operator_tug_force_n: f64,
+    #[serde(default = "default_operator_tug_duration_s")]
+    pub operator_tug_duration_s: f64,
+}
+
+fn default_operator_tug_force_n() -> f64 {
+    45.0
+}
+
+fn default_operator_tug_duration_s() -> f64 {
+    0.4
 }
 
 fn default_host() -> String {
@@ -54,6 +73,20 @@ impl Validate for VizConfig {
         }
         check_range(problems, "frames_rate_hz", self.frames_rate_hz, 1.0, 500.0);
         check_range(problems, "tug_min_peak", self.tug_min_peak, 0.0, 100.0);
+        check_range(
+            problems,
+            "operator_tug_force_n",
+            self.operator_tug_force_n,
+            1.0,
+            500.0,
+        );
+        check_range(
+            problems,
+            "operator_tug_duration_s",
+            self.operator_tug_duration_s,
+            0.05,
+            10.0,
+        );
         for (i, v) in self.laser_pose.iter().enumerate() {
             if !v.is_finite() {
                 problems.push(Invalid::new(format!("laser_pose[{i}]"), "must be finite"));

@@ -15,7 +15,7 @@ use robot_model::RobotModel;
 use tracing::{info, warn};
 use viz::config::VizConfig;
 use viz::node::VizNode;
-use viz::scene::WallClock;
+use viz::scene::{PathStyle, WallClock};
 
 /// The live view: a Foxglove WebSocket server with the map, the robot's frames (map -> odom
 /// -> base -> every link) and body, the lidar scan, the localisation's pose and its
@@ -31,6 +31,11 @@ struct Cli {
     /// The port to serve on, instead of the config's.
     #[arg(long)]
     port: Option<u16>,
+    /// Let clients publish the operator's hand on the leash (simulation only): tugs on
+    /// /operator/tug, a manual velocity on /operator/cmd_vel. As `operator_leash = true` in
+    /// the config; never on the robot.
+    #[arg(long)]
+    operator_leash: bool,
 }
 
 fn main() -> ExitCode {
@@ -45,7 +50,8 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: Cli) -> Result<()> {
-    let config: VizConfig = ipc_runtime::config::load(&cli.config)?;
+    let mut config: VizConfig = ipc_runtime::config::load(&cli.config)?;
+    config.operator_leash |= cli.operator_leash;
     let what = |key: &str| format!("{}: `{key}`", cli.config.display());
     let map = OccupancyMap::load(&config.map).with_context(|| what("map"))?;
     let decisions_path = config
@@ -60,16 +66,25 @@ fn run(cli: Cli) -> Result<()> {
     let port = cli.port.unwrap_or(config.port);
 
     let mut node = VizNode::new(&config, &map, decisions, model, WallClock::now());
-    // A port already taken (another stack's view on this machine) leaves this stack without
-    // a view, not without a process: it says so on system/health and keeps the topics read.
-    let server = match node
+    let listener = node.listener();
+    let mut builder = node
         .ctx
         .websocket_server()
         .name("seeing-eye")
-        .bind(config.host.clone(), port)
-        .listener(node.listener())
-        .start_blocking()
-    {
+        .bind(config.host.clone(), port);
+    if listener.accepts_clients() {
+        warn!(
+            "the operator's leash is on: clients may tug ({}) and drive ({}); never on the robot",
+            viz::operator::topics::TUG,
+            viz::operator::topics::CMD_VEL
+        );
+        builder = builder
+            .capabilities([foxglove::websocket::Capability::ClientPublish])
+            .supported_encodings(["json"]);
+    }
+    // A port already taken (another stack's view on this machine) leaves this stack without
+    // a view, not without a process: it says so on system/health and keeps the topics read.
+    let server = match builder.listener(listener).start_blocking() {
         Ok(server) => {
             info!(
                 "serving the live view on ws://{}:{}: open Foxglove and connect to it",
@@ -99,6 +114,15 @@ fn run(cli: Cli) -> Result<()> {
     let mut cmd_vel = ipc.subscriber(&topics::CMD_VEL)?;
     let mut tugs = ipc.subscriber(&topics::TUG)?;
     let mut health_in = ipc.subscriber(&topics::HEALTH)?;
+    let mut particles = ipc.subscriber(&topics::PARTICLES)?;
+    let mut route = ipc.subscriber(&topics::ROUTE)?;
+    let mut trajectory = ipc.subscriber(&topics::TRAJECTORY)?;
+    // Only with the operator's leash on: on the robot nothing here publishes commands.
+    let mut operator = if config.operator_leash {
+        Some(ipc.publisher(&topics::OPERATOR)?)
+    } else {
+        None
+    };
     let mut health = HealthReporter::new(&ipc)?;
     match &server {
         Ok(_) => health.set_state(HealthState::Running),
@@ -144,6 +168,32 @@ fn run(cli: Cli) -> Result<()> {
         }
         while let Some(h) = health_in.try_recv()? {
             node.on_health(&h);
+        }
+        if let Some(c) = particles.latest()? {
+            node.on_particles(&c);
+        }
+        while let Some(r) = route.try_recv()? {
+            node.on_path(&r, PathStyle::Route);
+        }
+        if let Some(t) = trajectory.latest()? {
+            node.on_path(&t, PathStyle::Trajectory);
+        }
+        if let Some(publisher) = operator.as_mut() {
+            for command in node.operator_commands() {
+                match command {
+                    Ok(mut c) => {
+                        // For the log line's time; send stamps the copy it sends again.
+                        c.header.stamp_ns = ipc_runtime::monotonic_ns();
+                        c.header.wall_time_ns = ipc_runtime::wall_time_ns();
+                        publisher.send(c)?;
+                        node.on_operator_command(&c);
+                    }
+                    Err(refused) => {
+                        warn!("operator: {refused}");
+                        health.rejected("an operator command it could not read");
+                    }
+                }
+            }
         }
         for _ in rejected_seen..node.rejected {
             health.rejected("a non-finite message");

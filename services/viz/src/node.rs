@@ -3,19 +3,22 @@
 
 use std::sync::Arc;
 
-use foxglove::messages::{log, FrameTransforms, Grid, LaserScan, Log, PoseInFrame, SceneUpdate};
-use foxglove::websocket::{ChannelView, Client, ServerListener};
+use foxglove::messages::{
+    log, FrameTransforms, Grid, LaserScan, Log, PoseInFrame, PosesInFrame, SceneUpdate,
+};
+use foxglove::websocket::{ChannelView, Client, ClientChannel, ServerListener};
 use foxglove::{Channel, Context, RawChannel, Schema};
 use ipc_types::{
-    tug, BaseVelocity, ForceEstimate, Health, HealthState, LidarScan, LowState, NavGoal, Pose2D,
-    SimTruth, TugEvent, VelocityCommand,
+    operator, tug, BaseVelocity, ForceEstimate, Header, Health, HealthState, LidarScan, LowState,
+    NavGoal, OperatorCommand, ParticleCloud, Path2D, Pose2D, SimTruth, TugEvent, VelocityCommand,
 };
 use occupancy_map::decisions::DecisionMap;
 use occupancy_map::OccupancyMap;
 use robot_model::RobotModel;
 
 use crate::config::VizConfig;
-use crate::scene::{self, Odometry, WallClock};
+use crate::operator::{command_from_client, Inbox, TugSettings};
+use crate::scene::{self, Odometry, PathStyle, WallClock};
 
 /// The Foxglove topics the view serves, one place for the server, the layout and the tests.
 pub mod channels {
@@ -25,6 +28,9 @@ pub mod channels {
     pub const SCAN: &str = "/scan";
     pub const POSE: &str = "/pose";
     pub const POSE_COVARIANCE: &str = "/pose_covariance";
+    pub const PARTICLES: &str = "/particles";
+    pub const ROUTE: &str = "/route";
+    pub const TRAJECTORY: &str = "/trajectory";
     pub const ROUTE_MARKS: &str = "/route_marks";
     pub const PERSON: &str = "/person";
     pub const FORCE: &str = "/force";
@@ -76,14 +82,34 @@ impl ServerListener for MapOnSubscribe {
     }
 }
 
-/// A listener that hands the map to new subscribers (for the server builder).
+/// The server's listener: the map for each new subscriber, and (with the operator's leash
+/// on) the client's commands into the inbox the process drains.
 pub struct Listener {
     map: Arc<MapOnSubscribe>,
+    operator: Option<(Arc<Inbox>, TugSettings)>,
+}
+
+impl Listener {
+    /// Whether clients may publish (the server's ClientPublish capability).
+    pub fn accepts_clients(&self) -> bool {
+        self.operator.is_some()
+    }
 }
 
 impl ServerListener for Listener {
     fn on_subscribe(&self, client: Client, channel: ChannelView) {
         self.map.on_subscribe(client, channel);
+    }
+
+    fn on_message_data(&self, _client: Client, channel: &ClientChannel, payload: &[u8]) {
+        if let Some((inbox, tug)) = &self.operator {
+            inbox.push(command_from_client(
+                &channel.topic,
+                &channel.encoding,
+                payload,
+                *tug,
+            ));
+        }
     }
 }
 
@@ -102,13 +128,18 @@ pub struct VizNode {
     last_frames_ns: Option<u64>,
     last_person_ns: Option<u64>,
     goal: Option<NavGoal>,
+    manual_since_ns: Option<u64>,
     health_states: std::collections::BTreeMap<String, u8>,
+    operator: Option<(Arc<Inbox>, TugSettings)>,
     map: Arc<MapOnSubscribe>,
     tf: Channel<FrameTransforms>,
     robot: Channel<SceneUpdate>,
     scan: Channel<LaserScan>,
     pose: Channel<PoseInFrame>,
     pose_covariance: Channel<SceneUpdate>,
+    particles: Channel<PosesInFrame>,
+    route: Channel<SceneUpdate>,
+    trajectory: Channel<SceneUpdate>,
     route_marks: Channel<SceneUpdate>,
     person: Channel<SceneUpdate>,
     log: Channel<Log>,
@@ -153,7 +184,17 @@ impl VizNode {
             last_frames_ns: None,
             last_person_ns: None,
             goal: None,
+            manual_since_ns: None,
             health_states: Default::default(),
+            operator: config.operator_leash.then(|| {
+                (
+                    Arc::new(Inbox::default()),
+                    TugSettings {
+                        force_n: config.operator_tug_force_n,
+                        duration_s: config.operator_tug_duration_s,
+                    },
+                )
+            }),
             map: Arc::new(MapOnSubscribe {
                 channel: map_channel,
                 grid,
@@ -163,6 +204,9 @@ impl VizNode {
             scan: ctx.channel_builder(channels::SCAN).build(),
             pose: ctx.channel_builder(channels::POSE).build(),
             pose_covariance: ctx.channel_builder(channels::POSE_COVARIANCE).build(),
+            particles: ctx.channel_builder(channels::PARTICLES).build(),
+            route: ctx.channel_builder(channels::ROUTE).build(),
+            trajectory: ctx.channel_builder(channels::TRAJECTORY).build(),
             route_marks: ctx.channel_builder(channels::ROUTE_MARKS).build(),
             person: ctx.channel_builder(channels::PERSON).build(),
             log: ctx.channel_builder(channels::LOG).build(),
@@ -172,19 +216,40 @@ impl VizNode {
             ctx,
             rejected: 0,
         };
-        node.publish_route_marks(ipc_runtime::monotonic_ns());
+        let now = Header {
+            stamp_ns: ipc_runtime::monotonic_ns(),
+            wall_time_ns: ipc_runtime::wall_time_ns(),
+            ..Default::default()
+        };
+        node.publish_route_marks(&now);
         node
     }
 
-    /// The server's listener: the map for each new subscriber.
+    /// The server's listener: the map for each new subscriber, the operator's commands.
     pub fn listener(&self) -> Arc<Listener> {
         Arc::new(Listener {
             map: self.map.clone(),
+            operator: self.operator.clone(),
         })
     }
 
-    fn unix(&self, stamp_ns: u64) -> u64 {
-        self.clock.unix_ns(stamp_ns)
+    /// The operator's commands that arrived from clients since the last call (refusals
+    /// included, for the process to count); empty with the operator's leash off.
+    pub fn operator_commands(&self) -> Vec<Result<OperatorCommand, crate::operator::Refused>> {
+        self.operator
+            .as_ref()
+            .map(|(inbox, _)| inbox.drain())
+            .unwrap_or_default()
+    }
+
+    /// A message's wall-clock time: its publisher's stamp, or (a message stamped without a
+    /// wall clock, from an older recording) its monotonic stamp moved by this machine's
+    /// offset between the clocks.
+    fn unix(&self, header: &Header) -> u64 {
+        match u64::try_from(header.wall_time_ns) {
+            Ok(t) if t > 0 => t,
+            _ => self.clock.unix_ns(header.stamp_ns),
+        }
     }
 
     /// Joint angles and the IMU: the frames and the body, at `frames_rate_hz`.
@@ -206,7 +271,7 @@ impl VizNode {
         if !(self.tf.has_sinks() || self.robot.has_sinks()) {
             return;
         }
-        let t = self.unix(now);
+        let t = self.unix(&s.header);
         let frames = scene::frames(
             &self.model,
             self.map_odom,
@@ -234,7 +299,7 @@ impl VizNode {
         };
         let pose = [pose.x_m, pose.y_m, pose.yaw_rad];
         self.map_odom = scene::map_to_odom(pose, &self.odom);
-        let t = self.unix(p.header.stamp_ns);
+        let t = self.unix(&p.header);
         self.pose.log_with_time(&scene::pose_in_map(pose, t), t);
         if p.covariance.iter().all(|c| c.is_finite()) {
             self.pose_covariance
@@ -246,7 +311,7 @@ impl VizNode {
         if !self.scan.has_sinks() {
             return;
         }
-        let t = self.unix(s.header.stamp_ns);
+        let t = self.unix(&s.header);
         self.scan
             .log_with_time(&scene::laser_scan(s, self.laser_pose, t), t);
     }
@@ -262,7 +327,7 @@ impl VizNode {
             let what = if g.kind == 1 { "stop" } else { "goal" };
             let point = self.point_name("towards", g.decision_point_id);
             self.log_line(
-                g.header.stamp_ns,
+                &g.header,
                 log::Level::Info,
                 "intent",
                 format!(
@@ -270,13 +335,13 @@ impl VizNode {
                     g.goal_id, g.x_m, g.y_m
                 ),
             );
-            self.publish_route_marks(g.header.stamp_ns);
+            self.publish_route_marks(&g.header);
         }
     }
 
-    fn publish_route_marks(&mut self, stamp_ns: u64) {
+    fn publish_route_marks(&mut self, header: &Header) {
         if let Some(d) = &self.decisions {
-            let t = self.unix(stamp_ns);
+            let t = self.unix(header);
             self.route_marks
                 .log_with_time(&scene::route_marks(d, self.goal.as_ref(), t), t);
         }
@@ -292,15 +357,72 @@ impl VizNode {
             return;
         }
         self.last_person_ns = Some(now);
-        let t = self.unix(now);
+        let t = self.unix(&truth.header);
         self.person
             .log_with_time(&scene::person_and_leash(truth, t), t);
+    }
+
+    /// A sample of AMCL's particles.
+    pub fn on_particles(&mut self, c: &ParticleCloud) {
+        if self.particles.has_sinks() {
+            let t = self.unix(&c.header);
+            self.particles
+                .log_with_time(&scene::particle_cloud(c, t), t);
+        }
+    }
+
+    /// The planner's route (on each replan) or its chosen trajectory (each cycle).
+    pub fn on_path(&mut self, p: &Path2D, style: PathStyle) {
+        let channel = match style {
+            PathStyle::Route => &self.route,
+            PathStyle::Trajectory => &self.trajectory,
+        };
+        if channel.has_sinks() {
+            let t = self.unix(&p.header);
+            channel.log_with_time(&scene::path_line(p, style, t), t);
+        }
+    }
+
+    /// The operator's command as it goes out on `operator/command`: each tug, and the start
+    /// of manual driving, as a log line.
+    pub fn on_operator_command(&mut self, c: &OperatorCommand) {
+        let now = c.header.stamp_ns;
+        match c.kind {
+            operator::TUG_LEFT | operator::TUG_RIGHT => {
+                let side = if c.kind == operator::TUG_LEFT {
+                    "LEFT"
+                } else {
+                    "RIGHT"
+                };
+                self.log_line(
+                    &c.header,
+                    log::Level::Info,
+                    "operator",
+                    format!("the operator tugs {side} ({:.0} N)", c.tug_force_n),
+                );
+            }
+            operator::VELOCITY => {
+                let resumed = self
+                    .manual_since_ns
+                    .is_none_or(|t| now.saturating_sub(t) > 500_000_000);
+                if resumed {
+                    self.log_line(
+                        &c.header,
+                        log::Level::Info,
+                        "operator",
+                        "the operator drives (manual velocity)".into(),
+                    );
+                }
+                self.manual_since_ns = Some(now);
+            }
+            _ => {}
+        }
     }
 
     pub fn on_force(&mut self, f: &ForceEstimate) {
         let [fx, fy, fz] = f.value;
         let min_peak = self.tug_min_peak;
-        log_json(&self.force, self.unix(f.header.stamp_ns), || {
+        log_json(&self.force, self.unix(&f.header), || {
             serde_json::json!({
                 "fx": finite_or_null(fx), "fy": finite_or_null(fy), "fz": finite_or_null(fz),
                 "valid": f.valid == 1,
@@ -310,7 +432,7 @@ impl VizNode {
     }
 
     pub fn on_cmd_vel(&mut self, c: &VelocityCommand) {
-        log_json(&self.cmd_vel, self.unix(c.header.stamp_ns), || {
+        log_json(&self.cmd_vel, self.unix(&c.header), || {
             serde_json::json!({
                 "vx_m_s": finite_or_null(c.vx_m_s), "vy_m_s": finite_or_null(c.vy_m_s),
                 "wz_rad_s": finite_or_null(c.wz_rad_s),
@@ -328,7 +450,7 @@ impl VizNode {
         };
         let point = self.point_name("at", e.decision_point_id);
         self.log_line(
-            e.header.stamp_ns,
+            &e.header,
             level,
             "intent",
             format!("tug {side} {what}{point}, peak {:.2}", e.peak_value),
@@ -341,7 +463,7 @@ impl VizNode {
         let state = HealthState::from_u8(h.state)
             .map(HealthState::name)
             .unwrap_or("unknown");
-        log_json(&self.health, self.unix(h.header.stamp_ns), || {
+        log_json(&self.health, self.unix(&h.header), || {
             serde_json::json!({
                 "node": node, "pid": h.pid, "state": state,
                 "loop_rate_hz": finite_or_null(h.loop_rate_hz),
@@ -361,12 +483,7 @@ impl VizNode {
                 "" => String::new(),
                 e => format!(": {e}"),
             };
-            self.log_line(
-                h.header.stamp_ns,
-                level,
-                &node,
-                format!("{node} is {state}{why}"),
-            );
+            self.log_line(&h.header, level, &node, format!("{node} is {state}{why}"));
         }
     }
 
@@ -378,8 +495,8 @@ impl VizNode {
         }
     }
 
-    fn log_line(&mut self, stamp_ns: u64, level: log::Level, name: &str, message: String) {
-        let t = self.unix(stamp_ns);
+    fn log_line(&mut self, header: &Header, level: log::Level, name: &str, message: String) {
+        let t = self.unix(header);
         self.log.log_with_time(
             &Log {
                 timestamp: Some(scene::timestamp(t)),

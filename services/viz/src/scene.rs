@@ -4,8 +4,8 @@
 use foxglove::messages::{
     line_primitive, packed_element_field, ArrowPrimitive, Color, CubePrimitive, FrameTransform,
     FrameTransforms, Grid, LaserScan, LinePrimitive, PackedElementField, Point3, Pose, PoseInFrame,
-    Quaternion, SceneEntity, SceneUpdate, SpherePrimitive, TextPrimitive, Timestamp, Vector2,
-    Vector3,
+    PosesInFrame, Quaternion, SceneEntity, SceneUpdate, SpherePrimitive, TextPrimitive, Timestamp,
+    Vector2, Vector3,
 };
 use occupancy_map::decisions::DecisionMap;
 use occupancy_map::OccupancyMap;
@@ -470,6 +470,71 @@ pub fn covariance_ellipse(pose: [f64; 3], covariance: &[f64; 9], unix_ns: u64) -
                 color: rgba(0.1, 0.5, 0.9, 1.0),
                 ..Default::default()
             }],
+            ..Default::default()
+        }],
+    }
+}
+
+/// A sample of AMCL's particles in `map`, each as a pose (the 3D panel draws arrows).
+pub fn particle_cloud(cloud: &ipc_types::ParticleCloud, unix_ns: u64) -> PosesInFrame {
+    let n = (cloud.count as usize).min(ipc_types::PARTICLE_CLOUD_MAX);
+    PosesInFrame {
+        timestamp: Some(timestamp(unix_ns)),
+        frame_id: MAP_FRAME.into(),
+        poses: (0..n)
+            .filter_map(|i| {
+                let (x, y, yaw) = (cloud.x_m[i], cloud.y_m[i], cloud.yaw_rad[i]);
+                (x.is_finite() && y.is_finite() && yaw.is_finite())
+                    .then(|| planar_pose(x as f64, y as f64, 0.03, yaw as f64))
+                    .flatten()
+            })
+            .collect(),
+    }
+}
+
+/// How a path is drawn: the route thin and blue on the floor, the chosen trajectory thicker
+/// and orange just above it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PathStyle {
+    Route,
+    Trajectory,
+}
+
+/// A planner path in `map` as a line on the floor; an empty path draws nothing (and so
+/// clears the last one).
+pub fn path_line(path: &ipc_types::Path2D, style: PathStyle, unix_ns: u64) -> SceneUpdate {
+    let (id, z, thickness, color) = match style {
+        PathStyle::Route => ("route", 0.015, 0.03, rgba(0.2, 0.45, 1.0, 0.9)),
+        PathStyle::Trajectory => ("trajectory", 0.03, 0.05, rgba(1.0, 0.55, 0.0, 1.0)),
+    };
+    let points: Vec<Point3> = path
+        .points()
+        .filter(|(x, y)| x.is_finite() && y.is_finite())
+        .map(|(x, y)| Point3 {
+            x: x as f64,
+            y: y as f64,
+            z,
+        })
+        .collect();
+    let lines = if points.len() >= 2 {
+        vec![LinePrimitive {
+            r#type: line_primitive::Type::LineStrip as i32,
+            pose: planar_pose(0.0, 0.0, 0.0, 0.0),
+            thickness,
+            points,
+            color,
+            ..Default::default()
+        }]
+    } else {
+        Vec::new()
+    };
+    SceneUpdate {
+        deletions: Vec::new(),
+        entities: vec![SceneEntity {
+            timestamp: Some(timestamp(unix_ns)),
+            frame_id: MAP_FRAME.into(),
+            id: id.into(),
+            lines,
             ..Default::default()
         }],
     }

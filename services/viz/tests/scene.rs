@@ -143,3 +143,127 @@ fn wall_clock_moves_monotonic_stamps_to_the_unix_epoch() {
         .as_secs_f64();
     assert!((unix - wall).abs() < 1.0, "{unix} against {wall}");
 }
+
+#[test]
+fn the_particles_are_poses_on_the_map_and_non_finite_ones_are_left_out() {
+    let mut cloud = ipc_types::ParticleCloud {
+        count: 3,
+        total: 3000,
+        ..Default::default()
+    };
+    cloud.x_m[..3].copy_from_slice(&[1.0, 2.0, f32::NAN]);
+    cloud.y_m[..3].copy_from_slice(&[5.0, 6.0, 7.0]);
+    cloud.yaw_rad[..3].copy_from_slice(&[0.0, std::f32::consts::FRAC_PI_2, 0.0]);
+    let poses = scene::particle_cloud(&cloud, 7);
+    assert_eq!(poses.frame_id, "map");
+    assert_eq!(poses.poses.len(), 2);
+    let p = poses.poses[1].position.unwrap();
+    assert_eq!((p.x, p.y), (2.0, 6.0));
+    // A quarter turn about z: (0, 0, sin 45°, cos 45°).
+    let q = poses.poses[1].orientation.unwrap();
+    assert!((q.z - q.w).abs() < 1e-6 && q.z > 0.7, "{q:?}");
+    // A count beyond the capacity reads no further than the arrays.
+    cloud.count = u32::MAX;
+    assert!(scene::particle_cloud(&cloud, 7).poses.len() <= ipc_types::PARTICLE_CLOUD_MAX);
+}
+
+#[test]
+fn a_path_is_one_line_on_the_floor_and_an_empty_one_clears_it() {
+    use scene::PathStyle;
+    let route = ipc_types::Path2D::from_points(&[(0.0, 0.0), (1.0, 0.0), (1.0, 2.0)], 3);
+    let update = scene::path_line(&route, PathStyle::Route, 1);
+    let entity = &update.entities[0];
+    assert_eq!(
+        (entity.frame_id.as_str(), entity.id.as_str()),
+        ("map", "route")
+    );
+    let line = &entity.lines[0];
+    let xy: Vec<(f64, f64)> = line.points.iter().map(|p| (p.x, p.y)).collect();
+    assert_eq!(xy, [(0.0, 0.0), (1.0, 0.0), (1.0, 2.0)]);
+    let trajectory = scene::path_line(&route, PathStyle::Trajectory, 1);
+    assert_eq!(trajectory.entities[0].id, "trajectory");
+    assert!(
+        trajectory.entities[0].lines[0].points[0].z > line.points[0].z,
+        "drawn above"
+    );
+    // The same entity with no line: the last one disappears.
+    let empty = scene::path_line(&ipc_types::Path2D::default(), PathStyle::Trajectory, 2);
+    assert_eq!(empty.entities[0].id, "trajectory");
+    assert!(empty.entities[0].lines.is_empty());
+}
+
+#[test]
+fn the_operators_messages_become_commands_and_anything_else_is_refused_by_name() {
+    use ipc_types::operator;
+    use viz::operator::{command_from_client, topics, Refused, TugSettings};
+    let tug = TugSettings {
+        force_n: 45.0,
+        duration_s: 0.4,
+    };
+    let left = command_from_client(topics::TUG, "json", br#"{"side": "left"}"#, tug).unwrap();
+    assert_eq!(
+        (left.kind, left.tug_force_n, left.tug_duration_s),
+        (operator::TUG_LEFT, 45.0, 0.4)
+    );
+    // A Publish panel's std_msgs/String.
+    let right = command_from_client(topics::TUG, "json", br#"{"data": "RIGHT"}"#, tug).unwrap();
+    assert_eq!(right.kind, operator::TUG_RIGHT);
+    let twist =
+        br#"{"linear": {"x": 0.4, "y": -0.1, "z": 0}, "angular": {"x": 0, "y": 0, "z": 0.3}}"#;
+    let v = command_from_client(topics::CMD_VEL, "json", twist, tug).unwrap();
+    assert_eq!(
+        (v.kind, v.vx_m_s, v.vy_m_s, v.wz_rad_s),
+        (operator::VELOCITY, 0.4, -0.1, 0.3)
+    );
+    let turn_only = command_from_client(topics::CMD_VEL, "json", br#"{"angular": {"z": 1}}"#, tug);
+    assert_eq!(turn_only.unwrap().vx_m_s, 0.0);
+
+    let refused = |topic: &str, encoding: &str, payload: &[u8]| {
+        command_from_client(topic, encoding, payload, tug).unwrap_err()
+    };
+    assert!(matches!(
+        refused("/cmd_vel", "json", b"{}"),
+        Refused::UnknownTopic { .. }
+    ));
+    assert!(matches!(
+        refused(topics::TUG, "cdr", b"{}"),
+        Refused::Encoding { .. }
+    ));
+    for (topic, payload, names) in [
+        (topics::TUG, &br#"{"side": "back"}"#[..], "back"),
+        (topics::TUG, &b"not json"[..], "not JSON"),
+        (topics::TUG, &br#"{"force": 3}"#[..], "side"),
+        (
+            topics::CMD_VEL,
+            &br#"{"linear": {"x": "fast"}}"#[..],
+            "linear.x",
+        ),
+        (
+            topics::CMD_VEL,
+            &br#"{"linear": {"x": 1e300}}"#[..],
+            "linear.x",
+        ),
+        (topics::CMD_VEL, &br#"{"vx": 1}"#[..], "Twist"),
+    ] {
+        let e = refused(topic, "json", payload).to_string();
+        assert!(e.contains(topic) && e.contains(names), "{e}");
+    }
+}
+
+#[test]
+fn a_flooded_inbox_keeps_the_newest_and_says_what_it_dropped() {
+    use viz::operator::{Inbox, INBOX_CAPACITY};
+    let inbox = Inbox::default();
+    for k in 0..(INBOX_CAPACITY + 10) {
+        inbox.push(Ok(ipc_types::OperatorCommand {
+            vx_m_s: k as f32,
+            ..Default::default()
+        }));
+    }
+    let got = inbox.drain();
+    assert!(got.len() <= INBOX_CAPACITY + 1, "{}", got.len());
+    let last = got.last().unwrap().as_ref().unwrap();
+    assert_eq!(last.vx_m_s, (INBOX_CAPACITY + 9) as f32);
+    assert!(got.iter().any(|c| c.is_err()), "the drops are reported");
+    assert!(inbox.drain().is_empty());
+}

@@ -198,7 +198,8 @@ pub struct SequenceAudit {
 /// Accounts for every publisher's sequence across the recordings of one walk, in the order
 /// the recorders wrote them. A gap is the recorder's outage when the messages on either side
 /// are in different files (the recorder restarted between them), when it overlaps a window
-/// in which the recorder was stopped (`recorder_stopped_ns`, CLOCK_MONOTONIC), or, at the
+/// in which the recorder was stopped (`recorder_stopped_ns`, wall clock like the MCAP log
+/// times), or, at the
 /// start of a publisher's stream, when that stream begins in a later recorder's first
 /// seconds. Every other missing message is lost.
 pub fn audit_recordings(
@@ -666,7 +667,7 @@ fn run_walk(
                 signal(s.pid, libc::SIGCONT);
             }
             if s.service == "record" {
-                recorder_stopped.push((s.from_ns, ipc_runtime::monotonic_ns()));
+                recorder_stopped.push((s.from_ns, ipc_runtime::wall_time_ns() as u64));
             }
             false
         });
@@ -687,7 +688,7 @@ fn run_walk(
                             supervisor,
                             until: now + Duration::from_secs_f64(for_s),
                             service: fault.service.clone(),
-                            from_ns: ipc_runtime::monotonic_ns(),
+                            from_ns: ipc_runtime::wall_time_ns() as u64,
                         });
                     }
                 }

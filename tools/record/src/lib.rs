@@ -101,6 +101,14 @@ fn twin_schema(schema: &Schema) -> (&'static str, Value) {
     }
 }
 
+/// A message's time for readers: its wall-clock stamp, else its monotonic one.
+pub fn header_time_ns(header: &Header) -> u64 {
+    match u64::try_from(header.wall_time_ns) {
+        Ok(t) if t > 0 => t,
+        _ => header.stamp_ns,
+    }
+}
+
 /// The JSON twin of one message, or None when the twin skips it (health without a change).
 fn twin(
     schema: &Schema,
@@ -109,7 +117,10 @@ fn twin(
     last_state: &mut HashMap<u32, u8>,
     publisher: u32,
 ) -> Option<Value> {
-    let ts = stamp(decoded["header"]["stamp_ns"].as_u64().unwrap_or(0));
+    let ts = stamp(match decoded["header"]["wall_time_ns"].as_u64() {
+        Some(t) if t > 0 => t,
+        _ => decoded["header"]["stamp_ns"].as_u64().unwrap_or(0),
+    });
     let yaw_quat =
         |yaw: f64| json!({"x": 0.0, "y": 0.0, "z": (yaw / 2.0).sin(), "w": (yaw / 2.0).cos()});
     Some(match schema.name {
@@ -232,7 +243,9 @@ impl<W: Write + Seek> Recorder<W> {
         Ok(())
     }
 
-    /// Writes one message, received at `log_time_ns` (the recorder's clock). Returns how
+    /// Writes one message, received at `log_time_ns` (the recorder's wall clock; its publish
+    /// time is the header's wall-clock stamp, or its monotonic one for a message published
+    /// without a wall clock). Returns how
     /// many messages of its publisher went missing just before it (sequence gap).
     pub fn record(&mut self, topic: &str, bytes: &[u8], log_time_ns: u64) -> mcap::McapResult<u64> {
         let Some(ch) = self.topics.get_mut(topic) else {
@@ -250,7 +263,7 @@ impl<W: Write + Seek> Recorder<W> {
             channel_id: ch.raw,
             sequence: header.seq as u32,
             log_time: log_time_ns,
-            publish_time: header.stamp_ns,
+            publish_time: header_time_ns(&header),
         };
         self.writer.write_to_known_channel(&mh, bytes)?;
         let Ok(decoded) = ch.schema.decode(bytes) else {

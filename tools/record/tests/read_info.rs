@@ -13,7 +13,7 @@ fn recording(n: u64) -> (Vec<u8>, Vec<usize>) {
             .create(Cursor::new(&mut bytes))
             .unwrap();
         let schema = w
-            .add_schema("seeing_eye::LowState.v1", "raw", b"{}")
+            .add_schema("seeing_eye::LowState.v2", "raw", b"{}")
             .unwrap();
         let channel = w
             .add_channel(
@@ -55,7 +55,7 @@ fn an_intact_recording_is_counted() {
     let (ty, count, first, last) = &info.topics["robot/low_state"];
     assert_eq!(
         (ty.as_str(), *count, *first, *last),
-        ("seeing_eye::LowState.v1", 5, 1_000, 1_004)
+        ("seeing_eye::LowState.v2", 5, 1_000, 1_004)
     );
 }
 

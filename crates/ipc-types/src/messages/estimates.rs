@@ -6,7 +6,7 @@ use crate::Header;
 
 message! {
     /// The trunk's linear velocity, body frame, as the locomotion controller estimates it.
-    pub struct BaseVelocity as "seeing_eye::BaseVelocity.v1", size = 64 {
+    pub struct BaseVelocity as "seeing_eye::BaseVelocity.v2", size = 72 {
         pub header: Header => "",
         pub velocity_body_m_s: [f32; 3] => "m/s",
         /// One standard deviation per axis, or 0 where unknown.
@@ -23,7 +23,7 @@ message! {
     /// The paper's estimator is trained on push velocities, so `value` is in the estimator's
     /// units (m/s of push velocity for the paper's model); the sign and the peaks are what the
     /// tug detector uses.
-    pub struct ForceEstimate as "seeing_eye::ForceEstimate.v1", size = 48 {
+    pub struct ForceEstimate as "seeing_eye::ForceEstimate.v2", size = 56 {
         pub header: Header => "",
         pub value: [f32; 3] => "model units",
         /// 1 when the estimator had a full history; 0 while it fills or when it is silent.

@@ -6,7 +6,7 @@ use crate::Header;
 
 message! {
     /// A tug the human gave, and what the intent logic did with it.
-    pub struct TugEvent as "seeing_eye::TugEvent.v1", size = 56 {
+    pub struct TugEvent as "seeing_eye::TugEvent.v2", size = 64 {
         pub header: Header => "",
         /// See [`tug`]: LEFT or RIGHT.
         pub side: u8 => "",
@@ -32,4 +32,34 @@ pub mod tug {
     pub const LOGGED: u8 = 0;
     pub const ACTED: u8 = 1;
     pub const REFUSED: u8 = 2;
+}
+
+message! {
+    /// The operator's hand on the leash, in simulation only (`operator/command`): from the
+    /// live view's client when its config allows client publishing (never on the robot).
+    /// The simulation makes its person tug; the planner follows a manual velocity while
+    /// such commands keep coming.
+    pub struct OperatorCommand as "seeing_eye::OperatorCommand.v1", size = 64 {
+        pub header: Header => "",
+        /// See [`operator`].
+        pub kind: u8 => "",
+        pub reserved: [u8; 3] => "",
+        /// A tug's force on the handle (N) and how long it lasts (s).
+        pub tug_force_n: f32 => "N",
+        pub tug_duration_s: f32 => "s",
+        /// A manual velocity (body frame).
+        pub vx_m_s: f32 => "m/s",
+        pub vy_m_s: f32 => "m/s",
+        pub wz_rad_s: f32 => "rad/s",
+    }
+}
+
+/// Values of [`OperatorCommand::kind`].
+pub mod operator {
+    /// The simulated person tugs left now.
+    pub const TUG_LEFT: u8 = 1;
+    /// The simulated person tugs right now.
+    pub const TUG_RIGHT: u8 = 2;
+    /// Follow this velocity instead of the route, while such commands keep coming.
+    pub const VELOCITY: u8 = 3;
 }

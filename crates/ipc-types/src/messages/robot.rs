@@ -8,7 +8,7 @@ use crate::Header;
 
 message! {
     /// What the robot (or the simulation) measures, at 500 Hz.
-    pub struct LowState as "seeing_eye::LowState.v1", size = 264 {
+    pub struct LowState as "seeing_eye::LowState.v2", size = 272 {
         pub header: Header => "",
         /// The robot's own microsecond tick (wraps).
         pub tick_us: u32 => "us",
@@ -46,7 +46,7 @@ message! {
     /// v2 names the state it answers (`state_seq`, `state_stamp_ns`: that LowState's header
     /// sequence number and publish stamp), so that the control path's latency is measured
     /// per command (`ipc-bench --control-loop`); zero where no state was answered.
-    pub struct LowCmd as "seeing_eye::LowCmd.v2", size = 304 {
+    pub struct LowCmd as "seeing_eye::LowCmd.v3", size = 312 {
         pub header: Header => "",
         pub q_rad: [f32; 12] => "rad",
         pub dq_rad_s: [f32; 12] => "rad/s",
@@ -71,7 +71,7 @@ pub mod motor_mode {
 
 message! {
     /// A planar lidar scan, counter-clockwise from `angle_min_rad`, body frame.
-    pub struct LidarScan as "seeing_eye::LidarScan.v1", size = 2936 {
+    pub struct LidarScan as "seeing_eye::LidarScan.v2", size = 2944 {
         pub header: Header => "",
         pub angle_min_rad: f32 => "rad",
         pub angle_increment_rad: f32 => "rad",
@@ -148,7 +148,7 @@ pub struct ScanRay {
 
 message! {
     /// Ground truth from the simulation, for evaluation and tests (never for control).
-    pub struct SimTruth as "seeing_eye::SimTruth.v2", size = 192 {
+    pub struct SimTruth as "seeing_eye::SimTruth.v3", size = 200 {
         pub header: Header => "",
         pub position_m: [f64; 3] => "m",
         pub orientation_wxyz: [f64; 4] => "",

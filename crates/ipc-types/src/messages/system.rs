@@ -6,7 +6,7 @@ use crate::{FixedStr, Header};
 
 message! {
     /// A process's own account of itself, published about twice a second on `system/health`.
-    pub struct Health as "seeing_eye::Health.v1", size = 232 {
+    pub struct Health as "seeing_eye::Health.v2", size = 240 {
         pub header: Header => "",
         /// The node (service) name, as the supervisor knows it.
         pub node: FixedStr<32> => "",

@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use ipc_runtime::discovery::TopicVisitor;
-use ipc_runtime::{logging, monotonic_ns, Ipc};
+use ipc_runtime::{logging, wall_time_ns, Ipc};
 use ipc_types::{Layout, Message, Topic};
 use record::Recorder;
 use tracing::{info, warn};
@@ -151,7 +151,8 @@ enum ToWriter {
     Message(String, Vec<u8>, u64),
 }
 
-/// Moves whatever arrived on every topic to the writer, stamped with the time it was taken.
+/// Moves whatever arrived on every topic to the writer, stamped with the wall-clock time it
+/// was taken (the MCAP log time: Foxglove and every MCAP reader show it as a date).
 fn drain_all(
     drains: &mut HashMap<String, (Drain, &'static ipc_types::Schema)>,
     writer: &Writer,
@@ -160,7 +161,7 @@ fn drain_all(
     for (topic, (drain, _)) in drains.iter_mut() {
         buf.clear();
         drain(buf)?;
-        let now = monotonic_ns();
+        let now = wall_time_ns().max(0) as u64;
         for bytes in buf.drain(..) {
             writer.send(ToWriter::Message(topic.clone(), bytes, now))?;
         }
