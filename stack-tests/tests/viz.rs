@@ -543,3 +543,150 @@ fn the_robots_stack_never_lets_a_client_on_the_leash() {
         "{config} turns the operator's leash on"
     );
 }
+
+/// A recording of 3 s of scans, 10 Hz, stamped from `start_ns` (wall clock).
+fn write_scan_recording(path: &std::path::Path, start_ns: u64) {
+    use ipc_types::Layout;
+    let file = std::fs::File::create(path).unwrap();
+    let mut rec = record::Recorder::new(std::io::BufWriter::new(file)).unwrap();
+    let topic = ipc_types::topics::LIDAR_SCAN;
+    rec.add_topic(topic.name, <ipc_types::LidarScan as Layout>::SCHEMA)
+        .unwrap();
+    for k in 0..30u64 {
+        let t = start_ns + k * 100_000_000;
+        let mut s = ipc_types::LidarScan {
+            angle_min_rad: -std::f32::consts::PI,
+            angle_increment_rad: std::f32::consts::TAU / 360.0,
+            range_max_m: 10.0,
+            count: 360,
+            ..Default::default()
+        };
+        s.ranges_m[..360].fill(2.0);
+        s.header.seq = k;
+        s.header.stamp_ns = 1_000 + k * 100_000_000;
+        s.header.wall_time_ns = t as i64;
+        rec.record(topic.name, s.as_bytes(), t).unwrap();
+    }
+    rec.finish().unwrap();
+}
+
+/// A playback control request: opcode 3, command, speed, seek, request id.
+fn playback_request(socket: &mut Socket, play: bool, seek_ns: Option<u64>, id: &str) {
+    let mut frame = vec![3u8, if play { 0 } else { 1 }];
+    frame.extend_from_slice(&1.0f32.to_le_bytes());
+    frame.push(u8::from(seek_ns.is_some()));
+    frame.extend_from_slice(&seek_ns.unwrap_or(0).to_le_bytes());
+    frame.extend_from_slice(&(id.len() as u32).to_le_bytes());
+    frame.extend_from_slice(id.as_bytes());
+    socket.send(Message::Binary(frame.into())).unwrap();
+}
+
+/// The next playback state (opcode 5): status, current time, did-seek, request id.
+fn read_playback_state(socket: &mut Socket) -> Option<(u8, u64, bool, String)> {
+    let end = Instant::now() + Duration::from_secs(10);
+    while Instant::now() < end {
+        let Ok(Message::Binary(f)) = socket.read() else {
+            continue;
+        };
+        if f.first() == Some(&5) {
+            let time = u64::from_le_bytes(f[2..10].try_into().unwrap());
+            let n = u32::from_le_bytes(f[15..19].try_into().unwrap()) as usize;
+            let id = String::from_utf8_lossy(&f[19..19 + n]).into_owned();
+            return Some((f[1], time, f[14] != 0, id));
+        }
+    }
+    None
+}
+
+#[test]
+fn a_recording_replays_to_foxglove_with_play_pause_and_seek() {
+    let dir = TempDir::new("viz-replay");
+    let file = dir.0.join("walk.mcap");
+    let start_ns = 1_700_000_000 * 1_000_000_000u64;
+    write_scan_recording(&file, start_ns);
+    let port = free_port();
+    let mut replay = std::process::Command::new(bin("replay"))
+        .arg(&file)
+        .args(["--foxglove", "--port", &port.to_string()])
+        .current_dir(workspace_root())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let Some(mut socket) = connect(port, Duration::from_secs(30)) else {
+        let _ = replay.kill();
+        let out = replay.wait_with_output().unwrap();
+        panic!(
+            "no replay server:\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    let info = read_control(&mut socket, Duration::from_secs(10), |v| {
+        v["op"] == "serverInfo"
+    })
+    .expect("serverInfo");
+    let caps = info["capabilities"].as_array().cloned().unwrap_or_default();
+    assert!(caps.iter().any(|c| c == "playbackControl"), "{info}");
+    assert_eq!(info["dataStartTime"]["sec"], 1_700_000_000, "{info}");
+    assert_eq!(info["dataEndTime"]["sec"], 1_700_000_002, "{info}");
+    assert_eq!(info["dataEndTime"]["nsec"], 900_000_000, "{info}");
+    let scan_channel = read_control(&mut socket, Duration::from_secs(10), |v| {
+        v["op"] == "advertise"
+            && v["channels"]
+                .as_array()
+                .is_some_and(|c| c.iter().any(|c| c["topic"] == "/scan"))
+    })
+    .and_then(|v| {
+        v["channels"]
+            .as_array()?
+            .iter()
+            .find(|c| c["topic"] == "/scan")?["id"]
+            .as_u64()
+    })
+    .expect("/scan advertised");
+
+    // Paused at once, then a seek to 2 s in and play: the scans that follow are from there.
+    playback_request(&mut socket, false, None, "pause");
+    let (status, _, _, id) = read_playback_state(&mut socket).expect("a state for the pause");
+    assert_eq!((status, id.as_str()), (1, "pause"));
+    let subscribe = serde_json::json!({"op": "subscribe",
+        "subscriptions": [{"id": 1, "channelId": scan_channel}]});
+    socket
+        .send(Message::Text(subscribe.to_string().into()))
+        .unwrap();
+    let seek_ns = start_ns + 2_000_000_000;
+    playback_request(&mut socket, true, Some(seek_ns), "seek");
+    let (status, time, did_seek, id) = read_playback_state(&mut socket).expect("seek state");
+    assert_eq!(
+        (status, time, did_seek, id.as_str()),
+        (0, seek_ns, true, "seek")
+    );
+    let mut stamps = Vec::new();
+    let end = Instant::now() + Duration::from_secs(10);
+    let mut ended = None;
+    while Instant::now() < end && ended.is_none() {
+        let Ok(Message::Binary(frame)) = socket.read() else {
+            continue;
+        };
+        match frame.first() {
+            Some(1) => {
+                let f = fields(&frame[13..]);
+                stamps.push(stamp_s(&f, 1).unwrap_or(0.0));
+                assert_eq!(packed_doubles(&f, 6).len(), 360);
+            }
+            Some(5) => ended = Some(frame[1]),
+            _ => {}
+        }
+    }
+    let _ = replay.kill();
+    let _ = replay.wait();
+    assert_eq!(ended, Some(3), "the end of the recording is announced");
+    let start_s = start_ns as f64 * 1e-9;
+    assert!(!stamps.is_empty(), "no scans after the seek");
+    assert!(
+        stamps.iter().all(|&t| t >= start_s + 1.99),
+        "scans from before the seek: {:?}",
+        stamps.iter().map(|t| t - start_s).collect::<Vec<_>>()
+    );
+    assert!(stamps.len() >= 8, "{} of the last 10 scans", stamps.len());
+}

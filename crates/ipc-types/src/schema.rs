@@ -7,6 +7,12 @@
 
 use serde_json::{Map, Number, Value};
 
+/// An MCAP channel of a message's exact bytes (the recorder writes one per topic; replay and
+/// the live view's replay read them), its schema named by the iceoryx2 type name.
+pub const RAW_ENCODING: &str = "seeing_eye.raw";
+/// That schema's encoding: the layout (field names, types, offsets, units) as JSON.
+pub const LAYOUT_ENCODING: &str = "seeing_eye.layout";
+
 /// A primitive element type, little endian on the wire (all targets we run on are).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Scalar {

@@ -6,4 +6,5 @@
 pub mod config;
 pub mod node;
 pub mod operator;
+pub mod playback;
 pub mod scene;

@@ -36,6 +36,13 @@ struct Cli {
     /// the config; never on the robot.
     #[arg(long)]
     operator_leash: bool,
+    /// Serve this recording (recordings/*.mcap) instead of the live stack, with Foxglove's
+    /// playback controls: play, pause, speed, seek. What `replay FILE --foxglove` runs.
+    #[arg(long, value_name = "FILE", conflicts_with = "operator_leash")]
+    replay: Option<PathBuf>,
+    /// With --replay: the speed to start at (2: twice as fast).
+    #[arg(long, default_value_t = 1.0, requires = "replay")]
+    rate: f32,
 }
 
 fn main() -> ExitCode {
@@ -66,6 +73,9 @@ fn run(cli: Cli) -> Result<()> {
     let port = cli.port.unwrap_or(config.port);
 
     let mut node = VizNode::new(&config, &map, decisions, model, WallClock::now());
+    if let Some(file) = &cli.replay {
+        return replay(&config, port, node, file, cli.rate);
+    }
     let listener = node.listener();
     let mut builder = node
         .ctx
@@ -204,5 +214,90 @@ fn run(cli: Cli) -> Result<()> {
     if let Ok(server) = server {
         server.stop().wait_blocking();
     }
+    Ok(())
+}
+
+/// `--replay`: the recording fed to the same node at its recorded timing, the server
+/// answering Foxglove's playback controls.
+fn replay(
+    config: &VizConfig,
+    port: u16,
+    mut node: VizNode,
+    file: &std::path::Path,
+    rate: f32,
+) -> Result<()> {
+    use viz::playback::{feed, Player, Recording};
+    ipc_runtime::catch_termination_signals();
+    let recording = Recording::read(file)?;
+    for (topic, why) in &recording.skipped {
+        warn!(topic = %topic, "left out: {why}");
+    }
+    let (start_ns, end_ns) = (recording.start_ns(), recording.end_ns());
+    info!(
+        file = %file.display(),
+        messages = recording.messages.len(),
+        seconds = (end_ns - start_ns) as f64 / 1e9,
+        "replaying"
+    );
+    let player = std::sync::Arc::new(std::sync::Mutex::new(Player::new(
+        start_ns,
+        end_ns,
+        rate,
+        std::time::Instant::now(),
+    )));
+    let server = node
+        .ctx
+        .websocket_server()
+        .name("seeing-eye replay")
+        .bind(config.host.clone(), port)
+        .capabilities([foxglove::websocket::Capability::Time])
+        .playback_time_range(start_ns, end_ns)
+        .listener(node.listener().with_playback(player.clone()))
+        .start_blocking()
+        .with_context(|| format!("cannot serve on {}:{port}", config.host))?;
+    info!(
+        "serving {} on ws://{}:{}: open Foxglove and connect to it",
+        file.display(),
+        config.host,
+        server.port()
+    );
+    let mut next = 0;
+    let mut undecodable = 0u64;
+    let mut last_time_sent: Option<std::time::Instant> = None;
+    while !ipc_runtime::termination_signalled() {
+        let now = std::time::Instant::now();
+        let (media_ns, seek, status) = {
+            let mut p = player.lock().unwrap_or_else(|e| e.into_inner());
+            (p.media_ns(now), p.take_seek(), p.status)
+        };
+        if let Some(t) = seek {
+            next = recording.index_at(t);
+        }
+        while next < recording.messages.len() && recording.messages[next].log_time_ns <= media_ns {
+            if !feed(&mut node, &recording.messages[next]) {
+                undecodable += 1;
+            }
+            next += 1;
+        }
+        if status == foxglove::websocket::PlaybackStatus::Playing
+            && next >= recording.messages.len()
+        {
+            let state = player.lock().unwrap_or_else(|e| e.into_inner()).end(now);
+            server.broadcast_playback_state(state);
+            info!("the end of the recording: Play in Foxglove starts it over");
+        }
+        if last_time_sent.is_none_or(|t| now.duration_since(t).as_millis() >= 50) {
+            server.broadcast_time(media_ns);
+            last_time_sent = Some(now);
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    if undecodable > 0 {
+        warn!(
+            undecodable,
+            "messages whose bytes did not decode were left out"
+        );
+    }
+    server.stop().wait_blocking();
     Ok(())
 }

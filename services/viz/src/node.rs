@@ -87,6 +87,7 @@ impl ServerListener for MapOnSubscribe {
 pub struct Listener {
     map: Arc<MapOnSubscribe>,
     operator: Option<(Arc<Inbox>, TugSettings)>,
+    playback: Option<crate::playback::SharedPlayer>,
 }
 
 impl Listener {
@@ -94,11 +95,29 @@ impl Listener {
     pub fn accepts_clients(&self) -> bool {
         self.operator.is_some()
     }
+
+    /// The same listener answering Foxglove's playback controls (a replay).
+    pub fn with_playback(self: Arc<Self>, player: crate::playback::SharedPlayer) -> Arc<Self> {
+        Arc::new(Listener {
+            map: self.map.clone(),
+            operator: self.operator.clone(),
+            playback: Some(player),
+        })
+    }
 }
 
 impl ServerListener for Listener {
     fn on_subscribe(&self, client: Client, channel: ChannelView) {
         self.map.on_subscribe(client, channel);
+    }
+
+    fn on_playback_control_request(
+        &self,
+        request: foxglove::websocket::PlaybackControlRequest,
+    ) -> Option<foxglove::websocket::PlaybackState> {
+        let player = self.playback.as_ref()?;
+        let mut player = player.lock().unwrap_or_else(|e| e.into_inner());
+        Some(player.apply(&request, std::time::Instant::now()))
     }
 
     fn on_message_data(&self, _client: Client, channel: &ClientChannel, payload: &[u8]) {
@@ -230,6 +249,7 @@ impl VizNode {
         Arc::new(Listener {
             map: self.map.clone(),
             operator: self.operator.clone(),
+            playback: None,
         })
     }
 

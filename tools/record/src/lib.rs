@@ -21,8 +21,7 @@ use ipc_types::schema::{FieldKind, Schema};
 use ipc_types::Header;
 use serde_json::{json, Value};
 
-pub const RAW_ENCODING: &str = "seeing_eye.raw";
-pub const LAYOUT_ENCODING: &str = "seeing_eye.layout";
+pub use ipc_types::schema::{LAYOUT_ENCODING, RAW_ENCODING};
 
 struct Channels {
     raw: u16,

@@ -14,11 +14,22 @@ use tracing::info;
 
 /// Publishes a recording's raw channels back onto their topics, byte for byte (headers
 /// included), at the recorded timing scaled by --rate, so a recording can stand in for the
-/// simulation or the robot.
+/// simulation or the robot. With --foxglove, serves it to Foxglove instead, as the live view
+/// serves a running stack (ws://127.0.0.1:8765), with play, pause, speed and seek.
 #[derive(Debug, Parser)]
-#[command(version, about)]
+#[command(version, about, verbatim_doc_comment)]
 struct Cli {
     file: PathBuf,
+    /// Serve the recording to Foxglove (the `viz` process's server and drawing, run as
+    /// `viz --replay FILE`) instead of publishing it on the topics.
+    #[arg(long)]
+    foxglove: bool,
+    /// With --foxglove: the live view's config (map, decision points, URDF, address).
+    #[arg(long, default_value = "config/viz.toml", requires = "foxglove")]
+    viz_config: PathBuf,
+    /// With --foxglove: the port, instead of the config's.
+    #[arg(long, requires = "foxglove")]
+    port: Option<u16>,
     /// Playback speed (2: twice as fast).
     #[arg(long, default_value_t = 1.0)]
     rate: f64,
@@ -57,9 +68,42 @@ impl TopicVisitor for Open<'_> {
     }
 }
 
+/// `--foxglove`: becomes `viz --replay FILE`, the binary beside this one.
+fn serve_to_foxglove(cli: &Cli) -> Result<()> {
+    use std::os::unix::process::CommandExt;
+    let viz = std::env::current_exe()
+        .ok()
+        .and_then(|exe| exe.parent().map(|dir| dir.join("viz")))
+        .filter(|p| p.is_file())
+        .context(
+            "replay --foxglove runs the live view's binary, `viz`, from beside `replay`: \
+             build it (cargo build --release -p viz)",
+        )?;
+    let mut command = std::process::Command::new(&viz);
+    command
+        .arg("--config")
+        .arg(&cli.viz_config)
+        .arg("--replay")
+        .arg(&cli.file)
+        .arg("--rate")
+        .arg(cli.rate.to_string());
+    if let Some(port) = cli.port {
+        command.arg("--port").arg(port.to_string());
+    }
+    Err(command.exec()).with_context(|| format!("cannot run {}", viz.display()))
+}
+
 fn run(cli: Cli) -> Result<()> {
     if !(cli.rate > 0.0 && cli.rate.is_finite()) {
         bail!("--rate must be positive");
+    }
+    if cli.foxglove {
+        if cli.repeat || !cli.topics.is_empty() {
+            bail!(
+                "--foxglove serves the whole recording once: Foxglove's controls seek and repeat"
+            );
+        }
+        return serve_to_foxglove(&cli);
     }
     let bytes =
         std::fs::read(&cli.file).with_context(|| format!("cannot read {}", cli.file.display()))?;
