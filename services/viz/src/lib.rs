@@ -6,5 +6,6 @@
 pub mod config;
 pub mod node;
 pub mod operator;
+pub mod picture;
 pub mod playback;
 pub mod scene;

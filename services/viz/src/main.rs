@@ -43,6 +43,61 @@ struct Cli {
     /// With --replay: the speed to start at (2: twice as fast).
     #[arg(long, default_value_t = 1.0, requires = "replay")]
     rate: f32,
+    /// Keep a picture of the view in this SVG file, redrawn every --snapshot-every-s: the
+    /// map, scan, particles, route, trajectory, decision points, goal, robot and person from
+    /// above, with the last log lines (for a machine without Foxglove, and the docs).
+    #[arg(long, value_name = "FILE.svg")]
+    snapshot: Option<PathBuf>,
+    #[arg(long, default_value_t = 2.0, requires = "snapshot")]
+    snapshot_every_s: f64,
+    /// The picture's width around the robot (m).
+    #[arg(long, default_value_t = 14.0, requires = "snapshot")]
+    snapshot_span_m: f64,
+}
+
+/// `--snapshot`: the picture, redrawn on a period, written whole (a reader never sees half).
+struct Snapshot {
+    path: PathBuf,
+    every: Duration,
+    span_m: f64,
+    last: Option<std::time::Instant>,
+}
+
+impl Snapshot {
+    fn from_cli(cli: &Cli) -> Result<Option<Self>> {
+        let Some(path) = &cli.snapshot else {
+            return Ok(None);
+        };
+        if !(cli.snapshot_every_s > 0.0 && cli.snapshot_every_s.is_finite()) {
+            anyhow::bail!("--snapshot-every-s must be positive");
+        }
+        if !(cli.snapshot_span_m > 0.5 && cli.snapshot_span_m < 1e4) {
+            anyhow::bail!("--snapshot-span-m must be between 0.5 and 10000 m");
+        }
+        Ok(Some(Self {
+            path: path.clone(),
+            every: Duration::from_secs_f64(cli.snapshot_every_s),
+            span_m: cli.snapshot_span_m,
+            last: None,
+        }))
+    }
+
+    /// Redraws when due; a failure is returned for the caller to report, not fatal.
+    fn maybe_write(&mut self, node: &VizNode) -> Result<bool> {
+        if self.last.is_some_and(|t| t.elapsed() < self.every) {
+            return Ok(false);
+        }
+        self.last = Some(std::time::Instant::now());
+        let Some(picture) = node.picture() else {
+            return Ok(false);
+        };
+        let svg = picture.svg(1200, 860, self.span_m)?;
+        let tmp = self.path.with_extension("svg.tmp");
+        std::fs::write(&tmp, svg)
+            .and_then(|()| std::fs::rename(&tmp, &self.path))
+            .with_context(|| format!("writing {}", self.path.display()))?;
+        Ok(true)
+    }
 }
 
 fn main() -> ExitCode {
@@ -73,8 +128,12 @@ fn run(cli: Cli) -> Result<()> {
     let port = cli.port.unwrap_or(config.port);
 
     let mut node = VizNode::new(&config, &map, decisions, model, WallClock::now());
+    let mut snapshot = Snapshot::from_cli(&cli)?;
+    if snapshot.is_some() {
+        node.keep_picture();
+    }
     if let Some(file) = &cli.replay {
-        return replay(&config, port, node, file, cli.rate);
+        return replay(&config, port, node, file, cli.rate, snapshot);
     }
     let listener = node.listener();
     let mut builder = node
@@ -205,6 +264,11 @@ fn run(cli: Cli) -> Result<()> {
                 }
             }
         }
+        if let Some(s) = snapshot.as_mut() {
+            if let Err(e) = s.maybe_write(&node) {
+                health.error(format!("{e:#}"));
+            }
+        }
         for _ in rejected_seen..node.rejected {
             health.rejected("a non-finite message");
         }
@@ -225,6 +289,7 @@ fn replay(
     mut node: VizNode,
     file: &std::path::Path,
     rate: f32,
+    mut snapshot: Option<Snapshot>,
 ) -> Result<()> {
     use viz::playback::{feed, Player, Recording};
     ipc_runtime::catch_termination_signals();
@@ -285,6 +350,11 @@ fn replay(
             let state = player.lock().unwrap_or_else(|e| e.into_inner()).end(now);
             server.broadcast_playback_state(state);
             info!("the end of the recording: Play in Foxglove starts it over");
+        }
+        if let Some(s) = snapshot.as_mut() {
+            if let Err(e) = s.maybe_write(&node) {
+                warn!("{e:#}");
+            }
         }
         if last_time_sent.is_none_or(|t| now.duration_since(t).as_millis() >= 50) {
             server.broadcast_time(media_ns);

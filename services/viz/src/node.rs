@@ -18,6 +18,7 @@ use robot_model::RobotModel;
 
 use crate::config::VizConfig;
 use crate::operator::{command_from_client, Inbox, TugSettings};
+use crate::picture::Picture;
 use crate::scene::{self, Odometry, PathStyle, WallClock};
 
 /// The Foxglove topics the view serves, one place for the server, the layout and the tests.
@@ -37,6 +38,25 @@ pub mod channels {
     pub const CMD_VEL: &str = "/cmd_vel";
     pub const LOG: &str = "/log";
     pub const HEALTH: &str = "/health";
+
+    /// Every channel the server advertises.
+    pub const ALL: [&str; 15] = [
+        MAP,
+        TF,
+        ROBOT,
+        SCAN,
+        POSE,
+        POSE_COVARIANCE,
+        PARTICLES,
+        ROUTE,
+        TRAJECTORY,
+        ROUTE_MARKS,
+        PERSON,
+        FORCE,
+        CMD_VEL,
+        LOG,
+        HEALTH,
+    ];
 }
 
 const FORCE_SCHEMA: &str = r#"{"type":"object","title":"seeing_eye.Force","properties":{
@@ -150,6 +170,7 @@ pub struct VizNode {
     manual_since_ns: Option<u64>,
     health_states: std::collections::BTreeMap<String, u8>,
     operator: Option<(Arc<Inbox>, TugSettings)>,
+    picture: Option<Box<Picture>>,
     map: Arc<MapOnSubscribe>,
     tf: Channel<FrameTransforms>,
     robot: Channel<SceneUpdate>,
@@ -204,6 +225,7 @@ impl VizNode {
             last_person_ns: None,
             goal: None,
             manual_since_ns: None,
+            picture: None,
             health_states: Default::default(),
             operator: config.operator_leash.then(|| {
                 (
@@ -253,6 +275,22 @@ impl VizNode {
         })
     }
 
+    /// Keep a picture of what is drawn (`viz --snapshot`), built whether or not a client
+    /// listens.
+    pub fn keep_picture(&mut self) {
+        let mut p = Picture::default();
+        p.on_grid(&self.map.grid);
+        if let Some(d) = &self.decisions {
+            let t = self.clock.unix_ns(ipc_runtime::monotonic_ns());
+            p.on_scene(&scene::route_marks(d, self.goal.as_ref(), t));
+        }
+        self.picture = Some(Box::new(p));
+    }
+
+    pub fn picture(&self) -> Option<&Picture> {
+        self.picture.as_deref()
+    }
+
     /// The operator's commands that arrived from clients since the last call (refusals
     /// included, for the process to count); empty with the operator's leash off.
     pub fn operator_commands(&self) -> Vec<Result<OperatorCommand, crate::operator::Refused>> {
@@ -288,7 +326,7 @@ impl VizNode {
             return;
         }
         self.last_frames_ns = Some(now);
-        if !(self.tf.has_sinks() || self.robot.has_sinks()) {
+        if !(self.tf.has_sinks() || self.robot.has_sinks() || self.picture.is_some()) {
             return;
         }
         let t = self.unix(&s.header);
@@ -301,8 +339,19 @@ impl VizNode {
             t,
         );
         self.tf.log_with_time(&frames, t);
-        self.robot
-            .log_with_time(&scene::robot_body(&self.model, &self.q, t), t);
+        let body = scene::robot_body(&self.model, &self.q, t);
+        self.robot.log_with_time(&body, t);
+        if let Some(p) = self.picture.as_mut() {
+            let [mx, my, myaw] = self.map_odom;
+            let (sn, c) = myaw.sin_cos();
+            let (ox, oy) = (self.odom.x_m, self.odom.y_m);
+            p.on_base([
+                mx + c * ox - sn * oy,
+                my + sn * ox + c * oy,
+                myaw + self.odom.yaw_rad,
+            ]);
+            p.on_scene(&body);
+        }
     }
 
     pub fn on_velocity(&mut self, v: &BaseVelocity) {
@@ -322,18 +371,24 @@ impl VizNode {
         let t = self.unix(&p.header);
         self.pose.log_with_time(&scene::pose_in_map(pose, t), t);
         if p.covariance.iter().all(|c| c.is_finite()) {
-            self.pose_covariance
-                .log_with_time(&scene::covariance_ellipse(pose, &p.covariance, t), t);
+            let ellipse = scene::covariance_ellipse(pose, &p.covariance, t);
+            self.pose_covariance.log_with_time(&ellipse, t);
+            if let Some(pic) = self.picture.as_mut() {
+                pic.on_scene(&ellipse);
+            }
         }
     }
 
     pub fn on_scan(&mut self, s: &LidarScan) {
-        if !self.scan.has_sinks() {
+        if !(self.scan.has_sinks() || self.picture.is_some()) {
             return;
         }
         let t = self.unix(&s.header);
-        self.scan
-            .log_with_time(&scene::laser_scan(s, self.laser_pose, t), t);
+        let scan = scene::laser_scan(s, self.laser_pose, t);
+        self.scan.log_with_time(&scan, t);
+        if let Some(p) = self.picture.as_mut() {
+            p.on_scan(&scan);
+        }
     }
 
     pub fn on_goal(&mut self, g: &NavGoal) {
@@ -362,8 +417,11 @@ impl VizNode {
     fn publish_route_marks(&mut self, header: &Header) {
         if let Some(d) = &self.decisions {
             let t = self.unix(header);
-            self.route_marks
-                .log_with_time(&scene::route_marks(d, self.goal.as_ref(), t), t);
+            let marks = scene::route_marks(d, self.goal.as_ref(), t);
+            self.route_marks.log_with_time(&marks, t);
+            if let Some(p) = self.picture.as_mut() {
+                p.on_scene(&marks);
+            }
         }
     }
 
@@ -378,16 +436,22 @@ impl VizNode {
         }
         self.last_person_ns = Some(now);
         let t = self.unix(&truth.header);
-        self.person
-            .log_with_time(&scene::person_and_leash(truth, t), t);
+        let person = scene::person_and_leash(truth, t);
+        self.person.log_with_time(&person, t);
+        if let Some(p) = self.picture.as_mut() {
+            p.on_scene(&person);
+        }
     }
 
     /// A sample of AMCL's particles.
     pub fn on_particles(&mut self, c: &ParticleCloud) {
-        if self.particles.has_sinks() {
+        if self.particles.has_sinks() || self.picture.is_some() {
             let t = self.unix(&c.header);
-            self.particles
-                .log_with_time(&scene::particle_cloud(c, t), t);
+            let cloud = scene::particle_cloud(c, t);
+            self.particles.log_with_time(&cloud, t);
+            if let Some(p) = self.picture.as_mut() {
+                p.on_particles(&cloud);
+            }
         }
     }
 
@@ -397,9 +461,13 @@ impl VizNode {
             PathStyle::Route => &self.route,
             PathStyle::Trajectory => &self.trajectory,
         };
-        if channel.has_sinks() {
+        if channel.has_sinks() || self.picture.is_some() {
             let t = self.unix(&p.header);
-            channel.log_with_time(&scene::path_line(p, style, t), t);
+            let line = scene::path_line(p, style, t);
+            channel.log_with_time(&line, t);
+            if let Some(pic) = self.picture.as_mut() {
+                pic.on_scene(&line);
+            }
         }
     }
 
@@ -517,6 +585,9 @@ impl VizNode {
 
     fn log_line(&mut self, header: &Header, level: log::Level, name: &str, message: String) {
         let t = self.unix(header);
+        if let Some(p) = self.picture.as_mut() {
+            p.on_log(message.clone());
+        }
         self.log.log_with_time(
             &Log {
                 timestamp: Some(scene::timestamp(t)),

@@ -267,3 +267,89 @@ fn a_flooded_inbox_keeps_the_newest_and_says_what_it_dropped() {
     assert!(got.iter().any(|c| c.is_err()), "the drops are reported");
     assert!(inbox.drain().is_empty());
 }
+
+/// The layout in config/foxglove/ opens only channels the server has (or, for the operator's
+/// panels, accepts): a renamed channel would leave a panel empty without a word.
+#[test]
+fn the_layouts_panels_name_channels_the_view_serves() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let layout: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(root.join("config/foxglove/seeing-eye.json")).unwrap(),
+    )
+    .unwrap();
+    let panels = layout["configById"].as_object().unwrap();
+    let mut named = Vec::new();
+    for (id, config) in panels {
+        if let Some(topics) = config["topics"].as_object() {
+            named.extend(topics.keys().map(|t| (id.clone(), t.clone())));
+        }
+        for key in ["topicToRender", "topicPath", "topicName", "topic"] {
+            if let Some(t) = config[key].as_str() {
+                named.push((id.clone(), t.to_string()));
+            }
+        }
+        for p in config["paths"].as_array().into_iter().flatten() {
+            let path = p["value"].as_str().unwrap();
+            let topic = path.split('.').next().unwrap();
+            named.push((id.clone(), topic.to_string()));
+        }
+    }
+    assert!(named.len() >= 15, "{named:?}");
+    let accepted = [viz::operator::topics::TUG, viz::operator::topics::CMD_VEL];
+    for (panel, topic) in &named {
+        assert!(
+            viz::node::channels::ALL.contains(&topic.as_str())
+                || accepted.contains(&topic.as_str()),
+            "panel {panel} opens {topic}, which the view does not serve"
+        );
+    }
+    // And the 3D panel shows everything drawn in space.
+    let shown: Vec<&String> = named
+        .iter()
+        .filter(|(p, _)| p.starts_with("3D!"))
+        .map(|(_, t)| t)
+        .collect();
+    for t in [
+        "/map",
+        "/scan",
+        "/robot",
+        "/particles",
+        "/route",
+        "/trajectory",
+        "/route_marks",
+    ] {
+        assert!(
+            shown.iter().any(|s| s.as_str() == t),
+            "the 3D panel lacks {t}"
+        );
+    }
+}
+
+#[test]
+fn the_picture_draws_the_route_where_it_lies_and_the_log_beneath() {
+    use scene::PathStyle;
+    let mut picture = viz::picture::Picture::default();
+    picture.on_grid(&scene::occupancy_grid(
+        &OccupancyMap::from_rows(&["####", "#..#", "####"], 1.0, [-2.0, -1.5, 0.0]),
+        0,
+    ));
+    picture.on_base([0.0, 0.0, 0.0]);
+    let route = ipc_types::Path2D::from_points(&[(0.0, 0.0), (1.0, 0.0)], 1);
+    picture.on_scene(&scene::path_line(&route, PathStyle::Route, 0));
+    picture.on_log("tug LEFT acted on".into());
+    // 10 m across 1000 px: 100 px a metre, the robot in the middle of the map area.
+    let svg = picture.svg(1000, 800, 10.0).unwrap();
+    let map_h = 800 - (18 + 34);
+    let y = map_h / 2;
+    let line = svg
+        .lines()
+        .find(|l| l.contains("<polyline") && l.contains("#3373FF"))
+        .unwrap_or_else(|| panic!("no route line in\n{svg}"));
+    assert!(
+        line.contains(&format!("500,{y}")) && line.contains(&format!("600,{y}")),
+        "{line}"
+    );
+    assert!(svg.contains("tug LEFT acted on"));
+    // The walls: filled dark cells.
+    assert!(svg.contains("#28282D"), "no occupied cell drawn");
+}
