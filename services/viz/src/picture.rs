@@ -144,27 +144,41 @@ impl Picture {
                 x >= -20 && y >= -20 && x <= width_px as i32 + 20 && y <= map_h as i32 + 20
             };
 
-            // The map: occupied cells dark, unknown light grey, free white.
+            // The map: occupied cells dark, unknown light grey, free white; each row's runs
+            // of one shade as one rectangle (a map is a few hundred thousand cells).
             if let Some(g) = &self.grid {
                 let o = planar(&g.pose);
                 let cell = g.cell_size.as_ref().map_or(0.05, |c| c.x);
                 let cols = g.column_count.max(1) as usize;
-                for (i, &v) in g.data.iter().enumerate() {
-                    let v = v as i8;
-                    let shade = match v {
-                        -1 => RGBColor(225, 225, 225),
-                        v if v >= 50 => RGBColor(40, 40, 45),
-                        _ => continue,
-                    };
-                    let (col, row) = ((i % cols) as f64, (i / cols) as f64);
-                    let a = compose(o, [col * cell, row * cell, 0.0]);
-                    let b = compose(o, [(col + 1.0) * cell, (row + 1.0) * cell, 0.0]);
-                    let (pa, pb) = (px(a[0], a[1]), px(b[0], b[1]));
-                    if !(visible(pa) || visible(pb)) {
-                        continue;
+                let shade_of = |v: u8| match v as i8 {
+                    -1 => Some(RGBColor(225, 225, 225)),
+                    v if v >= 50 => Some(RGBColor(40, 40, 45)),
+                    _ => None,
+                };
+                for (row, cells) in g.data.chunks(cols).enumerate() {
+                    let mut col = 0;
+                    while col < cells.len() {
+                        let shade = shade_of(cells[col]);
+                        let run = cells[col..]
+                            .iter()
+                            .take_while(|&&v| shade_of(v) == shade)
+                            .count();
+                        if let Some(shade) = shade {
+                            let (r, c0, c1) = (row as f64, col as f64, (col + run) as f64);
+                            let a = compose(o, [c0 * cell, r * cell, 0.0]);
+                            let b = compose(o, [c1 * cell, (r + 1.0) * cell, 0.0]);
+                            let (pa, pb) = (px(a[0], a[1]), px(b[0], b[1]));
+                            let on_screen = pa.0.max(pb.0) >= 0
+                                && pa.0.min(pb.0) <= width_px as i32
+                                && pa.1.max(pb.1) >= 0
+                                && pa.1.min(pb.1) <= map_h as i32;
+                            if on_screen {
+                                root.draw(&Rectangle::new([pa, pb], shade.filled()))
+                                    .map_err(e)?;
+                            }
+                        }
+                        col += run;
                     }
-                    root.draw(&Rectangle::new([pa, pb], shade.filled()))
-                        .map_err(e)?;
                 }
             }
 
@@ -269,6 +283,9 @@ impl Picture {
                 for t in &ent.texts {
                     let pose = planar(&t.pose);
                     let (x, y) = to_px(pose, 0.0, 0.0);
+                    if !visible((x, y)) {
+                        continue;
+                    }
                     root.draw(&Text::new(
                         t.text.clone(),
                         (x + 6, y - 16),
