@@ -953,6 +953,11 @@ fn run(cli: Cli) -> Result<()> {
 struct PolicyManifest<'a> {
     command: &'a str,
     seed: u64,
+    /// The simulated robot the episodes walked (`sim::condition`).
+    condition: &'static str,
+    /// The seeds its episodes may draw (`sim::seeds::TRAINING`): no evaluation judges on
+    /// these.
+    seed_range: [u64; 2],
     force_input: ForceInput,
     envs: usize,
     steps_per_env: usize,
@@ -1293,6 +1298,8 @@ fn train_policy(
     let manifest = PolicyManifest {
         command: command_line,
         seed: settings.seed,
+        condition: trainer.env_config.condition.name(),
+        seed_range: [sim::seeds::TRAINING.start, sim::seeds::TRAINING.end],
         force_input: settings.force_input,
         envs: ppo.envs,
         steps_per_env: ppo.steps_per_env,

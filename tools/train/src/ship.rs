@@ -57,6 +57,12 @@ pub struct ShippedManifest {
     /// Each command's wall time, s.
     pub wall_s: Vec<f64>,
     pub seed: u64,
+    /// The simulated robot the last run's episodes walked, and the seeds they could draw
+    /// (absent for runs from before manifests said so).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub condition: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed_range: Option<Value>,
     pub force_input: Value,
     pub ppo_env_steps: u64,
     pub machine: String,
@@ -232,6 +238,12 @@ pub fn manifest(
         stopped_at_checkpoint,
         wall_s,
         seed: field(&m, &path, "seed")?.as_u64().unwrap_or(0),
+        condition: m
+            .get("condition")
+            .or_else(|| m.get("env_config").and_then(|e| e.get("condition")))
+            .and_then(Value::as_str)
+            .map(str::to_string),
+        seed_range: m.get("seed_range").cloned(),
         force_input,
         ppo_env_steps: field(&m, &path, "env_steps")?.as_u64().unwrap_or(0),
         machine: machine.into(),

@@ -224,3 +224,33 @@ fn a_checkpoint_of_a_stopped_run_ships_with_its_chain_and_its_own_row() {
     assert!(err.contains("iter_000020.run.json"), "{err}");
     let _ = std::fs::remove_dir_all(&root);
 }
+
+/// The shipped manifest names the condition and the seed range of the run it ships, and says
+/// nothing where the run did not record them.
+#[test]
+fn the_shipped_manifest_names_the_condition_and_the_seed_range() {
+    let root = std::env::temp_dir().join(format!("se-ship-cond-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let old = root.join("old");
+    run_manifest(&old, "train policy OLD", 1.0, None);
+    let m = manifest(&old, "policy", "test", "here").unwrap();
+    assert_eq!(
+        (m.condition.as_deref(), m.seed_range.as_ref()),
+        (None, None)
+    );
+    assert!(!serde_json::to_string(&m).unwrap().contains("seed_range"));
+
+    let new = root.join("new");
+    std::fs::create_dir_all(new.join("checkpoints")).unwrap();
+    let written = json!({
+        "command": "train policy --condition hard", "seed": 3, "condition": "hard",
+        "seed_range": [0, 1_000_000_000u64], "force_input": "estimate", "env_steps": 10,
+        "wall_s": 1.0, "resumed_from": null, "final_metrics": {}, "stages": [],
+        "env_config": {"condition": "hard"}, "ppo_config": {},
+    });
+    std::fs::write(new.join("manifest.json"), written.to_string()).unwrap();
+    let m = manifest(&new, "policy", "test", "here").unwrap();
+    assert_eq!(m.condition.as_deref(), Some("hard"));
+    assert_eq!(m.seed_range, Some(json!([0, 1_000_000_000u64])));
+    let _ = std::fs::remove_dir_all(&root);
+}
