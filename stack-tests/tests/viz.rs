@@ -263,7 +263,8 @@ args = ["--config", "config/viz.toml", "--port", "{port}"]
     let mut scans: Vec<(usize, f64, String, f64)> = Vec::new();
     let mut bus_count = None;
     let end = Instant::now() + Duration::from_secs(30);
-    while Instant::now() < end && (map_width.is_none() || frames.is_empty() || scans.len() < 3) {
+    while Instant::now() < end && (map_width.is_none() || frames.is_empty() || scans.len() < 12)
+    {
         if let Ok(Some(s)) = bus_scans.try_recv() {
             bus_count = Some(s.count as usize);
         }
@@ -323,7 +324,20 @@ args = ["--config", "config/viz.toml", "--port", "{port}"]
             "no {parent} -> {child} in {frames:?}"
         );
     }
-    assert!(scans.len() >= 3, "{} scans in 30 s\n{log}", scans.len());
+    assert!(scans.len() >= 12, "{} scans in 30 s\n{log}", scans.len());
+    // At the lidar's rate (config/sim/sim.toml's [lidar] rate_hz), by the scans' own stamps.
+    let sim: toml::Value = toml::from_str(
+        &std::fs::read_to_string(workspace_root().join("config/sim/sim.toml")).unwrap(),
+    )
+    .unwrap();
+    let lidar_hz = sim["lidar"]["rate_hz"].as_float().unwrap();
+    let stamps: Vec<f64> = scans.iter().map(|s| s.3).collect();
+    let span_s = stamps.last().unwrap() - stamps[1];
+    let client_hz = (stamps.len() - 2) as f64 / span_s;
+    assert!(
+        (client_hz / lidar_hz - 1.0).abs() < 0.15,
+        "scans reach the client at {client_hz:.2} Hz, the lidar runs at {lidar_hz} Hz"
+    );
     let (beams, span, frame, stamp) = scans.last().unwrap().clone();
     assert_eq!(frame, "base");
     if let Some(n) = bus_count {
