@@ -263,8 +263,7 @@ args = ["--config", "config/viz.toml", "--port", "{port}"]
     let mut scans: Vec<(usize, f64, String, f64)> = Vec::new();
     let mut bus_count = None;
     let end = Instant::now() + Duration::from_secs(30);
-    while Instant::now() < end && (map_width.is_none() || frames.is_empty() || scans.len() < 12)
-    {
+    while Instant::now() < end && (map_width.is_none() || frames.is_empty() || scans.len() < 12) {
         if let Ok(Some(s)) = bus_scans.try_recv() {
             bus_count = Some(s.count as usize);
         }

@@ -45,6 +45,13 @@ pub struct ModelBasedConfig {
     pub integral_limit: [f64; 3],
     pub qp: ForceQpConfig,
     pub recovery: PushRecoveryConfig,
+    /// The trunk's orientation is predicted this far ahead (its angular velocity held)
+    /// before the wrench is chosen: the state the answer will meet once the command has
+    /// crossed the processes and the motors' delay (0: the measured state, as shipped).
+    pub latency_compensation_s: f64,
+    /// The share of it applied while not pushed (the push-recovery level scales the rest):
+    /// 1 predicts always, 0 only while recovering.
+    pub latency_compensation_walking: f64,
 }
 
 /// What the controller does while it is being pushed: gains blended in by how hard the
@@ -210,7 +217,35 @@ impl Default for ModelBasedConfig {
             // Called by the pitch alone: the presets the roll or the velocity error call
             // also answer a leash tug, and fell in guided walks (the type's doc).
             recovery: PushRecoveryConfig::PITCHED,
+            // Tuned on tuning seeds only (`MB_LATENCY=S cargo run --release -p eval --example
+            // hard_failures -- 300 1001 paper`, `hard`, the paper's push: tilt failures of 300,
+            // none 96, 0.01 s 83, 0.02 s 77, 0.03 s 75, 0.08 s 95) and guided walks (`eval demo
+            // --tuning --seed 6000 --runs 24 --condition hard`: none and 0.01 s 22 of 24, no
+            // collision; 0.03 s 23 of 24 but two walks touched a wall). Applied only while
+            // recovering from a push (0.03 s) it did nothing: 94.
+            latency_compensation_s: 0.01,
+            latency_compensation_walking: 1.0,
         }
+    }
+}
+
+/// `est` as it will be `ahead_s` later if the trunk keeps turning as it turns now.
+fn predicted(est: BaseEstimate, ahead_s: f64) -> BaseEstimate {
+    if !(ahead_s > 0.0) {
+        return est;
+    }
+    let turn = UnitQuaternion::from_scaled_axis(est.angular_velocity_world * ahead_s);
+    let orientation = turn * est.orientation;
+    if !orientation.coords.iter().all(|v| v.is_finite()) {
+        return est;
+    }
+    let (roll, pitch, yaw) = orientation.euler_angles();
+    BaseEstimate {
+        orientation,
+        roll,
+        pitch,
+        yaw,
+        ..est
     }
 }
 
@@ -370,8 +405,13 @@ impl Controller for ModelBased {
         let clock_rate = 1.0 + c.recovery.gait_speedup * self.recovery;
         self.t += dt * clock_rate;
         let stance = self.phase_stance();
-        let est = self.estimator.update(s, stance, dt);
-        self.last = Some(est);
+        let measured = self.estimator.update(s, stance, dt);
+        self.last = Some(measured);
+        let est = predicted(
+            measured,
+            c.latency_compensation_s * (1.0 - c.latency_compensation_walking) * self.recovery
+                + c.latency_compensation_s * c.latency_compensation_walking,
+        );
         let r = est.orientation;
         let yaw = est.yaw;
         let h = yaw_rot(yaw);

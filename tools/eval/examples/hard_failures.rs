@@ -104,6 +104,8 @@ fn tuned(mut c: locomotion::mpc::ModelBasedConfig) -> locomotion::mpc::ModelBase
         ("SWING_HEIGHT", &mut c.swing_height_m),
         ("HEIGHT", &mut c.body_height_m),
         ("MU", &mut c.qp.mu),
+        ("LATENCY", &mut c.latency_compensation_s),
+        ("LATENCY_WALKING", &mut c.latency_compensation_walking),
     ] {
         if let Some(v) = values(k) {
             *field = v[0];
