@@ -23,6 +23,27 @@ fn free_port() -> u16 {
 
 type Socket = WebSocket<MaybeTlsStream<TcpStream>>;
 
+/// A stack of `sim` and `viz` on `port`, the view with `viz_args` besides its config.
+fn sim_and_viz(dir: &TempDir, name: &str, port: u16, viz_args: &[&str]) -> std::path::PathBuf {
+    let extra: String = viz_args.iter().map(|a| format!(", \"{a}\"")).collect();
+    dir.write(
+        "stack.toml",
+        &format!(
+            r#"[stack]
+name = "{name}"
+[[service]]
+name = "sim"
+binary = "sim"
+args = ["--config", "config/sim/sim.toml"]
+[[service]]
+name = "viz"
+binary = "viz"
+args = ["--config", "config/viz.toml", "--port", "{port}"{extra}]
+"#
+        ),
+    )
+}
+
 fn connect(port: u16, deadline: Duration) -> Option<Socket> {
     let end = Instant::now() + deadline;
     while Instant::now() < end {
@@ -156,22 +177,7 @@ fn a_client_sees_the_map_the_frames_and_the_scan_of_a_running_stack() {
     let dir = TempDir::new("viz");
     let prefix = unique_prefix("viz");
     let port = free_port();
-    let cfg = dir.write(
-        "stack.toml",
-        &format!(
-            r#"[stack]
-name = "viz-test"
-[[service]]
-name = "sim"
-binary = "sim"
-args = ["--config", "config/sim/sim.toml"]
-[[service]]
-name = "viz"
-binary = "viz"
-args = ["--config", "config/viz.toml", "--port", "{port}"]
-"#
-        ),
-    );
+    let cfg = sim_and_viz(&dir, "viz-test", port, &[]);
     let mut stack = Stack::start(&cfg, &prefix, &dir.0);
     let mut socket = connect(port, Duration::from_secs(30))
         .unwrap_or_else(|| panic!("no server on port {port}:\n{}", stack.log_text()));
@@ -432,22 +438,7 @@ fn the_operator_tugs_the_simulated_leash_from_a_client() {
     let dir = TempDir::new("viz-operator");
     let prefix = unique_prefix("vizop");
     let port = free_port();
-    let cfg = dir.write(
-        "stack.toml",
-        &format!(
-            r#"[stack]
-name = "viz-operator-test"
-[[service]]
-name = "sim"
-binary = "sim"
-args = ["--config", "config/sim/sim.toml"]
-[[service]]
-name = "viz"
-binary = "viz"
-args = ["--config", "config/viz.toml", "--port", "{port}", "--operator-leash"]
-"#
-        ),
-    );
+    let cfg = sim_and_viz(&dir, "viz-operator-test", port, &["--operator-leash"]);
     let mut stack = Stack::start(&cfg, &prefix, &dir.0);
     let mut socket = connect(port, Duration::from_secs(30))
         .unwrap_or_else(|| panic!("no server on port {port}:\n{}", stack.log_text()));

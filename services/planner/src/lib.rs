@@ -79,6 +79,15 @@ impl Status {
             Status::Manual => "manual",
         }
     }
+
+    /// Doing what it was asked (the process reports Running), as opposed to commanding zero
+    /// for want of something (Degraded).
+    pub fn is_running(self) -> bool {
+        matches!(
+            self,
+            Status::Moving | Status::Arrived | Status::Holding | Status::Idle | Status::Manual
+        )
+    }
 }
 
 /// One cycle's outcome.

@@ -102,28 +102,17 @@ fn run(cli: Cli) -> Result<()> {
         trajectory.send(node.trajectory())?;
         if status != last_status {
             let name = status.map_or("no pose", Status::name);
-            match status {
-                Some(
-                    Status::Moving
-                    | Status::Arrived
-                    | Status::Holding
-                    | Status::Idle
-                    | Status::Manual,
-                ) => info!(status = name, "planner"),
-                _ => {
-                    warn!(status = name, "planner: commanding zero");
-                    health.error(format!("planner: {name}"));
-                }
+            let running = status.is_some_and(Status::is_running);
+            if running {
+                info!(status = name, "planner");
+            } else {
+                warn!(status = name, "planner: commanding zero");
+                health.error(format!("planner: {name}"));
             }
-            health.set_state(match status {
-                Some(
-                    Status::Moving
-                    | Status::Arrived
-                    | Status::Holding
-                    | Status::Idle
-                    | Status::Manual,
-                ) => HealthState::Running,
-                _ => HealthState::Degraded,
+            health.set_state(if running {
+                HealthState::Running
+            } else {
+                HealthState::Degraded
             });
             last_status = status;
         }
