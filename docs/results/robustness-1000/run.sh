@@ -13,8 +13,10 @@ set -u
 cd "$(dirname "$0")/../../.."
 RESULTS=docs/results/robustness-1000
 EVAL=${EVAL:-/tmp/eval-matrix}
-for cond in hard ideal latency-5ms friction-low payload sensors; do
-  for ctrl in mpc learned learned-no-est; do
+# Controllers outermost, in the order CONTROLLERS names them (the learned policies first by
+# default: their cells do not go stale while the model-based controller is still being tuned).
+for ctrl in ${CONTROLLERS:-learned learned-no-est mpc}; do
+  for cond in hard ideal latency-5ms friction-low payload sensors; do
     for push in paper handle turning double; do
       cell=$ctrl-$cond-$push
       [ -f "$RESULTS/$cell.csv" ] && continue
