@@ -215,6 +215,25 @@ impl DecisionMap {
         map_yaml.with_file_name(format!("{stem}.decisions.yaml"))
     }
 
+    /// The map a decision-point file names in its `map` key, resolved against the file's
+    /// folder (None when it names none).
+    pub fn map_named(path: &Path) -> Result<Option<PathBuf>, DecisionError> {
+        #[derive(Deserialize)]
+        struct MapOnly {
+            #[serde(default)]
+            map: Option<String>,
+        }
+        let text = std::fs::read_to_string(path).map_err(|source| DecisionError::Read {
+            file: path.into(),
+            source,
+        })?;
+        let raw: MapOnly = serde_yaml_ng::from_str(&text).map_err(|e| DecisionError::Yaml {
+            file: path.into(),
+            reason: e.to_string(),
+        })?;
+        Ok(raw.map.map(|m| path.parent().unwrap_or(Path::new(".")).join(m)))
+    }
+
     /// Loads and checks a decision-point file against its map.
     pub fn load(path: &Path, map: &OccupancyMap) -> Result<Self, DecisionError> {
         let text = std::fs::read_to_string(path).map_err(|source| DecisionError::Read {
@@ -267,6 +286,9 @@ impl DecisionMap {
                     at("radius_m"),
                     format!("{} is not a positive distance", p.radius_m),
                 ));
+            }
+            if let Some(name) = p.name.as_deref().filter(|n| n.contains(crate::draft::GAP)) {
+                return Err(err(Some(id), at("name"), gap_left(name)));
             }
             if p.arrivals.is_empty() {
                 return Err(err(Some(id), at("arrivals"), "none given".into()));
@@ -354,10 +376,11 @@ impl DecisionMap {
                             ));
                         }
                     }
-                    Ok(Some(Exit {
-                        target,
-                        name: e.name.clone().unwrap_or_default(),
-                    }))
+                    let name = e.name.clone().unwrap_or_default();
+                    if name.contains(crate::draft::GAP) {
+                        return Err(err(Some(id), field + ".name", gap_left(&name)));
+                    }
+                    Ok(Some(Exit { target, name }))
                 };
                 let left = exit(&a.left, "left", Some(1.0))?;
                 let right = exit(&a.right, "right", Some(-1.0))?;
@@ -390,6 +413,10 @@ impl DecisionMap {
             source: path.into(),
         })
     }
+}
+
+fn gap_left(text: &str) -> String {
+    format!("`{text}`: a gap `decisions draft` left for a person to fill in")
 }
 
 /// a - b wrapped into (-pi, pi].
@@ -545,6 +572,16 @@ points:
             .replace("right: { goal: [2.0, 0.2] }", "right: { goal: [2.0, 3.8] }");
         let m = message(&swapped);
         assert!(m.contains("not on the left"), "{m}");
+    }
+
+    #[test]
+    fn a_gap_the_draft_left_is_refused_until_filled() {
+        let gap = format!("{}: what is at (2.0, 3.8)", crate::draft::GAP);
+        let m = message(&GOOD.replace("name: north", &format!("name: \"{gap}\"")));
+        assert!(m.contains("left.name") && m.contains("fill in"), "{m}");
+        let m = message(&GOOD.replace("  - id: 2\n", &format!("  - id: 2\n    name: \"{gap}\"\n")));
+        assert!(m.contains("points[1].name") && m.contains("point 2"), "{m}");
+        parse(&GOOD.replace("name: north", "name: \"north stairs\"")).expect("filled in");
     }
 
     #[test]

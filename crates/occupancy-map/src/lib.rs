@@ -9,6 +9,7 @@
 
 pub mod costmap;
 pub mod decisions;
+pub mod draft;
 mod distance;
 mod image;
 

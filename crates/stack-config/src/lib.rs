@@ -205,3 +205,13 @@ mod tests {
         assert!(err.to_string().contains("/nonexistent/x.toml"), "{err}");
     }
 }
+
+/// Whether two paths name one file (compared after resolving links and `..`; paths that do
+/// not resolve are compared as written). A stack names its map once (`[stack] map`) and the
+/// processes that also read one from a scenario or a config check the two agree.
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => a == b,
+    }
+}

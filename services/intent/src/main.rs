@@ -28,6 +28,11 @@ struct Cli {
     /// `[tug]` detector settings, `map`, `decisions` and `[guide]` (see the file).
     #[arg(long, default_value = "config/intent.toml")]
     config: PathBuf,
+    /// Guide on this map_server map, with the decision points beside it
+    /// (`NAME.decisions.yaml`), instead of the config's `map` and `decisions` (the stack's
+    /// `[stack] map`).
+    #[arg(long)]
+    map: Option<PathBuf>,
 }
 
 fn main() -> ExitCode {
@@ -55,7 +60,18 @@ fn side_name(code: u8) -> &'static str {
 }
 
 fn run(cli: Cli) -> Result<()> {
-    let config: IntentConfig = ipc_runtime::config::load(&cli.config)?;
+    let mut config: IntentConfig = ipc_runtime::config::load(&cli.config)?;
+    if let Some(map) = cli.map {
+        let same = config
+            .map
+            .as_deref()
+            .is_some_and(|m| ipc_runtime::config::same_file(m, &map));
+        if !same {
+            // The config's decision points belong to its own map.
+            config.decisions = None;
+        }
+        config.map = Some(map);
+    }
     let monitor = TugMonitor::new(config.tug);
     let saved = ipc_runtime::StateFile::for_this_stack("intent");
     let guide = match &config.map {

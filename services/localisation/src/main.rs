@@ -23,6 +23,11 @@ use tracing::info;
 struct Cli {
     #[arg(long, short, default_value = "config/localisation.toml")]
     config: PathBuf,
+    /// Localise on this map_server map instead of the config's `map` (the stack's
+    /// `[stack] map`). The config's `initial_pose` is a pose on its own map: on another one
+    /// the filter starts globally.
+    #[arg(long)]
+    map: Option<PathBuf>,
 }
 
 fn main() -> ExitCode {
@@ -37,7 +42,18 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: Cli) -> Result<()> {
-    let cfg: LocalisationConfig = config::load(&cli.config)?;
+    let mut cfg: LocalisationConfig = config::load(&cli.config)?;
+    if let Some(map) = cli.map {
+        if !config::same_file(&map, &cfg.map) {
+            if cfg.initial_pose.take().is_some() {
+                tracing::warn!(
+                    config_map = %cfg.map.display(), map = %map.display(),
+                    "the config's initial_pose is on its own map, not this one: localising globally"
+                );
+            }
+            cfg.map = map;
+        }
+    }
     let map = OccupancyMap::load(&cfg.map)?;
     info!(map = %cfg.map.display(), width = map.width, height = map.height, "map loaded");
     let mut node = LocalisationNode::new(Amcl::new(map, cfg.amcl));

@@ -25,6 +25,9 @@ struct Cli {
     /// Map, limits, weights and footprint (see the file's comments).
     #[arg(long, short, default_value = "config/planner.toml")]
     config: PathBuf,
+    /// Plan on this map_server map instead of the config's `map` (the stack's `[stack] map`).
+    #[arg(long)]
+    map: Option<PathBuf>,
 }
 
 fn main() -> ExitCode {
@@ -39,9 +42,15 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: Cli) -> Result<()> {
-    let cfg: PlannerConfig = config::load(&cli.config)?;
-    let map =
-        OccupancyMap::load(&cfg.map).with_context(|| format!("{}: `map`", cli.config.display()))?;
+    let mut cfg: PlannerConfig = config::load(&cli.config)?;
+    let source = match cli.map {
+        Some(map) => {
+            cfg.map = map;
+            "--map".to_string()
+        }
+        None => format!("{}: `map`", cli.config.display()),
+    };
+    let map = OccupancyMap::load(&cfg.map).context(source)?;
     info!(map = %cfg.map.display(), vx_max = cfg.limits.vx_max_m_s, "map loaded");
     let rate_hz = cfg.rate_hz;
     let mut node = PlannerNode::new(Planner::new(map, cfg));

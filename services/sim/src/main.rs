@@ -32,6 +32,9 @@ struct Cli {
     /// them all).
     #[arg(long, value_enum)]
     condition: Option<sim::Condition>,
+    /// The stack's map (`[stack] map`): refused unless the config's scenario walks on it.
+    #[arg(long)]
+    map: Option<PathBuf>,
 }
 
 fn main() -> ExitCode {
@@ -62,6 +65,11 @@ fn run(cli: Cli) -> Result<()> {
         Some(path) => Scenario::load(path)?,
         None => Scenario::empty(),
     };
+    if let Some(map) = &cli.map {
+        scenario
+            .check_walks_on(map)
+            .map_err(|e| anyhow::anyhow!("{}: `scenario`: {e}", cli.config.display()))?;
+    }
     let map = scenario
         .map_path()
         .map(|p| OccupancyMap::load(&p))

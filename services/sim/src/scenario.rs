@@ -210,6 +210,26 @@ impl Scenario {
         self.map.as_ref().map(|m| self.resolve(m))
     }
 
+    /// Errs, naming both, unless the scenario walks on `map`: the stack names its map once
+    /// (`[stack] map`) and a simulation of another floor would localise and plan against
+    /// walls that are not there.
+    pub fn check_walks_on(&self, map: &Path) -> Result<(), String> {
+        match self.map_path() {
+            Some(own) if ipc_runtime::config::same_file(&own, map) => Ok(()),
+            Some(own) => Err(format!(
+                "{}: the scenario walks on {}, the stack's map is {}: name a scenario on that map",
+                self.source.display(),
+                own.display(),
+                map.display()
+            )),
+            None => Err(format!(
+                "{}: the scenario has no map, the stack's map is {}",
+                self.source.display(),
+                map.display()
+            )),
+        }
+    }
+
     fn resolve(&self, p: &Path) -> PathBuf {
         if p.is_absolute() {
             p.to_path_buf()

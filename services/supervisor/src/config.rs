@@ -4,6 +4,7 @@
 //! [stack]
 //! name = "sim"
 //! shutdown_grace_ms = 3000
+//! map = "maps/hallway.yaml" # the floor walked on: `{map}` in any service's args
 //!
 //! [restart]                 # defaults for every service
 //! policy = "always"         # always | on-failure | never
@@ -55,7 +56,14 @@ pub struct StackSection {
     pub shutdown_grace_ms: u64,
     /// Supervision cycle.
     pub rate_hz: f64,
+    /// The map_server map the stack walks on, named once: every `{map}` in a service's
+    /// args becomes this path (localisation, planner, intent, and in simulation the
+    /// simulation and the referee, which check it against their scenario's).
+    pub map: Option<String>,
 }
+
+/// What `{map}` in a service's args stands for.
+pub const MAP_PLACEHOLDER: &str = "{map}";
 
 impl Default for StackSection {
     fn default() -> Self {
@@ -65,6 +73,7 @@ impl Default for StackSection {
             shutdown_grace_ms: 3000,
             // Fast enough to catch a 250 ms stall within a cycle or two.
             rate_hz: 50.0,
+            map: None,
         }
     }
 }
@@ -252,6 +261,14 @@ impl Validate for StackConfig {
             1000.0,
         );
         check_policy(problems, "restart", &self.restart);
+        if let Some(map) = &self.stack.map {
+            if !Path::new(map).is_file() {
+                problems.push(Invalid::new(
+                    "stack.map",
+                    format!("`{map}` is not a file (paths are relative to the working directory)"),
+                ));
+            }
+        }
         let mut seen = std::collections::HashSet::new();
         for (i, s) in self.services.iter().enumerate() {
             let key = format!("service[{i}]");
@@ -287,6 +304,12 @@ impl Validate for StackConfig {
                     ),
                 ));
             }
+            if self.stack.map.is_none() && s.args.iter().any(|a| a.contains(MAP_PLACEHOLDER)) {
+                problems.push(Invalid::new(
+                    format!("{key}.args"),
+                    format!("`{MAP_PLACEHOLDER}` needs `map` in [stack]"),
+                ));
+            }
             if s.enabled {
                 if let Err(reason) = resolve_binary(&s.binary) {
                     problems.push(Invalid::new(format!("{key}.binary"), reason));
@@ -307,7 +330,8 @@ pub fn load_stack(path: &Path) -> Result<StackConfig, ConfigError> {
     let table: toml::Table = text.parse().map_err(|e| toml_error(path, &text, &e))?;
     if !table.contains_key("extends") {
         // Plain: parsed from the text, so that errors carry their line.
-        return ipc_runtime::config::parse(path, &text);
+        let config: StackConfig = ipc_runtime::config::parse(path, &text)?;
+        return Ok(config.with_map_substituted());
     }
     let mut chain = vec![path.to_path_buf()];
     let merged = extend(path, table, &mut chain)?;
@@ -322,7 +346,22 @@ pub fn load_stack(path: &Path) -> Result<StackConfig, ConfigError> {
             line: None,
             message: format!("{} (extending {bases})", e.to_string().trim_end()),
         })?;
-    validated(path, config)
+    validated(path, config).map(StackConfig::with_map_substituted)
+}
+
+impl StackConfig {
+    /// Every `{map}` in the services' args replaced by `[stack] map` (validation has made
+    /// sure there is one wherever it is used).
+    fn with_map_substituted(mut self) -> Self {
+        if let Some(map) = self.stack.map.clone() {
+            for s in &mut self.services {
+                for a in &mut s.args {
+                    *a = a.replace(MAP_PLACEHOLDER, &map);
+                }
+            }
+        }
+        self
+    }
 }
 
 /// `table` (read from `path`) over the config it extends, recursively.
@@ -585,6 +624,48 @@ mod tests {
         // The base read alone is as written.
         let base = load_stack(&d.join("base.toml")).unwrap();
         assert_eq!(base.services[0].args, ["-c", "one"]);
+        let _ = std::fs::remove_dir_all(d);
+    }
+
+    #[test]
+    fn the_stack_map_is_named_once_and_reaches_every_service_that_asks() {
+        let d = scratch("map");
+        let map = d.join("office.yaml");
+        std::fs::write(&map, "image: office.pgm\n").unwrap();
+        let base = format!(
+            "[stack]\nname = 'base'\nmap = '{}'\n\
+             [[service]]\nname = 'a'\nbinary = 'sh'\nargs = ['--map', '{{map}}']\n\
+             [[service]]\nname = 'b'\nbinary = 'sh'\nargs = ['--config', 'b.toml']\n",
+            d.join("hallway.yaml").display()
+        );
+        std::fs::write(d.join("hallway.yaml"), "image: hallway.pgm\n").unwrap();
+        std::fs::write(d.join("base.toml"), base).unwrap();
+        let c = load_stack(&d.join("base.toml")).unwrap();
+        assert_eq!(c.services[0].args[1], d.join("hallway.yaml").display().to_string());
+        assert_eq!(c.services[1].args, ["--config", "b.toml"], "untouched");
+        // A variant changes the floor in one line.
+        std::fs::write(
+            d.join("office.toml"),
+            format!("extends = 'base.toml'\n[stack]\nmap = '{}'\n", map.display()),
+        )
+        .unwrap();
+        let c = load_stack(&d.join("office.toml")).unwrap();
+        assert_eq!(c.services[0].args[1], map.display().to_string());
+        // `{map}` without a map, and a map that is not there, are named.
+        std::fs::write(
+            d.join("nomap.toml"),
+            "[[service]]\nname = 'a'\nbinary = 'sh'\nargs = ['--map', '{map}']\n",
+        )
+        .unwrap();
+        let e = load_stack(&d.join("nomap.toml")).unwrap_err().to_string();
+        assert!(e.contains("service[0].args") && e.contains("[stack]"), "{e}");
+        std::fs::write(
+            d.join("missing.toml"),
+            "extends = 'base.toml'\n[stack]\nmap = 'no/such/map.yaml'\n",
+        )
+        .unwrap();
+        let e = load_stack(&d.join("missing.toml")).unwrap_err().to_string();
+        assert!(e.contains("stack.map") && e.contains("no/such/map.yaml"), "{e}");
         let _ = std::fs::remove_dir_all(d);
     }
 

@@ -28,6 +28,10 @@ use viz::scene::{PathStyle, WallClock};
 struct Cli {
     #[arg(long, default_value = "config/viz.toml")]
     config: PathBuf,
+    /// Show this map_server map, with the decision points beside it, instead of the config's
+    /// `map` and `decisions` (the stack's `[stack] map`).
+    #[arg(long)]
+    map: Option<PathBuf>,
     /// The port to serve on, instead of the config's.
     #[arg(long)]
     port: Option<u16>,
@@ -114,6 +118,12 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> Result<()> {
     let mut config: VizConfig = ipc_runtime::config::load(&cli.config)?;
     config.operator_leash |= cli.operator_leash;
+    if let Some(map) = cli.map.clone() {
+        if !ipc_runtime::config::same_file(&map, &config.map) {
+            config.decisions = None;
+        }
+        config.map = map;
+    }
     let what = |key: &str| format!("{}: `{key}`", cli.config.display());
     let map = OccupancyMap::load(&config.map).with_context(|| what("map"))?;
     let decisions_path = config

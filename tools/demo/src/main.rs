@@ -40,6 +40,9 @@ struct Cli {
     /// Report the distance left this often (s).
     #[arg(long, default_value_t = 10.0)]
     report_every_s: f64,
+    /// The stack's map (`[stack] map`): refused unless the scenario walks on it.
+    #[arg(long)]
+    map: Option<PathBuf>,
 }
 
 fn main() -> ExitCode {
@@ -66,6 +69,11 @@ fn run(cli: Cli) -> Result<bool> {
         .clone()
         .with_context(|| format!("{}: no scenario to watch", cli.sim_config.display()))?;
     let scenario = Scenario::load(&scenario_path)?;
+    if let Some(map) = &cli.map {
+        scenario
+            .check_walks_on(map)
+            .map_err(|e| anyhow::anyhow!("{}: `scenario`: {e}", cli.sim_config.display()))?;
+    }
     let map_path = scenario
         .map_path()
         .with_context(|| format!("{}: the walk needs a map", scenario_path.display()))?;

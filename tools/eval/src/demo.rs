@@ -364,15 +364,100 @@ pub fn run_demo(w: &DemoWorld, scenario: &Scenario, limit_s: f64) -> anyhow::Res
     })
 }
 
-/// Runs variants `seed + k` for k in 0..n of `base` on `threads` threads (or `base` itself,
-/// once per run, when `as_written`), printing a line per walk.
+/// A walk on any map with decision points, drawn from `seed`: `eval navigation`'s route
+/// (a start 3 to 4 m before a point, a random exit at each of up to six points until the
+/// walk reaches a goal, boxes beside some legs), with one to three turns for the person to
+/// tug, the tug's strength and timing drawn as [`draw_variant`] draws them; the person's
+/// gait and the destination's tolerance from `template` (the sim config's scenario).
+/// `map_path` is the map `map` and `decisions` were read from.
+pub fn draw_on_map(
+    template: &Scenario,
+    map_path: &std::path::Path,
+    map: &OccupancyMap,
+    decisions: &DecisionMap,
+    seed: u64,
+) -> anyhow::Result<Scenario> {
+    let Some(route) = template.route.as_ref() else {
+        anyhow::bail!(
+            "{}: the walk's template has no [route] (the person and their tugs)",
+            template.source.display()
+        );
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    for _ in 0..200 {
+        let plan = crate::navigation::draw_route(decisions, map, rng.random(), 6);
+        let Target::Goal { x_m, y_m } = plan.end else {
+            continue;
+        };
+        let turns: Vec<Turn> = plan
+            .steps
+            .iter()
+            .filter_map(|&(point, c)| match c {
+                Choice::Left => Some(Turn {
+                    point,
+                    side: sim::leash::Side::Left,
+                }),
+                Choice::Right => Some(Turn {
+                    point,
+                    side: sim::leash::Side::Right,
+                }),
+                Choice::Straight => None,
+            })
+            .collect();
+        if turns.is_empty() || turns.len() > 3 {
+            continue;
+        }
+        let mut s = template.clone();
+        s.name = format!("drawn on {}", map_path.display());
+        s.map = Some(map_path.canonicalize().unwrap_or_else(|_| map_path.to_path_buf()));
+        s.source = map_path.to_path_buf();
+        s.seed = seed;
+        s.start.x = plan.start.x_m;
+        s.start.y = plan.start.y_m;
+        s.start.yaw_rad = plan.start.yaw_rad;
+        s.obstacles = plan.boxes;
+        s.tugs.clear();
+        s.pushes.clear();
+        let mut r = route.clone();
+        r.decisions = None;
+        r.turns = turns;
+        r.tug_force_n = rng.random_range(35.0..=55.0);
+        r.tug_duration_s = rng.random_range(0.3..=0.5);
+        r.tug_inside_radius_m = rng.random_range(0.1..=0.6);
+        s.route = Some(r);
+        s.destination = Some(Destination {
+            x: x_m,
+            y: y_m,
+            name: format!("({x_m:.1}, {y_m:.1})"),
+            tolerance_m: template.destination.as_ref().map_or(0.6, |d| d.tolerance_m),
+        });
+        return Ok(s);
+    }
+    anyhow::bail!(
+        "{}: no walk from a decision point to a goal with a turn on the way in 200 draws (seed {seed})",
+        decisions.source.display()
+    )
+}
+
+/// Which walks [`evaluate`] runs.
+#[derive(Debug, Clone, Copy)]
+pub enum Walks<'a> {
+    /// `base` itself each time (only the sensor noise differs).
+    AsWritten,
+    /// [`draw_variant`]s of `base`.
+    Variants,
+    /// [`draw_on_map`] on the world's map (read from this file), `base` the template.
+    OnMap(&'a std::path::Path),
+}
+
+/// Runs walks `seed + k` for k in 0..n on `threads` threads, printing a line per walk.
 pub fn evaluate(
     w: &DemoWorld,
     base: &Scenario,
     n: usize,
     seed: u64,
     threads: usize,
-    as_written: bool,
+    walks: Walks,
     limit_s: f64,
 ) -> anyhow::Result<Vec<DemoRun>> {
     let start = Instant::now();
@@ -380,12 +465,16 @@ pub fn evaluate(
         n,
         threads,
         |k| {
-            let s = if as_written {
-                let mut s = base.clone();
-                s.seed = base.seed.wrapping_add(seed + k as u64);
-                s
-            } else {
-                draw_variant(base, w.map, w.decisions, seed + k as u64)
+            let s = match walks {
+                Walks::AsWritten => {
+                    let mut s = base.clone();
+                    s.seed = base.seed.wrapping_add(seed + k as u64);
+                    s
+                }
+                Walks::Variants => draw_variant(base, w.map, w.decisions, seed + k as u64),
+                Walks::OnMap(path) => {
+                    draw_on_map(base, path, w.map, w.decisions, seed + k as u64)?
+                }
             };
             run_demo(w, &s, limit_s)
         },

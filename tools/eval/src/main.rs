@@ -323,6 +323,12 @@ enum Command {
         /// Walk this scenario instead of the sim config's.
         #[arg(long)]
         scenario: Option<PathBuf>,
+        /// Walk on this map_server map instead of the scenario's: each walk drawn from its
+        /// decision points (`NAME.decisions.yaml` beside it), as `eval navigation` draws its
+        /// routes (a start before a point, one to three turns for the person to tug, boxes
+        /// beside some legs, a goal at the end); the scenario gives the person on the leash.
+        #[arg(long)]
+        map: Option<PathBuf>,
         /// Walk the scenario as written (only the sensor noise differs between runs).
         #[arg(long)]
         as_written: bool,
@@ -382,6 +388,9 @@ enum Command {
     /// time; ends with `navigation routes=N success=S collisions=C min_clearance_m=X
     /// cycle_ms_p99=Y`.
     Navigation {
+        /// Any map_server map with its decision points beside it (`NAME.decisions.yaml`).
+        #[arg(long, default_value = "maps/hallway.yaml")]
+        map: PathBuf,
         #[arg(long, default_value_t = 50)]
         routes: usize,
         /// Decision points per route (a route ends earlier at a dead end or a room).
@@ -590,6 +599,7 @@ fn run(cli: Cli) -> Result<()> {
             );
         }
         Command::Demo {
+            map: map_arg,
             runs,
             sim_config,
             scenario,
@@ -640,16 +650,26 @@ fn run(cli: Cli) -> Result<()> {
                 .or_else(|| sim.scenario.clone())
                 .with_context(|| format!("{}: no scenario", sim_config.display()))?;
             let base = sim::scenario::Scenario::load(&scenario_path)?;
-            let map_path = base
-                .map_path()
-                .with_context(|| format!("{}: the walk needs a map", scenario_path.display()))?;
-            let map = OccupancyMap::load(&map_path)?;
-            let decisions = occupancy_map::decisions::DecisionMap::load(
-                &base.decisions_path().unwrap_or_else(|| {
-                    occupancy_map::decisions::DecisionMap::path_beside(&map_path)
-                }),
-                &map,
-            )?;
+            anyhow::ensure!(
+                !(as_written && map_arg.is_some()),
+                "--as-written walks the scenario's own map: leave out --map"
+            );
+            let (map, decisions) = match &map_arg {
+                Some(path) => eval::navigation::load_world(path)?,
+                None => {
+                    let map_path = base.map_path().with_context(|| {
+                        format!("{}: the walk needs a map", scenario_path.display())
+                    })?;
+                    let map = OccupancyMap::load(&map_path)?;
+                    let decisions = occupancy_map::decisions::DecisionMap::load(
+                        &base.decisions_path().unwrap_or_else(|| {
+                            occupancy_map::decisions::DecisionMap::path_beside(&map_path)
+                        }),
+                        &map,
+                    )?;
+                    (map, decisions)
+                }
+            };
             let planner_cfg: planner::config::PlannerConfig = ipc_runtime::config::load(&planner)?;
             let intent_cfg: intent::node::IntentConfig = ipc_runtime::config::load(&intent)?;
             let loc: localisation::config::LocalisationConfig =
@@ -691,18 +711,29 @@ fn run(cli: Cli) -> Result<()> {
             if let Some(dir) = &signals {
                 std::fs::create_dir_all(dir).with_context(|| dir.display().to_string())?;
             }
-            println!(
-                "eval demo: {runs} walks of {} ({}), seed {seed}, {threads} threads",
-                scenario_path.display(),
-                if as_written {
-                    "as written"
-                } else {
-                    "randomised variants"
-                }
-            );
+            let walks = match &map_arg {
+                Some(path) => eval::demo::Walks::OnMap(path),
+                None if as_written => eval::demo::Walks::AsWritten,
+                None => eval::demo::Walks::Variants,
+            };
+            match &map_arg {
+                Some(path) => println!(
+                    "eval demo: {runs} walks drawn on {} (routes through its decision points, the person of {}), seed {seed}, {threads} threads",
+                    path.display(),
+                    scenario_path.display()
+                ),
+                None => println!(
+                    "eval demo: {runs} walks of {} ({}), seed {seed}, {threads} threads",
+                    scenario_path.display(),
+                    if as_written {
+                        "as written"
+                    } else {
+                        "randomised variants"
+                    }
+                ),
+            }
             let t0 = std::time::Instant::now();
-            let results =
-                eval::demo::evaluate(&world, &base, runs, seed, threads, as_written, limit_s)?;
+            let results = eval::demo::evaluate(&world, &base, runs, seed, threads, walks, limit_s)?;
             std::fs::create_dir_all(&output)?;
             let csv_path = output.join("demo.csv");
             std::fs::write(&csv_path, eval::demo::csv(&results))
@@ -738,6 +769,7 @@ fn run(cli: Cli) -> Result<()> {
             );
         }
         Command::Navigation {
+            map: map_path,
             routes,
             decisions,
             seed,
@@ -759,8 +791,7 @@ fn run(cli: Cli) -> Result<()> {
                 .as_ref()
                 .map(|p| ipc_runtime::config::load(p))
                 .transpose()?;
-            let (map, points) = nav::load_world(std::path::Path::new("."))
-                .context("maps/hallway.yaml and its decision points")?;
+            let (map, points) = nav::load_world(&map_path)?;
             let model = eval::force_tolerance::model();
             let cnn = if leash_tugs {
                 let path = "config/models/force_estimator.safetensors";
@@ -797,7 +828,8 @@ fn run(cli: Cli) -> Result<()> {
                 tugs,
             };
             println!(
-                "eval navigation: {routes} routes of up to {decisions} decision points on maps/hallway.yaml, seed {seed}, {}, {}",
+                "eval navigation: {routes} routes of up to {decisions} decision points on {}, seed {seed}, {}, {}",
+                map_path.display(),
                 if amcl_cfg.is_some() { "AMCL" } else { "true pose" },
                 if leash_tugs {
                     format!("tugs of {}-{} N through the leash", tug_force_n[0], tug_force_n[1])

@@ -533,10 +533,22 @@ pub fn run_route(w: &World, plan: RoutePlan) -> RouteResult {
     result
 }
 
-pub fn load_world(root: &Path) -> anyhow::Result<(OccupancyMap, DecisionMap)> {
-    let yaml = root.join("maps/hallway.yaml");
-    let map = OccupancyMap::load(&yaml)?;
-    let decisions = DecisionMap::load(&DecisionMap::path_beside(&yaml), &map)?;
+/// A map_server map and the decision points beside it (`NAME.decisions.yaml`); the error
+/// names the file that is missing or wrong.
+pub fn load_world(map_yaml: &Path) -> anyhow::Result<(OccupancyMap, DecisionMap)> {
+    use anyhow::Context;
+    let map = OccupancyMap::load(map_yaml)?;
+    let path = DecisionMap::path_beside(map_yaml);
+    if !path.is_file() {
+        anyhow::bail!(
+            "{}: no decision points for {} (draft them: `decisions draft {}`, docs/your-building.md)",
+            path.display(),
+            map_yaml.display(),
+            map_yaml.display()
+        );
+    }
+    let decisions = DecisionMap::load(&path, &map)
+        .with_context(|| format!("the decision points of {}", map_yaml.display()))?;
     Ok((map, decisions))
 }
 
