@@ -28,6 +28,10 @@ struct Cli {
     /// the filter starts globally.
     #[arg(long)]
     map: Option<PathBuf>,
+    /// Start the filter at this pose (X,Y,YAW in m, m, rad on the map) instead of the
+    /// config's `initial_pose` (a resumed pose still wins).
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    initial_pose: Option<Vec<f64>>,
 }
 
 fn main() -> ExitCode {
@@ -53,6 +57,13 @@ fn run(cli: Cli) -> Result<()> {
             }
             cfg.map = map;
         }
+    }
+    if let Some(p) = &cli.initial_pose {
+        anyhow::ensure!(
+            p.len() == 3 && p.iter().all(|v| v.is_finite()),
+            "--initial-pose: {p:?} must be three finite numbers"
+        );
+        cfg.initial_pose = Some([p[0], p[1], p[2]]);
     }
     let map = OccupancyMap::load(&cfg.map)?;
     info!(map = %cfg.map.display(), width = map.width, height = map.height, "map loaded");

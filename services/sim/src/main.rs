@@ -32,7 +32,10 @@ struct Cli {
     /// them all).
     #[arg(long, value_enum)]
     condition: Option<sim::Condition>,
-    /// The stack's map (`[stack] map`): refused unless the config's scenario walks on it.
+    /// Walk this scenario instead of the config's `scenario`.
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// The stack's map (`[stack] map`): refused unless the scenario walks on it.
     #[arg(long)]
     map: Option<PathBuf>,
 }
@@ -51,6 +54,9 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<()> {
     let mut cfg: SimConfig = config::load(&cli.config)?;
+    if let Some(s) = &cli.scenario {
+        cfg.scenario = Some(s.clone());
+    }
     if let Some(c) = cli.condition {
         info!(
             condition = c.name(),

@@ -40,6 +40,9 @@ struct Cli {
     /// Report the distance left this often (s).
     #[arg(long, default_value_t = 10.0)]
     report_every_s: f64,
+    /// Watch this scenario instead of the sim config's `scenario` (as `sim --scenario`).
+    #[arg(long)]
+    scenario: Option<PathBuf>,
     /// The stack's map (`[stack] map`): refused unless the scenario walks on it.
     #[arg(long)]
     map: Option<PathBuf>,
@@ -64,9 +67,10 @@ fn say(t0: Option<Instant>, line: impl std::fmt::Display) {
 
 fn run(cli: Cli) -> Result<bool> {
     let sim: SimConfig = ipc_runtime::config::load(&cli.sim_config)?;
-    let scenario_path = sim
+    let scenario_path = cli
         .scenario
         .clone()
+        .or_else(|| sim.scenario.clone())
         .with_context(|| format!("{}: no scenario to watch", cli.sim_config.display()))?;
     let scenario = Scenario::load(&scenario_path)?;
     if let Some(map) = &cli.map {

@@ -71,3 +71,68 @@ fn the_shortened_demo_walks_to_its_destination_headless() {
         demo::expected_route(v, &map, &decisions).expect("a walkable route");
     }
 }
+
+/// `eval demo --map`: walks drawn on another building's decision points start on its free
+/// floor before a point, turn only where the file has an exit, and end at one of its goals.
+#[test]
+fn walks_drawn_on_another_map_follow_its_decision_points_to_a_goal() {
+    let yaml = root().join("maps/office.yaml");
+    let (map, decisions) = eval::navigation::load_world(&yaml).unwrap();
+    let template = Scenario::load(&root().join("config/scenarios/hallway-demo.toml")).unwrap();
+    let goals: Vec<(f64, f64)> = decisions
+        .points
+        .iter()
+        .flat_map(|p| p.arrivals.iter())
+        .flat_map(|a| [&a.left, &a.right, &a.straight])
+        .filter_map(|e| match e.as_ref()?.target {
+            occupancy_map::decisions::Target::Goal { x_m, y_m } => Some((x_m, y_m)),
+            _ => None,
+        })
+        .collect();
+    for seed in 0..12 {
+        let s = eval::demo::draw_on_map(&template, &yaml, &map, &decisions, seed).unwrap();
+        assert!(
+            s.check_walks_on(&yaml).is_ok(),
+            "the drawn walk names its map: {:?}",
+            s.map
+        );
+        assert_eq!(
+            map.at(s.start.x, s.start.y),
+            occupancy_map::Cell::Free,
+            "{seed}: start"
+        );
+        let turns = &s.route.as_ref().unwrap().turns;
+        assert!((1..=3).contains(&turns.len()), "{seed}: {turns:?}");
+        // The person's script placed on the file's points walks to the destination.
+        let script = s.turn_script(&decisions).unwrap();
+        assert!(script.is_some(), "{seed}: a script");
+        let first = decisions
+            .first_ahead(&map, s.start.x, s.start.y, s.start.yaw_rad)
+            .expect("a point ahead of the start");
+        let mut remaining: Vec<_> = turns.iter().collect();
+        let end = decisions
+            .walk((s.start.x, s.start.y), first, |id| {
+                match remaining.iter().position(|t| t.point == id) {
+                    Some(i) => match remaining.remove(i).side {
+                        sim::leash::Side::Left => occupancy_map::decisions::Choice::Left,
+                        sim::leash::Side::Right => occupancy_map::decisions::Choice::Right,
+                    },
+                    None => occupancy_map::decisions::Choice::Straight,
+                }
+            })
+            .unwrap_or_else(|e| panic!("{seed}: {e}"));
+        let d = s.destination.as_ref().unwrap();
+        assert_eq!(
+            decisions.position(*end.last().unwrap()),
+            Some((d.x, d.y)),
+            "{seed}: the walk ends at the destination"
+        );
+        assert!(
+            goals.iter().any(|g| (g.0 - d.x).hypot(g.1 - d.y) < 1e-9),
+            "{seed}: destination ({}, {}) is one of the file's goals",
+            d.x,
+            d.y
+        );
+        assert!(s.tugs.is_empty() && s.pushes.is_empty(), "no scripted hallway tugs");
+    }
+}
