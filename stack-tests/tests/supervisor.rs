@@ -438,3 +438,66 @@ fn the_learned_stack_runs_the_policy_with_its_own_estimator() {
     }
     assert_eq!(learned.len(), main.len());
 }
+
+/// The floor is named once: every process that reads a map gets the stack's `map`, a
+/// variant changes the building in one line, and a simulation whose scenario walks another
+/// floor is refused by name rather than localising against walls that are not there.
+#[test]
+fn every_map_reading_process_gets_the_stacks_one_map() {
+    let root = workspace_root();
+    for (config, map, readers) in [
+        (
+            "config/sim.toml",
+            "maps/hallway.yaml",
+            &["sim", "localisation", "planner", "intent", "viz", "demo"][..],
+        ),
+        (
+            "config/sim-office.toml",
+            "maps/office.yaml",
+            &["sim", "localisation", "planner", "intent", "viz", "demo"][..],
+        ),
+        (
+            "config/hardware.toml",
+            "maps/hallway.yaml",
+            &["localisation", "planner", "intent", "viz"][..],
+        ),
+    ] {
+        let out = Command::new(bin("supervisor"))
+            .current_dir(&root)
+            .args(["--no-build", "--check", "--config", config])
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&out.stdout).to_string();
+        assert!(out.status.success(), "{config}: {text}");
+        for name in readers {
+            let line = text
+                .lines()
+                .find(|l| l.trim_start().starts_with(&format!("{name}: ")))
+                .unwrap_or_else(|| panic!("{config}: no {name} in\n{text}"));
+            assert!(
+                line.contains(&format!("--map {map}")),
+                "{config}: {name} is not given {map}: {line}"
+            );
+            assert!(!line.contains("{map}"), "{line}");
+        }
+    }
+    // The hallway's scenario on the office's map: refused, both named.
+    let out = Command::new(bin("sim"))
+        .current_dir(&root)
+        .args([
+            "--config",
+            "config/sim/sim.toml",
+            "--map",
+            "maps/office.yaml",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(
+        err.contains("hallway.yaml")
+            && err.contains("maps/office.yaml")
+            && err.contains("scenario"),
+        "{err}"
+    );
+}

@@ -231,7 +231,9 @@ impl DecisionMap {
             file: path.into(),
             reason: e.to_string(),
         })?;
-        Ok(raw.map.map(|m| path.parent().unwrap_or(Path::new(".")).join(m)))
+        Ok(raw
+            .map
+            .map(|m| path.parent().unwrap_or(Path::new(".")).join(m)))
     }
 
     /// Loads and checks a decision-point file against its map.

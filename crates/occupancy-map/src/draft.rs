@@ -170,9 +170,9 @@ fn thin(mask: &mut [bool], w: usize, h: usize) {
                     }
                     // North 0, east 2, south 4, west 6.
                     let ok = if pass == 0 {
-                        !(p[0] && p[2] && p[4]) && !(p[2] && p[4] && p[6])
+                        !(p[2] && p[4] && (p[0] || p[6]))
                     } else {
-                        !(p[0] && p[2] && p[6]) && !(p[0] && p[4] && p[6])
+                        !(p[0] && p[6] && (p[2] || p[4]))
                     };
                     if ok {
                         remove.push(r as usize * w + c as usize);
@@ -238,7 +238,11 @@ impl FloorGraph {
             .collect();
         thin(&mut skel, w, h);
         let on = |c: i64, r: i64| {
-            c >= 0 && r >= 0 && (c as usize) < w && (r as usize) < h && skel[r as usize * w + c as usize]
+            c >= 0
+                && r >= 0
+                && (c as usize) < w
+                && (r as usize) < h
+                && skel[r as usize * w + c as usize]
         };
         let degree = |c: i64, r: i64| {
             NEIGHBOURS
@@ -271,7 +275,8 @@ impl FloorGraph {
                     for dr in -2..=2 {
                         for dc in -2..=2 {
                             let q = (mc + dc, mr + dr);
-                            if on(q.0, q.1) && degree(q.0, q.1) != 2 && !cluster_of.contains_key(&q) {
+                            if on(q.0, q.1) && degree(q.0, q.1) != 2 && !cluster_of.contains_key(&q)
+                            {
                                 cluster_of.insert(q, id);
                                 members.push(q);
                             }
@@ -286,7 +291,10 @@ impl FloorGraph {
             .iter()
             .map(|m| {
                 let n = m.len() as f64;
-                let (sx, sy) = m.iter().map(|&p| world(p)).fold((0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
+                let (sx, sy) = m
+                    .iter()
+                    .map(|&p| world(p))
+                    .fold((0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
                 let best = m
                     .iter()
                     .map(|&(c, r)| field.at_cell(c, r))
@@ -450,8 +458,11 @@ impl FloorGraph {
             }
         }
         // Places no way reaches any more are dropped, the ways renumbered.
-        let used: Vec<usize> = (0..self.places.len()).filter(|&p| self.degree(p) > 0).collect();
-        let renumber: HashMap<usize, usize> = used.iter().enumerate().map(|(n, &p)| (p, n)).collect();
+        let used: Vec<usize> = (0..self.places.len())
+            .filter(|&p| self.degree(p) > 0)
+            .collect();
+        let renumber: HashMap<usize, usize> =
+            used.iter().enumerate().map(|(n, &p)| (p, n)).collect();
         self.places = used.iter().map(|&p| self.places[p].clone()).collect();
         for w in &mut self.ways {
             w.from = renumber[&w.from];
@@ -507,8 +518,8 @@ impl FloorGraph {
                 let h2 = (c.1 - b.1).atan2(c.0 - b.0);
                 let turn = crate::wrap_angle(h2 - h1).abs().to_degrees();
                 // A bend at the very end of a way is the junction's own shape.
-                let far_enough = path_length(&simple[..=i]) > 1.0
-                    && path_length(&simple[i..]) > 1.0;
+                let far_enough =
+                    path_length(&simple[..=i]) > 1.0 && path_length(&simple[i..]) > 1.0;
                 // In a room the thinned line wanders; a corner is a corridor's.
                 let corridor = clearance(b.0, b.1) <= cfg.corner_max_clearance_m;
                 if turn > cfg.corner_deg && far_enough && corridor {
@@ -552,7 +563,13 @@ impl FloorGraph {
                 (PlaceKind::Corner, _) => PlaceKind::Corner,
                 _ => {
                     let door = self.ways.iter().any(|w| {
-                        let other = if w.from == p { w.to } else if w.to == p { w.from } else { return false };
+                        let other = if w.from == p {
+                            w.to
+                        } else if w.to == p {
+                            w.from
+                        } else {
+                            return false;
+                        };
                         w.min_clearance_m < cfg.door_clearance_m && self.degree(other) == 1
                     });
                     if door {
@@ -670,7 +687,11 @@ impl Draft {
                             "{GAP}: {:.0} degrees {} of the way in: check the side{}",
                             rel.abs(),
                             if rel >= 0.0 { "left" } else { "right" },
-                            if slot.is_some() { " (two exits fell on it)" } else { "" }
+                            if slot.is_some() {
+                                " (two exits fell on it)"
+                            } else {
+                                ""
+                            }
                         );
                     }
                     if slot.is_none() {
@@ -718,7 +739,9 @@ impl Draft {
             match (e.point, e.goal) {
                 (Some(id), _) if e.name.is_empty() => format!("{{ point: {id} }}"),
                 (Some(id), _) => format!("{{ point: {id}, name: \"{}\" }}", e.name),
-                (None, Some((x, y))) => format!("{{ goal: [{x:.2}, {y:.2}], name: \"{}\" }}", e.name),
+                (None, Some((x, y))) => {
+                    format!("{{ goal: [{x:.2}, {y:.2}], name: \"{}\" }}", e.name)
+                }
                 _ => "{}".into(),
             }
         };
@@ -745,7 +768,11 @@ impl Draft {
                     heading += 360.0;
                 }
                 let _ = writeln!(s, "      - heading_deg: {:.0}", heading + 0.0);
-                for (key, e) in [("straight", &a.straight), ("left", &a.left), ("right", &a.right)] {
+                for (key, e) in [
+                    ("straight", &a.straight),
+                    ("left", &a.left),
+                    ("right", &a.right),
+                ] {
                     if let Some(e) = e {
                         let _ = writeln!(s, "        {key}: {}", fmt_exit(e));
                     }
@@ -788,7 +815,10 @@ mod tests {
         assert_eq!(d.points.len(), 1, "{:?}", d.points);
         let p = &d.points[0];
         assert_eq!(p.kind, PlaceKind::Junction);
-        assert!((p.x_m - 5.0).abs() < 0.3 && (p.y_m - 5.0).abs() < 0.3, "{p:?}");
+        assert!(
+            (p.x_m - 5.0).abs() < 0.3 && (p.y_m - 5.0).abs() < 0.3,
+            "{p:?}"
+        );
         assert_eq!(p.arrivals.len(), 3, "{p:?}");
         // Arriving from the stem (heading north): left is west, right is east, no straight.
         let north = p
@@ -830,8 +860,15 @@ mod tests {
         assert_eq!(d.points.len(), 1, "{:?}", d.points);
         let p = &d.points[0];
         assert_eq!(p.kind, PlaceKind::Corner);
-        assert!((p.x_m - 6.0).abs() < 0.5 && (p.y_m - 1.0).abs() < 0.5, "{p:?}");
-        let east = p.arrivals.iter().find(|a| a.heading_deg.abs() < 20.0).unwrap();
+        assert!(
+            (p.x_m - 6.0).abs() < 0.5 && (p.y_m - 1.0).abs() < 0.5,
+            "{p:?}"
+        );
+        let east = p
+            .arrivals
+            .iter()
+            .find(|a| a.heading_deg.abs() < 20.0)
+            .unwrap();
         assert_eq!(east.left, east.straight, "the corner's only way, by either");
         assert!(east.right.is_none());
     }

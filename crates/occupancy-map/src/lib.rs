@@ -9,8 +9,8 @@
 
 pub mod costmap;
 pub mod decisions;
-pub mod draft;
 mod distance;
+pub mod draft;
 mod image;
 
 use std::path::{Path, PathBuf};

@@ -641,12 +641,18 @@ mod tests {
         std::fs::write(d.join("hallway.yaml"), "image: hallway.pgm\n").unwrap();
         std::fs::write(d.join("base.toml"), base).unwrap();
         let c = load_stack(&d.join("base.toml")).unwrap();
-        assert_eq!(c.services[0].args[1], d.join("hallway.yaml").display().to_string());
+        assert_eq!(
+            c.services[0].args[1],
+            d.join("hallway.yaml").display().to_string()
+        );
         assert_eq!(c.services[1].args, ["--config", "b.toml"], "untouched");
         // A variant changes the floor in one line.
         std::fs::write(
             d.join("office.toml"),
-            format!("extends = 'base.toml'\n[stack]\nmap = '{}'\n", map.display()),
+            format!(
+                "extends = 'base.toml'\n[stack]\nmap = '{}'\n",
+                map.display()
+            ),
         )
         .unwrap();
         let c = load_stack(&d.join("office.toml")).unwrap();
@@ -658,14 +664,20 @@ mod tests {
         )
         .unwrap();
         let e = load_stack(&d.join("nomap.toml")).unwrap_err().to_string();
-        assert!(e.contains("service[0].args") && e.contains("[stack]"), "{e}");
+        assert!(
+            e.contains("service[0].args") && e.contains("[stack]"),
+            "{e}"
+        );
         std::fs::write(
             d.join("missing.toml"),
             "extends = 'base.toml'\n[stack]\nmap = 'no/such/map.yaml'\n",
         )
         .unwrap();
         let e = load_stack(&d.join("missing.toml")).unwrap_err().to_string();
-        assert!(e.contains("stack.map") && e.contains("no/such/map.yaml"), "{e}");
+        assert!(
+            e.contains("stack.map") && e.contains("no/such/map.yaml"),
+            "{e}"
+        );
         let _ = std::fs::remove_dir_all(d);
     }
 

@@ -104,9 +104,8 @@ fn run(cli: Cli) -> Result<ExitCode> {
             };
             let yaml = draft.to_yaml(&map_name);
             match &output {
-                Some(out) => {
-                    std::fs::write(out, &yaml).with_context(|| format!("writing {}", out.display()))?
-                }
+                Some(out) => std::fs::write(out, &yaml)
+                    .with_context(|| format!("writing {}", out.display()))?,
                 None => print!("{yaml}"),
             }
             if let Some(svg) = &picture {
@@ -199,7 +198,11 @@ fn report(d: &DecisionMap) -> String {
         for a in &p.arrivals {
             arrivals += 1;
             let mut exits = Vec::new();
-            for (label, c) in [("left", Choice::Left), ("straight", Choice::Straight), ("right", Choice::Right)] {
+            for (label, c) in [
+                ("left", Choice::Left),
+                ("straight", Choice::Straight),
+                ("right", Choice::Right),
+            ] {
                 if let Some(e) = a.exit(c) {
                     exits.push(format!("{label} -> {}", target(e.target)));
                     match e.target {
@@ -214,7 +217,11 @@ fn report(d: &DecisionMap) -> String {
                     }
                 }
             }
-            let waits = if a.straight.is_none() { " (no tug: waits for one)" } else { "" };
+            let waits = if a.straight.is_none() {
+                " (no tug: waits for one)"
+            } else {
+                ""
+            };
             let _ = writeln!(
                 s,
                 "  arriving at {:>4.0} deg: {}{waits}",

@@ -48,7 +48,10 @@ pub fn draw(map: &OccupancyMap, graph: &FloorGraph, draft: &Draft) -> String {
         }
         for w in &graph.ways {
             let pts: Vec<(i32, i32)> = w.path.iter().map(|&(x, y)| px(x, y)).collect();
-            let _ = root.draw(&PathElement::new(pts, RGBColor(40, 110, 220).stroke_width(2)));
+            let _ = root.draw(&PathElement::new(
+                pts,
+                RGBColor(40, 110, 220).stroke_width(2),
+            ));
         }
         for p in graph.places.iter().filter(|p| p.kind == PlaceKind::End) {
             let (cx, cy) = px(p.x_m, p.y_m);

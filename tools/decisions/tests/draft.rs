@@ -52,7 +52,12 @@ fn the_draft_finds_the_hallways_hand_made_points() {
         draft
             .points
             .iter()
-            .map(|p| (p.id, p.kind, (p.x_m * 10.0).round() / 10.0, (p.y_m * 10.0).round() / 10.0))
+            .map(|p| (
+                p.id,
+                p.kind,
+                (p.x_m * 10.0).round() / 10.0,
+                (p.y_m * 10.0).round() / 10.0
+            ))
             .collect::<Vec<_>>()
     );
     // And not a junction at every wobble: no more than half as many again as a person drew.
@@ -93,7 +98,11 @@ fn a_draft_fails_the_check_until_its_gaps_are_filled_then_passes() {
             "--picture",
             svg.to_str().unwrap(),
         ]);
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let text = std::fs::read_to_string(&out_file).unwrap();
         assert!(text.contains(GAP), "{text}");
         assert!(std::fs::read_to_string(&svg).unwrap().contains("<svg"));
@@ -102,7 +111,10 @@ fn a_draft_fails_the_check_until_its_gaps_are_filled_then_passes() {
         let check = decisions(&["check", out_file.to_str().unwrap()]);
         let said = String::from_utf8_lossy(&check.stdout);
         assert_eq!(check.status.code(), Some(1), "{said}");
-        assert!(said.contains("FAILED") && said.contains("fill in"), "{said}");
+        assert!(
+            said.contains("FAILED") && said.contains("fill in"),
+            "{said}"
+        );
 
         std::fs::write(&out_file, filled(&text)).unwrap();
         let check = decisions(&["check", out_file.to_str().unwrap()]);
@@ -132,9 +144,17 @@ fn the_shipped_files_pass_the_check_and_a_broken_one_is_named() {
     )
     .unwrap();
     let map = root().join("maps/office.yaml");
-    let out = decisions(&["check", broken.to_str().unwrap(), "--map", map.to_str().unwrap()]);
+    let out = decisions(&[
+        "check",
+        broken.to_str().unwrap(),
+        "--map",
+        map.to_str().unwrap(),
+    ]);
     let said = String::from_utf8_lossy(&out.stdout);
     assert_eq!(out.status.code(), Some(1), "{said}");
-    assert!(said.contains("points[0].position") && said.contains("not free"), "{said}");
+    assert!(
+        said.contains("points[0].position") && said.contains("not free"),
+        "{said}"
+    );
     let _ = std::fs::remove_dir_all(dir);
 }

@@ -409,7 +409,11 @@ pub fn draw_on_map(
         }
         let mut s = template.clone();
         s.name = format!("drawn on {}", map_path.display());
-        s.map = Some(map_path.canonicalize().unwrap_or_else(|_| map_path.to_path_buf()));
+        s.map = Some(
+            map_path
+                .canonicalize()
+                .unwrap_or_else(|_| map_path.to_path_buf()),
+        );
         s.source = map_path.to_path_buf();
         s.seed = seed;
         s.start.x = plan.start.x_m;
@@ -472,9 +476,7 @@ pub fn evaluate(
                     s
                 }
                 Walks::Variants => draw_variant(base, w.map, w.decisions, seed + k as u64),
-                Walks::OnMap(path) => {
-                    draw_on_map(base, path, w.map, w.decisions, seed + k as u64)?
-                }
+                Walks::OnMap(path) => draw_on_map(base, path, w.map, w.decisions, seed + k as u64)?,
             };
             run_demo(w, &s, limit_s)
         },

@@ -133,6 +133,9 @@ fn walks_drawn_on_another_map_follow_its_decision_points_to_a_goal() {
             d.x,
             d.y
         );
-        assert!(s.tugs.is_empty() && s.pushes.is_empty(), "no scripted hallway tugs");
+        assert!(
+            s.tugs.is_empty() && s.pushes.is_empty(),
+            "no scripted hallway tugs"
+        );
     }
 }

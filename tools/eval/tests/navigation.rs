@@ -10,7 +10,8 @@ use planner::config::PlannerConfig;
 #[test]
 fn guided_routes_reach_their_end_without_touching_anything() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let (map, decisions) = load_world(&root.join("maps/hallway.yaml")).expect("hallway and its decision points");
+    let (map, decisions) =
+        load_world(&root.join("maps/hallway.yaml")).expect("hallway and its decision points");
     let planner: PlannerConfig =
         ipc_runtime::config::load(&root.join("config/planner.toml")).expect("config/planner.toml");
     let model = eval::force_tolerance::model();
