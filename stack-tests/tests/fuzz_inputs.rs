@@ -79,6 +79,9 @@ fn config_files_never_panic_and_errors_name_the_file() {
     target::<train::policy_env::PolicyEnvConfig>("config/train/policy.toml");
     target::<train::ppo::PpoConfig>("config/train/ppo.toml");
     target::<viz::config::VizConfig>("config/viz.toml");
+    target::<voice::VoiceConfig>("config/voice.toml");
+    target::<voice::Phrases>("config/voice/phrases.toml");
+    target::<sim::scenario::Scenario>("config/scenarios/office-demo.toml");
 }
 
 #[test]
@@ -175,20 +178,18 @@ fn maps_never_panic_and_errors_name_the_file() {
 
 #[test]
 fn decision_points_never_panic_and_errors_name_the_file() {
-    let map = occupancy_map::OccupancyMap::load(&repo().join("maps/hallway.yaml")).unwrap();
-    let path = repo().join("maps/hallway.decisions.yaml");
-    let parse = |b: &[u8]| {
-        occupancy_map::decisions::DecisionMap::parse(&path, &String::from_utf8_lossy(b), &map)
-            .map(|_| ())
-            .map_err(|e| e.to_string())
-    };
-    check(
-        "maps/hallway.decisions.yaml",
-        &[read("maps/hallway.decisions.yaml")],
-        &mut textual,
-        &parse,
-        &names(&path),
-    );
+    for name in ["hallway", "office"] {
+        let map =
+            occupancy_map::OccupancyMap::load(&repo().join(format!("maps/{name}.yaml"))).unwrap();
+        let rel = format!("maps/{name}.decisions.yaml");
+        let path = repo().join(&rel);
+        let parse = |b: &[u8]| {
+            occupancy_map::decisions::DecisionMap::parse(&path, &String::from_utf8_lossy(b), &map)
+                .map(|_| ())
+                .map_err(|e| e.to_string())
+        };
+        check(&rel, &[read(&rel)], &mut textual, &parse, &names(&path));
+    }
 }
 
 /// The A1's UDP packets: mutated as they come (the CRC catches most), and mutated with the CRC

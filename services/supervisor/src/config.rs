@@ -261,14 +261,6 @@ impl Validate for StackConfig {
             1000.0,
         );
         check_policy(problems, "restart", &self.restart);
-        if let Some(map) = &self.stack.map {
-            if !Path::new(map).is_file() {
-                problems.push(Invalid::new(
-                    "stack.map",
-                    format!("`{map}` is not a file (paths are relative to the working directory)"),
-                ));
-            }
-        }
         let mut seen = std::collections::HashSet::new();
         for (i, s) in self.services.iter().enumerate() {
             let key = format!("service[{i}]");
@@ -331,7 +323,7 @@ pub fn load_stack(path: &Path) -> Result<StackConfig, ConfigError> {
     if !table.contains_key("extends") {
         // Plain: parsed from the text, so that errors carry their line.
         let config: StackConfig = ipc_runtime::config::parse(path, &text)?;
-        return Ok(config.with_map_substituted());
+        return config.with_map_substituted(path);
     }
     let mut chain = vec![path.to_path_buf()];
     let merged = extend(path, table, &mut chain)?;
@@ -346,13 +338,27 @@ pub fn load_stack(path: &Path) -> Result<StackConfig, ConfigError> {
             line: None,
             message: format!("{} (extending {bases})", e.to_string().trim_end()),
         })?;
-    validated(path, config).map(StackConfig::with_map_substituted)
+    validated(path, config)?.with_map_substituted(path)
 }
 
 impl StackConfig {
     /// Every `{map}` in the services' args replaced by `[stack] map` (validation has made
-    /// sure there is one wherever it is used).
-    fn with_map_substituted(mut self) -> Self {
+    /// sure there is one wherever it is used), once the map is known to be there: a stack
+    /// started on a missing floor would only fail service by service.
+    fn with_map_substituted(mut self, path: &Path) -> Result<Self, ConfigError> {
+        if let Some(map) = &self.stack.map {
+            if !Path::new(map).is_file() {
+                return Err(ConfigError::Invalid {
+                    path: path.into(),
+                    problems: vec![Invalid::new(
+                        "stack.map",
+                        format!(
+                            "`{map}` is not a file (paths are relative to the working directory)"
+                        ),
+                    )],
+                });
+            }
+        }
         if let Some(map) = self.stack.map.clone() {
             for s in &mut self.services {
                 for a in &mut s.args {
@@ -360,7 +366,7 @@ impl StackConfig {
                 }
             }
         }
-        self
+        Ok(self)
     }
 }
 
