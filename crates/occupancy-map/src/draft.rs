@@ -116,6 +116,8 @@ pub struct DraftArrival {
 pub struct DraftPoint {
     pub id: u32,
     pub kind: PlaceKind,
+    /// What the draft left out at this point, for the person filling it in.
+    pub notes: Vec<String>,
     pub x_m: f64,
     pub y_m: f64,
     pub radius_m: f64,
@@ -126,7 +128,7 @@ pub struct DraftPoint {
 #[derive(Debug, Clone, Default)]
 pub struct Draft {
     pub points: Vec<DraftPoint>,
-    /// Exits the draft could not place on a side, named in the file.
+    /// Exits the draft could not place on a side, and ways it left out, named in the file.
     pub unsure_exits: usize,
 }
 
@@ -651,10 +653,23 @@ impl Draft {
                     }
                 }
             };
-            let mut arrivals = Vec::new();
+            let mut arrivals: Vec<DraftArrival> = Vec::new();
+            let mut notes = Vec::new();
             for (i, &(arm, _)) in arms.iter().enumerate() {
                 // Arriving along this arm: travelling opposite to it.
                 let heading = crate::wrap_angle(arm + std::f64::consts::PI);
+                // Two ways in within 30 degrees cannot be told apart by the heading.
+                if arrivals.iter().any(|b| {
+                    crate::wrap_angle(b.heading_deg.to_radians() - heading).abs()
+                        < 30f64.to_radians()
+                }) {
+                    unsure += 1;
+                    notes.push(format!(
+                        "a way in at {:.0} degrees is within 30 of another and was left out",
+                        heading.to_degrees()
+                    ));
+                    continue;
+                }
                 let mut a = DraftArrival {
                     heading_deg: heading.to_degrees().round(),
                     left: None,
@@ -671,6 +686,25 @@ impl Draft {
                     .collect();
                 for &(rel, other) in &others {
                     let mut exit = exit_to(other);
+                    // The loader judges a side by where the exit leads; a way that bends back
+                    // across the heading needs a point on it, or a person's judgement.
+                    let (tx, ty) = (g.places[other].x_m, g.places[other].y_m);
+                    let to_target =
+                        crate::wrap_angle((ty - place.y_m).atan2(tx - place.x_m) - heading)
+                            .to_degrees();
+                    let side_ok = rel.abs() <= 30.0
+                        || (rel > 0.0 && to_target > 10.0 && to_target < 170.0)
+                        || (rel < 0.0 && to_target < -10.0 && to_target > -170.0);
+                    if !side_ok && rel.abs() < 170.0 {
+                        unsure += 1;
+                        notes.push(format!(
+                            "arriving at {:.0} degrees, a way {:.0} degrees {} bends to ({tx:.1}, {ty:.1}) on the other side and was left out",
+                            heading.to_degrees(),
+                            rel.abs(),
+                            if rel > 0.0 { "left" } else { "right" }
+                        ));
+                        continue;
+                    }
                     let slot = if rel.abs() <= 30.0 {
                         &mut a.straight
                     } else if rel > 0.0 && rel < 170.0 {
@@ -709,6 +743,7 @@ impl Draft {
             points.push(DraftPoint {
                 id: id_of[&p],
                 kind: place.kind,
+                notes,
                 x_m: place.x_m,
                 y_m: place.y_m,
                 radius_m: match place.kind {
@@ -753,9 +788,10 @@ impl Draft {
                 PlaceKind::End => "end",
             };
             let _ = writeln!(s, "  - id: {}", p.id);
+            let notes: String = p.notes.iter().map(|n| format!("; {n}")).collect();
             let _ = writeln!(
                 s,
-                "    name: \"{GAP}: {kind} at ({:.1}, {:.1})\"",
+                "    name: \"{GAP}: {kind} at ({:.1}, {:.1}){notes}\"",
                 p.x_m, p.y_m
             );
             let _ = writeln!(s, "    position: [{:.2}, {:.2}]", p.x_m, p.y_m);

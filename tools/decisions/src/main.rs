@@ -118,7 +118,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 .filter(|p| p.kind == occupancy_map::draft::PlaceKind::End)
                 .count();
             eprintln!(
-                "decisions draft: {} points ({} junctions, {} doorways, {} corners), {goals} goals, {} ways on {}; {} exits with an unsure side; fill in every `{GAP}`, then `decisions check`",
+                "decisions draft: {} points ({} junctions, {} doorways, {} corners), {goals} goals, {} ways on {}; {} exits of unsure side or left out (named in the file); fill in every `{GAP}`, then `decisions check`",
                 draft.points.len(),
                 count(&draft, occupancy_map::draft::PlaceKind::Junction),
                 count(&draft, occupancy_map::draft::PlaceKind::Door),

@@ -158,3 +158,42 @@ fn the_shipped_files_pass_the_check_and_a_broken_one_is_named() {
     );
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// The ROS 2 navigation stack's own maps (public field data, not drawn by us): open
+/// warehouses with racks, where the draft proposes many points. Whatever it proposes must pass
+/// the check once the marked gaps are filled.
+#[test]
+fn drafts_of_the_nav2_maps_pass_the_check_once_filled() {
+    for name in ["depot", "warehouse", "tb3_sandbox"] {
+        let Some(map) = shared_data::file_or_skip(
+            &format!("maps/{name}.yaml"),
+            "drafts_of_the_nav2_maps_pass_the_check_once_filled",
+        ) else {
+            return;
+        };
+        let out_dir = scratch(name);
+        let out_file = out_dir.join(format!("{name}.decisions.yaml"));
+        let out = decisions(&[
+            "draft",
+            map.to_str().unwrap(),
+            "--output",
+            out_file.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let text = std::fs::read_to_string(&out_file).unwrap();
+        std::fs::write(&out_file, filled(&text)).unwrap();
+        let check = decisions(&[
+            "check",
+            out_file.to_str().unwrap(),
+            "--map",
+            map.to_str().unwrap(),
+        ]);
+        let said = String::from_utf8_lossy(&check.stdout);
+        assert!(check.status.success(), "{name}: {said}");
+        let _ = std::fs::remove_dir_all(out_dir);
+    }
+}
