@@ -1498,6 +1498,9 @@ fn run(cli: Cli) -> Result<()> {
             println!("eval localisation: {} ({} x {} cells of {} m), {routes} routes of {route_m} m per start", map.display(), m.width, m.height, m.resolution_m);
             let (mut errs, mut yaws, mut times, mut particles) =
                 (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+            // The worst route, not only the pooled error: one drifting route in five is what
+            // a building with a long corridor does, and a mean hides it.
+            let mut worst: Option<(u64, f64, f64)> = None;
             for k in 0..if global_only { 0 } else { routes } {
                 let s = seed + k;
                 let route = Route::random(&m, s, route_m, None);
@@ -1513,12 +1516,18 @@ fn run(cli: Cli) -> Result<()> {
                     "  known start, route {k}: {:>5.1} m  rmse {:.3} m  p95 {:.3} m  max {:.3} m  yaw rmse {:.2} deg  particles {}",
                     r.travelled_m, r.rmse_m(), r.p95_m(), r.max_m(), r.yaw_rmse_deg(), r.final_particles
                 );
+                if worst.is_none_or(|w| r.rmse_m() > w.1) {
+                    worst = Some((k, r.rmse_m(), r.max_m()));
+                }
                 errs.extend(r.position_errors_m.iter().copied());
                 yaws.extend(r.yaw_errors_rad.iter().copied());
                 times.extend(r.update_times_ms.iter().copied());
                 particles.push(r.final_particles as f64);
             }
             let mut converged = Vec::new();
+            // A filter that says it has converged on a wrong pose is worse than one that
+            // says it does not know: counted apart (after convergence, an RMSE over 0.5 m).
+            let mut converged_wrong = 0;
             for k in 0..routes {
                 let s = seed + 1000 + k;
                 let route = Route::random(&m, s, 40.0, None);
@@ -1537,6 +1546,9 @@ fn run(cli: Cli) -> Result<()> {
                         .unwrap_or_else(|| "never (40 m)".into()),
                     r.rmse_m()
                 );
+                if r.converged_after_m.is_some() && r.rmse_m() > 0.5 {
+                    converged_wrong += 1;
+                }
                 converged.push(r.converged_after_m.unwrap_or(f64::INFINITY));
             }
             let rms =
@@ -1546,14 +1558,20 @@ fn run(cli: Cli) -> Result<()> {
                 "global localisation: {within10} of {routes} converged within 10 m; median {:.1} m",
                 percentile(&converged, 50.0)
             );
+            if let Some((k, rmse, max)) = worst {
+                println!("worst known-start route: {k}, rmse {rmse:.3} m, max {max:.3} m");
+            }
+            let unconverged = converged.iter().filter(|d| !d.is_finite()).count();
             println!(
-                "localisation map={name} particles={:.0} rmse_m={:.3} p95_m={:.3} yaw_rmse_deg={:.2} update_ms_median={:.2} update_ms_p99={:.2}",
+                "localisation map={name} particles={:.0} rmse_m={:.3} p95_m={:.3} worst_route_rmse_m={:.3} yaw_rmse_deg={:.2} update_ms_median={:.2} update_ms_p99={:.2} global_converged={} global_wrong={converged_wrong} global_never={unconverged}",
                 percentile(&particles, 50.0),
                 rms(&errs),
                 percentile(&errs, 95.0),
+                worst.map_or(f64::NAN, |w| w.1),
                 rms(&yaws).to_degrees(),
                 percentile(&times, 50.0),
-                percentile(&times, 99.0)
+                percentile(&times, 99.0),
+                converged.len() - unconverged
             );
         }
     }

@@ -172,6 +172,13 @@ pub fn parse_csv(file: &str, text: &str) -> Result<Vec<Cell>, CsvError> {
                 .filter(|x| x.is_finite())
                 .ok_or_else(|| err(line, format!("`{v}` is not a number")))
         };
+        // A cell where every trial fell has no drift to average: its CSV says NaN.
+        let drift = |k: usize| -> Result<f64, CsvError> {
+            match get(k)? {
+                "NaN" => Ok(f64::NAN),
+                _ => num(k),
+            }
+        };
         let condition = <sim::Condition as clap::ValueEnum>::from_str(get(1)?, false)
             .map_err(|e| err(line, format!("condition: {e}")))?;
         let pushes = <PushKind as clap::ValueEnum>::from_str(get(2)?, false)
@@ -187,8 +194,8 @@ pub fn parse_csv(file: &str, text: &str) -> Result<Vec<Cell>, CsvError> {
             trials,
             fell_contact: count(num(4)?),
             fell_tilt: count(num(5)?),
-            drift_mean_m: num(6)?,
-            drift_sd_m: num(7)?,
+            drift_mean_m: drift(6)?,
+            drift_sd_m: drift(7)?,
             peak_roll_mean_rad: num(8)?,
             peak_pitch_mean_rad: num(9)?,
             peak_roll_max_rad: num(10)?,
@@ -405,6 +412,22 @@ mod tests {
             );
             assert!((a.drift_mean_m - b.drift_mean_m).abs() < 1e-4);
         }
+        // Every trial fallen: no drift, and the cell still reads back.
+        let mut all_fell = cell("learned", sim::Condition::Payload, PushKind::Paper, 100);
+        all_fell.drift_mean_m = f64::NAN;
+        all_fell.drift_sd_m = f64::NAN;
+        let back = parse_csv("cells.csv", &csv(&[all_fell])).expect("NaN drift parses");
+        assert!(back[0].drift_mean_m.is_nan() && back[0].fell_tilt == 100);
+        let text = csv(&cells);
+        let mut rows: Vec<String> = text.lines().map(String::from).collect();
+        let mut fields: Vec<&str> = rows[1].split(',').collect();
+        fields[12] = "NaN"; // peak_roll_mean_rad
+        rows[1] = fields.join(",");
+        let e = parse_csv("cells.csv", &rows.join("\n"))
+            .map(|_| ())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("NaN"), "NaN only where drift is: {e}");
         let bad = csv(&cells).replace("ideal", "moon");
         let e = parse_csv("cells.csv", &bad).unwrap_err().to_string();
         assert!(
