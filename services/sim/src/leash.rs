@@ -22,6 +22,12 @@ pub struct PersonConfig {
     /// Handle attachment on the trunk (body frame) and the height of the person's hand.
     pub handle_m: [f64; 3],
     pub hand_height_m: f64,
+    /// The handler's body, a circle of this radius (m; [`HANDLER_HALF_WIDTH_M`] for a
+    /// person's shoulders): walls, boxes and standing people stop it, and the leash pulls
+    /// the robot back when they do. 0 (the default until the planner keeps the pair clear):
+    /// a point that passes through walls. The referee measures the handler's clearance with
+    /// the shoulders' width either way.
+    pub body_radius_m: f64,
 }
 
 impl Default for PersonConfig {
@@ -35,6 +41,7 @@ impl Default for PersonConfig {
             max_force_n: 60.0,
             handle_m: [-0.13, 0.0, 0.06],
             hand_height_m: 0.9,
+            body_radius_m: 0.0,
         }
     }
 }
@@ -55,6 +62,7 @@ impl ipc_runtime::config::Validate for PersonConfig {
         for (k, v) in [
             ("stiffness_n_per_m", self.stiffness_n_per_m),
             ("damping_n_s_per_m", self.damping_n_s_per_m),
+            ("body_radius_m", self.body_radius_m),
         ] {
             if v.is_nan() || v < 0.0 {
                 p.push(Invalid::new(k, format!("{v} must not be negative")));
@@ -160,6 +168,63 @@ impl TurnScript {
     }
 }
 
+/// Half a handler's shoulders (about 0.45 m across): the body walls stop, and the width the
+/// referee measures the handler's clearance with.
+pub const HANDLER_HALF_WIDTH_M: f64 = 0.225;
+
+/// What stops the handler's body: the map's walls and the scenario's boxes and cylinders.
+pub struct Surroundings {
+    walls_and_boxes: occupancy_map::costmap::Costmap,
+    /// Standing people and pillars: (x, y, radius).
+    cylinders: Vec<(f64, f64, f64)>,
+}
+
+impl Surroundings {
+    pub fn new(map: &occupancy_map::OccupancyMap, obstacles: &[crate::world::Obstacle]) -> Self {
+        let cylinders = obstacles
+            .iter()
+            .filter_map(|o| match *o {
+                crate::world::Obstacle::Cylinder { x, y, radius, .. } => Some((x, y, radius)),
+                _ => None,
+            })
+            .collect();
+        Self {
+            walls_and_boxes: occupancy_map::costmap::Costmap::new(crate::world::with_boxes(
+                map, obstacles,
+            )),
+            cylinders,
+        }
+    }
+
+    /// Distance from (x, y) to the nearest wall, box or cylinder (m).
+    pub fn clearance(&self, x: f64, y: f64) -> f64 {
+        self.cylinders
+            .iter()
+            .map(|&(cx, cy, r)| (x - cx).hypot(y - cy) - r)
+            .fold(self.walls_and_boxes.clearance(x, y), f64::min)
+    }
+
+    /// `p` moved out of anything nearer than `radius`, along the clearance's slope.
+    fn push_out(&self, mut p: Vector2<f64>, radius: f64) -> Vector2<f64> {
+        const H: f64 = 0.05;
+        for _ in 0..4 {
+            let c = self.clearance(p.x, p.y);
+            if c >= radius {
+                break;
+            }
+            let g = Vector2::new(
+                self.clearance(p.x + H, p.y) - self.clearance(p.x - H, p.y),
+                self.clearance(p.x, p.y + H) - self.clearance(p.x, p.y - H),
+            );
+            let Some(dir) = g.try_normalize(1e-9) else {
+                break;
+            };
+            p += dir * (radius - c);
+        }
+        p
+    }
+}
+
 /// The person and their leash.
 pub struct Person {
     pub config: PersonConfig,
@@ -172,6 +237,8 @@ pub struct Person {
     pub tugs_given: u32,
     /// The force applied in the last update (world frame, leash and tug together).
     pub last_force_world_n: Vector3<f64>,
+    /// What stops the body (none: an open floor).
+    pub surroundings: Option<Surroundings>,
 }
 
 impl Person {
@@ -190,6 +257,7 @@ impl Person {
             route: None,
             tugs_given: 0,
             last_force_world_n: Vector3::zeros(),
+            surroundings: None,
         }
     }
 
@@ -244,7 +312,16 @@ impl Person {
         let want = dist - c.leash_length_m * 0.95;
         if want > 0.0 {
             let step = want.min(c.walking_speed_m_s * dt);
-            self.position += to_handle / dist * step;
+            let mut next = self.position + to_handle / dist * step;
+            if let (Some(world), true) = (&self.surroundings, c.body_radius_m > 0.0) {
+                // Walls and boxes stop the body; it slides along them.
+                next = world.push_out(next, c.body_radius_m);
+                if world.clearance(next.x, next.y) < c.body_radius_m - 0.02 {
+                    // Wedged (a corner the slide cannot clear): the handler stays put.
+                    next = self.position;
+                }
+            }
+            self.position = next;
         }
         let hand = Vector3::new(self.position.x, self.position.y, c.hand_height_m);
         let leash = hand - handle;
@@ -264,5 +341,45 @@ impl Person {
             robot.add_force_at_trunk_point(force, Vector3::from(c.handle_m));
         }
         force
+    }
+}
+
+#[cfg(test)]
+mod body_tests {
+    use super::*;
+
+    /// Free floor west of x = 2 m, a wall from there (0.1 m cells), 4 x 2 m.
+    fn room_with_wall() -> occupancy_map::OccupancyMap {
+        let rows: Vec<String> = (0..20)
+            .map(|_| (0..40).map(|c| if c >= 20 { '#' } else { '.' }).collect())
+            .collect();
+        let refs: Vec<&str> = rows.iter().map(|s| s.as_str()).collect();
+        occupancy_map::OccupancyMap::from_rows(&refs, 0.1, [0.0, 0.0, 0.0])
+    }
+
+    #[test]
+    fn a_wall_stops_the_handlers_body_at_its_shoulders() {
+        let world = Surroundings::new(&room_with_wall(), &[]);
+        let r = HANDLER_HALF_WIDTH_M;
+        // Walked into the wall: out again, the shoulders' half width from its face (x = 2 m;
+        // the field is measured between cell centres, a cell's half either way).
+        let p = world.push_out(Vector2::new(1.95, 1.0), r);
+        assert!(p.x <= 2.0 - r + 0.05 + 1e-9 && p.x >= 2.0 - r - 0.1, "{p}");
+        assert!((p.y - 1.0).abs() < 1e-6, "slid straight out: {p}");
+        // In the open it is left where it is.
+        let q = world.push_out(Vector2::new(1.0, 1.0), r);
+        assert_eq!(q, Vector2::new(1.0, 1.0));
+        // A standing person (a cylinder) is as solid.
+        let world = Surroundings::new(
+            &room_with_wall(),
+            &[crate::world::Obstacle::Cylinder {
+                x: 1.0,
+                y: 1.0,
+                radius: 0.25,
+                height: 1.7,
+            }],
+        );
+        let p = world.push_out(Vector2::new(1.3, 1.0), r);
+        assert!(p.x >= 1.0 + 0.25 + r - 0.06, "{p}");
     }
 }

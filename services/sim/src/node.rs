@@ -121,6 +121,7 @@ impl SimNode {
         let lidar_every_steps = ((1.0 / config.lidar.rate_hz) / dt).round().max(1.0) as u64;
         let person = scenario.person.enabled.then(|| {
             let mut p = Person::behind(&robot, scenario.person);
+            p.surroundings = map.map(|m| crate::leash::Surroundings::new(m, &scenario.obstacles));
             for t in &scenario.tugs {
                 p.tug(*t);
             }

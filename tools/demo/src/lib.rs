@@ -125,6 +125,11 @@ pub struct Summary {
     pub min_clearance_obstacles_m: f64,
     /// ... from the people standing in the way (the scenario's cylinders).
     pub min_clearance_person_m: f64,
+    /// The handler's (the person on the leash) least clearance from walls, boxes and the
+    /// people standing (m; their shoulders' half width taken off).
+    pub min_clearance_handler_m: f64,
+    /// Times the handler's body came against a wall, a box or a standing person.
+    pub handler_contacts: u32,
     pub falls: u32,
     pub collisions: u32,
     pub tugs_given: u32,
@@ -249,6 +254,9 @@ pub struct Referee {
     tugs: Vec<(u64, u8)>,
     was_fallen: bool,
     was_touching: bool,
+    handler_touching: bool,
+    /// The handler's shoulders' half width (whether or not the simulation's walls stop them).
+    handler_radius_m: f64,
     summary: Summary,
     ended: bool,
 }
@@ -298,9 +306,12 @@ impl Referee {
             tugs: Vec::new(),
             was_fallen: false,
             was_touching: false,
+            handler_touching: false,
+            handler_radius_m: sim::leash::HANDLER_HALF_WIDTH_M,
             summary: Summary {
                 min_clearance_obstacles_m: f64::INFINITY,
                 min_clearance_person_m: f64::INFINITY,
+                min_clearance_handler_m: f64::INFINITY,
                 ..Default::default()
             },
             ended: false,
@@ -353,6 +364,20 @@ impl Referee {
                 let d = (fx - px).hypot(fy - py) - pr - k[2];
                 self.summary.min_clearance_person_m = self.summary.min_clearance_person_m.min(d);
             }
+        }
+        if truth.person_present != 0 {
+            let [hx, hy] = truth.person_position_m;
+            let mut c = self.walls_and_boxes.clearance(hx, hy);
+            for &(px, py, pr) in &self.people {
+                c = c.min((hx - px).hypot(hy - py) - pr);
+            }
+            let c = c - self.handler_radius_m;
+            self.summary.min_clearance_handler_m = self.summary.min_clearance_handler_m.min(c);
+            let touching = c <= HANDLER_CONTACT_M;
+            if touching && !self.handler_touching {
+                self.summary.handler_contacts += 1;
+            }
+            self.handler_touching = touching;
         }
         let fallen = truth.fallen != 0;
         if fallen && !self.was_fallen {
@@ -525,12 +550,18 @@ impl Referee {
 
     pub fn summary(&self) -> Summary {
         let mut s = self.summary.clone();
+        if !s.min_clearance_handler_m.is_finite() {
+            s.min_clearance_handler_m = f64::NAN;
+        }
         if !s.min_clearance_person_m.is_finite() {
             s.min_clearance_person_m = f64::NAN;
         }
         s
     }
 }
+
+/// A handler's body this close to a wall, a box or a standing person (m) is against it.
+pub const HANDLER_CONTACT_M: f64 = 0.01;
 
 /// The figures of the last summary line (`demo reached=1 time_s=... falls=0 ...`, as the
 /// binary prints it) in a log that holds it, as key -> value; None without one. For the tools

@@ -176,7 +176,7 @@ fn run(cli: Cli) -> Result<bool> {
         println!("processes restarted mid-walk: {}", restarts.join(", "));
     }
     println!(
-        "demo reached={} time_s={:.1} distance_m={:.1} min_clearance_m={:.3} min_clearance_person_m={:.3} falls={} collisions={} tugs_given={} tugs_detected={} wrong_turns={} late_turns={} restarts={}",
+        "demo reached={} time_s={:.1} distance_m={:.1} min_clearance_m={:.3} min_clearance_person_m={:.3} falls={} collisions={} tugs_given={} tugs_detected={} wrong_turns={} late_turns={} restarts={} handler_contacts={} min_clearance_handler_m={:.3}",
         u8::from(s.reached),
         s.time_s,
         s.distance_m,
@@ -188,7 +188,9 @@ fn run(cli: Cli) -> Result<bool> {
         s.tugs_detected,
         s.wrong_turns,
         s.late_turns,
-        restarts.len()
+        restarts.len(),
+        s.handler_contacts,
+        s.min_clearance_handler_m
     );
     Ok(s.reached)
 }

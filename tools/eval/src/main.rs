@@ -329,6 +329,11 @@ enum Command {
         /// beside some legs, a goal at the end); the scenario gives the person on the leash.
         #[arg(long)]
         map: Option<PathBuf>,
+        /// Give the handler on the leash a body (shoulders 0.45 m wide) that walls, boxes and
+        /// the people standing stop (the scenario's `person.body_radius_m`); their clearance is
+        /// measured with the shoulders' width either way.
+        #[arg(long)]
+        handler_body: bool,
         /// Walk the scenario as written (only the sensor noise differs between runs).
         #[arg(long)]
         as_written: bool,
@@ -422,6 +427,11 @@ enum Command {
         /// With --leash-tugs: tug strength range, N.
         #[arg(long, num_args = 2, value_names = ["MIN", "MAX"], default_values_t = [40.0, 50.0])]
         tug_force_n: Vec<f64>,
+        /// Give the handler on the leash a body (shoulders 0.45 m wide) that walls and boxes
+        /// stop; without it they are a point that passes through walls. Their clearance is
+        /// measured with the shoulders' width either way.
+        #[arg(long)]
+        handler_body: bool,
     },
     Localisation {
         /// Any map_server YAML.
@@ -600,6 +610,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Demo {
             map: map_arg,
+            handler_body,
             runs,
             sim_config,
             scenario,
@@ -649,7 +660,10 @@ fn run(cli: Cli) -> Result<()> {
             let scenario_path = scenario
                 .or_else(|| sim.scenario.clone())
                 .with_context(|| format!("{}: no scenario", sim_config.display()))?;
-            let base = sim::scenario::Scenario::load(&scenario_path)?;
+            let mut base = sim::scenario::Scenario::load(&scenario_path)?;
+            if handler_body {
+                base.person.body_radius_m = sim::leash::HANDLER_HALF_WIDTH_M;
+            }
             anyhow::ensure!(
                 !(as_written && map_arg.is_some()),
                 "--as-written walks the scenario's own map: leave out --map"
@@ -758,14 +772,20 @@ fn run(cli: Cli) -> Result<()> {
                 sum(&|s| s.tugs_acted),
                 sum(&|s| s.tugs_refused)
             );
+            let min_handler = results
+                .iter()
+                .map(|r| r.summary.min_clearance_handler_m)
+                .filter(|v| v.is_finite())
+                .fold(f64::INFINITY, f64::min);
             println!(
-                "demo runs={runs} reached={reached} falls={} collisions={} tugs_given={} tugs_detected={} wrong_turns={} late_turns={}",
+                "demo runs={runs} reached={reached} falls={} collisions={} tugs_given={} tugs_detected={} wrong_turns={} late_turns={} handler_contacts={} min_clearance_handler_m={min_handler:.3}",
                 sum(&|s| s.falls),
                 sum(&|s| s.collisions),
                 sum(&|s| s.tugs_given),
                 sum(&|s| s.tugs_detected),
                 sum(&|s| s.wrong_turns),
-                sum(&|s| s.late_turns)
+                sum(&|s| s.late_turns),
+                sum(&|s| s.handler_contacts)
             );
         }
         Command::Navigation {
@@ -780,6 +800,7 @@ fn run(cli: Cli) -> Result<()> {
             amcl,
             leash_tugs,
             tug_force_n,
+            handler_body,
         } => {
             use eval::navigation as nav;
             anyhow::ensure!(
@@ -826,6 +847,11 @@ fn run(cli: Cli) -> Result<()> {
                 trace,
                 amcl: amcl_cfg.as_ref().map(|c| &c.amcl),
                 tugs,
+                handler_body_m: if handler_body {
+                    sim::leash::HANDLER_HALF_WIDTH_M
+                } else {
+                    0.0
+                },
             };
             println!(
                 "eval navigation: {routes} routes of up to {decisions} decision points on {}, seed {seed}, {}, {}",
@@ -917,8 +943,19 @@ fn run(cli: Cli) -> Result<()> {
                     "tugs given={given} detected={detected} acted={acted} refused={refused} wrong_turns={wrong}"
                 );
             }
+            // The handler's figures exist only with a person on the leash.
+            let handler = if leash_tugs {
+                let contacts: u32 = results.iter().map(|r| r.handler_contacts).sum();
+                let least = results
+                    .iter()
+                    .map(|r| r.min_clearance_handler_m)
+                    .fold(f64::INFINITY, f64::min);
+                format!(" handler_contacts={contacts} min_clearance_handler_m={least:.3}")
+            } else {
+                String::new()
+            };
             println!(
-                "navigation routes={n} success={success:.3} collisions={collisions} min_clearance_m={min_clear:.3} cycle_ms_p99={:.2}",
+                "navigation routes={n} success={success:.3} collisions={collisions} min_clearance_m={min_clear:.3}{handler} cycle_ms_p99={:.2}",
                 percentile(&cycles, 99.0)
             );
         }

@@ -159,6 +159,9 @@ pub fn draw_route(d: &DecisionMap, map: &OccupancyMap, seed: u64, decisions: usi
     }
 }
 
+/// A handler's body this close to a wall or a box (m) is against it.
+pub const HANDLER_CONTACT_M: f64 = 0.01;
+
 /// What one route did.
 #[derive(Debug, Clone)]
 pub struct RouteResult {
@@ -170,6 +173,10 @@ pub struct RouteResult {
     pub followed_script: bool,
     /// Least clearance of the planner's footprint from the true world (walls and boxes).
     pub min_clearance_m: f64,
+    /// The handler's least clearance from walls and boxes (with a person on the leash).
+    pub min_clearance_handler_m: f64,
+    /// Times the handler's body came against a wall or a box.
+    pub handler_contacts: u32,
     pub time_s: f64,
     pub refused_tugs: usize,
     pub why: String,
@@ -202,6 +209,9 @@ pub struct World<'a> {
     pub amcl: Option<&'a localisation::AmclConfig>,
     /// How the person says where to go.
     pub tugs: TugMode<'a>,
+    /// The handler's body radius (m) walls and boxes stop (`sim::leash::PersonConfig::
+    /// body_radius_m`; 0: a point, as the stack's person is by default).
+    pub handler_body_m: f64,
 }
 
 /// How the scripted person's choices reach the guide.
@@ -256,6 +266,8 @@ pub fn run_route(w: &World, plan: RoutePlan) -> RouteResult {
         fell: false,
         followed_script: true,
         min_clearance_m: f64::INFINITY,
+        min_clearance_handler_m: f64::INFINITY,
+        handler_contacts: 0,
         time_s: 0.0,
         refused_tugs: 0,
         why: String::new(),
@@ -268,10 +280,17 @@ pub fn run_route(w: &World, plan: RoutePlan) -> RouteResult {
     };
     let mut person = match w.tugs {
         TugMode::Direct => None,
-        TugMode::Leash { .. } => Some(sim::leash::Person::behind(
-            &robot,
-            sim::leash::PersonConfig::default(),
-        )),
+        TugMode::Leash { .. } => {
+            let mut p = sim::leash::Person::behind(
+                &robot,
+                sim::leash::PersonConfig {
+                    body_radius_m: w.handler_body_m,
+                    ..Default::default()
+                },
+            );
+            p.surroundings = Some(sim::leash::Surroundings::new(w.map, &plan.boxes));
+            Some(p)
+        }
     };
     let mut estimator = match w.tugs {
         TugMode::Leash { cnn, detector, .. } => Some((
@@ -281,6 +300,7 @@ pub fn run_route(w: &World, plan: RoutePlan) -> RouteResult {
         TugMode::Direct => None,
     };
     let mut tug_rng = ChaCha8Rng::seed_from_u64(plan.seed ^ 0x7a6);
+    let mut handler_touching = false;
     // With AMCL, the localisation process's node (odometry between scans, then the scan).
     let mut localisation = w.amcl.map(|cfg| {
         let mut n = LocalisationNode::new(localisation::Amcl::new(w.map.clone(), *cfg));
@@ -441,6 +461,17 @@ pub fn run_route(w: &World, plan: RoutePlan) -> RouteResult {
             };
             let clear = planner::dwa::footprint_clearance(&truth, &footprint, truth_pose);
             result.min_clearance_m = result.min_clearance_m.min(clear);
+            if let Some(p) = &person {
+                // The handler's body against the true walls and boxes (the referee's measure).
+                let r = sim::leash::HANDLER_HALF_WIDTH_M;
+                let c = truth.clearance(p.position.x, p.position.y) - r;
+                result.min_clearance_handler_m = result.min_clearance_handler_m.min(c);
+                let touching = c <= HANDLER_CONTACT_M;
+                if touching && !handler_touching {
+                    result.handler_contacts += 1;
+                }
+                handler_touching = touching;
+            }
             let at_end = (end_xy.0 - truth_pose.x_m).hypot(end_xy.1 - truth_pose.y_m);
             let done = match plan.end {
                 Target::Goal { .. } => {

@@ -19,6 +19,7 @@ fn guided_routes_reach_their_end_without_touching_anything() {
         model: &model,
         map: &map,
         decisions: &decisions,
+        handler_body_m: 0.0,
         planner: &planner,
         trace: false,
         amcl: None,
