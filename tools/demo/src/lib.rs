@@ -253,6 +253,8 @@ pub struct Referee {
     /// Tug events seen: the peak's stamp and the latest disposition.
     tugs: Vec<(u64, u8)>,
     was_fallen: bool,
+    /// Since when a fallen robot has read upright (a fall ends after FALL_RECOVERED_S).
+    upright_since: Option<f64>,
     was_touching: bool,
     handler_touching: bool,
     /// The handler's shoulders' half width (whether or not the simulation's walls stop them).
@@ -305,6 +307,7 @@ impl Referee {
             wrong_at: None,
             tugs: Vec::new(),
             was_fallen: false,
+            upright_since: None,
             was_touching: false,
             handler_touching: false,
             handler_radius_m: sim::leash::HANDLER_HALF_WIDTH_M,
@@ -379,12 +382,22 @@ impl Referee {
             }
             self.handler_touching = touching;
         }
+        // A robot lying on the floor touches and leaves it as it settles: one fall until it
+        // has been up again for a second.
         let fallen = truth.fallen != 0;
         if fallen && !self.was_fallen {
             self.summary.falls += 1;
             out.push(Event::Fell);
         }
-        self.was_fallen = fallen;
+        if fallen {
+            self.was_fallen = true;
+            self.upright_since = None;
+        } else if self.was_fallen {
+            let since = *self.upright_since.get_or_insert(t);
+            if t - since >= FALL_RECOVERED_S {
+                self.was_fallen = false;
+            }
+        }
         let touching = truth.touching_world != 0;
         if touching && !self.was_touching {
             self.summary.collisions += 1;
@@ -559,6 +572,9 @@ impl Referee {
         s
     }
 }
+
+/// A fall is over once the robot has read upright this long (s).
+pub const FALL_RECOVERED_S: f64 = 1.0;
 
 /// A handler's body this close to a wall, a box or a standing person (m) is against it.
 pub const HANDLER_CONTACT_M: f64 = 0.01;

@@ -127,3 +127,31 @@ fn a_way_replaced_while_still_at_the_point_is_a_late_turn_not_a_wrong_one() {
     let s = r.summary();
     assert_eq!((s.wrong_turns, s.late_turns), (1, 0), "{s:?}");
 }
+
+/// A robot lying on the floor reads fallen and not as it settles: one fall, not one a flicker;
+/// up again for over a second and down again is a second fall.
+#[test]
+fn a_fallen_robot_settling_is_one_fall() {
+    let (mut r, _) = referee();
+    let sample = |t: f64, fallen: bool| {
+        let mut m = SimTruth {
+            position_m: [3.0, 10.0, 0.1],
+            orientation_wxyz: [1.0, 0.0, 0.0, 0.0],
+            fallen: u8::from(fallen),
+            ..Default::default()
+        };
+        m.header.sim_time_ns = (t * 1e9) as i64;
+        m
+    };
+    for i in 0..200 {
+        let t = i as f64 / 50.0;
+        // Down from 1 s, flickering every 0.1 s.
+        let fallen = t >= 1.0 && (i / 5) % 2 == 0;
+        r.on_truth(&sample(t, fallen));
+    }
+    assert_eq!(r.summary().falls, 1);
+    for i in 200..400 {
+        r.on_truth(&sample(i as f64 / 50.0, i >= 350));
+    }
+    assert_eq!(r.summary().falls, 2, "up for 3 s, then down again");
+}
