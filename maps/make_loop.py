@@ -6,18 +6,10 @@ has. It checks localisation (`eval localisation --map maps/loop.yaml`): odometry
 a corridor the scan cannot see, and places that look the same. No decision points: it is not
 walked by the guide. Run again to regenerate: python3 maps/make_loop.py
 """
-import os
+from floorplan import Floor
 
-RES = 0.05
-W, H = 440, 340  # 22 m x 17 m
-FREE, OCC, UNKNOWN = 254, 0, 205
-grid = [[UNKNOWN] * W for _ in range(H)]
-
-
-def carve(x0, y0, x1, y1):
-    for r in range(int(round(y0 / RES)), int(round(y1 / RES))):
-        for c in range(int(round(x0 / RES)), int(round(x1 / RES))):
-            grid[r][c] = FREE
+floor = Floor(440, 340)  # 22 m x 17 m
+carve, block = floor.carve, floor.block
 
 
 # The loop's centre line: (5, 5) -> (17, 5) -> (17, 12) -> (5, 12) -> back; 2 m wide.
@@ -49,25 +41,5 @@ while s < perimeter:
         carve(X0 - 3.0, y - 1.0, X0 - 1.4, y + 1.0)
     s += 7.0
 
-wall = int(round(0.15 / RES))
-occ = set()
-for r in range(H):
-    for c in range(W):
-        if grid[r][c] != FREE:
-            continue
-        for dr in range(-wall, wall + 1):
-            for dc in range(-wall, wall + 1):
-                rr, cc = r + dr, c + dc
-                if 0 <= rr < H and 0 <= cc < W and grid[rr][cc] == UNKNOWN:
-                    occ.add((rr, cc))
-for r, c in occ:
-    grid[r][c] = OCC
-
-here = os.path.dirname(os.path.abspath(__file__))
-with open(os.path.join(here, "loop.pgm"), "wb") as f:
-    f.write(b"P5\n# seeing-eye corridor loop, drawn by maps/make_loop.py\n%d %d\n255\n" % (W, H))
-    for r in reversed(range(H)):
-        f.write(bytes(grid[r]))
-with open(os.path.join(here, "loop.yaml"), "w") as f:
-    f.write("image: loop.pgm\nmode: trinary\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\n"
-            "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n")
+floor.walls()
+floor.write("loop", "seeing-eye corridor loop, drawn by maps/make_loop.py")

@@ -12,29 +12,10 @@ the map by `decisions draft maps/office.yaml` and completed by hand (docs/your-b
 as they would be for a building of your own. Run again to regenerate the map:
 python3 maps/make_office.py
 """
-import os
+from floorplan import Floor
 
-RES = 0.05
-W, H = 520, 360  # 26 m x 18 m
-FREE, OCC, UNKNOWN = 254, 0, 205
-
-grid = [[UNKNOWN] * W for _ in range(H)]  # grid[row][col], row 0 at y = 0 (bottom)
-
-
-def cells(x0, y0, x1, y1):
-    for r in range(int(round(y0 / RES)), int(round(y1 / RES))):
-        for c in range(int(round(x0 / RES)), int(round(x1 / RES))):
-            yield r, c
-
-
-def carve(x0, y0, x1, y1):
-    for r, c in cells(x0, y0, x1, y1):
-        grid[r][c] = FREE
-
-
-def block(x0, y0, x1, y1):
-    for r, c in cells(x0, y0, x1, y1):
-        grid[r][c] = OCC
+floor = Floor(520, 360)  # 26 m x 18 m
+carve, block = floor.carve, floor.block
 
 
 # (x0, y0, x1, y1) in metres.
@@ -51,26 +32,6 @@ carve(11.0, 3.8, 12.0, 4.6)    #   its doorway onto the south corridor
 carve(17.0, 10.8, 21.0, 13.4)  # office B, north of the cross corridor
 carve(18.5, 10.0, 19.5, 10.8)  #   its doorway
 
-wall = int(round(0.15 / RES))
-occ = set()
-for r in range(H):
-    for c in range(W):
-        if grid[r][c] != FREE:
-            continue
-        for dr in range(-wall, wall + 1):
-            for dc in range(-wall, wall + 1):
-                rr, cc = r + dr, c + dc
-                if 0 <= rr < H and 0 <= cc < W and grid[rr][cc] == UNKNOWN:
-                    occ.add((rr, cc))
-for r, c in occ:
-    grid[r][c] = OCC
+floor.walls()
 block(2.8, 11.3, 3.3, 11.8)    # a 50 cm column in the lobby, near its north wall
-
-here = os.path.dirname(os.path.abspath(__file__))
-with open(os.path.join(here, "office.pgm"), "wb") as f:
-    f.write(b"P5\n# seeing-eye office floor, drawn by maps/make_office.py\n%d %d\n255\n" % (W, H))
-    for r in reversed(range(H)):  # the file's first row is the top of the map
-        f.write(bytes(grid[r]))
-with open(os.path.join(here, "office.yaml"), "w") as f:
-    f.write("image: office.pgm\nmode: trinary\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\n"
-            "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n")
+floor.write("office", "seeing-eye office floor, drawn by maps/make_office.py")
