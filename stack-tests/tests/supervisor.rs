@@ -374,6 +374,23 @@ fn only_and_without_select_services() {
     assert!(!ok && text.contains("talker-z"), "{text}");
 }
 
+/// What `supervisor --check --config CONFIG` prints, run from the repository root (it must
+/// accept the config).
+fn check_listing(config: &str) -> String {
+    let out = Command::new(bin("supervisor"))
+        .current_dir(workspace_root())
+        .args(["--no-build", "--check", "--config", config])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        out.status.success(),
+        "{config}: {text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    text
+}
+
 /// The paper's system in the stack (`config/sim-learned.toml`, extending sim.toml): the
 /// learned controller walks, the force estimator is the one trained with it, everything else
 /// is the main command's.
@@ -381,17 +398,7 @@ fn only_and_without_select_services() {
 fn the_learned_stack_runs_the_policy_with_its_own_estimator() {
     let root = workspace_root();
     let check = |config: &str| {
-        let out = Command::new(bin("supervisor"))
-            .current_dir(&root)
-            .args(["--no-build", "--check", "--config", config])
-            .output()
-            .unwrap();
-        let text = String::from_utf8_lossy(&out.stdout).to_string();
-        assert!(
-            out.status.success(),
-            "{config}: {text}{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        let text = check_listing(config);
         // The listing: "  NAME: BINARY ARGS" under the summary line.
         text.lines()
             .filter(|l| l.starts_with("  "))
@@ -462,13 +469,7 @@ fn every_map_reading_process_gets_the_stacks_one_map() {
             &["localisation", "planner", "intent", "viz"][..],
         ),
     ] {
-        let out = Command::new(bin("supervisor"))
-            .current_dir(&root)
-            .args(["--no-build", "--check", "--config", config])
-            .output()
-            .unwrap();
-        let text = String::from_utf8_lossy(&out.stdout).to_string();
-        assert!(out.status.success(), "{config}: {text}");
+        let text = check_listing(config);
         for name in readers {
             let line = text
                 .lines()
