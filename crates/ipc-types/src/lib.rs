@@ -155,6 +155,7 @@ macro_rules! for_each_message {
             NavGoal,
             VelocityCommand,
             TugEvent,
+            CueEvent,
             Health,
             Path2D,
             ParticleCloud,

@@ -6,7 +6,7 @@
 use core::marker::PhantomData;
 
 use crate::{
-    BaseVelocity, ForceEstimate, Health, LidarScan, LowCmd, LowState, Message, NavGoal,
+    BaseVelocity, CueEvent, ForceEstimate, Health, LidarScan, LowCmd, LowState, Message, NavGoal,
     OperatorCommand, ParticleCloud, Path2D, Pose2D, Schema, SimTruth, TugEvent, VelocityCommand,
 };
 
@@ -116,6 +116,8 @@ pub const POSE: Topic<Pose2D> = Topic::new("localisation/pose", Qos::STREAM);
 pub const INITIAL_POSE: Topic<Pose2D> = Topic::new("localisation/initial_pose", Qos::EVENTS);
 pub const CMD_VEL: Topic<VelocityCommand> = Topic::new("planner/cmd_vel", Qos::STREAM);
 pub const TUG: Topic<TugEvent> = Topic::new("intent/tug", Qos::EVENTS);
+/// The handler's speed cues (slow, stop, resume) and the speed the guide keeps.
+pub const CUE: Topic<CueEvent> = Topic::new("intent/cue", Qos::EVENTS);
 pub const GOAL: Topic<NavGoal> = Topic::new("intent/goal", Qos::EVENTS);
 pub const HEALTH: Topic<Health> = Topic::new("system/health", Qos::HEALTH);
 /// A sample of AMCL's particles, at most 5 Hz (for watching).
@@ -128,7 +130,7 @@ pub const TRAJECTORY: Topic<Path2D> = Topic::new("planner/trajectory", Qos::STRE
 pub const OPERATOR: Topic<OperatorCommand> = Topic::new("operator/command", Qos::EVENTS);
 
 /// Every topic of the stack.
-pub fn all() -> [TopicInfo; 16] {
+pub fn all() -> [TopicInfo; 17] {
     [
         LOW_STATE.info(),
         LOW_CMD.info(),
@@ -140,6 +142,7 @@ pub fn all() -> [TopicInfo; 16] {
         INITIAL_POSE.info(),
         CMD_VEL.info(),
         TUG.info(),
+        CUE.info(),
         GOAL.info(),
         HEALTH.info(),
         PARTICLES.info(),

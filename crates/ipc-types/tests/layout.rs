@@ -36,7 +36,7 @@ fn schemas_match_struct_offsets() {
         angular_velocity_body_rad_s, external_force_world_n, foot_contact, fallen, touching_world,
         person_present, reserved, tugs_given, reserved2, person_position_m);
     check_offsets!(BaseVelocity: header, velocity_body_m_s, std_m_s, source, reserved);
-    check_offsets!(ForceEstimate: header, value, valid, frame, reserved);
+    check_offsets!(ForceEstimate: header, value, valid, frame, standing, command_steady, standing_force_n);
     check_offsets!(Pose2D: header, x_m, y_m, yaw_rad, covariance, particle_count, status, reserved);
     check_offsets!(Path2D: header, count, goal_id, length_m, reserved, x_m, y_m);
     check_offsets!(ParticleCloud: header, count, total, x_m, y_m, yaw_rad, weight);
@@ -46,6 +46,8 @@ fn schemas_match_struct_offsets() {
     check_offsets!(VelocityCommand: header, vx_m_s, vy_m_s, wz_rad_s, reserved);
     check_offsets!(TugEvent: header, side, disposition, source, reserved, peak_value, peak_stamp_ns,
         decision_point_id, reserved2);
+    check_offsets!(CueEvent: header, cue, disposition, reserved, peak_value, stamp_confirmed_ns,
+        speed_scale, reserved2);
     check_offsets!(Health: header, node, pid, state, reserved, loop_rate_hz, target_rate_hz, iterations,
         overruns, errors, rejected_inputs, last_error);
 }
@@ -117,11 +119,12 @@ fn layout_is_frozen() {
         ("seeing_eye::LidarScan.v2", 0x1d5a04ad13f910da),
         ("seeing_eye::SimTruth.v3", 0x696080c89f2c68e7),
         ("seeing_eye::BaseVelocity.v2", 0x833b67772f96c5ed),
-        ("seeing_eye::ForceEstimate.v2", 0x1a10c74345aea68e),
+        ("seeing_eye::ForceEstimate.v3", 0x77c4af5cb6e58dd3),
         ("seeing_eye::Pose2D.v2", 0x2afd4ab433c4c7a0),
         ("seeing_eye::NavGoal.v2", 0xb959053987bf39bd),
         ("seeing_eye::VelocityCommand.v2", 0x721f05e5a1662f96),
         ("seeing_eye::TugEvent.v2", 0xbee373005636616),
+        ("seeing_eye::CueEvent.v1", 0xad6adaf28c4e6cdb),
         ("seeing_eye::Health.v2", 0x67f5d140b2087e8f),
         ("seeing_eye::Path2D.v1", 0x8e6f767e23f440e1),
         ("seeing_eye::ParticleCloud.v1", 0xbc130d58c3fb08da),

@@ -11,9 +11,12 @@
 //!   from the stamps: the process's logic without IPC, which the evaluations drive.
 //! - [`manifest::Manifest`]: what the training tool writes beside the weights.
 //! - [`pairing`]: which estimator a learned policy was trained with, and the refusal of any other.
+//! - [`standing::StandingForce`]: the push on a robot standing still, from the legs' statics
+//!   (`ForceEstimate::standing_force_n`), where the network has no gait to read.
 
 pub mod manifest;
 pub mod pairing;
+pub mod standing;
 
 use ipc_runtime::Rejected;
 use ipc_types::{ForceEstimate, LowCmd, LowState, VelocityCommand};
@@ -42,7 +45,20 @@ pub struct Estimator {
     invalid_until_ns: u64,
     /// Windows started afresh for a gap in the states or the commands.
     pub restarts: u64,
+    /// The standing push, with a robot model ([`Estimator::with_standing`]).
+    standing: Option<standing::StandingForce>,
+    standing_now: Option<[f32; 2]>,
+    /// The commands (vx, wz) of the last [`COMMAND_STEADY_SAMPLES`] estimates, newest last.
+    recent_commands: std::collections::VecDeque<[f32; 2]>,
 }
+
+/// `ForceEstimate::command_steady` looks back this many estimates (0.5 s at 50 Hz): a
+/// change of the command swings the estimate for about 0.4 s (a turn command stepping
+/// by 1.1 rad/s read as a 30 N pull back in the stack's walk).
+pub const COMMAND_STEADY_SAMPLES: usize = 25;
+/// ... over which the command moved by no more than these.
+pub const COMMAND_STEADY_VX_M_S: f32 = 0.15;
+pub const COMMAND_STEADY_WZ_RAD_S: f32 = 0.4;
 
 impl Estimator {
     pub fn new(cnn: ForceCnn, default_pose: [f64; 12]) -> Self {
@@ -56,7 +72,36 @@ impl Estimator {
             last_command_ns: None,
             invalid_until_ns: 0,
             restarts: 0,
+            standing: None,
+            standing_now: None,
+            recent_commands: std::collections::VecDeque::with_capacity(COMMAND_STEADY_SAMPLES),
         }
+    }
+
+    /// Also reads the push on the robot while it stands still, from `model`'s legs.
+    pub fn with_standing(mut self, model: &robot_model::RobotModel) -> Self {
+        self.standing = Some(standing::StandingForce::new(model));
+        self
+    }
+
+    /// Notes this estimate's command; whether the last 0.5 s of them held steady.
+    fn command_steady(&mut self, c: &VelocityCommand) -> bool {
+        if self.recent_commands.len() == COMMAND_STEADY_SAMPLES {
+            self.recent_commands.pop_front();
+        }
+        self.recent_commands.push_back([c.vx_m_s, c.wz_rad_s]);
+        let range = |k: usize| {
+            let (lo, hi) = self
+                .recent_commands
+                .iter()
+                .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), c| {
+                    (lo.min(c[k]), hi.max(c[k]))
+                });
+            hi - lo
+        };
+        self.recent_commands.len() == COMMAND_STEADY_SAMPLES
+            && range(0) <= COMMAND_STEADY_VX_M_S
+            && range(1) <= COMMAND_STEADY_WZ_RAD_S
     }
 
     pub fn on_low_cmd(&mut self, cmd: &LowCmd) {
@@ -93,6 +138,9 @@ impl Estimator {
                 self.restarts += 1;
             }
         }
+        if let Some(sf) = self.standing.as_mut() {
+            self.standing_now = sf.on_low_state(s, dt_s);
+        }
         let st = self.sampler.on_low_state(s, command, dt_s)?;
         if st.iter().any(|v| !v.is_finite()) {
             self.rejected_inputs += 1;
@@ -104,6 +152,11 @@ impl Estimator {
             frame: 0,
             ..Default::default()
         };
+        if let Some(f) = self.standing_now {
+            out.standing = 1;
+            out.standing_force_n = f;
+        }
+        out.command_steady = u8::from(self.command_steady(command));
         out.header.sim_time_ns = s.header.sim_time_ns;
         if let Some(w) = self.history.window() {
             out.value = self.cnn.forward(&w);

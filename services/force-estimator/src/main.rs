@@ -99,7 +99,7 @@ fn run(cli: Cli) -> Result<()> {
         ),
         (None, Err(e)) => warn!("no readable manifest beside the weights: {e}"),
     }
-    let mut est = Estimator::new(cnn, model.default_pose);
+    let mut est = Estimator::new(cnn, model.default_pose).with_standing(&model);
     est.settle_after_command_gap_ns = cli.settle_after_command_gap_ms * 1_000_000;
     let mut node = ForceEstimatorNode::new(est, cli.command_timeout_ms * 1_000_000);
     let ipc = Ipc::new(&ipc_runtime::node_name("force-estimator"))?;

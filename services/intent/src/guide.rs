@@ -46,6 +46,9 @@ pub struct GuideConfig {
     /// second after the person gave it, and people tug as the robot arrives: without this
     /// such tugs were only logged and the walk went on the wrong way.
     pub late_tugs: bool,
+    /// What a slow cue (a pull back on the leash) keeps of the planner's speed limits; a
+    /// firm pull stops the robot, a push forward gives it back its full speed.
+    pub slow_speed_scale: f64,
 }
 
 impl Default for GuideConfig {
@@ -61,6 +64,7 @@ impl Default for GuideConfig {
             laser_pose: [0.1, 0.0, 0.0],
             start_point: None,
             late_tugs: true,
+            slow_speed_scale: 0.5,
         }
     }
 }
@@ -87,6 +91,12 @@ impl ipc_runtime::config::Validate for GuideConfig {
         }
         if self.laser_pose.iter().any(|v| !v.is_finite()) {
             p.push(Invalid::new("laser_pose", "must be finite"));
+        }
+        if !(self.slow_speed_scale > 0.0 && self.slow_speed_scale <= 1.0) {
+            p.push(Invalid::new(
+                "slow_speed_scale",
+                format!("must be in (0, 1], got {}", self.slow_speed_scale),
+            ));
         }
     }
 }

@@ -116,6 +116,10 @@ fn run(cli: Cli) -> Result<()> {
         .context("robot/lidar_scan")?;
     let mut tugs = ipc.publisher(&topics::TUG).context("intent/tug")?;
     let mut goals = ipc.publisher(&topics::GOAL).context("intent/goal")?;
+    let mut cues = ipc.publisher(&topics::CUE).context("intent/cue")?;
+    // The newest cue acted on, sent again with the goal: a planner that restarted while the
+    // robot stood at a stop cue must not walk on at full speed.
+    let mut last_cue: Option<ipc_types::CueEvent> = None;
     let mut health = HealthReporter::new(&ipc)?;
     health.set_state(HealthState::Running);
     let mut stats = LoopStats {
@@ -125,7 +129,7 @@ fn run(cli: Cli) -> Result<()> {
     let mut last_goal_sent = Instant::now();
     let mut last_save: Option<Instant> = None;
     info!(delta = config.tug.delta, "waiting for estimate/force");
-    let mut node = IntentNode::new(monitor, guide);
+    let mut node = IntentNode::new(monitor, guide).with_cues(config.cue);
     while ipc.keep_running() {
         force.wait(Duration::from_millis(100))?;
         if node.guide.is_some() {
@@ -156,6 +160,10 @@ fn run(cli: Cli) -> Result<()> {
             };
             let ev = report.event;
             match (&report.refusal, node.guide.is_some(), ev.disposition) {
+                _ if report.vetoed_by_cue => info!(
+                    side = side_name(ev.side),
+                    "tug logged, not a turn: the handler was pulling back (a speed cue)"
+                ),
                 (Some(why), _, _) => {
                     warn!(side = side_name(ev.side), "tug refused: {why}");
                     health.error(format!("tug refused: {why}"));
@@ -176,6 +184,19 @@ fn run(cli: Cli) -> Result<()> {
                 ),
             }
             tugs.send(ev)?;
+        }
+        for c in node.take_cues() {
+            info!(
+                cue = ipc_types::cue::name(c.cue),
+                peak = c.peak_value,
+                speed_scale = c.speed_scale,
+                acted = c.disposition == tug::ACTED,
+                "speed cue"
+            );
+            cues.send(c)?;
+            if c.disposition == tug::ACTED {
+                last_cue = Some(c);
+            }
         }
         for note in node.take_notes() {
             warn!("{note}");
@@ -211,6 +232,9 @@ fn run(cli: Cli) -> Result<()> {
             if new.is_empty() && last_goal_sent.elapsed() >= GOAL_REPEAT {
                 if let Some(goal) = g.goal() {
                     goals.send(*goal)?;
+                }
+                if let Some(c) = last_cue {
+                    cues.send(c)?;
                 }
                 last_goal_sent = Instant::now();
             }

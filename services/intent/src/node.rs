@@ -4,10 +4,11 @@
 use std::collections::VecDeque;
 
 use ipc_runtime::Rejected;
-use ipc_types::{pose_status, tug, ForceEstimate, LidarScan, NavGoal, Pose2D, TugEvent};
+use ipc_types::{pose_status, tug, CueEvent, ForceEstimate, LidarScan, NavGoal, Pose2D, TugEvent};
 use occupancy_map::Pose;
 use serde::Deserialize;
 
+use crate::cue::{Cue, CueDetection, CueDetector, CueDetectorConfig};
 use crate::guide::Guide;
 use crate::tug::{Side, TugDetector, TugDetectorConfig};
 
@@ -17,6 +18,9 @@ use crate::tug::{Side, TugDetector, TugDetectorConfig};
 pub struct IntentConfig {
     #[serde(default)]
     pub tug: TugDetectorConfig,
+    /// The speed cues' detector, on the estimate's forward value.
+    #[serde(default)]
+    pub cue: CueDetectorConfig,
     /// The map walked on; without one, tugs are only logged.
     #[serde(default)]
     pub map: Option<std::path::PathBuf>,
@@ -41,6 +45,7 @@ fn default_resume() -> f64 {
 impl ipc_runtime::config::Validate for IntentConfig {
     fn validate(&self, problems: &mut Vec<ipc_runtime::config::Invalid>) {
         ipc_runtime::config::validate_table(problems, "tug", &self.tug);
+        ipc_runtime::config::validate_table(problems, "cue", &self.cue);
         ipc_runtime::config::validate_table(problems, "guide", &self.guide);
         if !(self.resume_within_s >= 0.0 && self.resume_within_s.is_finite()) {
             problems.push(ipc_runtime::config::Invalid::new(
@@ -129,12 +134,97 @@ impl TugMonitor {
     }
 }
 
+/// Runs the cue detector on the estimate's forward and lateral values (valid estimates
+/// only), restarting it where the stream breaks off as [`TugMonitor`] does.
+pub struct CueMonitor {
+    detector: CueDetector,
+    last_stamp_ns: Option<u64>,
+    /// Cues found so far.
+    pub cues: u64,
+    /// The detector's sample count when the last stop or resume was found.
+    last_firm_cue_at: Option<u64>,
+}
+
+/// After a stop or a resume, a tug within this many samples (1 s at 50 Hz) is the cue's own
+/// swing, not a turn: the tug detector confirms a peak up to a second after it, and a pull
+/// back while the robot turns swings the lateral estimate too.
+pub const CUE_VETOES_TURN_SAMPLES: u64 = 50;
+
+/// A slow cue waits this many samples (1 s at 50 Hz) before it is acted on, and is dropped
+/// if a tug is found in that time or was in as long before it: a turn's tug swings the
+/// forward estimate back by as much as a gentle pull, and a turn is what the handler meant.
+/// A slow is not urgent; a stop is acted on at once.
+pub const SLOW_WAITS_FOR_TUG_SAMPLES: u64 = 50;
+
+impl CueMonitor {
+    pub fn new(config: CueDetectorConfig) -> Self {
+        Self {
+            detector: CueDetector::new(config),
+            last_stamp_ns: None,
+            cues: 0,
+            last_firm_cue_at: None,
+        }
+    }
+
+    pub fn config(&self) -> CueDetectorConfig {
+        self.detector.config
+    }
+
+    fn restart(&mut self) {
+        self.detector = CueDetector::new(self.detector.config);
+        self.last_stamp_ns = None;
+        self.last_firm_cue_at = None;
+    }
+
+    /// One estimate; a cue when the detector confirms one.
+    pub fn on_force(&mut self, f: &ForceEstimate) -> Option<CueDetection> {
+        if f.valid != 1 {
+            self.restart();
+            return None;
+        }
+        if let Some(last) = self.last_stamp_ns {
+            if f.header.stamp_ns.saturating_sub(last) > MAX_ESTIMATE_GAP_NS {
+                self.restart();
+            }
+        }
+        self.last_stamp_ns = Some(f.header.stamp_ns);
+        // Standing, the legs' statics read the push; walking, the network.
+        let found = if f.standing == 1 {
+            self.detector
+                .push_standing(f.standing_force_n[0], f.standing_force_n[1])
+        } else {
+            self.detector
+                .push_walking(f.value[0], f.value[1], f.command_steady == 1)
+        }?;
+        self.cues += 1;
+        Some(found)
+    }
+
+    /// A stop or a resume taken: tugs in the next [`CUE_VETOES_TURN_SAMPLES`] are its swing.
+    fn mark_firm_cue(&mut self) {
+        self.last_firm_cue_at = Some(self.detector.samples());
+    }
+
+    /// Whether a tug found now belongs to a cue rather than a turn: a pull back under way
+    /// has been taken for a stop, or a stop or a resume was found within
+    /// [`CUE_VETOES_TURN_SAMPLES`]. A gentle pull (a slow) does not veto a turn: the slow
+    /// gives way to the tug instead ([`SLOW_WAITS_FOR_TUG_SAMPLES`]).
+    pub fn vetoes_turn(&self) -> bool {
+        self.detector.pulling_past_stop()
+            || self
+                .last_firm_cue_at
+                .is_some_and(|at| self.detector.samples() <= at + CUE_VETOES_TURN_SAMPLES)
+    }
+}
+
 /// What a tug came to: the event to publish on `intent/tug`, and why it was refused (a wall
 /// or a blocked way), when it was.
 #[derive(Debug, Clone)]
 pub struct TugReport {
     pub event: TugEvent,
     pub refusal: Option<String>,
+    /// Not taken for a turn: the handler was pulling back (a speed cue) at the time.
+    pub vetoed_by_cue: bool,
 }
 
 /// The intent process's logic without IPC: the tug monitor on the force estimate and, with a
@@ -142,13 +232,81 @@ pub struct TugReport {
 /// (and saves the guide's walk for a replacement); the evaluations drive it in process.
 pub struct IntentNode {
     pub monitor: TugMonitor,
-    /// None: no map, tugs are only logged.
+    pub cues: CueMonitor,
+    /// None: no map, tugs and cues are only logged.
     pub guide: Option<Guide>,
+    /// The share of the planner's speed limits the handler's cues keep (1: none given).
+    pub speed_scale: f32,
+    /// What a slow cue keeps of the speed (`[guide] slow_speed_scale`).
+    slow_speed_scale: f32,
+    /// Tugs not taken for turns because a cue was under way.
+    pub tugs_vetoed_by_cues: u64,
+    /// Slow cues dropped because a tug came within [`SLOW_WAITS_FOR_TUG_SAMPLES`] of them.
+    pub slows_dropped_for_tugs: u64,
+    /// Resumes found while the guide walked at full speed (nothing to resume).
+    pub resumes_ignored: u64,
+    cue_events: Vec<CueEvent>,
+    /// Estimates seen (the clock of the slow cue's wait).
+    samples: u64,
+    last_tug_at: Option<u64>,
+    /// A slow cue found and waiting for a tug: the cue and the sample it was found at.
+    pending_slow: Option<(CueDetection, u64)>,
 }
 
 impl IntentNode {
+    /// With the cue detector's defaults; [`IntentNode::with_cues`] for a config's.
     pub fn new(monitor: TugMonitor, guide: Option<Guide>) -> Self {
-        Self { monitor, guide }
+        let slow = guide
+            .as_ref()
+            .map_or(0.5, |g| g.config.slow_speed_scale as f32);
+        Self {
+            monitor,
+            cues: CueMonitor::new(CueDetectorConfig::default()),
+            guide,
+            speed_scale: 1.0,
+            slow_speed_scale: slow,
+            tugs_vetoed_by_cues: 0,
+            slows_dropped_for_tugs: 0,
+            resumes_ignored: 0,
+            cue_events: Vec::new(),
+            samples: 0,
+            last_tug_at: None,
+            pending_slow: None,
+        }
+    }
+
+    /// The cue detector with these settings.
+    pub fn with_cues(mut self, config: CueDetectorConfig) -> Self {
+        self.cues = CueMonitor::new(config);
+        self
+    }
+
+    /// A cue found: the speed it leaves (with a guide), and its event for `intent/cue`.
+    fn on_cue(&mut self, c: CueDetection, f: &ForceEstimate) {
+        let acted = self.guide.is_some();
+        if acted {
+            self.speed_scale = match c.cue {
+                Cue::Stop => 0.0,
+                // A slow cue while stood still keeps it still: only a push walks on.
+                Cue::Slow => self.speed_scale.min(self.slow_speed_scale),
+                Cue::Resume => 1.0,
+            };
+        }
+        let mut ev = CueEvent {
+            cue: c.cue.code(),
+            disposition: if acted { tug::ACTED } else { tug::LOGGED },
+            peak_value: c.peak,
+            stamp_confirmed_ns: f.header.stamp_ns,
+            speed_scale: self.speed_scale,
+            ..Default::default()
+        };
+        ev.header.sim_time_ns = f.header.sim_time_ns;
+        self.cue_events.push(ev);
+    }
+
+    /// Cues for `intent/cue`, oldest first.
+    pub fn take_cues(&mut self) -> Vec<CueEvent> {
+        std::mem::take(&mut self.cue_events)
     }
 
     /// A `localisation/pose`: the guide follows a tracked one.
@@ -171,16 +329,72 @@ impl IntentNode {
     /// One `estimate/force`: a tug when the detector finds one, with what the guide made of
     /// it (without a guide: the detector's event, logged).
     pub fn on_force(&mut self, f: &ForceEstimate) -> Result<Option<TugReport>, Rejected> {
-        if f.value.iter().any(|v| !v.is_finite()) {
+        if f.value
+            .iter()
+            .chain(&f.standing_force_n)
+            .any(|v| !v.is_finite())
+        {
             return Err(Rejected("estimate/force: a non-finite estimate"));
         }
-        let Some(ev) = self.monitor.on_force(f) else {
+        self.samples += 1;
+        let near = |at: Option<u64>, now: u64| {
+            at.is_some_and(|at| now <= at + SLOW_WAITS_FOR_TUG_SAMPLES)
+        };
+        match self.cues.on_force(f) {
+            Some(c) if c.cue == Cue::Slow => {
+                if near(self.last_tug_at, self.samples) {
+                    self.slows_dropped_for_tugs += 1;
+                } else {
+                    self.pending_slow = Some((c, self.samples));
+                }
+            }
+            // A resume at full speed changes nothing: with a guide it is a turn's tug
+            // pushing the estimate forward (one vetoed the LEFT tug at a point in the
+            // shortened demo), and ignored. Without one it is logged as found.
+            Some(c)
+                if c.cue == Cue::Resume
+                    && self.guide.is_some()
+                    && self.speed_scale >= 1.0 =>
+            {
+                self.resumes_ignored += 1;
+            }
+            Some(c) => {
+                // A stop or a resume overrides a slow still waiting.
+                self.pending_slow = None;
+                self.cues.mark_firm_cue();
+                self.on_cue(c, f);
+            }
+            None => {}
+        }
+        let tug = self.monitor.on_force(f);
+        if tug.is_some() {
+            self.last_tug_at = Some(self.samples);
+            if self.pending_slow.take().is_some() {
+                self.slows_dropped_for_tugs += 1;
+            }
+        }
+        if let Some((c, at)) = self.pending_slow {
+            if !near(Some(at), self.samples) {
+                self.pending_slow = None;
+                self.on_cue(c, f);
+            }
+        }
+        let Some(ev) = tug else {
             return Ok(None);
         };
+        if self.cues.vetoes_turn() {
+            self.tugs_vetoed_by_cues += 1;
+            return Ok(Some(TugReport {
+                event: ev,
+                refusal: None,
+                vetoed_by_cue: true,
+            }));
+        }
         let Some(g) = self.guide.as_mut() else {
             return Ok(Some(TugReport {
                 event: ev,
                 refusal: None,
+                vetoed_by_cue: false,
             }));
         };
         let side = if ev.side == tug::LEFT {
@@ -192,6 +406,7 @@ impl IntentNode {
         Ok(Some(TugReport {
             event: out.event,
             refusal: out.refusal,
+            vetoed_by_cue: false,
         }))
     }
 
@@ -203,6 +418,7 @@ impl IntentNode {
                 .map(|o| TugReport {
                     event: o.event,
                     refusal: o.refusal,
+                    vetoed_by_cue: false,
                 })
                 .collect()
         })

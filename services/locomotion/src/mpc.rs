@@ -249,6 +249,11 @@ fn predicted(est: BaseEstimate, ahead_s: f64) -> BaseEstimate {
     }
 }
 
+/// The time constant of the trunk speed the push check reads (s): long enough to pass over a
+/// footfall's spike in the estimate, short against a push, which builds over a tenth of a
+/// second and more.
+pub const PUSH_SPEED_FILTER_S: f64 = 0.05;
+
 pub struct ModelBased {
     pub config: ModelBasedConfig,
     model: RobotModel,
@@ -261,6 +266,8 @@ pub struct ModelBased {
     yaw_des: Option<f64>,
     idle_s: f64,
     standing: bool,
+    /// The trunk's planar speed, filtered ([`PUSH_SPEED_FILTER_S`]), for the push check.
+    push_speed_m_s: f64,
     last: Option<BaseEstimate>,
     /// The command followed, rate-limited toward the one asked for.
     followed: [f64; 3],
@@ -290,6 +297,7 @@ impl ModelBased {
             yaw_des: None,
             idle_s: 10.0,
             standing: true,
+            push_speed_m_s: 0.0,
             last: None,
             followed: [0.0; 3],
             mass: model.total_mass_kg(),
@@ -383,9 +391,15 @@ impl Controller for ModelBased {
         let cmd = self.followed;
         // A push while standing: step (trot in place, the velocity loop pulling back) instead
         // of taking it on four planted feet, which tips over at the first strong tug.
+        // The trunk's speed filtered: a trot in place reads spikes past the threshold at
+        // its footfalls, which kept it trotting (and creeping) for good after a stop.
+        if let Some(e) = self.last {
+            let k = (dt / PUSH_SPEED_FILTER_S).min(1.0);
+            self.push_speed_m_s += (e.velocity_world.xy().norm() - self.push_speed_m_s) * k;
+        }
         let pushed = self.last.is_some_and(|e| {
             let (roll, pitch, _) = e.orientation.euler_angles();
-            e.velocity_world.xy().norm() > c.step_when_pushed_m_s
+            self.push_speed_m_s > c.step_when_pushed_m_s
                 || roll.abs().max(pitch.abs()) > c.step_when_tilted_rad
         });
         let moving = cmd.iter().any(|v| v.abs() > 0.02) || pushed;

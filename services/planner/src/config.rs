@@ -52,6 +52,19 @@ pub struct Limits {
     pub accel_wz_rad_s2: f64,
 }
 
+impl Limits {
+    /// The speed limits times `scale` (the handler's slow cue), the accelerations kept.
+    pub fn scaled(&self, scale: f64) -> Self {
+        Self {
+            vx_min_m_s: self.vx_min_m_s * scale,
+            vx_max_m_s: self.vx_max_m_s * scale,
+            vy_max_m_s: self.vy_max_m_s * scale,
+            wz_max_rad_s: self.wz_max_rad_s * scale,
+            ..*self
+        }
+    }
+}
+
 impl Default for Limits {
     fn default() -> Self {
         // Below locomotion's own command rate limits (1.5 m/s^2, 1 m/s^2, 3 rad/s^2), so what

@@ -63,6 +63,8 @@ pub enum Status {
     Stalled,
     /// Following the operator's velocity (simulation, the live view's manual mode).
     Manual,
+    /// Standing where it is: the handler's stop cue (a firm pull back), until a push forward.
+    StoppedByHandler,
 }
 
 impl Status {
@@ -77,6 +79,7 @@ impl Status {
             Status::NoScan => "no scan",
             Status::Stalled => "stalled",
             Status::Manual => "manual",
+            Status::StoppedByHandler => "stopped by the handler",
         }
     }
 
@@ -85,7 +88,12 @@ impl Status {
     pub fn is_running(self) -> bool {
         matches!(
             self,
-            Status::Moving | Status::Arrived | Status::Holding | Status::Idle | Status::Manual
+            Status::Moving
+                | Status::Arrived
+                | Status::Holding
+                | Status::Idle
+                | Status::Manual
+                | Status::StoppedByHandler
         )
     }
 }
@@ -114,6 +122,8 @@ pub struct Planner {
     slow_since_s: Option<f64>,
     route_version: u64,
     trajectory: Vec<(f64, f64)>,
+    /// The share of the speed limits the handler's cues keep ([`Planner::set_speed_scale`]).
+    speed_scale: f64,
 }
 
 impl Planner {
@@ -130,7 +140,22 @@ impl Planner {
             slow_since_s: None,
             route_version: 0,
             trajectory: Vec::new(),
+            speed_scale: 1.0,
         }
+    }
+
+    /// The handler's speed cue (`intent/cue`): the planned mode keeps this share of the
+    /// speed limits (0: stands where it is; clamped to 0..1, NaN taken as 0).
+    pub fn set_speed_scale(&mut self, scale: f64) {
+        self.speed_scale = if scale.is_nan() {
+            0.0
+        } else {
+            scale.clamp(0.0, 1.0)
+        };
+    }
+
+    pub fn speed_scale(&self) -> f64 {
+        self.speed_scale
     }
 
     pub fn map(&self) -> &OccupancyMap {
@@ -222,6 +247,10 @@ impl Planner {
         if within {
             return self.stop(Status::Arrived, Some(0.0), counts);
         }
+        if self.speed_scale <= 0.0 {
+            // The goal and its route stay: a push forward walks on from here.
+            return self.stop(Status::StoppedByHandler, None, counts);
+        }
         let fp = &self.config.footprint;
         let g = self.config.global;
         if self.field.is_none() || self.cycles.is_multiple_of(g.replan_every as u64) {
@@ -267,8 +296,9 @@ impl Planner {
             points: &self.path[nearest..end],
             lookahead_m: g.lookahead_m,
         };
+        let limits = self.config.limits.scaled(self.speed_scale);
         let window = Window {
-            limits: &self.config.limits,
+            limits: &limits,
             dwa: &self.config.dwa,
             footprint: fp,
         };

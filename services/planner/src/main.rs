@@ -60,6 +60,7 @@ fn run(cli: Cli) -> Result<()> {
         .subscriber(&topics::LIDAR_SCAN)
         .context("robot/lidar_scan")?;
     let mut goals = ipc.subscriber(&topics::GOAL).context("intent/goal")?;
+    let mut cues = ipc.subscriber(&topics::CUE).context("intent/cue")?;
     let mut operator = ipc
         .subscriber(&topics::OPERATOR)
         .context("operator/command")?;
@@ -90,6 +91,18 @@ fn run(cli: Cli) -> Result<()> {
                     "goal"
                 ),
                 Ok(None) => {}
+                Err(r) => health.rejected(r.0),
+            }
+        }
+        while let Some(c) = cues.try_recv()? {
+            let before = node.planner.speed_scale();
+            match node.on_cue(&c) {
+                Ok(()) if node.planner.speed_scale() != before => info!(
+                    cue = ipc_types::cue::name(c.cue),
+                    speed_scale = node.planner.speed_scale(),
+                    "the handler's speed cue"
+                ),
+                Ok(()) => {}
                 Err(r) => health.rejected(r.0),
             }
         }

@@ -4,7 +4,8 @@
 
 use ipc_runtime::Rejected;
 use ipc_types::{
-    operator, pose_status, LidarScan, NavGoal, OperatorCommand, Path2D, Pose2D, VelocityCommand,
+    operator, pose_status, CueEvent, LidarScan, NavGoal, OperatorCommand, Path2D, Pose2D,
+    VelocityCommand,
 };
 
 use crate::{Goal, Planner, Pose, Status, Velocity};
@@ -82,6 +83,18 @@ impl PlannerNode {
             Pose::from_msg(p).ok_or(Rejected("localisation/pose with a non-finite value"))?;
         if p.status == pose_status::TRACKING {
             self.pose = Some((pose, now_s));
+        }
+        Ok(())
+    }
+
+    /// An `intent/cue`: the handler's speed cue as the guide acted on it (a logged one, with
+    /// no guide, changes nothing).
+    pub fn on_cue(&mut self, c: &CueEvent) -> Result<(), Rejected> {
+        if !c.speed_scale.is_finite() {
+            return Err(Rejected("intent/cue with a non-finite speed_scale"));
+        }
+        if c.disposition == ipc_types::tug::ACTED {
+            self.planner.set_speed_scale(c.speed_scale as f64);
         }
         Ok(())
     }

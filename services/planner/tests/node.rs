@@ -171,3 +171,64 @@ fn the_operator_velocity_takes_over_while_it_keeps_coming_and_never_into_a_wall(
         "a tug is not the planner's"
     );
 }
+
+fn cue(c: u8, scale: f32, disposition: u8) -> ipc_types::CueEvent {
+    ipc_types::CueEvent {
+        cue: c,
+        speed_scale: scale,
+        disposition,
+        ..Default::default()
+    }
+}
+
+/// The handler's speed cues: a slow one caps the planned speed at its share of the limits,
+/// a stop stands the robot at once with the goal kept, a resume gives the limits back. A
+/// cue intent only logged (no guide) changes nothing; a non-finite one is refused.
+#[test]
+fn the_handlers_cues_scale_the_speed_stop_and_resume() {
+    use ipc_types::{cue as c, tug};
+    let config = PlannerConfig::with_map("(drawn)");
+    let vx_max = config.limits.vx_max_m_s;
+    let mut node = PlannerNode::new(Planner::new(room(), config));
+    node.on_goal(&goal(1)).unwrap();
+    let mut t = 0.0;
+    let mut drive = |node: &mut PlannerNode, steps: usize| {
+        let mut top = 0.0f64;
+        let mut last = None;
+        for _ in 0..steps {
+            t += 0.05;
+            node.on_pose(&pose(pose_status::TRACKING), t).unwrap();
+            node.on_scan(&ipc_types::LidarScan::default(), t).unwrap();
+            let (cmd, status) = node.step(t);
+            top = top.max(cmd.vx_m_s as f64);
+            last = Some((cmd, status));
+        }
+        (top, last.unwrap())
+    };
+    let (top, _) = drive(&mut node, 30);
+    assert!(top > 0.9 * vx_max, "full speed first: {top}");
+
+    node.on_cue(&cue(c::SLOW, 0.5, tug::ACTED)).unwrap();
+    drive(&mut node, 10);
+    let (top, _) = drive(&mut node, 10);
+    assert!(
+        top <= 0.5 * vx_max + 1e-6 && top > 0.3 * vx_max,
+        "slowed: {top}"
+    );
+
+    node.on_cue(&cue(c::STOP, 0.0, tug::ACTED)).unwrap();
+    let (_, (cmd, status)) = drive(&mut node, 1);
+    assert_eq!(status, Some(Status::StoppedByHandler));
+    assert_eq!((cmd.vx_m_s, cmd.vy_m_s, cmd.wz_rad_s), (0.0, 0.0, 0.0));
+    assert_eq!(node.planner.goal().map(|g| g.id), Some(1), "the goal stays");
+
+    // Logged (no guide acted on it) or broken: still stopped.
+    node.on_cue(&cue(c::RESUME, 1.0, tug::LOGGED)).unwrap();
+    assert!(node.on_cue(&cue(c::RESUME, f32::NAN, tug::ACTED)).is_err());
+    assert_eq!(drive(&mut node, 1).1 .1, Some(Status::StoppedByHandler));
+
+    node.on_cue(&cue(c::RESUME, 1.0, tug::ACTED)).unwrap();
+    let (top, (_, status)) = drive(&mut node, 20);
+    assert_eq!(status, Some(Status::Moving));
+    assert!(top > 0.9 * vx_max, "full speed again: {top}");
+}

@@ -107,6 +107,58 @@ impl ipc_runtime::config::Validate for Tug {
     }
 }
 
+/// Which way a speed cue pushes the handle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PullDirection {
+    /// Back along the leash toward the hand (a pull back: slow, or stop when firm).
+    Back,
+    /// Forward along it (a push on a harness handle: walk on).
+    Forward,
+}
+
+/// A speed cue on the leash: a pull back or a push forward along the leash's line (from the
+/// handle up to the hand), building and easing over its duration (a half sine peaking at
+/// `force_n`), as a person's hand does.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Pull {
+    pub at_s: f64,
+    pub direction: PullDirection,
+    pub force_n: f64,
+    pub duration_s: f64,
+}
+
+impl Pull {
+    /// The force along the leash toward the hand at `t` (N; negative: a push forward).
+    pub fn toward_hand_n(&self, t: f64) -> f64 {
+        let u = (t - self.at_s) / self.duration_s;
+        if !(0.0..1.0).contains(&u) {
+            return 0.0;
+        }
+        let sign = match self.direction {
+            PullDirection::Back => 1.0,
+            PullDirection::Forward => -1.0,
+        };
+        sign * self.force_n * (std::f64::consts::PI * u).sin()
+    }
+}
+
+impl ipc_runtime::config::Validate for Pull {
+    fn validate(&self, p: &mut Vec<ipc_runtime::config::Invalid>) {
+        use ipc_runtime::config::Invalid;
+        if self.at_s.is_nan() || self.at_s < 0.0 {
+            p.push(Invalid::new("at_s", "must be >= 0"));
+        }
+        if !(self.force_n > 0.0 && self.force_n <= 500.0) {
+            p.push(Invalid::new("force_n", "must be in (0, 500]"));
+        }
+        if !(self.duration_s > 0.0 && self.duration_s <= 10.0) {
+            p.push(Invalid::new("duration_s", "must be in (0, 10]"));
+        }
+    }
+}
+
 /// One choice of the person's route: at this decision point, tug this way.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -230,6 +282,7 @@ pub struct Person {
     pub config: PersonConfig,
     pub position: Vector2<f64>,
     tugs: Vec<Tug>,
+    pulls: Vec<Pull>,
     prev_stretch: f64,
     /// Where the person means to go, if they choose at decision points.
     pub route: Option<TurnScript>,
@@ -253,6 +306,7 @@ impl Person {
             position: handle.xy() + back * (config.leash_length_m * 0.95),
             config,
             tugs: Vec::new(),
+            pulls: Vec::new(),
             prev_stretch: 0.0,
             route: None,
             tugs_given: 0,
@@ -269,6 +323,16 @@ impl Person {
     /// Schedules a tug (scenario scripts and tests use this).
     pub fn tug(&mut self, tug: Tug) {
         self.tugs.push(tug);
+    }
+
+    /// Schedules a speed cue (scenario scripts and tests use this).
+    pub fn pull(&mut self, pull: Pull) {
+        self.pulls.push(pull);
+    }
+
+    /// The speed cues' force along the leash toward the hand at `t` (N; negative: forward).
+    pub fn pull_n(&self, t: f64) -> f64 {
+        self.pulls.iter().map(|p| p.toward_hand_n(t)).sum()
     }
 
     /// The tug force active at `t` (world frame), if any.
@@ -336,6 +400,10 @@ impl Person {
             force += leash / length * pull;
         }
         force += self.tug_force(robot, t);
+        let cue_n = self.pull_n(t);
+        if cue_n != 0.0 && length > 1e-9 {
+            force += leash / length * cue_n;
+        }
         self.last_force_world_n = force;
         if force != Vector3::zeros() {
             robot.add_force_at_trunk_point(force, Vector3::from(c.handle_m));

@@ -125,6 +125,9 @@ impl SimNode {
             for t in &scenario.tugs {
                 p.tug(*t);
             }
+            for c in &scenario.pulls {
+                p.pull(*c);
+            }
             p
         });
         Self {

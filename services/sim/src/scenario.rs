@@ -55,6 +55,9 @@ pub struct Scenario {
     pub person: PersonConfig,
     #[serde(default, rename = "tug")]
     pub tugs: Vec<Tug>,
+    /// The person's speed cues by time (`[[pull]]`: a pull back or a push forward).
+    #[serde(default, rename = "pull")]
+    pub pulls: Vec<crate::leash::Pull>,
     #[serde(default, rename = "push")]
     pub pushes: Vec<Push>,
     /// The person's choices at the map's decision points (they tug at each turn).
@@ -151,6 +154,9 @@ impl Validate for Scenario {
         ipc_runtime::config::validate_table(p, "person", &self.person);
         for (i, t) in self.tugs.iter().enumerate() {
             ipc_runtime::config::validate_table(p, &format!("tug[{i}]"), t);
+        }
+        for (i, t) in self.pulls.iter().enumerate() {
+            ipc_runtime::config::validate_table(p, &format!("pull[{i}]"), t);
         }
         if let Some(r) = &self.route {
             if !(r.tug_force_n > 0.0 && r.tug_force_n <= 500.0) {
@@ -284,6 +290,7 @@ impl Scenario {
             obstacles: Vec::new(),
             person: no_person(),
             tugs: Vec::new(),
+            pulls: Vec::new(),
             pushes: Vec::new(),
             route: None,
             destination: None,

@@ -86,6 +86,12 @@ pub struct Phrases {
     pub blocked: String,
     /// A stop the guide asked for away from a decision point.
     pub stopping: String,
+    /// The handler's gentle pull back, acted on.
+    pub slowing: String,
+    /// The handler's firm pull back: standing where it is.
+    pub stopped_by_handler: String,
+    /// The handler's push forward: walking on.
+    pub walking_on: String,
     /// At the walk's goal.
     pub arrived: String,
     /// Localisation lost its pose.
@@ -104,6 +110,9 @@ impl Validate for Phrases {
             ("refused", &self.refused),
             ("blocked", &self.blocked),
             ("stopping", &self.stopping),
+            ("slowing", &self.slowing),
+            ("stopped_by_handler", &self.stopped_by_handler),
+            ("walking_on", &self.walking_on),
             ("arrived", &self.arrived),
             ("localisation_lost", &self.localisation_lost),
             ("localisation_back", &self.localisation_back),

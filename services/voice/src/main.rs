@@ -56,6 +56,7 @@ fn run(cli: Cli) -> Result<()> {
     let ipc = Ipc::new(&ipc_runtime::node_name("voice"))?;
     let mut tugs = ipc.subscriber(&topics::TUG).context("intent/tug")?;
     let mut goals = ipc.subscriber(&topics::GOAL).context("intent/goal")?;
+    let mut cues = ipc.subscriber(&topics::CUE).context("intent/cue")?;
     let mut poses = ipc.subscriber(&topics::POSE).context("localisation/pose")?;
     let mut healths = ipc.subscriber(&topics::HEALTH).context("system/health")?;
     let mut health = HealthReporter::new(&ipc)?;
@@ -78,6 +79,9 @@ fn run(cli: Cli) -> Result<()> {
         }
         while let Some(g) = goals.try_recv()? {
             said.extend(node.on_goal(&g, now));
+        }
+        while let Some(c) = cues.try_recv()? {
+            said.extend(node.on_cue(&c, now));
         }
         while let Some(p) = poses.try_recv()? {
             said.extend(node.on_pose(&p, now));

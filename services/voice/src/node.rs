@@ -7,12 +7,14 @@
 //!   that leads to no further point is the walk's end, remembered for the arrival.
 //! - `localisation/pose`: within that goal's tolerance, "arrived" (once per goal); a LOST
 //!   status, the warning, and its return.
+//! - `intent/cue`: the handler's speed cue acted on: "slower", "stopped", "walking on"
+//!   (intent repeats the cue in force every second: each is said once, by its stamp).
 //! - `system/health`: the planner degraded with "blocked" or "no path" in its report is a
 //!   blocked way; a watched service failing, a warning naming it.
 
 use std::collections::HashMap;
 
-use ipc_types::{pose_status, tug, Health, HealthState, NavGoal, Pose2D, TugEvent};
+use ipc_types::{cue, pose_status, tug, CueEvent, Health, HealthState, NavGoal, Pose2D, TugEvent};
 
 use crate::config::{Phrases, VoiceConfig};
 
@@ -25,6 +27,9 @@ pub enum Cue {
     Refused,
     Blocked,
     Stopping,
+    Slowing,
+    StoppedByHandler,
+    WalkingOn,
     Arrived,
     LocalisationLost,
     LocalisationBack,
@@ -64,6 +69,8 @@ pub struct VoiceNode {
     lost: bool,
     /// Each service's last state and report, to speak on a change only.
     services: HashMap<String, (u8, String)>,
+    /// The confirmation stamp of the last speed cue said (intent repeats the one in force).
+    last_cue_stamp_ns: Option<u64>,
 }
 
 impl VoiceNode {
@@ -77,6 +84,7 @@ impl VoiceNode {
             arrived_at: None,
             lost: false,
             services: HashMap::new(),
+            last_cue_stamp_ns: None,
         }
     }
 
@@ -89,6 +97,9 @@ impl VoiceNode {
             Cue::Refused => p.refused.clone(),
             Cue::Blocked => p.blocked.clone(),
             Cue::Stopping => p.stopping.clone(),
+            Cue::Slowing => p.slowing.clone(),
+            Cue::StoppedByHandler => p.stopped_by_handler.clone(),
+            Cue::WalkingOn => p.walking_on.clone(),
             Cue::Arrived => p.arrived.clone(),
             Cue::LocalisationLost => p.localisation_lost.clone(),
             Cue::LocalisationBack => p.localisation_back.clone(),
@@ -118,6 +129,23 @@ impl VoiceNode {
             _ => return None,
         };
         self.say(cue, now_s)
+    }
+
+    /// A speed cue: said once when acted on (a repeat, by its stamp, is not said again).
+    pub fn on_cue(&mut self, c: &CueEvent, now_s: f64) -> Option<Utterance> {
+        if c.disposition != tug::ACTED || self.last_cue_stamp_ns == Some(c.stamp_confirmed_ns) {
+            return None;
+        }
+        self.last_cue_stamp_ns = Some(c.stamp_confirmed_ns);
+        let said = match c.cue {
+            cue::SLOW => Cue::Slowing,
+            cue::STOP => Cue::StoppedByHandler,
+            cue::RESUME => Cue::WalkingOn,
+            _ => return None,
+        };
+        // A new cue is news even when the same one was said a moment ago.
+        self.last_said.remove(&said);
+        self.say(said, now_s)
     }
 
     pub fn on_goal(&mut self, g: &NavGoal, now_s: f64) -> Option<Utterance> {
@@ -219,6 +247,9 @@ mod tests {
             refused: "no".into(),
             blocked: "blocked".into(),
             stopping: "stop".into(),
+            slowing: "slower".into(),
+            stopped_by_handler: "stopped".into(),
+            walking_on: "on".into(),
             arrived: "arrived".into(),
             localisation_lost: "lost".into(),
             localisation_back: "found".into(),
@@ -261,6 +292,39 @@ mod tests {
         // Not the same thing twice in a few seconds; again after.
         assert_eq!(n.on_tug(&tug_event(tug::LEFT, tug::ACTED), 1.0), None);
         assert!(n.on_tug(&tug_event(tug::LEFT, tug::ACTED), 5.0).is_some());
+    }
+
+    #[test]
+    fn a_speed_cue_is_said_once_however_often_intent_repeats_it() {
+        let mut n = node();
+        let ev = |c: u8, stamp: u64, disposition: u8| CueEvent {
+            cue: c,
+            disposition,
+            stamp_confirmed_ns: stamp,
+            ..Default::default()
+        };
+        assert_eq!(
+            said(n.on_cue(&ev(cue::STOP, 10, tug::ACTED), 0.0)).as_deref(),
+            Some("stopped")
+        );
+        // The repeats of the cue in force, every second: quiet.
+        for k in 1..6 {
+            assert_eq!(n.on_cue(&ev(cue::STOP, 10, tug::ACTED), k as f64), None);
+        }
+        assert_eq!(
+            said(n.on_cue(&ev(cue::RESUME, 20, tug::ACTED), 6.0)).as_deref(),
+            Some("on")
+        );
+        // A second stop a moment later is news; a logged cue (no guide) is quiet.
+        assert_eq!(
+            said(n.on_cue(&ev(cue::STOP, 30, tug::ACTED), 6.5)).as_deref(),
+            Some("stopped")
+        );
+        assert_eq!(n.on_cue(&ev(cue::SLOW, 40, tug::LOGGED), 7.0), None);
+        assert_eq!(
+            said(n.on_cue(&ev(cue::SLOW, 50, tug::ACTED), 7.5)).as_deref(),
+            Some("slower")
+        );
     }
 
     fn goal(id: u32, point: u32, kind: u8, x: f64, y: f64) -> NavGoal {

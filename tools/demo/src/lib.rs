@@ -13,7 +13,7 @@
 
 use std::fmt;
 
-use ipc_types::{tug, NavGoal, SimTruth, TugEvent};
+use ipc_types::{tug, CueEvent, NavGoal, SimTruth, TugEvent};
 use occupancy_map::costmap::Costmap;
 use occupancy_map::decisions::{Choice, DecisionMap, Target};
 use occupancy_map::OccupancyMap;
@@ -55,6 +55,15 @@ pub enum Event {
     LateTurn {
         at: String,
         replaced: String,
+    },
+    /// The handler's speed cue as the guide acted on it, and the speed it leaves.
+    Cue {
+        cue: u8,
+        speed_scale: f32,
+    },
+    /// The robot came to a stand after a stop cue, this long after it.
+    StoodAfterStop {
+        after_s: f64,
     },
     Fell,
     Collided,
@@ -100,6 +109,14 @@ impl fmt::Display for Event {
             Event::LateTurn { at, replaced } => {
                 write!(f, "late turn at {at}: {replaced} replaced")
             }
+            Event::Cue { cue, speed_scale } => write!(
+                f,
+                "the handler's {} cue: speed x{speed_scale:.2}",
+                ipc_types::cue::name(*cue)
+            ),
+            Event::StoodAfterStop { after_s } => {
+                write!(f, "standing {after_s:.2} s after the stop cue")
+            }
             Event::Fell => write!(f, "THE ROBOT FELL"),
             Event::Collided => write!(f, "THE ROBOT TOUCHED A WALL OR AN OBSTACLE"),
             Event::Distance {
@@ -141,7 +158,19 @@ pub struct Summary {
     /// after the guide had chosen straight on); the walk is judged by the replacement.
     pub late_turns: u32,
     pub points_reached: Vec<u32>,
+    /// The handler's speed cues acted on.
+    pub cues_acted: u32,
+    /// The longest wait from a stop cue to the robot standing (planar speed under
+    /// [`STOOD_SPEED_M_S`]); NaN without a stop cue; for one the robot has not stood after
+    /// yet, the wait so far.
+    pub stop_response_s: f64,
+    /// Each stop cue acted on: when it came and when the robot stood (simulation time, s;
+    /// NaN while it has not).
+    pub stops: Vec<(f64, f64)>,
 }
+
+/// A robot slower than this (m/s, planar, its trunk's) stands.
+pub const STOOD_SPEED_M_S: f64 = 0.05;
 
 impl fmt::Display for Summary {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -174,6 +203,13 @@ impl fmt::Display for Summary {
             "falls {}, collisions {}, wrong turns {}",
             self.falls, self.collisions, self.wrong_turns
         )?;
+        if self.cues_acted > 0 {
+            writeln!(
+                f,
+                "the handler's speed cues acted on: {} (longest from a stop to standing: {:.2} s)",
+                self.cues_acted, self.stop_response_s
+            )?;
+        }
         write!(
             f,
             "tugs given {}, detected {} (acted on {}, refused {}); decision points passed {:?}",
@@ -259,6 +295,10 @@ pub struct Referee {
     handler_touching: bool,
     /// The handler's shoulders' half width (whether or not the simulation's walls stop them).
     handler_radius_m: f64,
+    /// A stop cue not yet stood after: its time (s).
+    stop_cue_t: Option<f64>,
+    /// The cues' confirmation stamps seen (intent repeats the one in force).
+    cue_stamps: Vec<u64>,
     summary: Summary,
     ended: bool,
 }
@@ -311,7 +351,10 @@ impl Referee {
             was_touching: false,
             handler_touching: false,
             handler_radius_m: sim::leash::HANDLER_HALF_WIDTH_M,
+            stop_cue_t: None,
+            cue_stamps: Vec::new(),
             summary: Summary {
+                stop_response_s: f64::NAN,
                 min_clearance_obstacles_m: f64::INFINITY,
                 min_clearance_person_m: f64::INFINITY,
                 min_clearance_handler_m: f64::INFINITY,
@@ -416,6 +459,25 @@ impl Referee {
             }
         }
         let [vx, vy, _] = truth.linear_velocity_world_m_s;
+        if let Some(t0) = self.stop_cue_t {
+            let waited = t - t0;
+            let worst = &mut self.summary.stop_response_s;
+            if vx.hypot(vy) < STOOD_SPEED_M_S {
+                *worst = if worst.is_finite() {
+                    worst.max(waited)
+                } else {
+                    waited
+                };
+                self.stop_cue_t = None;
+                if let Some(last) = self.summary.stops.last_mut() {
+                    last.1 = t;
+                }
+                out.push(Event::StoodAfterStop { after_s: waited });
+            } else if !worst.is_finite() || waited > *worst {
+                // Not standing yet: at least this long (infinite at the end if never).
+                *worst = waited;
+            }
+        }
         let (dx, dy, tol) = self.destination;
         let to_dest = (dx - x).hypot(dy - y);
         // Only a guided arrival counts: a robot that stands at the destination because a lost
@@ -444,6 +506,24 @@ impl Referee {
             });
         }
         out
+    }
+
+    /// A speed cue from `intent/cue` (each once: intent repeats the one in force).
+    pub fn on_cue(&mut self, c: &CueEvent) -> Vec<Event> {
+        if c.disposition != tug::ACTED || self.cue_stamps.contains(&c.stamp_confirmed_ns) {
+            return Vec::new();
+        }
+        self.cue_stamps.push(c.stamp_confirmed_ns);
+        self.summary.cues_acted += 1;
+        if c.cue == ipc_types::cue::STOP && self.stop_cue_t.is_none() {
+            let t = c.header.sim_time_ns as f64 / 1e9;
+            self.stop_cue_t = Some(t);
+            self.summary.stops.push((t, f64::NAN));
+        }
+        vec![Event::Cue {
+            cue: c.cue,
+            speed_scale: c.speed_scale,
+        }]
     }
 
     /// A tug event from `intent/tug`.

@@ -102,6 +102,9 @@ fn run(cli: Cli) -> Result<bool> {
     let mut goals = ipc
         .subscriber_with_buffer(&topics::GOAL, 16)
         .context("intent/goal")?;
+    let mut cues = ipc
+        .subscriber_with_buffer(&topics::CUE, 16)
+        .context("intent/cue")?;
     let mut health = ipc
         .subscriber_with_buffer(&topics::HEALTH, 64)
         .context("system/health")?;
@@ -152,6 +155,11 @@ fn run(cli: Cli) -> Result<bool> {
                 say(t0, &e);
             }
         }
+        while let Some(c) = cues.try_recv()? {
+            for e in referee.on_cue(&c) {
+                say(t0, &e);
+            }
+        }
         while let Some(h) = health.try_recv()? {
             let name = h.node.as_str().to_string();
             if let Some(old) = pids.insert(name.clone(), h.pid) {
@@ -176,7 +184,7 @@ fn run(cli: Cli) -> Result<bool> {
         println!("processes restarted mid-walk: {}", restarts.join(", "));
     }
     println!(
-        "demo reached={} time_s={:.1} distance_m={:.1} min_clearance_m={:.3} min_clearance_person_m={:.3} falls={} collisions={} tugs_given={} tugs_detected={} wrong_turns={} late_turns={} restarts={} handler_contacts={} min_clearance_handler_m={:.3}",
+        "demo reached={} time_s={:.1} distance_m={:.1} min_clearance_m={:.3} min_clearance_person_m={:.3} falls={} collisions={} tugs_given={} tugs_detected={} wrong_turns={} late_turns={} restarts={} handler_contacts={} min_clearance_handler_m={:.3} cues={} stop_response_s={:.2}",
         u8::from(s.reached),
         s.time_s,
         s.distance_m,
@@ -190,7 +198,9 @@ fn run(cli: Cli) -> Result<bool> {
         s.late_turns,
         restarts.len(),
         s.handler_contacts,
-        s.min_clearance_handler_m
+        s.min_clearance_handler_m,
+        s.cues_acted,
+        s.stop_response_s
     );
     Ok(s.reached)
 }

@@ -73,6 +73,9 @@ pub struct DemoRun {
     pub tug_force_n: f64,
     pub wall_s: f64,
     pub why: String,
+    /// The share of the walking estimates read while the velocity command changed, when
+    /// no speed cue is taken (`ForceEstimate::command_steady` 0).
+    pub cue_blind_share: f64,
 }
 
 fn free_around(map: &OccupancyMap, x: f64, y: f64, r: f64) -> bool {
@@ -233,7 +236,7 @@ pub fn run_demo(w: &DemoWorld, scenario: &Scenario, limit_s: f64) -> anyhow::Res
     };
     // Every process's node, wired as the topics wire them.
     let mut estimator = ForceEstimatorNode::new(
-        force_estimator::Estimator::new(w.cnn.clone(), w.model.default_pose),
+        force_estimator::Estimator::new(w.cnn.clone(), w.model.default_pose).with_standing(w.model),
         force_estimator::DEFAULT_COMMAND_TIMEOUT_MS * 1_000_000,
     );
     let mut intent = IntentNode::new(
@@ -243,7 +246,8 @@ pub fn run_demo(w: &DemoWorld, scenario: &Scenario, limit_s: f64) -> anyhow::Res
             w.decisions.clone(),
             w.intent.guide,
         )),
-    );
+    )
+    .with_cues(w.intent.cue);
     let mut planner = PlannerNode::new(Planner::new(w.map.clone(), w.planner.clone()));
     let mut localisation = LocalisationNode::new(localisation::Amcl::new(w.map.clone(), *w.amcl));
     localisation
@@ -263,6 +267,7 @@ pub fn run_demo(w: &DemoWorld, scenario: &Scenario, limit_s: f64) -> anyhow::Res
         signal.push('\n');
     }
     let steps = (limit_s / dt) as u64;
+    let (mut walking_estimates, mut blind_estimates) = (0u64, 0u64);
     for i in 0..steps {
         let t = node.robot.time_s();
         let out = node.step();
@@ -298,6 +303,10 @@ pub fn run_demo(w: &DemoWorld, scenario: &Scenario, limit_s: f64) -> anyhow::Res
             if let Ok(Some(mut f)) = estimator.on_low_state(&state) {
                 f.header.stamp_ns = node.sim_time_ns() as u64;
                 loco.on_force(&f);
+                if f.valid == 1 && f.standing == 0 {
+                    walking_estimates += 1;
+                    blind_estimates += u64::from(f.command_steady == 0);
+                }
                 let report = intent.on_force(&f).ok().flatten();
                 if w.signals.is_some() {
                     let (tug_n, leash_n) = node.person.as_ref().map_or((0.0, 0.0), |p| {
@@ -318,6 +327,12 @@ pub fn run_demo(w: &DemoWorld, scenario: &Scenario, limit_s: f64) -> anyhow::Res
                     for e in referee.on_tug(&r.event) {
                         say(t, &e);
                     }
+                }
+                for c in intent.take_cues() {
+                    for e in referee.on_cue(&c) {
+                        say(t, &e);
+                    }
+                    let _ = planner.on_cue(&c);
                 }
             }
             for r in intent.take_late_refusals() {
@@ -361,6 +376,7 @@ pub fn run_demo(w: &DemoWorld, scenario: &Scenario, limit_s: f64) -> anyhow::Res
         summary,
         wall_s: started.elapsed().as_secs_f64(),
         why,
+        cue_blind_share: blind_estimates as f64 / walking_estimates.max(1) as f64,
     })
 }
 
@@ -506,12 +522,12 @@ pub fn evaluate(
 /// The walks as CSV.
 pub fn csv(runs: &[DemoRun]) -> String {
     let mut s = String::from(
-        "seed,reached,time_s,distance_m,min_clearance_m,min_clearance_person_m,falls,collisions,tugs_given,tugs_detected,tugs_acted,tugs_refused,wrong_turns,late_turns,tug_force_n,route,wall_s,why\n",
+        "seed,reached,time_s,distance_m,min_clearance_m,min_clearance_person_m,falls,collisions,tugs_given,tugs_detected,tugs_acted,tugs_refused,wrong_turns,late_turns,cues_acted,cue_blind_share,tug_force_n,route,wall_s,why\n",
     );
     for r in runs {
         let m = &r.summary;
         s.push_str(&format!(
-            "{},{},{:.2},{:.2},{:.4},{:.4},{},{},{},{},{},{},{},{},{:.1},\"{}\",{:.1},\"{}\"\n",
+            "{},{},{:.2},{:.2},{:.4},{:.4},{},{},{},{},{},{},{},{},{},{:.3},{:.1},\"{}\",{:.1},\"{}\"\n",
             r.seed,
             u8::from(m.reached),
             m.time_s,
@@ -526,6 +542,8 @@ pub fn csv(runs: &[DemoRun]) -> String {
             m.tugs_refused,
             m.wrong_turns,
             m.late_turns,
+            m.cues_acted,
+            r.cue_blind_share,
             r.tug_force_n,
             r.route,
             r.wall_s,

@@ -2,6 +2,7 @@
 //! what runs. The `eval` binary's subcommands are thin shells over these.
 
 pub mod chaos;
+pub mod cue_detection;
 pub mod demo;
 pub mod force_tolerance;
 pub mod localisation;

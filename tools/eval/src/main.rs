@@ -225,6 +225,19 @@ enum Command {
         /// `actuator` (the realistic motors), `motor-weak`.
         #[arg(long, value_enum, default_value_t = sim::Condition::Ideal)]
         condition: sim::Condition,
+        /// The speed cues instead of the tugs: pulls back (slow 15 to 30 N, stop 40 to 60 N)
+        /// while walking 0.5 m/s, pushes forward (resume, 20 to 40 N) while standing, firm
+        /// pulls while turning, and walks without cues, through the intent node with
+        /// --intent's `[tug]` and `[cue]`; ends with `cue-detection cue=C fx=N protocol=P
+        /// accuracy=A fpr=F` lines (`--trials` per protocol; --levels does not apply).
+        #[arg(long)]
+        cues: bool,
+        /// With --cues --tuning: after the trials, score a grid of `[cue]` settings (hold 5
+        /// and 10 samples, slow_below 0.15 to 0.25, stop_below 0.25 to 0.36,
+        /// blind_after_start 25 to 75 samples, lateral_ratio 0.5 to 1.0) on the same
+        /// estimates and print the best ten by cues missed (stops twice) plus false positives.
+        #[arg(long, requires = "cues")]
+        sweep: bool,
     },
     /// The tug detector's settings chosen on recorded tuning walks (`eval demo --tuning
     /// --signals DIR`): every combination of the lists run over each walk's estimate, scored
@@ -778,14 +791,16 @@ fn run(cli: Cli) -> Result<()> {
                 .filter(|v| v.is_finite())
                 .fold(f64::INFINITY, f64::min);
             println!(
-                "demo runs={runs} reached={reached} falls={} collisions={} tugs_given={} tugs_detected={} wrong_turns={} late_turns={} handler_contacts={} min_clearance_handler_m={min_handler:.3}",
+                "demo runs={runs} reached={reached} falls={} collisions={} tugs_given={} tugs_detected={} wrong_turns={} late_turns={} handler_contacts={} min_clearance_handler_m={min_handler:.3} cues_acted={} cue_blind_share={:.3}",
                 sum(&|s| s.falls),
                 sum(&|s| s.collisions),
                 sum(&|s| s.tugs_given),
                 sum(&|s| s.tugs_detected),
                 sum(&|s| s.wrong_turns),
                 sum(&|s| s.late_turns),
-                sum(&|s| s.handler_contacts)
+                sum(&|s| s.handler_contacts),
+                sum(&|s| s.cues_acted),
+                results.iter().map(|r| r.cue_blind_share).sum::<f64>() / results.len().max(1) as f64
             );
         }
         Command::Navigation {
@@ -1234,6 +1249,8 @@ fn run(cli: Cli) -> Result<()> {
             learned_no_force,
             tracking_trim,
             condition,
+            cues,
+            sweep,
         } => {
             use eval::tug_detection::{self as td, Which};
             anyhow::ensure!(
@@ -1268,7 +1285,25 @@ fn run(cli: Cli) -> Result<()> {
                         )
                     }
                 };
-            let tuned = ipc_runtime::config::load::<intent::node::IntentConfig>(&intent)?.tug;
+            let intent_config = ipc_runtime::config::load::<intent::node::IntentConfig>(&intent)?;
+            if cues {
+                return cue_detection(CueRun {
+                    model: &model,
+                    cnn: &cnn,
+                    make: make.as_ref(),
+                    controller: &controller,
+                    condition,
+                    detectors: (intent_config.tug, intent_config.cue),
+                    intent: &intent,
+                    trials,
+                    seed,
+                    tuning,
+                    threads,
+                    output: &output,
+                    sweep,
+                });
+            }
+            let tuned = intent_config.tug;
             let detectors = td::Detectors {
                 estimator: intent::TugDetectorConfig::with_delta(delta),
                 tuned,
@@ -1671,4 +1706,173 @@ fn read_policy(
         std::fs::read(file).with_context(|| format!("--learned: reading {}", file.display()))?;
     locomotion::policy::LearnedPolicy::from_safetensors(&bytes, model.default_pose)
         .with_context(|| format!("--learned: {}", file.display()))
+}
+
+/// What `eval tug-detection --cues` runs with.
+struct CueRun<'a> {
+    model: &'a robot_model::RobotModel,
+    cnn: &'a force_estimator::ForceCnn,
+    make: &'a eval::force_tolerance::MakeController,
+    controller: &'a str,
+    condition: sim::Condition,
+    detectors: (intent::TugDetectorConfig, intent::CueDetectorConfig),
+    intent: &'a std::path::Path,
+    trials: usize,
+    seed: u64,
+    tuning: bool,
+    threads: usize,
+    output: &'a std::path::Path,
+    sweep: bool,
+}
+
+/// `eval tug-detection --cues`: every cue protocol, `trials` each.
+fn cue_detection(r: CueRun) -> Result<()> {
+    use eval::cue_detection as cd;
+    let protocols = cd::protocols();
+    anyhow::ensure!(
+        !r.sweep || r.tuning,
+        "--sweep chooses settings: run it on tuning seeds (--tuning --seed S), never on the evaluation's"
+    );
+    check_seeds(
+        "tug-detection --cues",
+        r.tuning,
+        r.seed,
+        protocols.len() * r.trials,
+    )?;
+    let start = std::time::Instant::now();
+    println!(
+        "eval tug-detection --cues: controller {} on the `{}` simulation, {} trials per protocol; {}'s [tug] and [cue] ({:?})",
+        r.controller,
+        r.condition.name(),
+        r.trials,
+        r.intent.display(),
+        r.detectors.1
+    );
+    let mut all = Vec::new();
+    let mut lines = Vec::new();
+    println!(
+        "| protocol | cue | force N | accuracy | fpr | median latency s | turns taken | fell |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    for (pi, &p) in protocols.iter().enumerate() {
+        let plans: Vec<cd::CuePlan> = (0..r.trials)
+            .map(|k| cd::plan(r.seed + 1 + (pi * r.trials + k) as u64, p))
+            .collect();
+        let cue = p.cue().map_or("none", intent::Cue::name);
+        let level = p.force_n().map_or("-".to_string(), |f| format!("{f:.0}"));
+        let what = format!("{} {cue} {level}", p.name());
+        let res = cd::run_all(
+            r.model,
+            r.condition,
+            r.cnn,
+            &plans,
+            r.detectors,
+            r.threads,
+            &what,
+            r.make,
+        );
+        let s = cd::score(&res);
+        println!(
+            "| {} | {cue} | {level} | {:.3} | {:.3} | {:.2} | {} | {} | {:.3} |",
+            p.name(),
+            s.accuracy,
+            s.fpr,
+            s.median_latency_s,
+            s.turns_taken,
+            s.tugs_vetoed,
+            s.fell
+        );
+        lines.push(match p.force_n() {
+            Some(f) => format!(
+                "cue-detection cue={cue} fx={f:.0} protocol={} accuracy={:.3} fpr={:.3} median_latency_s={:.2} turns_taken={} tugs_vetoed={}",
+                p.name(),
+                s.accuracy,
+                s.fpr,
+                s.median_latency_s,
+                s.turns_taken,
+                s.tugs_vetoed
+            ),
+            None => format!(
+                "cue-detection cue=none protocol={} fpr={:.3} turns_taken={} tugs_vetoed={}",
+                p.name(),
+                s.fpr,
+                s.turns_taken,
+                s.tugs_vetoed
+            ),
+        });
+        all.extend(res);
+    }
+    std::fs::create_dir_all(r.output)
+        .with_context(|| format!("creating {}", r.output.display()))?;
+    let suffix = match r.condition {
+        sim::Condition::Ideal => String::new(),
+        c => format!("-{}", c.name()),
+    };
+    let csv = r.output.join(format!("cue-detection{suffix}.csv"));
+    std::fs::write(&csv, cd::csv(&all)).with_context(|| format!("writing {}", csv.display()))?;
+    println!(
+        "{:.0} s; trials in {}",
+        start.elapsed().as_secs_f64(),
+        csv.display()
+    );
+    for l in lines {
+        println!("{l}");
+    }
+    if r.sweep {
+        let base = r.detectors.1;
+        let mut grid = Vec::new();
+        for hold in [5, 10] {
+            for slow in [0.15, 0.2, 0.25] {
+                for stop in [0.25, 0.28, 0.32, 0.36] {
+                    for blind in [25, 50, 75] {
+                        for ratio in [0.5, 0.7, 1.0] {
+                            grid.push(intent::CueDetectorConfig {
+                                hold,
+                                slow_below: slow,
+                                stop_below: stop,
+                                blind_after_start: blind,
+                                lateral_ratio: ratio,
+                                ..base
+                            });
+                        }
+                    }
+                }
+            }
+        }
+        let ranked = cd::sweep(&all, r.detectors.0, &grid, r.threads);
+        println!("sweep: {} settings over {} trials, best first (cost: missed, stops twice, plus false positives, summed over the protocols)", grid.len(), all.len());
+        println!("| hold | slow_below | stop_below | blind_after_start | lateral_ratio | cost | stop accuracy (straight 40/50/60, turning 40/50/60) | slow accuracy | resume accuracy | fpr walk / turning / beginner-tugs |");
+        println!("|---|---|---|---|---|---|---|---|---|---|");
+        for (c, scores, cost) in ranked.iter().take(10) {
+            let acc = |want: fn(&cd::Protocol) -> bool| -> String {
+                scores
+                    .iter()
+                    .filter(|(p, _)| want(p))
+                    .map(|(_, s)| format!("{:.2}", s.accuracy))
+                    .collect::<Vec<_>>()
+                    .join("/")
+            };
+            let fpr = |want: fn(&cd::Protocol) -> bool| -> String {
+                scores
+                    .iter()
+                    .filter(|(p, _)| want(p))
+                    .map(|(_, s)| format!("{:.2}", s.fpr))
+                    .collect::<Vec<_>>()
+                    .join(" / ")
+            };
+            println!(
+                "| {} | {} | {} | {} | {} | {cost:.2} | {} | {} | {} | {} |",
+                c.hold,
+                c.slow_below,
+                c.stop_below,
+                c.blind_after_start,
+                c.lateral_ratio,
+                acc(|p| matches!(p, cd::Protocol::Stop(_) | cd::Protocol::TurningStop(_))),
+                acc(|p| matches!(p, cd::Protocol::Slow(_))),
+                acc(|p| matches!(p, cd::Protocol::Resume(_))),
+                fpr(|p| p.cue().is_none()),
+            );
+        }
+    }
+    Ok(())
 }

@@ -54,7 +54,7 @@ impl TugPush {
         }
     }
 
-    fn force_at(&self, t: f64) -> Option<(f64, f64)> {
+    pub fn force_at(&self, t: f64) -> Option<(f64, f64)> {
         let u = (t - self.start_s) / self.duration_s;
         if !(0.0..1.0).contains(&u) {
             return None;

@@ -40,7 +40,7 @@ fn the_shortened_demo_walks_to_its_destination_headless() {
         intent: &intent,
         amcl: &loc.amcl,
         cnn: &cnn,
-        trace: false,
+        trace: std::env::var("DEMO_TRACE").is_ok(),
         signals: None,
     };
     let r = run_demo(&world, &scenario, 90.0).unwrap();
@@ -70,6 +70,72 @@ fn the_shortened_demo_walks_to_its_destination_headless() {
         assert!((35.0..=55.0).contains(&f), "{f}");
         demo::expected_route(v, &map, &decisions).expect("a walkable route");
     }
+}
+
+/// The handler's speed cues on the walk (issue 33): a firm pull back on the leash stops the
+/// robot where it stands within a second of the pull, and a push forward walks it on to the
+/// destination, through the same nodes the stack runs (the force estimator's standing
+/// statics, the intent node's cue detector, the planner's speed scale).
+#[test]
+fn a_firm_pull_back_stops_the_walk_within_a_second_and_a_push_walks_it_on() {
+    use sim::leash::{Pull, PullDirection};
+    let mut scenario = Scenario::load(&root().join("config/scenarios/hallway-short.toml")).unwrap();
+    // On the straight between the person's two turns (their tugs at about 8 s and 26 s).
+    let pull_at_s = 15.0;
+    scenario.pulls = vec![
+        Pull {
+            at_s: pull_at_s,
+            direction: PullDirection::Back,
+            force_n: 60.0,
+            duration_s: 0.6,
+        },
+        Pull {
+            at_s: 21.0,
+            direction: PullDirection::Forward,
+            force_n: 35.0,
+            duration_s: 0.6,
+        },
+    ];
+    let map = OccupancyMap::load(&scenario.map_path().unwrap()).unwrap();
+    let decisions = DecisionMap::load(&scenario.decisions_path().unwrap(), &map).unwrap();
+    let sim: sim::config::SimConfig = load("config/sim/sim.toml");
+    let planner: planner::config::PlannerConfig = load("config/planner.toml");
+    let intent: intent::node::IntentConfig = load("config/intent.toml");
+    let loc: localisation::config::LocalisationConfig = load("config/localisation.toml");
+    let bytes = std::fs::read(root().join("config/models/force_estimator.safetensors")).unwrap();
+    let cnn = force_estimator::ForceCnn::from_safetensors(&bytes).unwrap();
+    let model = eval::force_tolerance::model();
+    let world = DemoWorld {
+        condition: None,
+        learned: None,
+        model: &model,
+        map: &map,
+        decisions: &decisions,
+        sim: &sim,
+        planner: &planner,
+        intent: &intent,
+        amcl: &loc.amcl,
+        cnn: &cnn,
+        trace: true,
+        signals: None,
+    };
+    let r = run_demo(&world, &scenario, 100.0).unwrap();
+    let s = &r.summary;
+    eprintln!("{s}\n{r:?}");
+    let &(cue_at, stood_at) = s.stops.first().expect("the firm pull taken for a stop");
+    assert!(
+        cue_at >= pull_at_s && cue_at < pull_at_s + 0.6,
+        "the stop cue during the pull: {:?}",
+        s.stops
+    );
+    assert!(
+        stood_at - pull_at_s <= 1.0,
+        "standing within 1 s of the pull: {:?}",
+        s.stops
+    );
+    assert!(s.cues_acted >= 2, "the push walked it on: {s:?}");
+    assert!(s.reached, "{}", r.why);
+    assert_eq!((s.falls, s.collisions, s.wrong_turns), (0, 0, 0));
 }
 
 /// `eval demo --map`: walks drawn on another building's decision points start on its free

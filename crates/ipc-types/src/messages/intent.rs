@@ -35,6 +35,48 @@ pub mod tug {
 }
 
 message! {
+    /// A speed cue the handler gave on the leash (a pull back, a firm pull back, a push
+    /// forward), read from the force estimate's forward value, and the speed the guide keeps
+    /// from it: the planner scales its speed limits by `speed_scale` until the next cue.
+    pub struct CueEvent as "seeing_eye::CueEvent.v1", size = 64 {
+        pub header: Header => "",
+        /// See [`cue`]: SLOW, STOP or RESUME.
+        pub cue: u8 => "",
+        /// See [`tug`]: logged or acted on.
+        pub disposition: u8 => "",
+        pub reserved: [u8; 2] => "",
+        /// The detector's extreme forward value over the cue (signal units: 1 = 100 N;
+        /// negative: a pull back).
+        pub peak_value: f32 => "",
+        /// When the cue was confirmed (publisher clock).
+        pub stamp_confirmed_ns: u64 => "ns",
+        /// The share of the planner's speed limits to keep from now on (0: stand; 1: full).
+        pub speed_scale: f32 => "",
+        pub reserved2: u32 => "",
+    }
+}
+
+/// Values of [`CueEvent::cue`].
+pub mod cue {
+    /// A pull back: walk slower.
+    pub const SLOW: u8 = 1;
+    /// A firm pull back: stop where you stand.
+    pub const STOP: u8 = 2;
+    /// A push forward: walk on at full speed.
+    pub const RESUME: u8 = 3;
+
+    /// The cue's name in logs and result lines.
+    pub fn name(code: u8) -> &'static str {
+        match code {
+            SLOW => "slow",
+            STOP => "stop",
+            RESUME => "resume",
+            _ => "unknown",
+        }
+    }
+}
+
+message! {
     /// The operator's hand on the leash, in simulation only (`operator/command`): from the
     /// live view's client when its config allows client publishing (never on the robot).
     /// The simulation makes its person tug; the planner follows a manual velocity while
