@@ -46,7 +46,7 @@ fn schemas_match_struct_offsets() {
     check_offsets!(VelocityCommand: header, vx_m_s, vy_m_s, wz_rad_s, reserved);
     check_offsets!(TugEvent: header, side, disposition, source, reserved, peak_value, peak_stamp_ns,
         decision_point_id, reserved2);
-    check_offsets!(CueEvent: header, cue, disposition, reserved, peak_value, stamp_confirmed_ns,
+    check_offsets!(CueEvent: header, cue, disposition, standing, reserved, peak_value, stamp_confirmed_ns,
         speed_scale, reserved2);
     check_offsets!(Health: header, node, pid, state, reserved, loop_rate_hz, target_rate_hz, iterations,
         overruns, errors, rejected_inputs, last_error);
@@ -124,7 +124,7 @@ fn layout_is_frozen() {
         ("seeing_eye::NavGoal.v2", 0xb959053987bf39bd),
         ("seeing_eye::VelocityCommand.v2", 0x721f05e5a1662f96),
         ("seeing_eye::TugEvent.v2", 0xbee373005636616),
-        ("seeing_eye::CueEvent.v1", 0xad6adaf28c4e6cdb),
+        ("seeing_eye::CueEvent.v1", 0x4b44d622abf0184b),
         ("seeing_eye::Health.v2", 0x67f5d140b2087e8f),
         ("seeing_eye::Path2D.v1", 0x8e6f767e23f440e1),
         ("seeing_eye::ParticleCloud.v1", 0xbc130d58c3fb08da),

@@ -7,8 +7,8 @@
 //! `hold` samples' mean is past `stop_below`. A pull that stays between `slow_below` and
 //! `stop_below` is a slow cue once it ends (until then it may still become a stop). A pull
 //! that is more sideways than back (the lateral value's swing over the pull larger than
-//! `lateral_ratio` times the forward one) is a turn, left to the tug detector. A stop or a
-//! resume is the tug detector's veto (a handler who pulls back while the robot turns is
+//! `lateral_ratio` times the forward one) is a turn, left to the tug detector. A stop is
+//! the tug detector's veto (a handler who pulls back while the robot turns is
 //! never taken for a turn), and a tug is a slow's: a slow waits a second for one
 //! ([`crate::node::IntentNode`]).
 

@@ -49,6 +49,11 @@ pub struct GuideConfig {
     /// What a slow cue (a pull back on the leash) keeps of the planner's speed limits; a
     /// firm pull stops the robot, a push forward gives it back its full speed.
     pub slow_speed_scale: f64,
+    /// Whether the guide acts on the handler's speed cues (else they are found, published
+    /// as logged, and change nothing). Off by default: on the stack's walks the detector
+    /// stops about one walk in three where no cue was given (docs/force-estimation.md,
+    /// "Speed cues").
+    pub act_on_cues: bool,
 }
 
 impl Default for GuideConfig {
@@ -65,6 +70,7 @@ impl Default for GuideConfig {
             start_point: None,
             late_tugs: true,
             slow_speed_scale: 0.5,
+            act_on_cues: false,
         }
     }
 }

@@ -141,11 +141,11 @@ pub struct CueMonitor {
     last_stamp_ns: Option<u64>,
     /// Cues found so far.
     pub cues: u64,
-    /// The detector's sample count when the last stop or resume was found.
+    /// The detector's sample count when the last stop was found.
     last_firm_cue_at: Option<u64>,
 }
 
-/// After a stop or a resume, a tug within this many samples (1 s at 50 Hz) is the cue's own
+/// After a stop, a tug within this many samples (1 s at 50 Hz) is the cue's own
 /// swing, not a turn: the tug detector confirms a peak up to a second after it, and a pull
 /// back while the robot turns swings the lateral estimate too.
 pub const CUE_VETOES_TURN_SAMPLES: u64 = 50;
@@ -200,13 +200,13 @@ impl CueMonitor {
         Some(found)
     }
 
-    /// A stop or a resume taken: tugs in the next [`CUE_VETOES_TURN_SAMPLES`] are its swing.
-    fn mark_firm_cue(&mut self) {
+    /// A stop found: tugs in the next [`CUE_VETOES_TURN_SAMPLES`] are its swing.
+    fn mark_stop(&mut self) {
         self.last_firm_cue_at = Some(self.detector.samples());
     }
 
     /// Whether a tug found now belongs to a cue rather than a turn: a pull back under way
-    /// has been taken for a stop, or a stop or a resume was found within
+    /// has been taken for a stop, or a stop was found within
     /// [`CUE_VETOES_TURN_SAMPLES`]. A gentle pull (a slow) does not veto a turn: the slow
     /// gives way to the tug instead ([`SLOW_WAITS_FOR_TUG_SAMPLES`]).
     pub fn vetoes_turn(&self) -> bool {
@@ -283,7 +283,7 @@ impl IntentNode {
 
     /// A cue found: the speed it leaves (with a guide), and its event for `intent/cue`.
     fn on_cue(&mut self, c: CueDetection, f: &ForceEstimate) {
-        let acted = self.guide.is_some();
+        let acted = self.guide.as_ref().is_some_and(|g| g.config.act_on_cues);
         if acted {
             self.speed_scale = match c.cue {
                 Cue::Stop => 0.0,
@@ -295,6 +295,7 @@ impl IntentNode {
         let mut ev = CueEvent {
             cue: c.cue.code(),
             disposition: if acted { tug::ACTED } else { tug::LOGGED },
+            standing: f.standing,
             peak_value: c.peak,
             stamp_confirmed_ns: f.header.stamp_ns,
             speed_scale: self.speed_scale,
@@ -353,15 +354,18 @@ impl IntentNode {
             // shortened demo), and ignored. Without one it is logged as found.
             Some(c)
                 if c.cue == Cue::Resume
-                    && self.guide.is_some()
+                    && self.guide.as_ref().is_some_and(|g| g.config.act_on_cues)
                     && self.speed_scale >= 1.0 =>
             {
                 self.resumes_ignored += 1;
             }
             Some(c) => {
-                // A stop or a resume overrides a slow still waiting.
+                // A stop or a resume overrides a slow still waiting; only a stop (a pull
+                // back) vetoes the tugs after it: a push forward is no turn's look-alike.
                 self.pending_slow = None;
-                self.cues.mark_firm_cue();
+                if c.cue == Cue::Stop {
+                    self.cues.mark_stop();
+                }
                 self.on_cue(c, f);
             }
             None => {}

@@ -60,6 +60,9 @@ pub enum Event {
     Cue {
         cue: u8,
         speed_scale: f32,
+        /// The detector's forward value (1 = 100 N) and where it read it.
+        peak: f32,
+        standing: bool,
     },
     /// The robot came to a stand after a stop cue, this long after it.
     StoodAfterStop {
@@ -109,10 +112,16 @@ impl fmt::Display for Event {
             Event::LateTurn { at, replaced } => {
                 write!(f, "late turn at {at}: {replaced} replaced")
             }
-            Event::Cue { cue, speed_scale } => write!(
+            Event::Cue {
+                cue,
+                speed_scale,
+                peak,
+                standing,
+            } => write!(
                 f,
-                "the handler's {} cue: speed x{speed_scale:.2}",
-                ipc_types::cue::name(*cue)
+                "the handler's {} cue (peak {peak:+.2}, {}): speed x{speed_scale:.2}",
+                ipc_types::cue::name(*cue),
+                if *standing { "standing" } else { "walking" }
             ),
             Event::StoodAfterStop { after_s } => {
                 write!(f, "standing {after_s:.2} s after the stop cue")
@@ -523,6 +532,8 @@ impl Referee {
         vec![Event::Cue {
             cue: c.cue,
             speed_scale: c.speed_scale,
+            peak: c.peak_value,
+            standing: c.standing == 1,
         }]
     }
 

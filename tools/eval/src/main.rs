@@ -1751,9 +1751,9 @@ fn cue_detection(r: CueRun) -> Result<()> {
     let mut all = Vec::new();
     let mut lines = Vec::new();
     println!(
-        "| protocol | cue | force N | accuracy | fpr | median latency s | turns taken | fell |"
+        "| protocol | cue | force N | accuracy | fpr | median latency s | turns taken | tugs vetoed | fell (share) |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|");
     for (pi, &p) in protocols.iter().enumerate() {
         let plans: Vec<cd::CuePlan> = (0..r.trials)
             .map(|k| cd::plan(r.seed + 1 + (pi * r.trials + k) as u64, p))

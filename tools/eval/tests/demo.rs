@@ -100,7 +100,9 @@ fn a_firm_pull_back_stops_the_walk_within_a_second_and_a_push_walks_it_on() {
     let decisions = DecisionMap::load(&scenario.decisions_path().unwrap(), &map).unwrap();
     let sim: sim::config::SimConfig = load("config/sim/sim.toml");
     let planner: planner::config::PlannerConfig = load("config/planner.toml");
-    let intent: intent::node::IntentConfig = load("config/intent.toml");
+    let mut intent: intent::node::IntentConfig = load("config/intent.toml");
+    // Off in the shipped config (false stops on the stack's walks); this is what it does on.
+    intent.guide.act_on_cues = true;
     let loc: localisation::config::LocalisationConfig = load("config/localisation.toml");
     let bytes = std::fs::read(root().join("config/models/force_estimator.safetensors")).unwrap();
     let cnn = force_estimator::ForceCnn::from_safetensors(&bytes).unwrap();

@@ -44,7 +44,10 @@ message! {
         pub cue: u8 => "",
         /// See [`tug`]: logged or acted on.
         pub disposition: u8 => "",
-        pub reserved: [u8; 2] => "",
+        /// 1: read from a standing robot's legs (`ForceEstimate::standing_force_n`);
+        /// 0: from the walking estimate.
+        pub standing: u8 => "",
+        pub reserved: u8 => "",
         /// The detector's extreme forward value over the cue (signal units: 1 = 100 N;
         /// negative: a pull back).
         pub peak_value: f32 => "",
