@@ -386,7 +386,10 @@ impl IntentNode {
         let Some(ev) = tug else {
             return Ok(None);
         };
-        if self.cues.vetoes_turn() {
+        // A cue the guide does not act on vetoes nothing: a stop found for nothing (one
+        // vetoed the LEFT tug at a point in the stack's shortened demo) would cost a turn.
+        let acting = self.guide.as_ref().is_some_and(|g| g.config.act_on_cues);
+        if (acting || self.guide.is_none()) && self.cues.vetoes_turn() {
             self.tugs_vetoed_by_cues += 1;
             return Ok(Some(TugReport {
                 event: ev,
