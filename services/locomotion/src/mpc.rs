@@ -33,6 +33,13 @@ pub struct ModelBasedConfig {
     pub step_when_pushed_m_s: f64,
     /// ...or tilts more than this.
     pub step_when_tilted_rad: f64,
+    /// The time constant of the trunk speed the push check reads (s; 0: unfiltered). 0.05 passes
+    /// over a footfall's spike (unfiltered, a trot in place reads spikes past the threshold
+    /// and never comes to a stand after a stop: it creeps 1 to 7 m in 200 s) and lets the
+    /// robot stand still, as acting on the handler's stop cue needs; but standing still on
+    /// the `hard` robot falls in 3 of 6 stands of 200 s (`cargo run --release -p eval
+    /// --example stand_long`), so the default stays unfiltered until the stance holds.
+    pub push_speed_filter_s: f64,
     /// Integral gains on the height, roll and pitch errors (1/s): what joint friction, a
     /// payload, weak motors or a tilted orientation estimate leave after the proportional
     /// loops. On the realistic actuators the joints' friction alone had pitched the trunk
@@ -210,6 +217,7 @@ impl Default for ModelBasedConfig {
             max_command: [1.0, 0.3, 1.0],
             max_command_rate: [1.5, 1.0, 3.0],
             step_when_pushed_m_s: 0.15,
+            push_speed_filter_s: 0.0,
             step_when_tilted_rad: 0.12,
             ki_height_roll_pitch: [0.0, 2.0, 2.0],
             integral_limit: [0.03, 0.1, 0.1],
@@ -249,11 +257,6 @@ fn predicted(est: BaseEstimate, ahead_s: f64) -> BaseEstimate {
     }
 }
 
-/// The time constant of the trunk speed the push check reads (s): long enough to pass over a
-/// footfall's spike in the estimate, short against a push, which builds over a tenth of a
-/// second and more.
-pub const PUSH_SPEED_FILTER_S: f64 = 0.05;
-
 pub struct ModelBased {
     pub config: ModelBasedConfig,
     model: RobotModel,
@@ -266,7 +269,7 @@ pub struct ModelBased {
     yaw_des: Option<f64>,
     idle_s: f64,
     standing: bool,
-    /// The trunk's planar speed, filtered ([`PUSH_SPEED_FILTER_S`]), for the push check.
+    /// The trunk's planar speed, filtered (`push_speed_filter_s`), for the push check.
     push_speed_m_s: f64,
     last: Option<BaseEstimate>,
     /// The command followed, rate-limited toward the one asked for.
@@ -394,7 +397,7 @@ impl Controller for ModelBased {
         // The trunk's speed filtered: a trot in place reads spikes past the threshold at
         // its footfalls, which kept it trotting (and creeping) for good after a stop.
         if let Some(e) = self.last {
-            let k = (dt / PUSH_SPEED_FILTER_S).min(1.0);
+            let k = (dt / c.push_speed_filter_s.max(dt)).min(1.0);
             self.push_speed_m_s += (e.velocity_world.xy().norm() - self.push_speed_m_s) * k;
         }
         let pushed = self.last.is_some_and(|e| {

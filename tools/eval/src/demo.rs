@@ -55,6 +55,8 @@ pub struct DemoWorld<'a> {
     /// 50 Hz beside the person's tug and the leash's pull, [`SIGNAL_HEADER`]), for choosing
     /// the detector's settings offline (`eval tug-sweep`).
     pub signals: Option<&'a std::path::Path>,
+    /// The model-based controller's settings (without `learned`); None: its defaults.
+    pub model_based: Option<locomotion::mpc::ModelBasedConfig>,
 }
 
 /// The columns of a walk's signal file: time, the estimate's lateral value, the person's
@@ -213,7 +215,13 @@ pub fn run_demo(w: &DemoWorld, scenario: &Scenario, limit_s: f64) -> anyhow::Res
     }
     let dt = w.sim.physics.dt_s;
     let mut loco = match w.learned {
-        None => LocomotionNode::new(w.model),
+        None => match w.model_based {
+            None => LocomotionNode::new(w.model),
+            Some(cfg) => LocomotionNode::with_controller(
+                w.model,
+                Box::new(locomotion::mpc::ModelBased::new(w.model, cfg)),
+            ),
+        },
         Some((policy, trim)) => {
             let policy = Box::new(locomotion::policy::LearnedPolicy::from_networks(
                 policy.actor.clone(),

@@ -734,6 +734,7 @@ fn run(cli: Cli) -> Result<()> {
                 trace,
                 condition,
                 signals: signals.as_deref(),
+                model_based: None,
             };
             if let Some(dir) = &signals {
                 std::fs::create_dir_all(dir).with_context(|| dir.display().to_string())?;

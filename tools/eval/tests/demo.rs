@@ -42,6 +42,7 @@ fn the_shortened_demo_walks_to_its_destination_headless() {
         cnn: &cnn,
         trace: std::env::var("DEMO_TRACE").is_ok(),
         signals: None,
+        model_based: None,
     };
     let r = run_demo(&world, &scenario, 90.0).unwrap();
     let s = &r.summary;
@@ -120,6 +121,12 @@ fn a_firm_pull_back_stops_the_walk_within_a_second_and_a_push_walks_it_on() {
         cnn: &cnn,
         trace: true,
         signals: None,
+        // Off by default too: a robot that stands still after a stop (the statics read the
+        // push that walks it on) rather than trotting in place.
+        model_based: Some(locomotion::mpc::ModelBasedConfig {
+            push_speed_filter_s: 0.05,
+            ..Default::default()
+        }),
     };
     let r = run_demo(&world, &scenario, 100.0).unwrap();
     let s = &r.summary;
