@@ -338,9 +338,8 @@ impl IntentNode {
             return Err(Rejected("estimate/force: a non-finite estimate"));
         }
         self.samples += 1;
-        let near = |at: Option<u64>, now: u64| {
-            at.is_some_and(|at| now <= at + SLOW_WAITS_FOR_TUG_SAMPLES)
-        };
+        let near =
+            |at: Option<u64>, now: u64| at.is_some_and(|at| now <= at + SLOW_WAITS_FOR_TUG_SAMPLES);
         match self.cues.on_force(f) {
             Some(c) if c.cue == Cue::Slow => {
                 if near(self.last_tug_at, self.samples) {

@@ -46,14 +46,20 @@ fn main() {
         for i in 0..((walk_s + stand_s) / dt) as usize {
             let t = i as f64 * dt;
             let cmd = if t < walk_s {
-                VelocityCommand { vx_m_s: 0.5, ..Default::default() }
+                VelocityCommand {
+                    vx_m_s: 0.5,
+                    ..Default::default()
+                }
             } else {
                 VelocityCommand::default()
             };
             if t >= walk_s && at_stop.is_none() {
                 at_stop = Some(robot.base().position_m);
             }
-            if std::env::var("TRACE").is_ok() && t > walk_s + std::env::var("FROM").map_or(0.0, |v| v.parse().unwrap()) && i % std::env::var("EVERY").map_or(500, |v| v.parse().unwrap()) == 0 {
+            if std::env::var("TRACE").is_ok()
+                && t > walk_s + std::env::var("FROM").map_or(0.0, |v| v.parse().unwrap())
+                && i % std::env::var("EVERY").map_or(500, |v| v.parse().unwrap()) == 0
+            {
                 let b = robot.base();
                 let (r, p, y) = b.orientation.euler_angles();
                 println!(
@@ -77,7 +83,9 @@ fn main() {
         let creep = (robot.base().position_m - at_stop.unwrap()).xy().norm();
         println!(
             "seed {seed} filter {filter_s:.2} s: {} crept {creep:.2} m",
-            fell.map_or(format!("up after {stand_s:.0} s,"), |f| format!("FELL {f:.1} s after the stop,"))
+            fell.map_or(format!("up after {stand_s:.0} s,"), |f| format!(
+                "FELL {f:.1} s after the stop,"
+            ))
         );
     }
 }

@@ -348,23 +348,10 @@ pub fn run_all(
     what: &str,
     make: &MakeController,
 ) -> Vec<CueResult> {
-    let start = std::time::Instant::now();
-    let n = plans.len();
-    let step = (n / 10).max(1);
-    crate::run_parallel(
-        n,
-        threads,
-        |k| {
-            let sim = condition.trial(plans[k].seed);
-            run_trial(model, &sim, cnn, &plans[k], detectors, make)
-        },
-        |d, n, eta, _| {
-            if d.is_multiple_of(step) || d == n {
-                let el = start.elapsed().as_secs_f64();
-                eprintln!("  {what}: {d}/{n} trials, {el:.0} s, eta {eta:.0} s");
-            }
-        },
-    )
+    crate::run_trials_with_progress(plans.len(), threads, what, |k| {
+        let sim = condition.trial(plans[k].seed);
+        run_trial(model, &sim, cnn, &plans[k], detectors, make)
+    })
 }
 
 /// A protocol's figures over its trials.

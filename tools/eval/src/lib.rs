@@ -51,6 +51,24 @@ pub fn run_parallel<T: Send>(
     out.into_iter().map(|(_, r)| r).collect()
 }
 
+/// [`run_parallel`] with a progress line on stderr every tenth of the trials
+/// (`  WHAT: D/N trials, S s, eta E s`).
+pub fn run_trials_with_progress<T: Send>(
+    n: usize,
+    threads: usize,
+    what: &str,
+    job: impl Fn(usize) -> T + Sync,
+) -> Vec<T> {
+    let start = std::time::Instant::now();
+    let step = (n / 10).max(1);
+    run_parallel(n, threads, job, |d, n, eta, _| {
+        if d.is_multiple_of(step) || d == n {
+            let el = start.elapsed().as_secs_f64();
+            eprintln!("  {what}: {d}/{n} trials, {el:.0} s, eta {eta:.0} s");
+        }
+    })
+}
+
 /// The 95% Wilson score interval of `k` successes in `n` trials (falls in trials): unlike the
 /// normal approximation it stays inside [0, 1] and means something at 0 or n successes.
 pub fn wilson_interval_95(k: usize, n: usize) -> (f64, f64) {

@@ -13,8 +13,6 @@
 //! the force estimator's lateral value (delta 0.25) and the raw lateral accelerometer
 //! (averaged over each 20 ms sample; its delta is in m/s^2).
 
-use std::time::Instant;
-
 use crate::force_tolerance::MakeController;
 use force_estimator::{Estimator, ForceCnn};
 use intent::{Side, TugDetector, TugDetectorConfig};
@@ -321,23 +319,10 @@ pub fn run_all(
     what: &str,
     make: &MakeController,
 ) -> Vec<TrialResult> {
-    let start = Instant::now();
-    let n = plans.len();
-    let step = (n / 10).max(1);
-    crate::run_parallel(
-        n,
-        threads,
-        |k| {
-            let sim = condition.trial(plans[k].seed);
-            run_trial(model, &sim, cnn, &plans[k], detectors, make)
-        },
-        |d, n, eta, _| {
-            if d.is_multiple_of(step) || d == n {
-                let el = start.elapsed().as_secs_f64();
-                eprintln!("  {what}: {d}/{n} trials, {el:.0} s, eta {eta:.0} s");
-            }
-        },
-    )
+    crate::run_trials_with_progress(plans.len(), threads, what, |k| {
+        let sim = condition.trial(plans[k].seed);
+        run_trial(model, &sim, cnn, &plans[k], detectors, make)
+    })
 }
 
 /// Accuracy (share of tugs detected on their side) and false-positive rate (share of trials

@@ -17,14 +17,17 @@ fn load<T: serde::de::DeserializeOwned + ipc_runtime::config::Validate>(p: &str)
     ipc_runtime::config::load(&root().join(p)).unwrap_or_else(|e| panic!("{e}"))
 }
 
-#[test]
-fn the_shortened_demo_walks_to_its_destination_headless() {
-    let scenario = Scenario::load(&root().join("config/scenarios/hallway-short.toml")).unwrap();
+/// `scenario` walked headless with the shipped configs and models; with `cues_on`, the guide
+/// acting on the handler's speed cues and the model-based controller standing still after a
+/// stop (both off in the shipped configs: false stops on the stack's walks). `DEMO_TRACE=1`
+/// prints the walk's events.
+fn walk(scenario: &Scenario, cues_on: bool, limit_s: f64) -> eval::demo::DemoRun {
     let map = OccupancyMap::load(&scenario.map_path().unwrap()).unwrap();
     let decisions = DecisionMap::load(&scenario.decisions_path().unwrap(), &map).unwrap();
     let sim: sim::config::SimConfig = load("config/sim/sim.toml");
     let planner: planner::config::PlannerConfig = load("config/planner.toml");
-    let intent: intent::node::IntentConfig = load("config/intent.toml");
+    let mut intent: intent::node::IntentConfig = load("config/intent.toml");
+    intent.guide.act_on_cues = cues_on;
     let loc: localisation::config::LocalisationConfig = load("config/localisation.toml");
     let bytes = std::fs::read(root().join("config/models/force_estimator.safetensors")).unwrap();
     let cnn = force_estimator::ForceCnn::from_safetensors(&bytes).unwrap();
@@ -42,9 +45,20 @@ fn the_shortened_demo_walks_to_its_destination_headless() {
         cnn: &cnn,
         trace: std::env::var("DEMO_TRACE").is_ok(),
         signals: None,
-        model_based: None,
+        // Standing still, the legs' statics read the push that walks it on; trotting in place
+        // they read nothing.
+        model_based: cues_on.then(|| locomotion::mpc::ModelBasedConfig {
+            push_speed_filter_s: 0.05,
+            ..Default::default()
+        }),
     };
-    let r = run_demo(&world, &scenario, 90.0).unwrap();
+    run_demo(&world, scenario, limit_s).unwrap()
+}
+
+#[test]
+fn the_shortened_demo_walks_to_its_destination_headless() {
+    let scenario = Scenario::load(&root().join("config/scenarios/hallway-short.toml")).unwrap();
+    let r = walk(&scenario, false, 90.0);
     let s = &r.summary;
     eprintln!("{s}\n{r:?}");
     assert!(s.reached, "{}", r.why);
@@ -56,6 +70,8 @@ fn the_shortened_demo_walks_to_its_destination_headless() {
 
     // Variants move the start and the tugs and sometimes change the route, always to a
     // route the map's decision points can walk.
+    let map = OccupancyMap::load(&scenario.map_path().unwrap()).unwrap();
+    let decisions = DecisionMap::load(&scenario.decisions_path().unwrap(), &map).unwrap();
     let demo = Scenario::load(&root().join("config/scenarios/hallway-demo.toml")).unwrap();
     let variants: Vec<Scenario> = (1..9)
         .map(|k| draw_variant(&demo, &map, &decisions, k))
@@ -97,38 +113,7 @@ fn a_firm_pull_back_stops_the_walk_within_a_second_and_a_push_walks_it_on() {
             duration_s: 0.6,
         },
     ];
-    let map = OccupancyMap::load(&scenario.map_path().unwrap()).unwrap();
-    let decisions = DecisionMap::load(&scenario.decisions_path().unwrap(), &map).unwrap();
-    let sim: sim::config::SimConfig = load("config/sim/sim.toml");
-    let planner: planner::config::PlannerConfig = load("config/planner.toml");
-    let mut intent: intent::node::IntentConfig = load("config/intent.toml");
-    // Off in the shipped config (false stops on the stack's walks); this is what it does on.
-    intent.guide.act_on_cues = true;
-    let loc: localisation::config::LocalisationConfig = load("config/localisation.toml");
-    let bytes = std::fs::read(root().join("config/models/force_estimator.safetensors")).unwrap();
-    let cnn = force_estimator::ForceCnn::from_safetensors(&bytes).unwrap();
-    let model = eval::force_tolerance::model();
-    let world = DemoWorld {
-        condition: None,
-        learned: None,
-        model: &model,
-        map: &map,
-        decisions: &decisions,
-        sim: &sim,
-        planner: &planner,
-        intent: &intent,
-        amcl: &loc.amcl,
-        cnn: &cnn,
-        trace: true,
-        signals: None,
-        // Off by default too: a robot that stands still after a stop (the statics read the
-        // push that walks it on) rather than trotting in place.
-        model_based: Some(locomotion::mpc::ModelBasedConfig {
-            push_speed_filter_s: 0.05,
-            ..Default::default()
-        }),
-    };
-    let r = run_demo(&world, &scenario, 100.0).unwrap();
+    let r = walk(&scenario, true, 100.0);
     let s = &r.summary;
     eprintln!("{s}\n{r:?}");
     let &(cue_at, stood_at) = s.stops.first().expect("the firm pull taken for a stop");
