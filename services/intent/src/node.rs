@@ -56,13 +56,46 @@ impl ipc_runtime::config::Validate for IntentConfig {
     }
 }
 
+/// Whether the force estimates run on unbroken: the detectors start their windows afresh
+/// where they do not.
+#[derive(Debug, Default)]
+struct EstimateStream {
+    last_stamp_ns: Option<u64>,
+}
+
+enum Continuity {
+    /// Not valid (the estimator refilling or settling): not for a detector.
+    Invalid,
+    /// Valid, after a silence of more than [`MAX_ESTIMATE_GAP_NS`].
+    Gap,
+    Continues,
+}
+
+impl EstimateStream {
+    fn on_estimate(&mut self, f: &ForceEstimate) -> Continuity {
+        if f.valid != 1 {
+            self.last_stamp_ns = None;
+            return Continuity::Invalid;
+        }
+        let gap = self
+            .last_stamp_ns
+            .is_some_and(|last| f.header.stamp_ns.saturating_sub(last) > MAX_ESTIMATE_GAP_NS);
+        self.last_stamp_ns = Some(f.header.stamp_ns);
+        if gap {
+            Continuity::Gap
+        } else {
+            Continuity::Continues
+        }
+    }
+}
+
 /// Runs the tug detector on the estimate's lateral value (valid estimates only).
 pub struct TugMonitor {
     detector: TugDetector,
     /// (sample number, stamp) of the samples in the detector's window.
     stamps: VecDeque<(u64, u64)>,
     pub tugs: u64,
-    last_stamp_ns: Option<u64>,
+    stream: EstimateStream,
     /// Times the window was started afresh (an invalid estimate or a gap in the stream).
     pub restarts: u64,
 }
@@ -76,7 +109,7 @@ impl TugMonitor {
             detector: TugDetector::new(config),
             stamps: VecDeque::with_capacity(config.window),
             tugs: 0,
-            last_stamp_ns: None,
+            stream: EstimateStream::default(),
             restarts: 0,
         }
     }
@@ -88,7 +121,6 @@ impl TugMonitor {
         }
         self.detector = TugDetector::new(self.detector.config);
         self.stamps.clear();
-        self.last_stamp_ns = None;
     }
 
     /// One estimate; a TugEvent when a query finds a new tug. An invalid estimate (the
@@ -97,16 +129,14 @@ impl TugMonitor {
     /// afresh: joined across it, the values before and after made peaks of their own
     /// (`eval chaos`: tugs detected where nobody tugged, right after restarts).
     pub fn on_force(&mut self, f: &ForceEstimate) -> Option<TugEvent> {
-        if f.valid != 1 {
-            self.restart();
-            return None;
-        }
-        if let Some(last) = self.last_stamp_ns {
-            if f.header.stamp_ns.saturating_sub(last) > MAX_ESTIMATE_GAP_NS {
+        match self.stream.on_estimate(f) {
+            Continuity::Invalid => {
                 self.restart();
+                return None;
             }
+            Continuity::Gap => self.restart(),
+            Continuity::Continues => {}
         }
-        self.last_stamp_ns = Some(f.header.stamp_ns);
         let sample = self.detector.samples();
         if self.stamps.len() == self.detector.config.window {
             self.stamps.pop_front();
@@ -138,7 +168,7 @@ impl TugMonitor {
 /// only), restarting it where the stream breaks off as [`TugMonitor`] does.
 pub struct CueMonitor {
     detector: CueDetector,
-    last_stamp_ns: Option<u64>,
+    stream: EstimateStream,
     /// Cues found so far.
     pub cues: u64,
     /// The detector's sample count when the last stop was found.
@@ -160,7 +190,7 @@ impl CueMonitor {
     pub fn new(config: CueDetectorConfig) -> Self {
         Self {
             detector: CueDetector::new(config),
-            last_stamp_ns: None,
+            stream: EstimateStream::default(),
             cues: 0,
             last_firm_cue_at: None,
         }
@@ -172,22 +202,19 @@ impl CueMonitor {
 
     fn restart(&mut self) {
         self.detector = CueDetector::new(self.detector.config);
-        self.last_stamp_ns = None;
         self.last_firm_cue_at = None;
     }
 
     /// One estimate; a cue when the detector confirms one.
     pub fn on_force(&mut self, f: &ForceEstimate) -> Option<CueDetection> {
-        if f.valid != 1 {
-            self.restart();
-            return None;
-        }
-        if let Some(last) = self.last_stamp_ns {
-            if f.header.stamp_ns.saturating_sub(last) > MAX_ESTIMATE_GAP_NS {
+        match self.stream.on_estimate(f) {
+            Continuity::Invalid => {
                 self.restart();
+                return None;
             }
+            Continuity::Gap => self.restart(),
+            Continuity::Continues => {}
         }
-        self.last_stamp_ns = Some(f.header.stamp_ns);
         // Standing, the legs' statics read the push; walking, the network.
         let found = if f.standing == 1 {
             self.detector
