@@ -92,18 +92,28 @@ pub struct Tug {
     pub duration_s: f64,
 }
 
+/// A scripted push's time, force and duration (a tug's or a pull's): the same bounds.
+fn validate_timed_push(
+    at_s: f64,
+    force_n: f64,
+    duration_s: f64,
+    p: &mut Vec<ipc_runtime::config::Invalid>,
+) {
+    use ipc_runtime::config::Invalid;
+    if at_s.is_nan() || at_s < 0.0 {
+        p.push(Invalid::new("at_s", "must be >= 0"));
+    }
+    if !(force_n > 0.0 && force_n <= 500.0) {
+        p.push(Invalid::new("force_n", "must be in (0, 500]"));
+    }
+    if !(duration_s > 0.0 && duration_s <= 10.0) {
+        p.push(Invalid::new("duration_s", "must be in (0, 10]"));
+    }
+}
+
 impl ipc_runtime::config::Validate for Tug {
     fn validate(&self, p: &mut Vec<ipc_runtime::config::Invalid>) {
-        use ipc_runtime::config::Invalid;
-        if self.at_s.is_nan() || self.at_s < 0.0 {
-            p.push(Invalid::new("at_s", "must be >= 0"));
-        }
-        if !(self.force_n > 0.0 && self.force_n <= 500.0) {
-            p.push(Invalid::new("force_n", "must be in (0, 500]"));
-        }
-        if !(self.duration_s > 0.0 && self.duration_s <= 10.0) {
-            p.push(Invalid::new("duration_s", "must be in (0, 10]"));
-        }
+        validate_timed_push(self.at_s, self.force_n, self.duration_s, p);
     }
 }
 
@@ -146,16 +156,7 @@ impl Pull {
 
 impl ipc_runtime::config::Validate for Pull {
     fn validate(&self, p: &mut Vec<ipc_runtime::config::Invalid>) {
-        use ipc_runtime::config::Invalid;
-        if self.at_s.is_nan() || self.at_s < 0.0 {
-            p.push(Invalid::new("at_s", "must be >= 0"));
-        }
-        if !(self.force_n > 0.0 && self.force_n <= 500.0) {
-            p.push(Invalid::new("force_n", "must be in (0, 500]"));
-        }
-        if !(self.duration_s > 0.0 && self.duration_s <= 10.0) {
-            p.push(Invalid::new("duration_s", "must be in (0, 10]"));
-        }
+        validate_timed_push(self.at_s, self.force_n, self.duration_s, p);
     }
 }
 
